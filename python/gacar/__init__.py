@@ -1,0 +1,31 @@
+"""gacar: evolve neural-network drivers with a genetic algorithm on procedural roads.
+
+The simulation (cars on a rapier2d track, ray sensors, batched networks) runs in the Rust
+extension ``gacar._core``; terrain, the genetic algorithm, fitness and save formats are
+Python.
+"""
+
+from gacar._core import (
+    STEPS_PER_SECOND,
+    CarConfig,
+    SensorConfig,
+    Track,
+    __version__,
+    genome_size,
+)
+from gacar.batch import BatchSim
+from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
+
+__all__ = [
+    "MEASUREMENTS",
+    "STEPS_PER_SECOND",
+    "BatchSim",
+    "CarConfig",
+    "Evaluation",
+    "Record",
+    "SensorConfig",
+    "Simulator",
+    "Track",
+    "__version__",
+    "genome_size",
+]

@@ -1,0 +1,131 @@
+"""Type stubs of the Rust extension ``gacar._core`` (kept by hand, see rust/src/python)."""
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+STEPS_PER_SECOND: int
+
+def genome_size(layers: Sequence[int]) -> int:
+    """Number of genome values of a network with these layer sizes."""
+
+class Track:
+    """Rails ``(S, 4)`` and checkpoint lines ``(C, 4)`` as segments ``(x1, y1, x2, y2)``
+    in metres, checkpoint ``scores (C,)`` in driving order, the ``start`` pose
+    ``(x, y, heading)`` (heading in radians counter-clockwise from +x) and the index of the
+    ``finish`` checkpoint (None: the last one ends a car's run)."""
+
+    def __init__(
+        self,
+        *,
+        rails: npt.ArrayLike,
+        checkpoints: npt.ArrayLike,
+        scores: npt.ArrayLike,
+        start: npt.ArrayLike,
+        finish: int | None = None,
+    ) -> None: ...
+    @property
+    def rails(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def checkpoints(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def scores(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def start(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def finish(self) -> int | None: ...
+
+class CarConfig:
+    """Arcade car parameters (metres, seconds, radians); keyword arguments override the
+    defaults shown."""
+
+    length: float  # 4.4 m, body box
+    width: float  # 2.0 m, body box
+    wheelbase: float  # 2.6 m, sets the turning circle
+    engine_accel: float  # 8.0 m/s² at full throttle from rest
+    brake_accel: float  # 12.0 m/s² at full throttle against the motion
+    top_speed: float  # 25.0 m/s, where drag cancels full throttle
+    reverse_speed: float  # 5.0 m/s, fastest backwards
+    max_steer_angle: float  # 0.6 rad, front wheels at |steer| = 1
+    lateral_grip: float  # 12.0 m/s², most sideways acceleration of the tyres
+    rolling_resistance: float  # 0.5 m/s²
+    def __init__(self, **values: float) -> None: ...
+    def to_dict(self) -> dict[str, float]: ...
+
+class SensorConfig:
+    """Ray ``angles`` (radians from the heading, counter-clockwise positive; default
+    -90°, -45°, 0°, 45°, 90°, i.e. right to left) and their ``range`` (default 40 m)."""
+
+    def __init__(
+        self, angles: Sequence[float] | None = None, range: float | None = None
+    ) -> None: ...
+    @property
+    def angles(self) -> list[float]: ...
+    @property
+    def range(self) -> float: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+class Simulator:
+    """Evaluates populations of networks on one track (see ``gacar.Simulator``)."""
+
+    def __init__(
+        self,
+        track: Track,
+        car: CarConfig | None = None,
+        sensors: SensorConfig | None = None,
+        layers: Sequence[int] = (6, 5, 2),
+    ) -> None: ...
+    @property
+    def track(self) -> Track: ...
+    @property
+    def car(self) -> CarConfig: ...
+    @property
+    def sensors(self) -> SensorConfig: ...
+    @property
+    def layers(self) -> list[int]: ...
+    @property
+    def genome_size(self) -> int: ...
+    def evaluate(
+        self,
+        genomes: npt.NDArray[np.float32],
+        max_time: float = 15.0,
+        threads: int | None = None,
+        pose_every: int | None = None,
+        outputs: bool = False,
+    ) -> dict[str, Any]: ...
+    def drive(
+        self,
+        outputs: npt.NDArray[np.float32],
+        lengths: Sequence[int],
+        threads: int | None = None,
+        pose_every: int | None = None,
+        record_outputs: bool = False,
+    ) -> dict[str, Any]: ...
+
+class BatchWorld:
+    """``n`` cars on one track, stepped from outside (see ``gacar.BatchSim``)."""
+
+    def __init__(
+        self,
+        track: Track,
+        n: int,
+        car: CarConfig | None = None,
+        sensors: SensorConfig | None = None,
+        max_time: float | None = None,
+    ) -> None: ...
+    @property
+    def n(self) -> int: ...
+    def reset(
+        self, starts: npt.ArrayLike | None = None, indices: Sequence[int] | None = None
+    ) -> npt.NDArray[np.float32]: ...
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float32], dict[str, np.ndarray], npt.NDArray[np.bool_]]: ...
+    def observe(self) -> npt.NDArray[np.float32]: ...
+    def measurements(self) -> dict[str, np.ndarray]: ...
+    def done(self) -> npt.NDArray[np.bool_]: ...
+    def poses(self) -> npt.NDArray[np.float32]: ...
+    def ray_lengths(self) -> npt.NDArray[np.float32]: ...

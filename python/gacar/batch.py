@@ -1,0 +1,86 @@
+"""Step-wise control of a batch of cars, for controllers that live outside gacar.
+
+``BatchSim`` puts ``n`` cars on one track in one core world and steps them together with
+actions chosen in Python (Gymnasium wrappers, hand-written drivers, other evolution
+strategies). Cars never interact, so each car behaves as if it were alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from gacar import _core
+
+
+class BatchSim:
+    """``n`` cars on ``track``, driven one step of 1/50 s at a time.
+
+    ``start_noise = (position_sigma, heading_sigma)`` (metres, radians) jitters the start
+    poses at each reset, drawn from the seed given to :meth:`reset`; with the default
+    ``(0, 0)`` every car starts on the track's start pose and the seed changes nothing.
+    ``max_time`` (s) stops each car after that long; ``None`` never does.
+    """
+
+    def __init__(
+        self,
+        track: _core.Track,
+        n: int,
+        car: _core.CarConfig | None = None,
+        sensors: _core.SensorConfig | None = None,
+        max_time: float | None = None,
+        start_noise: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        noise = np.asarray(start_noise, dtype=np.float64)
+        if noise.shape != (2,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
+            raise ValueError(
+                "start_noise must be (position_sigma, heading_sigma), two finite values >= 0"
+                f", got {start_noise!r}"
+            )
+        self._world = _core.BatchWorld(track, n, car, sensors, max_time)
+        self._track = track
+        self._noise = noise
+        self._rng = np.random.default_rng()
+
+    @property
+    def n(self) -> int:
+        """Number of cars."""
+        return self._world.n
+
+    @property
+    def track(self) -> _core.Track:
+        """The track."""
+        return self._track
+
+    def reset(self, seed: int | None = None, indices: Sequence[int] | None = None) -> np.ndarray:
+        """Puts all cars (or those in ``indices``) back at the start; returns the
+        observations of all cars, float32 ``(n, inputs)``. A seed reseeds the start noise."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        count = self.n if indices is None else len(indices)
+        starts = None
+        if np.any(self._noise > 0):
+            base = np.asarray(self._track.start, dtype=np.float64)
+            sigma = np.array([self._noise[0], self._noise[0], self._noise[1]])
+            starts = base + self._rng.normal(size=(count, 3)) * sigma
+        index_list = None if indices is None else [int(i) for i in indices]
+        return self._world.reset(starts, index_list)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """Advances every running car with ``actions (n, 2)`` (throttle, steer in [-1, 1]);
+        returns ``(observations, measurements, done)``. Stopped cars stay where they
+        stopped until they are reset."""
+        return self._world.step(actions)
+
+    def observe(self) -> np.ndarray:
+        """Observations of all cars, float32 ``(n, inputs)`` in [0, 1]."""
+        return self._world.observe()
+
+    def poses(self) -> np.ndarray:
+        """Poses ``(n, 3)``: x, y (m) and heading (rad)."""
+        return self._world.poses()
+
+    def ray_lengths(self) -> np.ndarray:
+        """Sensor ray lengths in metres ``(n, rays)``."""
+        return self._world.ray_lengths()

@@ -1,0 +1,62 @@
+"""The ``gacar`` command line: one sub-command per module in :mod:`gacar.commands`.
+
+Each command module exposes ``register(subparsers)``, which adds its parser and sets
+``run=<callable(args) -> int>`` as a default. Errors a user can cause (bad options, bad
+values, unreadable files) are printed as one line on stderr with exit code 2, never as a
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from gacar.errors import GacarError
+
+#: Sub-command modules, in the order ``gacar --help`` lists them.
+COMMANDS = ("train", "terrain", "plot")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, not usage plus message."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser with every available sub-command."""
+    parser = _Parser(prog="gacar", description=__doc__.splitlines()[0])
+    from gacar import __version__
+
+    parser.add_argument("--version", action="version", version=f"gacar {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"gacar.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"gacar.commands.{name}":
+                raise
+            continue
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``gacar`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(args.run(args) or 0)
+    except (GacarError, ValueError, OSError) as exc:
+        print(f"gacar {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``gacar`` CLI; each module has ``register(subparsers)``."""

@@ -1,0 +1,5 @@
+"""Exceptions that gacar raises for problems a user can cause and fix."""
+
+
+class GacarError(Exception):
+    """Base class of gacar's own errors; the CLI prints them as one line."""

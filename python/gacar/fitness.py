@@ -1,0 +1,223 @@
+"""Fitness: a linear combination of what the simulator measured for each car.
+
+The paper scores an agent as ``f = a·x + b·y + …`` over measurements of its run and tried
+five combinations, kept here as presets:
+
+=========================  ===========================================================
+preset                     fitness
+=========================  ===========================================================
+``displacement``           displacement
+``checkpoints``            checkpoint_score
+``checkpoints+speed``      checkpoint_score + SPEED_WEIGHT · average_speed
+``checkpoints-crash``      checkpoint_score - CRASH_PENALTY · crash (mode 1, consistency)
+``checkpoints-crash+time`` mode 1 + TIME_BONUS · inverse_finish_time (mode 2, efficiency;
+                           cars are removed when they reach the mid-track finish line)
+=========================  ===========================================================
+
+A user can also give their own coefficients as text, ``"checkpoint_score=1,crash=-15"``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from numbers import Real
+from types import MappingProxyType
+
+import numpy as np
+
+__all__ = [
+    "CRASH_PENALTY",
+    "PRESETS",
+    "SPEED_WEIGHT",
+    "TERMS",
+    "TIME_BONUS",
+    "Fitness",
+    "term_values",
+]
+
+#: The terms a fitness can weigh, with what each one is per car.
+TERMS: Mapping[str, str] = MappingProxyType(
+    {
+        "checkpoint_score": "sum of the scores of the checkpoints passed",
+        "checkpoints_passed": "number of checkpoints passed",
+        "crash": "1 if the car hit a rail, else 0",
+        "completed": "1 if the car passed the last checkpoint, else 0",
+        "inverse_finish_time": "1 / seconds to reach the finish line, 0 if never reached",
+        "alive_time": "seconds the car was alive",
+        "distance": "metres travelled",
+        "displacement": "metres from the start, in a straight line",
+        "average_speed": "mean speed in metres per second",
+    }
+)
+
+#: What a crash costs in modes 1 and 2. The paper only says "a high penalty". Ten is the
+#: apex score of a turn's checkpoint parabola (1 … 10 … 1): a crash wipes out about one
+#: turn's worth of progress, so a car that stops safely short of a rail beats one that
+#: drives into it, while a car that clears a turn before crashing still earns a positive
+#: fitness. The gene pool counts fitness below zero as zero, so a much larger penalty would
+#: give every early crasher the same zero weight and leave selection blind in the first
+#: generations, when nearly every car crashes.
+CRASH_PENALTY = 10.0
+
+#: Weight of the average speed (m/s) in ``checkpoints+speed``: one point per m/s, so a car
+#: cruising at 10 m/s earns about what one turn's apex checkpoint is worth.
+SPEED_WEIGHT = 1.0
+
+#: The paper's mode 2 bonus, "5000 / time" to the mid-track finish line.
+TIME_BONUS = 5000.0
+
+
+@dataclass(frozen=True)
+class Fitness:
+    """A fitness function, ``Σ coefficient * term`` over the :data:`TERMS` of each car.
+
+    Attributes:
+        coefficients: term name → finite coefficient, at least one term (read-only).
+    """
+
+    coefficients: Mapping[str, float]
+
+    def __post_init__(self) -> None:
+        coefficients = dict(self.coefficients)
+        if not coefficients:
+            raise ValueError("a fitness needs at least one term; " + _accepted_terms())
+        for name, value in coefficients.items():
+            _check_term(name)
+            _check_coefficient(name, value)
+        frozen = MappingProxyType({name: float(value) for name, value in coefficients.items()})
+        object.__setattr__(self, "coefficients", frozen)
+
+    @classmethod
+    def preset(cls, name: str) -> Fitness:
+        """The paper's fitness called ``name``, one of :data:`PRESETS`."""
+        try:
+            return PRESETS[name]
+        except KeyError:
+            raise ValueError(
+                f"unknown fitness preset {name!r}; presets: {', '.join(PRESETS)}"
+            ) from None
+
+    @classmethod
+    def parse(cls, text: str) -> Fitness:
+        """A fitness from text: a preset name, or ``name=coefficient`` pairs joined by commas.
+
+        Example: ``"checkpoint_score=1, crash=-15"``. Raises ValueError for a malformed
+        pair, an unknown or repeated term, or a coefficient that is not a finite number.
+        """
+        text = text.strip()
+        if "=" not in text:
+            if text in PRESETS:
+                return PRESETS[text]
+            raise ValueError(
+                f"unknown fitness {text!r}: give a preset ({', '.join(PRESETS)}) "
+                "or coefficients such as 'checkpoint_score=1,crash=-10'"
+            )
+        coefficients: dict[str, float] = {}
+        for item in text.split(","):
+            name, value = _parse_pair(item)
+            if name in coefficients:
+                raise ValueError(f"fitness term {name!r} is given twice")
+            coefficients[name] = value
+        return cls(coefficients)
+
+    def __str__(self) -> str:
+        """The coefficients as text that :meth:`parse` reads back to an equal fitness."""
+        return ",".join(f"{name}={value!r}" for name, value in self.coefficients.items())
+
+    def __call__(self, measurements: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The fitness of every car, float64 ``(P,)``, from the simulator's measurements.
+
+        Raises:
+            ValueError: if a measurement a term needs is missing, is not 1-D, differs in
+                length from the others, or gives a non-finite term.
+        """
+        terms = {
+            name: coefficient * term_values(measurements, name)
+            for name, coefficient in self.coefficients.items()
+        }
+        if len({term.size for term in terms.values()}) > 1:
+            sizes = ", ".join(f"{name}: {term.size}" for name, term in terms.items())
+            raise ValueError(f"measurements differ in number of cars ({sizes})")
+        return np.sum(list(terms.values()), axis=0)
+
+
+def term_values(measurements: Mapping[str, np.ndarray], term: str) -> np.ndarray:
+    """The values of one of the :data:`TERMS` for every car, as float64 ``(P,)``."""
+    _check_term(term)
+    if term == "crash":
+        values = _measurement(measurements, "crashed")
+    elif term == "inverse_finish_time":
+        values = _inverse_finish_time(_measurement(measurements, "finish_time"))
+    else:
+        values = _measurement(measurements, term)
+    if not np.isfinite(values).all():
+        raise ValueError(f"fitness term {term!r} has non-finite values")
+    return values
+
+
+def _inverse_finish_time(finish_time: np.ndarray) -> np.ndarray:
+    """``1 / finish_time``, 0 for cars that never reached the finish (NaN)."""
+    reached = ~np.isnan(finish_time)
+    if (finish_time[reached] <= 0.0).any():
+        raise ValueError("measurement 'finish_time' must be positive (or NaN when not reached)")
+    inverse = np.zeros_like(finish_time)
+    np.divide(1.0, finish_time, out=inverse, where=reached)
+    return inverse
+
+
+def _measurement(measurements: Mapping[str, np.ndarray], name: str) -> np.ndarray:
+    if name not in measurements:
+        raise ValueError(f"measurement {name!r} is missing; got {', '.join(measurements)}")
+    values = np.asarray(measurements[name], dtype=np.float64)
+    if values.ndim != 1:
+        raise ValueError(f"measurement {name!r} must be 1-D (one per car), got {values.shape}")
+    return values
+
+
+def _parse_pair(item: str) -> tuple[str, float]:
+    name, sep, value = (part.strip() for part in item.partition("="))
+    if not sep or not name:
+        raise ValueError(f"fitness term {item.strip()!r} is not of the form name=coefficient")
+    _check_term(name)
+    try:
+        coefficient = float(value)
+    except ValueError:
+        raise ValueError(f"coefficient of {name!r} is not a number: {value!r}") from None
+    _check_coefficient(name, coefficient)
+    return name, coefficient
+
+
+def _check_term(name: object) -> None:
+    if name not in TERMS:
+        raise ValueError(f"unknown fitness term {name!r}; " + _accepted_terms())
+
+
+def _check_coefficient(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"coefficient of {name!r} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"coefficient of {name!r} must be finite, got {value!r}")
+
+
+def _accepted_terms() -> str:
+    return "accepted terms: " + ", ".join(TERMS)
+
+
+#: The paper's fitness functions by name, see the module docstring.
+PRESETS: Mapping[str, Fitness] = MappingProxyType(
+    {
+        "displacement": Fitness({"displacement": 1.0}),
+        "checkpoints": Fitness({"checkpoint_score": 1.0}),
+        "checkpoints+speed": Fitness({"checkpoint_score": 1.0, "average_speed": SPEED_WEIGHT}),
+        "checkpoints-crash": Fitness({"checkpoint_score": 1.0, "crash": -CRASH_PENALTY}),
+        "checkpoints-crash+time": Fitness(
+            {
+                "checkpoint_score": 1.0,
+                "crash": -CRASH_PENALTY,
+                "inverse_finish_time": TIME_BONUS,
+            }
+        ),
+    }
+)

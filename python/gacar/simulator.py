@@ -1,0 +1,157 @@
+"""Evaluate whole generations of networks on a track in one call into the Rust core.
+
+A genome is one float32 vector holding every layer of a tanh multilayer perceptron in
+turn, ``[W1 (row-major, out x in), b1, W2, b2, ...]``: layers ``(6, 5, 2)`` take
+``5*6 + 5 + 2*5 + 2 = 47`` values. The six inputs are the five ray distances over the
+sensor range (right to left) and the speed over the car's top speed; output 0 is the
+throttle, output 1 the steer (+ = forward / right).
+
+Time advances in fixed steps of 1/50 s. A car stops at its first contact with a rail
+(crash), when it crosses the finish checkpoint (the track's ``finish``, or the last
+checkpoint when none is set; in the same step as a rail contact the finish wins), or at
+``max_time``. Checkpoints count when the car's centre crosses them, in track order, once
+each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from gacar import _core
+
+#: Per-car measurement names, as fitness functions see them.
+MEASUREMENTS = (
+    "checkpoint_score",
+    "checkpoints_passed",
+    "crashed",
+    "alive_time",
+    "completed",
+    "finish_time",
+    "distance",
+    "displacement",
+    "average_speed",
+)
+
+
+@dataclass(frozen=True)
+class Record:
+    """What to keep of each car's run besides its measurements.
+
+    ``poses_every``: keep ``(x, y, heading)`` at the start, every this many steps and at
+    the end. ``outputs``: keep every step's ``(throttle, steer)``, from which
+    :meth:`Simulator.drive` replays the run.
+    """
+
+    poses_every: int | None = None
+    outputs: bool = False
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Per-car results of one generation, each array of length P (cars in genome order).
+
+    ``poses (P, L, 3)`` / ``pose_lengths (P,)`` and ``outputs (P, T, 2)`` /
+    ``output_lengths (P,)`` are present when recorded; rows are NaN past their length.
+    ``agent_steps`` counts the steps actually simulated (stopped cars excluded).
+    """
+
+    checkpoint_score: np.ndarray
+    checkpoints_passed: np.ndarray
+    crashed: np.ndarray
+    alive_time: np.ndarray
+    completed: np.ndarray
+    finish_time: np.ndarray
+    distance: np.ndarray
+    displacement: np.ndarray
+    average_speed: np.ndarray
+    steps: np.ndarray
+    agent_steps: int
+    poses: np.ndarray | None = None
+    pose_lengths: np.ndarray | None = None
+    outputs: np.ndarray | None = None
+    output_lengths: np.ndarray | None = None
+
+    @classmethod
+    def from_core(cls, result: dict[str, Any]) -> Evaluation:
+        """Wraps the dict that the core returns."""
+        return cls(**{f.name: result.get(f.name) for f in fields(cls)})
+
+    def measurements(self) -> dict[str, np.ndarray]:
+        """The per-car measurements by name, for fitness functions and the save formats."""
+        return {name: getattr(self, name) for name in MEASUREMENTS}
+
+    def __len__(self) -> int:
+        return len(self.alive_time)
+
+
+class Simulator:
+    """A track, car and sensor settings and a network shape, ready to evaluate genomes.
+
+    ``evaluate`` runs a whole generation in one call into Rust with the GIL released, the
+    population split into shards over all cores; a car's result does not depend on the
+    other cars nor on the number of threads.
+    """
+
+    def __init__(
+        self,
+        track: _core.Track,
+        car: _core.CarConfig | None = None,
+        sensors: _core.SensorConfig | None = None,
+        layers: tuple[int, ...] = (6, 5, 2),
+    ) -> None:
+        self._core = _core.Simulator(track, car, sensors, list(layers))
+
+    @property
+    def track(self) -> _core.Track:
+        """The track."""
+        return self._core.track
+
+    @property
+    def car(self) -> _core.CarConfig:
+        """The car settings."""
+        return self._core.car
+
+    @property
+    def sensors(self) -> _core.SensorConfig:
+        """The sensor settings."""
+        return self._core.sensors
+
+    @property
+    def layers(self) -> tuple[int, ...]:
+        """Layer sizes of the networks."""
+        return tuple(self._core.layers)
+
+    @property
+    def genome_size(self) -> int:
+        """Genome values per network."""
+        return self._core.genome_size
+
+    def evaluate(
+        self,
+        genomes: np.ndarray,
+        max_time: float = 15.0,
+        threads: int | None = None,
+        record: Record | None = None,
+    ) -> Evaluation:
+        """Drives every genome (float32 ``(P, G)``) for at most ``max_time`` seconds."""
+        record = record or Record()
+        result = self._core.evaluate(genomes, max_time, threads, record.poses_every, record.outputs)
+        return Evaluation.from_core(result)
+
+    def drive(
+        self,
+        outputs: np.ndarray,
+        lengths: np.ndarray,
+        threads: int | None = None,
+        record: Record | None = None,
+    ) -> Evaluation:
+        """Re-drives cars from recorded outputs (float32 ``(P, T, 2)``), car ``i`` for its
+        first ``lengths[i]`` steps, without networks: the paper's replay. Fed what
+        :meth:`evaluate` recorded, it reproduces that evaluation bit for bit."""
+        record = record or Record()
+        lengths = [int(n) for n in np.asarray(lengths).reshape(-1)]
+        result = self._core.drive(outputs, lengths, threads, record.poses_every, record.outputs)
+        return Evaluation.from_core(result)

@@ -1,0 +1,230 @@
+//! The arcade car model: throttle and steer in [-1, 1] become the body's velocities.
+//!
+//! The car is a kinematic rapier body; each step this model turns the driver's commands and
+//! the current velocity into the next linear and angular velocity, and rapier integrates
+//! the pose. The model, per step of `dt` seconds:
+//!
+//! * forward speed `v` (along the heading) changes by `throttle * engine_accel` when the
+//!   throttle pushes the way the car moves (or the car is at rest), by
+//!   `throttle * brake_accel` when it pushes against the motion, minus aerodynamic drag
+//!   `engine_accel * v|v| / top_speed²` (so full throttle levels off at `top_speed`) and a
+//!   rolling resistance `rolling_resistance` that never reverses the motion; reversing is
+//!   capped at `reverse_speed`;
+//! * sideways speed is pulled towards zero by the tyres by at most `lateral_grip * dt`
+//!   (a car that turned too fast slides);
+//! * the yaw rate follows the bicycle model `v tan(steer * max_steer_angle) / wheelbase`,
+//!   positive steer turning right (clockwise), capped so that the centripetal acceleration
+//!   `|v * yaw rate|` never exceeds `lateral_grip` (understeer at speed).
+
+use crate::error::{InputError, Result};
+use crate::geometry::Vec2;
+
+/// Physical parameters of a car. Units: metres, seconds, radians.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarConfig {
+    /// Length of the body box (m).
+    pub length: f32,
+    /// Width of the body box (m).
+    pub width: f32,
+    /// Distance between the axles, sets the turning circle (m).
+    pub wheelbase: f32,
+    /// Acceleration at full throttle from rest (m/s²).
+    pub engine_accel: f32,
+    /// Deceleration at full throttle against the motion (m/s²).
+    pub brake_accel: f32,
+    /// Speed where drag cancels full throttle (m/s).
+    pub top_speed: f32,
+    /// Highest backwards speed (m/s).
+    pub reverse_speed: f32,
+    /// Steering angle of the front wheels at |steer| = 1 (rad).
+    pub max_steer_angle: f32,
+    /// Largest sideways acceleration the tyres can give (m/s²).
+    pub lateral_grip: f32,
+    /// Constant deceleration of a rolling car (m/s²).
+    pub rolling_resistance: f32,
+}
+
+impl Default for CarConfig {
+    fn default() -> Self {
+        Self {
+            length: 4.4,
+            width: 2.0,
+            wheelbase: 2.6,
+            engine_accel: 8.0,
+            brake_accel: 12.0,
+            top_speed: 25.0,
+            reverse_speed: 5.0,
+            max_steer_angle: 0.6,
+            lateral_grip: 12.0,
+            rolling_resistance: 0.5,
+        }
+    }
+}
+
+impl CarConfig {
+    /// The parameters by name, in declaration order.
+    pub fn fields(&self) -> [(&'static str, f32); 10] {
+        [
+            ("length", self.length),
+            ("width", self.width),
+            ("wheelbase", self.wheelbase),
+            ("engine_accel", self.engine_accel),
+            ("brake_accel", self.brake_accel),
+            ("top_speed", self.top_speed),
+            ("reverse_speed", self.reverse_speed),
+            ("max_steer_angle", self.max_steer_angle),
+            ("lateral_grip", self.lateral_grip),
+            ("rolling_resistance", self.rolling_resistance),
+        ]
+    }
+
+    /// Sets one parameter by name; an unknown name is an error listing the known ones.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<()> {
+        let slot = match name {
+            "length" => &mut self.length,
+            "width" => &mut self.width,
+            "wheelbase" => &mut self.wheelbase,
+            "engine_accel" => &mut self.engine_accel,
+            "brake_accel" => &mut self.brake_accel,
+            "top_speed" => &mut self.top_speed,
+            "reverse_speed" => &mut self.reverse_speed,
+            "max_steer_angle" => &mut self.max_steer_angle,
+            "lateral_grip" => &mut self.lateral_grip,
+            "rolling_resistance" => &mut self.rolling_resistance,
+            _ => {
+                let known: Vec<&str> = self.fields().iter().map(|(n, _)| *n).collect();
+                return Err(InputError::new(format!(
+                    "unknown car parameter {name:?}; accepted: {}",
+                    known.join(", ")
+                )));
+            }
+        };
+        *slot = value;
+        Ok(())
+    }
+
+    /// Checks every parameter: all finite, all positive except `rolling_resistance` (≥ 0),
+    /// and `max_steer_angle` below π/2.
+    pub fn validate(&self) -> Result<()> {
+        for (name, value) in self.fields() {
+            let ok = if name == "rolling_resistance" {
+                value.is_finite() && value >= 0.0
+            } else {
+                value.is_finite() && value > 0.0
+            };
+            if !ok {
+                let range = if name == "rolling_resistance" {
+                    ">= 0"
+                } else {
+                    "> 0"
+                };
+                return Err(InputError::new(format!(
+                    "car parameter {name} must be finite and {range}, got {value}"
+                )));
+            }
+        }
+        if self.max_steer_angle >= std::f32::consts::FRAC_PI_2 {
+            return Err(InputError::new(format!(
+                "car parameter max_steer_angle must be below pi/2 rad, got {}",
+                self.max_steer_angle
+            )));
+        }
+        Ok(())
+    }
+
+    /// The next linear velocity (world frame) and yaw rate of a car with `heading` and
+    /// `velocity`, driven by `throttle` and `steer` (clamped to [-1, 1]) for `dt` seconds.
+    pub fn drive(
+        &self,
+        heading: f32,
+        velocity: Vec2,
+        throttle: f32,
+        steer: f32,
+        dt: f32,
+    ) -> (Vec2, f32) {
+        let throttle = throttle.clamp(-1.0, 1.0);
+        let steer = steer.clamp(-1.0, 1.0);
+        let forward = Vec2::new(heading.cos(), heading.sin());
+        let left = Vec2::new(-forward.y, forward.x);
+        let mut speed = velocity.dot(forward);
+        let mut slip = velocity.dot(left);
+
+        let pushes_along = speed == 0.0 || (throttle > 0.0) == (speed > 0.0);
+        let push = if pushes_along {
+            self.engine_accel
+        } else {
+            self.brake_accel
+        };
+        let drag = self.engine_accel * speed * speed.abs() / (self.top_speed * self.top_speed);
+        speed += (throttle * push - drag) * dt;
+        speed -= speed.signum() * (self.rolling_resistance * dt).min(speed.abs());
+        speed = speed.max(-self.reverse_speed);
+
+        let grip = self.lateral_grip * dt;
+        slip -= slip.clamp(-grip, grip);
+
+        let mut yaw_rate = -speed * (steer * self.max_steer_angle).tan() / self.wheelbase;
+        if speed != 0.0 {
+            let limit = self.lateral_grip / speed.abs();
+            yaw_rate = yaw_rate.clamp(-limit, limit);
+        }
+        (forward * speed + left * slip, yaw_rate)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f32 = 1.0 / 50.0;
+
+    fn run(car: &CarConfig, throttle: f32, steer: f32, steps: usize) -> (Vec2, f32) {
+        let (mut v, mut w, mut h) = (Vec2::ZERO, 0.0, 0.0f32);
+        for _ in 0..steps {
+            (v, w) = car.drive(h, v, throttle, steer, DT);
+            h += w * DT;
+        }
+        (v, w)
+    }
+
+    #[test]
+    fn full_throttle_levels_off_near_top_speed() {
+        let car = CarConfig::default();
+        let (v, _) = run(&car, 1.0, 0.0, 50 * 60);
+        assert!(
+            v.length() > 0.9 * car.top_speed && v.length() < car.top_speed,
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn reverse_is_capped() {
+        let car = CarConfig::default();
+        let (v, _) = run(&car, -1.0, 0.0, 50 * 20);
+        assert!(v.x < 0.0 && -v.x <= car.reverse_speed + 1e-5, "{v:?}");
+    }
+
+    #[test]
+    fn positive_steer_turns_right() {
+        let car = CarConfig::default();
+        let (_, w) = run(&car, 0.5, 1.0, 100);
+        assert!(w < 0.0, "right turn must be clockwise, yaw rate {w}");
+        let (_, w) = run(&car, 0.5, -1.0, 100);
+        assert!(w > 0.0);
+    }
+
+    #[test]
+    fn a_resting_car_with_no_throttle_stays_put() {
+        let car = CarConfig::default();
+        let (v, w) = run(&car, 0.0, 1.0, 100);
+        assert_eq!((v, w), (Vec2::ZERO, 0.0));
+    }
+
+    #[test]
+    fn validation_names_the_parameter() {
+        let mut car = CarConfig::default();
+        car.set("top_speed", -1.0).unwrap();
+        assert!(car.validate().unwrap_err().0.contains("top_speed"));
+        assert!(car.set("wings", 1.0).unwrap_err().0.contains("accepted"));
+    }
+}

@@ -1,0 +1,16 @@
+//! gacar's simulation core: cars on a rapier2d track, ray sensors, batched MLP drivers.
+//!
+//! Free of Python so that `cargo test` and `cargo bench` run without it; the bindings in
+//! `python/` (feature `python`) are a thin layer over this crate.
+
+pub mod car;
+pub mod error;
+pub mod fleet;
+pub mod geometry;
+pub mod network;
+pub mod population;
+pub mod sensors;
+pub mod track;
+
+#[cfg(feature = "python")]
+mod python;

@@ -1,0 +1,394 @@
+//! Whole generations in one call: a population of networks (or of recorded outputs) drives
+//! the track, split into shards that run on a rayon pool and are merged in shard order.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::car::CarConfig;
+use crate::error::{InputError, Result};
+use crate::fleet::{Fleet, Measurement, Pose, Status};
+use crate::network::Mlp;
+use crate::sensors::SensorConfig;
+use crate::track::Track;
+
+/// What to keep of each car's run besides its measurement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Recording {
+    /// Keep the pose `(x, y, heading)` at the start, every this many steps, and at the end.
+    pub pose_every: Option<u32>,
+    /// Keep every step's (throttle, steer).
+    pub outputs: bool,
+}
+
+/// One car's run.
+#[derive(Clone, Debug)]
+pub struct CarRun {
+    /// Its measurement.
+    pub measurement: Measurement,
+    /// Recorded poses, flattened `(x, y, heading)` triples (empty unless asked for).
+    pub poses: Vec<f32>,
+    /// Recorded outputs, flattened `(throttle, steer)` pairs (empty unless asked for).
+    pub outputs: Vec<f32>,
+}
+
+/// How the cars of a shard choose their actions.
+#[derive(Clone, Copy)]
+enum Drivers<'a> {
+    /// Genome rows of a `(P, G)` population, run through the network.
+    Networks(&'a [f32]),
+    /// Recorded outputs, `steps` (throttle, steer) pairs per car.
+    Replay { outputs: &'a [f32], steps: usize },
+}
+
+/// A track with car, sensor and network settings: evaluates populations on it.
+pub struct Simulation {
+    track: Arc<Track>,
+    car: CarConfig,
+    sensors: SensorConfig,
+    network: Mlp,
+}
+
+/// Cars per shard: small enough that every thread gets several shards.
+const SHARD_CARS: usize = 16;
+
+impl Simulation {
+    /// Checks the settings against each other: the network must read one input per ray
+    /// plus the speed and give two outputs.
+    pub fn new(
+        track: Arc<Track>,
+        car: CarConfig,
+        sensors: SensorConfig,
+        layers: &[usize],
+    ) -> Result<Self> {
+        car.validate()?;
+        sensors.validate()?;
+        let network = Mlp::new(layers)?;
+        if network.inputs() != sensors.inputs() {
+            return Err(InputError::new(format!(
+                "layers must start with {} inputs ({} rays + speed), got {layers:?}",
+                sensors.inputs(),
+                sensors.angles.len()
+            )));
+        }
+        if network.outputs() != 2 {
+            return Err(InputError::new(format!(
+                "layers must end with 2 outputs (throttle, steer), got {layers:?}"
+            )));
+        }
+        Ok(Self {
+            track,
+            car,
+            sensors,
+            network,
+        })
+    }
+
+    /// The track.
+    pub fn track(&self) -> &Arc<Track> {
+        &self.track
+    }
+
+    /// The car settings.
+    pub fn car(&self) -> &CarConfig {
+        &self.car
+    }
+
+    /// The sensor settings.
+    pub fn sensors(&self) -> &SensorConfig {
+        &self.sensors
+    }
+
+    /// The network shape.
+    pub fn network(&self) -> &Mlp {
+        &self.network
+    }
+
+    /// The track's start pose.
+    pub fn start_pose(&self) -> Pose {
+        let [x, y, heading] = self.track.start();
+        Pose {
+            x: x as f32,
+            y: y as f32,
+            heading: heading as f32,
+        }
+    }
+
+    /// Runs every genome (rows of `genomes`, `genome_size` values each, all finite) for at
+    /// most `max_steps` steps, on `threads` threads (`None`: all cores).
+    pub fn evaluate(
+        &self,
+        genomes: &[f32],
+        max_steps: u32,
+        threads: Option<usize>,
+        recording: Recording,
+    ) -> Result<Vec<CarRun>> {
+        let g = self.network.genome_size();
+        if genomes.len() % g != 0 {
+            return Err(InputError::new(format!(
+                "genomes must have {g} values per row for layers {:?}",
+                self.network.layers()
+            )));
+        }
+        if let Some(i) = genomes.iter().position(|w| !w.is_finite()) {
+            return Err(InputError::new(format!(
+                "genomes must be finite: genome {} has {} at gene {}",
+                i / g,
+                genomes[i],
+                i % g
+            )));
+        }
+        let limits = vec![max_steps; genomes.len() / g];
+        self.run(Drivers::Networks(genomes), &limits, threads, recording)
+    }
+
+    /// Drives cars from recorded outputs (`steps` pairs per car, car `i` using the first
+    /// `lengths[i]` of them) instead of networks: the paper's replay. Fed the outputs an
+    /// evaluation recorded, it reproduces that evaluation bit for bit.
+    pub fn drive(
+        &self,
+        outputs: &[f32],
+        steps: usize,
+        lengths: &[u32],
+        threads: Option<usize>,
+        recording: Recording,
+    ) -> Result<Vec<CarRun>> {
+        if outputs.len() != lengths.len() * steps * 2 {
+            return Err(InputError::new(format!(
+                "outputs must have shape (cars, steps, 2) = ({}, {steps}, 2)",
+                lengths.len()
+            )));
+        }
+        if let Some(i) = lengths.iter().position(|&n| n as usize > steps) {
+            return Err(InputError::new(format!(
+                "lengths must be at most the {steps} recorded steps, car {i} has {}",
+                lengths[i]
+            )));
+        }
+        for (car, &n) in lengths.iter().enumerate() {
+            let row = &outputs[car * steps * 2..(car * steps + n as usize) * 2];
+            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                return Err(InputError::new(format!(
+                    "outputs must be finite within each car's length: car {car} step {} has {}",
+                    j / 2,
+                    row[j]
+                )));
+            }
+        }
+        self.run(
+            Drivers::Replay { outputs, steps },
+            lengths,
+            threads,
+            recording,
+        )
+    }
+
+    fn run(
+        &self,
+        drivers: Drivers<'_>,
+        limits: &[u32],
+        threads: Option<usize>,
+        recording: Recording,
+    ) -> Result<Vec<CarRun>> {
+        if recording.pose_every == Some(0) {
+            return Err(InputError::new(
+                "pose_every must be a whole number of steps >= 1",
+            ));
+        }
+        let shards: Vec<(usize, &[u32])> = limits
+            .chunks(SHARD_CARS)
+            .enumerate()
+            .map(|(k, chunk)| (k * SHARD_CARS, chunk))
+            .collect();
+        let run_shard =
+            |&(first, limits): &(usize, &[u32])| self.run_shard(drivers, first, limits, recording);
+        let runs: Vec<Vec<CarRun>> = match threads {
+            Some(0) => {
+                return Err(InputError::new(
+                    "threads must be >= 1, or None for all cores",
+                ));
+            }
+            Some(1) => shards.iter().map(run_shard).collect(),
+            None => shards.par_iter().map(run_shard).collect(),
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| InputError::new(format!("cannot start {n} threads: {e}")))?
+                .install(|| shards.par_iter().map(run_shard).collect()),
+        };
+        Ok(runs.into_iter().flatten().collect())
+    }
+
+    /// Runs cars `first .. first + limits.len()` in a fleet of their own.
+    fn run_shard(
+        &self,
+        drivers: Drivers<'_>,
+        first: usize,
+        limits: &[u32],
+        recording: Recording,
+    ) -> Vec<CarRun> {
+        let n = limits.len();
+        let mut fleet = Fleet::new(
+            Arc::clone(&self.track),
+            self.car.clone(),
+            self.sensors.clone(),
+            &vec![self.start_pose(); n],
+            limits,
+        );
+        let mut network = self.network.clone();
+        let mut runs: Vec<CarRun> = (0..n)
+            .map(|_| CarRun {
+                measurement: fleet.measurement(0),
+                poses: Vec::new(),
+                outputs: Vec::new(),
+            })
+            .collect();
+        if recording.pose_every.is_some() {
+            for (i, run) in runs.iter_mut().enumerate() {
+                push_pose(&mut run.poses, fleet.pose(i));
+            }
+        }
+        let n_in = fleet.inputs();
+        let mut running = Vec::with_capacity(n);
+        let mut inputs = vec![0.0f32; n * n_in];
+        let mut outputs = vec![0.0f32; n * 2];
+        let mut actions = vec![0.0f32; n * 2];
+        let mut step = 0usize;
+        loop {
+            fleet.running(&mut running);
+            if running.is_empty() {
+                break;
+            }
+            match drivers {
+                Drivers::Networks(genomes) => {
+                    for (k, &i) in running.iter().enumerate() {
+                        fleet.observe(i, &mut inputs[k * n_in..(k + 1) * n_in]);
+                    }
+                    let rows: Vec<usize> = running.iter().map(|&i| first + i).collect();
+                    network.forward_batch(genomes, &rows, &inputs, &mut outputs);
+                    for (k, &i) in running.iter().enumerate() {
+                        actions[2 * i..2 * i + 2].copy_from_slice(&outputs[2 * k..2 * k + 2]);
+                    }
+                }
+                Drivers::Replay { outputs, steps } => {
+                    for &i in &running {
+                        let at = ((first + i) * steps + step) * 2;
+                        actions[2 * i..2 * i + 2].copy_from_slice(&outputs[at..at + 2]);
+                    }
+                }
+            }
+            if recording.outputs {
+                for &i in &running {
+                    runs[i]
+                        .outputs
+                        .extend_from_slice(&actions[2 * i..2 * i + 2]);
+                }
+            }
+            fleet.step(&actions);
+            step += 1;
+            if let Some(every) = recording.pose_every {
+                for &i in &running {
+                    let done = fleet.status(i) != Status::Running;
+                    if done || step % every as usize == 0 {
+                        push_pose(&mut runs[i].poses, fleet.pose(i));
+                    }
+                }
+            }
+        }
+        for (i, run) in runs.iter_mut().enumerate() {
+            run.measurement = fleet.measurement(i);
+        }
+        runs
+    }
+}
+
+fn push_pose(poses: &mut Vec<f32>, pose: Pose) {
+    poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::genome_size;
+    use crate::track::tests::corridor;
+
+    fn simulation() -> Simulation {
+        Simulation::new(
+            Arc::new(corridor(300.0)),
+            CarConfig::default(),
+            SensorConfig::default(),
+            &[6, 5, 2],
+        )
+        .unwrap()
+    }
+
+    fn genomes(n: usize) -> Vec<f32> {
+        let g = genome_size(&[6, 5, 2]);
+        (0..n * g)
+            .map(|i| (((i * 7919) % 2003) as f32 / 1001.5) - 1.0)
+            .collect()
+    }
+
+    fn same(a: &[CarRun], b: &[CarRun]) -> bool {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(x, y)| {
+                x.measurement.same_bits(&y.measurement)
+                    && x.poses == y.poses
+                    && x.outputs == y.outputs
+            })
+    }
+
+    #[test]
+    fn results_do_not_depend_on_threads() {
+        let sim = simulation();
+        let pop = genomes(70);
+        let rec = Recording {
+            pose_every: Some(5),
+            outputs: true,
+        };
+        let one = sim.evaluate(&pop, 500, Some(1), rec).unwrap();
+        let three = sim.evaluate(&pop, 500, Some(3), rec).unwrap();
+        assert!(same(&one, &three));
+    }
+
+    #[test]
+    fn replaying_outputs_reproduces_the_run() {
+        let sim = simulation();
+        let pop = genomes(20);
+        let rec = Recording {
+            pose_every: Some(1),
+            outputs: true,
+        };
+        let runs = sim.evaluate(&pop, 400, None, rec).unwrap();
+        let steps = runs.iter().map(|r| r.outputs.len() / 2).max().unwrap();
+        let mut outputs = vec![0.0f32; runs.len() * steps * 2];
+        let mut lengths = Vec::new();
+        for (i, r) in runs.iter().enumerate() {
+            outputs[i * steps * 2..i * steps * 2 + r.outputs.len()].copy_from_slice(&r.outputs);
+            lengths.push((r.outputs.len() / 2) as u32);
+        }
+        let replay = sim.drive(&outputs, steps, &lengths, Some(2), rec).unwrap();
+        assert!(same(&runs, &replay));
+    }
+
+    #[test]
+    fn rejects_bad_genomes_and_shapes() {
+        let sim = simulation();
+        let mut pop = genomes(2);
+        assert!(sim
+            .evaluate(&pop[1..], 10, None, Recording::default())
+            .is_err());
+        pop[50] = f32::NAN;
+        let err = sim
+            .evaluate(&pop, 10, None, Recording::default())
+            .unwrap_err();
+        assert!(err.0.contains("genome 1"), "{err}");
+        let bad = Simulation::new(
+            Arc::new(corridor(100.0)),
+            CarConfig::default(),
+            SensorConfig::default(),
+            &[5, 2],
+        );
+        assert!(bad.is_err());
+    }
+}

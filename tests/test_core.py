@@ -1,0 +1,239 @@
+"""The Rust core through its Python face: tracks, evaluation, replay, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from tracks import corridor, elbow, random_genomes
+
+import gacar
+
+
+def constant_driver(throttle: float, steer: float) -> np.ndarray:
+    """A (6, 5, 2) genome whose outputs are constant: all weights zero, output biases set."""
+    genome = np.zeros(gacar.genome_size((6, 5, 2)), dtype=np.float32)
+    genome[-2:] = np.arctanh([throttle, steer])
+    return genome
+
+
+def assert_same(a: gacar.Evaluation, b: gacar.Evaluation) -> None:
+    """Bit-for-bit equality of every per-car array (NaN equal to NaN)."""
+    for name in (*gacar.MEASUREMENTS, "steps", "poses", "outputs"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None or y is None:
+            assert x is None and y is None, name
+            continue
+        assert x.dtype == y.dtype, name
+        np.testing.assert_array_equal(x.view(np.uint8), y.view(np.uint8), err_msg=name)
+
+
+def test_genome_size_of_the_paper_network():
+    assert gacar.genome_size((6, 5, 2)) == 47
+    assert gacar.genome_size((6, 8, 8, 2)) == 8 * 6 + 8 + 8 * 8 + 8 + 2 * 8 + 2
+
+
+def test_track_attributes_are_read_only_copies():
+    track = corridor(100.0, finish=3)
+    assert track.rails.shape == (4, 4)
+    assert track.checkpoints.shape == (9, 4)
+    np.testing.assert_array_equal(track.scores, np.ones(9))
+    np.testing.assert_array_equal(track.start, [5.0, 0.0, 0.0])
+    assert track.finish == 3
+    with pytest.raises(ValueError):
+        track.rails[0, 0] = 1.0
+    with pytest.raises(AttributeError):
+        track.finish = 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"rails": np.zeros((0, 4))}, "rails must hold at least one segment"),
+        ({"rails": np.zeros((3, 3))}, r"rails must have shape \(N, 4\)"),
+        ({"rails": [[0, 0, math.nan, 1]]}, "rails must be finite"),
+        ({"rails": "road"}, "rails must be an array of numbers"),
+        ({"checkpoints": np.zeros((0, 4)), "scores": []}, "checkpoints must hold at least one"),
+        ({"scores": [1.0, 2.0]}, "scores must have one value per checkpoint"),
+        ({"scores": [math.inf]}, "scores must be finite"),
+        ({"start": (0.0, 0.0)}, r"start must have shape \(3\)"),
+        ({"finish": 1}, "finish must index a checkpoint"),
+        ({"finish": -1}, "finish must be a checkpoint index >= 0"),
+    ],
+)
+def test_bad_tracks_name_the_argument(kwargs, message):
+    good = {
+        "rails": [[0, -5, 50, -5]],
+        "checkpoints": [[10, -5, 10, 5]],
+        "scores": [1.0],
+        "start": (1, 0, 0),
+    }
+    with pytest.raises(ValueError, match=message):
+        gacar.Track(**{**good, **kwargs})
+
+
+def test_evaluation_shapes_and_types():
+    sim = gacar.Simulator(corridor())
+    result = sim.evaluate(random_genomes(12), max_time=5.0)
+    assert len(result) == 12
+    for name in ("checkpoint_score", "alive_time", "finish_time", "distance", "displacement"):
+        assert getattr(result, name).dtype == np.float64
+        assert getattr(result, name).shape == (12,)
+    assert result.crashed.dtype == bool and result.completed.dtype == bool
+    assert result.checkpoints_passed.dtype == np.int64
+    assert result.agent_steps == int(result.steps.sum())
+    assert np.all(result.alive_time <= 5.0)
+    assert result.poses is None and result.outputs is None
+
+
+def test_a_straight_driver_completes_the_corridor():
+    track = corridor(300.0)
+    sim = gacar.Simulator(track)
+    result = sim.evaluate(constant_driver(0.99, 0.0)[None], max_time=60.0)
+    assert result.completed[0] and not result.crashed[0]
+    assert result.checkpoints_passed[0] == len(track.scores)
+    assert result.checkpoint_score[0] == track.scores.sum()
+    assert result.finish_time[0] == result.alive_time[0] < 60.0
+    # The last checkpoint is at x = 290: the car drove about 285 m.
+    assert 285.0 <= result.distance[0] < 286.0
+    assert result.displacement[0] == pytest.approx(result.distance[0], rel=1e-6)
+    assert result.average_speed[0] == pytest.approx(result.distance[0] / result.alive_time[0])
+
+
+def test_the_finish_checkpoint_removes_the_car():
+    sim = gacar.Simulator(corridor(300.0, finish=9))
+    result = sim.evaluate(np.stack([constant_driver(0.99, 0.0), constant_driver(0.0, 0.0)]))
+    assert result.checkpoints_passed[0] == 10 and not result.completed[0]
+    assert result.finish_time[0] == result.alive_time[0]
+    # The standing car never finishes and lives out its time.
+    assert math.isnan(result.finish_time[1]) and result.alive_time[1] == 15.0
+
+
+def test_a_steering_driver_crashes_into_the_rail():
+    sim = gacar.Simulator(corridor())
+    result = sim.evaluate(constant_driver(0.5, 0.9)[None], max_time=20.0)
+    assert result.crashed[0] and not result.completed[0]
+    assert 0 < result.alive_time[0] < 20.0
+
+
+def test_lifetime_rounds_to_whole_steps():
+    sim = gacar.Simulator(corridor())
+    result = sim.evaluate(constant_driver(0.0, 0.0)[None], max_time=1.005)
+    assert result.steps[0] == round(1.005 * gacar.STEPS_PER_SECOND)
+
+
+def test_repeats_and_thread_counts_give_the_same_bits():
+    sim = gacar.Simulator(elbow())
+    genomes = random_genomes(150, seed=3)
+    record = gacar.Record(poses_every=7, outputs=True)
+    first = sim.evaluate(genomes, 12.0, threads=1, record=record)
+    for threads in (1, 2, 3, None):
+        assert_same(first, sim.evaluate(genomes, 12.0, threads=threads, record=record))
+
+
+def test_a_car_alone_equals_the_same_car_among_a_thousand():
+    sim = gacar.Simulator(elbow())
+    crowd = random_genomes(1000, seed=5)
+    together = sim.evaluate(crowd, 10.0, record=gacar.Record(poses_every=1))
+    best = int(np.argmax(together.checkpoint_score))
+    for k in (0, best, 999):
+        alone = sim.evaluate(crowd[k : k + 1], 10.0, record=gacar.Record(poses_every=1))
+        for name in (*gacar.MEASUREMENTS, "steps"):
+            np.testing.assert_array_equal(getattr(alone, name)[0], getattr(together, name)[k])
+        n = alone.pose_lengths[0]
+        assert together.pose_lengths[k] == n
+        np.testing.assert_array_equal(alone.poses[0, :n], together.poses[k, :n])
+
+
+def test_drive_reproduces_evaluate_bit_for_bit():
+    sim = gacar.Simulator(elbow())
+    record = gacar.Record(poses_every=1, outputs=True)
+    run = sim.evaluate(random_genomes(60, seed=8), 15.0, record=record)
+    np.testing.assert_array_equal(run.output_lengths, run.steps)
+    replay = sim.drive(run.outputs, run.output_lengths, record=record)
+    assert_same(run, replay)
+
+
+def test_recorded_poses_start_at_the_start_and_follow_the_stride():
+    sim = gacar.Simulator(corridor())
+    run = sim.evaluate(
+        np.stack([constant_driver(0.99, 0.0), constant_driver(0.0, 0.0)]),
+        max_time=2.0,
+        record=gacar.Record(poses_every=10),
+    )
+    np.testing.assert_array_equal(run.poses[:, 0], [[5, 0, 0], [5, 0, 0]])
+    # 100 steps, every 10th kept, plus the start: 11 poses; NaN padding past the length.
+    np.testing.assert_array_equal(run.pose_lengths, [11, 11])
+    assert run.poses[0, -1, 0] > 5.0 and run.poses[1, -1, 0] == 5.0
+
+
+@pytest.mark.parametrize(
+    ("genomes", "kwargs", "message"),
+    [
+        (np.full((2, 47), np.nan, np.float32), {}, "genomes must be finite: genome 0"),
+        (
+            np.where(np.arange(94).reshape(2, 47) == 60, np.inf, 0).astype(np.float32),
+            {},
+            "genome 1 has inf at gene 13",
+        ),
+        (np.zeros((2, 47)), {}, "float32 array with 2 dimensions, got float64"),
+        (np.zeros((2, 46), np.float32), {}, r"shape \(P, 47\)"),
+        (np.zeros(47, np.float32), {}, "2 dimensions"),
+        ([[0.0] * 47], {}, "float32"),
+        (np.zeros((2, 47), np.float32), {"max_time": 0.0}, "max_time must be"),
+        (np.zeros((2, 47), np.float32), {"max_time": -3.0}, "max_time must be"),
+        (np.zeros((2, 47), np.float32), {"max_time": math.nan}, "max_time must be"),
+        (np.zeros((2, 47), np.float32), {"threads": 0}, "threads must be >= 1"),
+        (np.zeros((2, 47), np.float32), {"record": gacar.Record(poses_every=0)}, "pose_every"),
+    ],
+)
+def test_bad_evaluations_raise_value_error(genomes, kwargs, message):
+    sim = gacar.Simulator(corridor())
+    with pytest.raises(ValueError, match=message):
+        sim.evaluate(genomes, **kwargs)
+
+
+def test_bad_replays_raise_value_error():
+    sim = gacar.Simulator(corridor())
+    outputs = np.zeros((2, 10, 2), np.float32)
+    with pytest.raises(ValueError, match="at most the 10 recorded steps"):
+        sim.drive(outputs, [10, 11])
+    with pytest.raises(ValueError, match="shape"):
+        sim.drive(outputs, [10])
+    outputs[1, 3, 0] = np.nan
+    with pytest.raises(ValueError, match="car 1 step 3"):
+        sim.drive(outputs, [10, 10])
+    # NaN beyond a car's length is padding, not an error.
+    assert sim.drive(outputs, [10, 3]).steps.tolist() == [10, 3]
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="top_speed must be finite and > 0"):
+        gacar.CarConfig(top_speed=-1.0)
+    with pytest.raises(ValueError, match="unknown car parameter .wings."):
+        gacar.CarConfig(wings=2.0)
+    with pytest.raises(ValueError, match="sensor range"):
+        gacar.SensorConfig(range=0.0)
+    with pytest.raises(ValueError, match="layers must start with 4 inputs"):
+        gacar.Simulator(corridor(), sensors=gacar.SensorConfig(angles=[-1.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match="end with 2 outputs"):
+        gacar.Simulator(corridor(), layers=(6, 3))
+    car = gacar.CarConfig(top_speed=30.0)
+    assert car.top_speed == pytest.approx(30.0) and car.length == pytest.approx(4.4)
+    assert car.to_dict()["top_speed"] == pytest.approx(30.0)
+
+
+def test_car_settings_change_the_run():
+    genome = constant_driver(0.99, 0.0)[None]
+    slow = gacar.Simulator(corridor(), car=gacar.CarConfig(top_speed=10.0)).evaluate(genome, 5.0)
+    fast = gacar.Simulator(corridor()).evaluate(genome, 5.0)
+    assert slow.distance[0] < fast.distance[0]
+    assert slow.distance[0] / 5.0 < 10.0
+
+
+def test_bigger_networks_run():
+    layers = (6, 8, 8, 2)
+    sim = gacar.Simulator(elbow(), layers=layers)
+    result = sim.evaluate(random_genomes(10, layers=layers), 3.0)
+    assert len(result) == 10
