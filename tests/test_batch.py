@@ -70,7 +70,7 @@ def test_partial_reset_and_seeded_start_noise():
     poses = sim.poses()
     np.testing.assert_array_equal(poses[[0, 1, 3]], moved[[0, 1, 3]])
     assert abs(poses[2, 0] - 5.0) < 3.0
-    with pytest.raises(ValueError, match="indices must be in 0..4"):
+    with pytest.raises(ValueError, match=r"indices must be in 0\.\.4"):
         sim.reset(indices=[4])
     with pytest.raises(ValueError, match="start_noise"):
         gacar.BatchSim(corridor(), 1, start_noise=(-1.0, 0.0))

@@ -211,7 +211,7 @@ def test_bad_replays_raise_value_error():
 def test_settings_are_validated():
     with pytest.raises(ValueError, match="top_speed must be finite and > 0"):
         gacar.CarConfig(top_speed=-1.0)
-    with pytest.raises(ValueError, match="unknown car parameter .wings."):
+    with pytest.raises(ValueError, match=r"unknown car parameter .wings."):
         gacar.CarConfig(wings=2.0)
     with pytest.raises(ValueError, match="sensor range"):
         gacar.SensorConfig(range=0.0)

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from gacar.fitness import CRASH_PENALTY, PRESETS, SPEED_WEIGHT, TERMS, TIME_BONUS, Fitness
 
 NAN = float("nan")

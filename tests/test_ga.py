@@ -8,6 +8,10 @@ from statistics import NormalDist
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
 from gacar.ga import (
     GAConfig,
     crossover,
@@ -18,9 +22,6 @@ from gacar.ga import (
     next_generation,
     random_population,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
 #: Chance that a correct implementation fails one statistical test.
 ALPHA = 1e-6

@@ -1,0 +1,76 @@
+"""``gacar terrain``: generate a terrain, print what the search found, optionally draw it."""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from typing import Any
+
+from gacar.terrain import Terrain, generate_terrain
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``terrain`` sub-command to the ``gacar`` parser."""
+    parser = subparsers.add_parser(
+        "terrain",
+        help="generate a procedural road terrain and print its stats",
+        description=(
+            "Lay out CANDIDATES random roads of ROADS tiles, keep the one without overlaps "
+            "that ends furthest from its start, print its stats and optionally draw it."
+        ),
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    parser.add_argument("--roads", type=int, default=20, help="road tiles (default: 20)")
+    parser.add_argument(
+        "--straight",
+        type=float,
+        default=0.4,
+        metavar="RATIO",
+        help="share of straight tiles in [0, 1] (default: 0.4)",
+    )
+    parser.add_argument(
+        "--candidates", type=int, default=5000, help="candidate layouts searched (default: 5000)"
+    )
+    parser.add_argument("--png", metavar="FILE", help="draw the terrain from above to FILE")
+    parser.set_defaults(run=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Generate the terrain, print its stats, write the PNG if asked."""
+    terrain = generate_terrain(
+        seed=args.seed,
+        roads=args.roads,
+        straight_ratio=args.straight,
+        candidates=args.candidates,
+    )
+    print(describe(terrain))
+    if args.png:
+        from gacar.terrain_plot import save_terrain_png
+
+        save_terrain_png(terrain, args.png)
+        print(f"drawing:    {args.png}")
+    return 0
+
+
+def describe(terrain: Terrain) -> str:
+    """Human-readable summary of a terrain and of the search that found it."""
+    stats = terrain.stats
+    kinds = Counter(tile.kind for tile in terrain.tiles)
+    width, height = terrain.grid_size
+    geometry = terrain.geometry()
+    return "\n".join(
+        [
+            f"terrain:    seed {stats.seed}, {len(terrain.tiles)} road tiles "
+            f"({kinds['straight']} straight = {terrain.straight_share:.0%}, "
+            f"{kinds['turn']} turns), {len(terrain.empty_cells)} grass tiles",
+            f"grid:       {width} x {height} tiles of {terrain.tile_size:g} m, "
+            f"road {terrain.road_width:g} m wide",
+            f"search:     {stats.candidates} candidates in {stats.seconds:.3f} s, "
+            f"{stats.free_candidates} free of overlaps",
+            f"kept:       {stats.overlaps} overlaps, start to end {stats.distance:.1f} m",
+            f"track:      {len(geometry.rails)} rail segments, "
+            f"{len(geometry.checkpoints)} checkpoints (total score {geometry.scores.sum():g}), "
+            f"finish at checkpoint {geometry.finish}",
+            f"tiles:      {' '.join(tile.label for tile in terrain.tiles)}",
+        ]
+    )
