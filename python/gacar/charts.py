@@ -1,0 +1,101 @@
+"""The paper's training charts, drawn with matplotlib (Agg, no display needed).
+
+* ``fitness.png`` (Fig. 9): max and mean fitness per generation, with a straight trend
+  line fitted to the mean by least squares;
+* ``lifetime.png`` (Fig. 10b): max lifetime and max fitness on twin y axes;
+* ``finish_time.png`` (Fig. 13): the minimum finishing time of each generation that had a
+  finisher (drawn when any generation had one).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gacar.trainer import GenerationStats
+
+
+def _figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(8, 4.5), dpi=120)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def fitness_chart(history: Sequence[GenerationStats], path: Path, title: str) -> None:
+    """Max and mean fitness per generation, with the mean's trend line."""
+    generations = np.array([s.generation for s in history])
+    mean = np.array([s.mean_fitness for s in history])
+    figure = _figure()
+    ax = figure.add_subplot()
+    ax.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max fitness")
+    ax.plot(generations, mean, color="tab:green", label="average fitness")
+    if len(history) >= 2:
+        slope, intercept = np.polyfit(generations, mean, 1)
+        ax.plot(
+            generations,
+            slope * generations + intercept,
+            color="tab:red",
+            label=f"trend of the average ({slope:+.2f} / generation)",
+        )
+    ax.set(xlabel="generation", ylabel="fitness", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left")
+    figure.tight_layout()
+    figure.savefig(path)
+
+
+def lifetime_chart(history: Sequence[GenerationStats], path: Path, title: str) -> None:
+    """Max lifetime and max fitness against the generation, on twin y axes."""
+    generations = [s.generation for s in history]
+    figure = _figure()
+    ax = figure.add_subplot()
+    ax.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max fitness")
+    ax.set(xlabel="generation", ylabel="fitness", title=title)
+    twin = ax.twinx()
+    twin.step(
+        generations,
+        [s.lifetime for s in history],
+        where="post",
+        color="tab:orange",
+        label="max lifetime",
+    )
+    twin.set_ylabel("lifetime (s)")
+    lines = ax.get_lines() + twin.get_lines()
+    ax.legend(lines, [line.get_label() for line in lines], loc="upper left")
+    ax.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path)
+
+
+def finish_time_chart(history: Sequence[GenerationStats], path: Path, title: str) -> bool:
+    """Minimum finishing time per generation; returns False (and draws nothing) when no
+    car ever finished."""
+    points = [(s.generation, s.min_finish_time) for s in history if np.isfinite(s.min_finish_time)]
+    if not points:
+        return False
+    figure = _figure()
+    ax = figure.add_subplot()
+    x, y = zip(*points, strict=True)
+    ax.plot(x, y, marker=".", color="tab:purple")
+    ax.set(xlabel="generation", ylabel="minimum finishing time (s)", title=title)
+    ax.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path)
+    return True
+
+
+def draw_charts(history: Sequence[GenerationStats], folder: Path, label: str) -> list[Path]:
+    """Draws every chart that has data into ``folder``; returns the files written."""
+    folder = Path(folder)
+    written = [folder / "fitness.png", folder / "lifetime.png"]
+    fitness_chart(history, written[0], f"{label}: fitness")
+    lifetime_chart(history, written[1], f"{label}: max lifetime and max fitness")
+    finish = folder / "finish_time.png"
+    if finish_time_chart(history, finish, f"{label}: minimum finishing time"):
+        written.append(finish)
+    return written

@@ -1,0 +1,34 @@
+"""``gacar plot RUN``: redraw a run's charts from its run file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from gacar.charts import draw_charts
+from gacar.run import load_run
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``plot`` sub-command."""
+    parser = subparsers.add_parser(
+        "plot",
+        help="redraw the charts of a training run",
+        description="Redraw fitness.png, lifetime.png and finish_time.png of a run folder.",
+    )
+    parser.add_argument(
+        "run_folder", type=Path, metavar="RUN", help="a gacar train output folder or run file"
+    )
+    parser.add_argument("--out", type=Path, help="where to draw (default: the run folder)")
+    parser.set_defaults(run=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    run = load_run(args.run_folder)
+    out = args.out or run.path.parent
+    out.mkdir(parents=True, exist_ok=True)
+    history = [g.stats for g in run.generations]
+    for path in draw_charts(history, out, f"gacar {run.config.mode}"):
+        print(path)
+    return 0

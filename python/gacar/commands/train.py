@@ -1,0 +1,163 @@
+"""``gacar train``: the paper's training run, from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from gacar.config import MODES, TerrainSettings, TrainConfig
+from gacar.errors import GacarError
+from gacar.ga import GAConfig
+from gacar.run import RunRecorder, load_run
+from gacar.run_output import write_run
+from gacar.trainer import Generation, Trainer
+
+#: Options that set up a new run, with their defaults; ``--resume`` takes them from the
+#: run file instead.
+_NEW_RUN = {
+    "mode": "consistency",
+    "population": 75,
+    "seed": 0,
+    "terrain_seed": 0,
+    "roads": 20,
+    "straight": 0.4,
+    "candidates": 5000,
+    "fitness": None,
+    "record_outputs": False,
+    "out": None,
+}
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``train`` sub-command."""
+    parser = subparsers.add_parser(
+        "train",
+        help="evolve drivers (default: the paper's mode 1, 330 generations x 75 cars)",
+        description=(
+            "Evolve neural-network drivers with the genetic algorithm on a procedural road "
+            "and write the run file, the summary, the best network and the charts into --out."
+        ),
+    )
+    add = parser.add_argument
+    add(
+        "--mode",
+        choices=list(MODES),
+        help="consistency (mode 1, default: checkpoints - crash) or efficiency "
+        "(mode 2: + 5000/time to the mid-track finish line)",
+    )
+    add("--generations", type=int, help="generations in all (default: 330)")
+    add("--population", type=int, help="cars per generation (default: 75)")
+    add("--seed", type=int, help="GA seed (default: 0)")
+    add("--terrain-seed", type=int, help="terrain seed (default: 0)")
+    add("--roads", type=int, help="road tiles (default: 20)")
+    add("--straight", type=float, metavar="RATIO", help="share of straight tiles (default: 0.4)")
+    add("--candidates", type=int, help="terrain layouts searched (default: 5000)")
+    add(
+        "--fitness",
+        metavar="SPEC",
+        help="a preset or coefficients like 'checkpoint_score=1,crash=-10' "
+        "(default: the mode's preset)",
+    )
+    add(
+        "--record-outputs",
+        action="store_true",
+        default=None,
+        help="store every output of every car at every step (replay from outputs)",
+    )
+    add("--threads", type=int, help="simulation threads (default: all cores)")
+    add("--out", type=Path, help="output folder (default: runs/<time>)")
+    add(
+        "--resume",
+        type=Path,
+        metavar="RUN",
+        help="continue the run in this folder (or run.msgpack) to --generations",
+    )
+    add("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=_run)  # fmt: skip
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """A new run's config from the command-line options."""
+    given = {k: getattr(args, k) for k in _NEW_RUN}
+    o = {k: _NEW_RUN[k] if v is None else v for k, v in given.items()}
+    return TrainConfig(
+        mode=o["mode"],
+        generations=330 if args.generations is None else args.generations,
+        seed=o["seed"],
+        fitness=o["fitness"],
+        threads=args.threads,
+        record_outputs=o["record_outputs"],
+        terrain=TerrainSettings(o["terrain_seed"], o["roads"], o["straight"], o["candidates"]),
+        ga=GAConfig(population=o["population"]),
+    )
+
+
+def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
+    if args.resume is None:
+        trainer = Trainer(config_from_args(args))
+        out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+        if (out / "run.msgpack").exists():
+            raise GacarError(f"{out} already holds a run; use --resume {out} to continue it")
+        return trainer, RunRecorder(trainer, out), out
+    clashes = [k for k in _NEW_RUN if getattr(args, k) is not None]
+    if clashes:
+        names = ", ".join("--" + k.replace("_", "-") for k in clashes)
+        raise GacarError(f"--resume continues a run with its saved settings; drop {names}")
+    run = load_run(args.resume)
+    trainer = Trainer.resume(run, args.generations)
+    if args.threads is not None:
+        trainer.config = replace(trainer.config, threads=args.threads)
+    return trainer, RunRecorder(trainer, run.path.parent, resume=True), run.path.parent
+
+
+def _run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    trainer, recorder, out = _trainer(args)
+    bar = None if args.quiet else _ProgressBar(trainer)
+    try:
+        complete = trainer.run([recorder] + ([bar] if bar else []))
+    finally:
+        recorder.close()
+        if bar:
+            bar.close()
+    summary = write_run(trainer, out, time.perf_counter() - started)
+    first = summary["first_completed_generation"]
+    print(
+        f"{summary['generations']} generations in {summary['wall_seconds']:.1f} s"
+        f"{'' if complete else ' (stopped early)'}; "
+        + (f"first finish in generation {first}" if first is not None else "no car finished")
+        + f"; best fitness {summary['best_fitness']:.1f}; results in {out}"
+    )
+    return 0 if complete else 130
+
+
+class _ProgressBar:
+    """A tqdm bar showing generation, max and mean fitness, lifetime and finishers."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(
+            total=trainer.config.generations,
+            initial=trainer.generation,
+            unit="gen",
+            dynamic_ncols=True,
+        )
+
+    def __call__(self, trainer: Trainer, generation: Generation) -> None:
+        s = generation.stats
+        self._bar.set_postfix(
+            max=f"{s.max_fitness:.0f}",
+            mean=f"{s.mean_fitness:.0f}",
+            life=f"{s.lifetime:.0f}s",
+            done=s.finished,
+            refresh=False,
+        )
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()

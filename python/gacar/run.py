@@ -1,0 +1,184 @@
+"""Saved runs: what a run file holds, typed, and the callback that writes one.
+
+``load_run(path)`` reads ``run.msgpack`` (see :mod:`gacar.runfile` for the format) into a
+:class:`Run`: its config, terrain and every stored generation with its genomes, fitness,
+measurements and stats. A file cut short by a killed run loads every complete generation
+and warns how many it recovered.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gacar.config import TrainConfig
+from gacar.runfile import RunFileError, RunWriter, header_record, scan, warn_if_truncated
+from gacar.simulator import MEASUREMENTS
+from gacar.terrain import Terrain
+from gacar.trainer import Generation, GenerationStats, Trainer
+
+RUN_FILE = "run.msgpack"
+
+
+@dataclass(frozen=True)
+class StoredGeneration:
+    """One generation as a run file keeps it."""
+
+    stats: GenerationStats
+    genomes: np.ndarray
+    fitness: np.ndarray
+    measurements: dict[str, np.ndarray]
+    rng_state: dict
+    lifetime_state: dict
+    outputs: np.ndarray | None = None
+    output_lengths: np.ndarray | None = None
+
+    def padded_outputs(self) -> np.ndarray:
+        """The recorded outputs as ``(P, T, 2)`` float32, NaN past each car's length,
+        as :meth:`gacar.Simulator.drive` takes them."""
+        if self.outputs is None or self.output_lengths is None:
+            raise RunFileError("this run did not record outputs (train with --record-outputs)")
+        lengths = self.output_lengths
+        padded = np.full((len(lengths), int(lengths.max(initial=0)), 2), np.nan, np.float32)
+        starts = np.concatenate([[0], np.cumsum(lengths)])
+        for i, n in enumerate(lengths):
+            padded[i, :n] = self.outputs[starts[i] : starts[i] + n]
+        return padded
+
+
+@dataclass(frozen=True)
+class Run:
+    """A saved run: its header, config, terrain and stored generations."""
+
+    path: Path
+    header: dict[str, Any]
+    config: TrainConfig
+    terrain: Terrain
+    generations: list[StoredGeneration]
+
+    def generation(self, which: int | str) -> StoredGeneration:
+        """Generation ``which`` (an index, or ``"best"``: the one with the highest max
+        fitness, the earliest of ties)."""
+        if not self.generations:
+            raise RunFileError(f"{self.path}: holds no complete generation")
+        if which == "best":
+            return max(self.generations, key=lambda g: (g.stats.max_fitness, -g.stats.generation))
+        if not isinstance(which, int) or not 0 <= which < len(self.generations):
+            raise RunFileError(
+                f"{self.path}: generation must be 0 to {len(self.generations) - 1} or 'best', "
+                f"got {which!r}"
+            )
+        return self.generations[which]
+
+
+def load_run(path: str | Path) -> Run:
+    """Reads a run file; a damaged, foreign or newer file raises :class:`RunFileError`."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / RUN_FILE
+    where = str(path)
+    try:
+        result = scan(path)
+    except FileNotFoundError:
+        raise RunFileError(f"{where}: no such run file") from None
+    try:
+        config = TrainConfig.from_dict(result.header["config"])
+        terrain = Terrain.from_dict(result.header["terrain"])
+    except (ValueError, TypeError) as exc:
+        raise RunFileError(f"{where}: bad header ({exc})") from None
+    generations = [_stored(r, config, where) for r in result.records]
+    warn_if_truncated(result, where)
+    return Run(path, result.header, config, terrain, generations)
+
+
+def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGeneration:
+    n = record.get("generation")
+    what = f"{where}: generation {n}"
+    population = config.ga.population
+    try:
+        stats = GenerationStats.from_dict(record["stats"])
+        genomes = _array(record, "genomes", np.float32, 2, what)
+        fitness = _array(record, "fitness", np.float64, 1, what)
+        measurements = record["measurements"]
+        if not isinstance(measurements, dict) or set(measurements) != set(MEASUREMENTS):
+            raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
+        for name, values in measurements.items():
+            if not isinstance(values, np.ndarray) or values.shape != (population,):
+                raise RunFileError(f"{what}: measurement {name} must have shape ({population},)")
+        outputs = record.get("outputs")
+        lengths = record.get("output_lengths")
+        if outputs is not None:
+            outputs = _array(record, "outputs", np.float32, 2, what)
+            lengths = _array(record, "output_lengths", np.int64, 1, what)
+            if lengths.shape != (population,) or outputs.shape[0] != lengths.sum():
+                raise RunFileError(f"{what}: outputs do not match their lengths")
+        if genomes.shape[0] != population or fitness.shape != (population,):
+            raise RunFileError(f"{what}: expected {population} genomes and fitness values")
+        return StoredGeneration(
+            stats,
+            genomes,
+            fitness,
+            measurements,
+            dict(record["rng_state"]),
+            dict(record["lifetime"]),
+            outputs,
+            lengths,
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunFileError(f"{what} is damaged ({exc!r})") from None
+
+
+def _array(record: dict, key: str, dtype: type, ndim: int, what: str) -> np.ndarray:
+    value = record[key]
+    if not isinstance(value, np.ndarray) or value.dtype != dtype or value.ndim != ndim:
+        raise RunFileError(f"{what}: {key} must be a {ndim}-D {np.dtype(dtype)} array")
+    return value
+
+
+def generation_record(generation: Generation) -> dict[str, Any]:
+    """The run file record of an evaluated generation."""
+    evaluation = generation.evaluation
+    record: dict[str, Any] = {
+        "generation": generation.stats.generation,
+        "stats": generation.stats.to_dict(),
+        "genomes": generation.genomes,
+        "fitness": generation.fitness,
+        "measurements": evaluation.measurements(),
+        "rng_state": generation.rng_state,
+        "lifetime": generation.lifetime_state,
+    }
+    if evaluation.outputs is not None and evaluation.output_lengths is not None:
+        lengths = evaluation.output_lengths
+        mask = np.arange(evaluation.outputs.shape[1])[None, :] < lengths[:, None]
+        record["outputs"] = evaluation.outputs[mask]
+        record["output_lengths"] = lengths.astype(np.int64)
+    return record
+
+
+class RunRecorder:
+    """A trainer callback that appends each generation to ``run.msgpack`` in ``folder``;
+    a new run writes the header first, a resumed one continues the file."""
+
+    def __init__(self, trainer: Trainer, folder: Path, resume: bool = False) -> None:
+        self.path = Path(folder) / RUN_FILE
+        if resume:
+            self._writer = RunWriter(self.path)
+        else:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            header = header_record(
+                trainer.config.to_dict(),
+                trainer.terrain.to_dict(),
+                datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            )
+            self._writer = RunWriter(self.path, header)
+
+    def __call__(self, trainer: Trainer, generation: Generation) -> None:
+        self._writer.append(generation_record(generation))
+
+    def close(self) -> None:
+        """Closes the file."""
+        self._writer.close()

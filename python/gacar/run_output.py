@@ -1,0 +1,66 @@
+"""What a training run leaves in its output folder.
+
+* ``run.msgpack``: the run file (config, terrain, every generation; see :mod:`gacar.run`),
+  written as the run goes by :class:`gacar.run.RunRecorder`;
+* ``summary.json``: the run at a glance (``generations``, ``first_completed_generation``,
+  ``final_lifetime``, ``min_finish_time``, ``best_fitness``, ``wall_seconds`` ...);
+* ``best_network.json``: the fittest network of the run (see :mod:`gacar.network_file`);
+* the charts of :mod:`gacar.charts`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from gacar.charts import draw_charts
+from gacar.network_file import save_network
+from gacar.trainer import Trainer
+
+
+def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
+    """The run at a glance."""
+    history = trainer.history
+    finishes = [s.min_finish_time for s in history if math.isfinite(s.min_finish_time)]
+    first = next((s.generation for s in history if s.finished > 0), None)
+    return {
+        "mode": trainer.config.mode,
+        "seed": trainer.config.seed,
+        "terrain_seed": trainer.config.terrain.seed,
+        "generations": len(history),
+        "first_completed_generation": first,
+        "final_lifetime": history[-1].lifetime if history else None,
+        "min_finish_time": min(finishes) if finishes else None,
+        "best_fitness": trainer.best_fitness if history else None,
+        "best_generation": trainer.best_generation if history else None,
+        "agent_steps": sum(s.agent_steps for s in history),
+        "wall_seconds": round(wall_seconds, 3),
+    }
+
+
+def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, Any]:
+    """Writes every file of a finished (or interrupted) run; returns the summary."""
+    folder.mkdir(parents=True, exist_ok=True)
+    summary = summarize(trainer, wall_seconds)
+    _write_json(folder / "summary.json", summary)
+    if trainer.best_genome is not None:
+        save_network(
+            folder / "best_network.json",
+            trainer.best_genome,
+            trainer.config.layers,
+            {
+                "run": str(folder),
+                "generation": trainer.best_generation,
+                "fitness": trainer.best_fitness,
+                "mode": trainer.config.mode,
+            },
+        )
+    if trainer.history:
+        draw_charts(trainer.history, folder, f"gacar {trainer.config.mode}")
+    return summary
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")

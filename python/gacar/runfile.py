@@ -1,0 +1,248 @@
+"""Run files: a MessagePack stream of one header record and one record per generation.
+
+The trainer appends a generation's record and flushes it as soon as the generation ends,
+so a killed run keeps every finished generation, and ``gacar train --resume`` continues
+it bit for bit. Arrays go in as MessagePack extension objects (type 1) holding their
+dtype, shape and raw little-endian bytes, never as lists of floats; only plain numeric
+dtypes are accepted back, and nothing in a file is ever executed.
+
+Header record: ``format`` (``"gacar-run"``), ``version``, ``gacar_version``, ``config``
+(:class:`~gacar.config.TrainConfig` as a dict), ``terrain`` (the terrain dict) and
+``created``. Generation record: ``generation``, ``stats``, ``genomes (P, G) float32``,
+``fitness (P,)``, ``measurements`` (name -> ``(P,)`` array), ``rng_state`` (the GA
+generator's state before it bred the next generation), ``lifetime`` (the schedule's
+state after the generation) and, when outputs are recorded, ``outputs`` (every step's
+throttle and steer of every car, concatenated, ``(sum of lengths, 2) float32``) with
+``output_lengths (P,)``.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import msgpack
+import numpy as np
+
+from gacar import __version__
+from gacar.errors import GacarError
+
+FORMAT = "gacar-run"
+VERSION = 1
+ARRAY_EXT = 1
+#: dtypes an array in a run file may have.
+DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|u1", "|b1"})
+#: Largest single record accepted (a generation of 75 cars is about 20 kB, 2 MB with
+#: outputs): larger declared sizes are refused before any memory is given to them.
+MAX_RECORD_BYTES = 512 * 1024 * 1024
+#: Longest string and largest list or map accepted in a record.
+MAX_TEXT = 1024 * 1024
+MAX_ITEMS = 1_000_000
+
+
+class RunFileError(GacarError):
+    """A file that is not a gacar run file, of a newer version, or damaged."""
+
+
+class RunFileWarning(UserWarning):
+    """A run file was cut short; the complete generations before the cut were loaded."""
+
+
+def encode_array(array: np.ndarray) -> msgpack.ExtType:
+    """An array as a MessagePack extension: (dtype, shape, bytes), little-endian."""
+    array = np.asarray(array)
+    dtype = array.dtype.newbyteorder("<") if array.dtype.byteorder == ">" else array.dtype
+    if dtype.str not in DTYPES:
+        raise ValueError(f"cannot store arrays of dtype {array.dtype} in a run file")
+    data = np.ascontiguousarray(array, dtype=dtype)
+    payload = msgpack.packb([dtype.str, list(data.shape), data.tobytes()])
+    return msgpack.ExtType(ARRAY_EXT, payload)
+
+
+def decode_array(code: int, payload: bytes) -> np.ndarray:
+    """The array an :func:`encode_array` extension holds; anything else is refused."""
+    if code != ARRAY_EXT:
+        raise RunFileError(f"unknown MessagePack extension type {code}")
+    try:
+        dtype, shape, raw = msgpack.unpackb(payload)
+    except (ValueError, TypeError, msgpack.UnpackException) as exc:
+        raise RunFileError(f"damaged array ({exc})") from None
+    if dtype not in DTYPES or not isinstance(raw, bytes) or not isinstance(shape, list):
+        raise RunFileError(f"array of unsupported dtype {dtype!r}")
+    if not all(isinstance(n, int) and n >= 0 for n in shape):
+        raise RunFileError(f"array with a bad shape {shape!r}")
+    expected = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+    if expected != len(raw):
+        raise RunFileError(f"array of shape {shape} and dtype {dtype} holds {len(raw)} bytes")
+    return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
+
+
+def _default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return encode_array(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__} in a run file")
+
+
+def pack(record: dict[str, Any]) -> bytes:
+    """One record as MessagePack bytes."""
+    return msgpack.packb(record, default=_default, use_bin_type=True)
+
+
+def header_record(config: dict[str, Any], terrain: dict[str, Any], created: str) -> dict:
+    """The first record of a run file."""
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "gacar_version": __version__,
+        "config": config,
+        "terrain": terrain,
+        "created": created,
+    }
+
+
+class RunWriter:
+    """Appends records to a run file, flushing each one so that a killed run keeps it."""
+
+    def __init__(self, path: str | Path, header: dict[str, Any] | None = None) -> None:
+        """Starts a new file with ``header``, or (``header=None``) continues an existing
+        one after its last complete record, dropping a torn tail."""
+        self.path = Path(path)
+        if header is None:
+            end = scan(self.path).end
+            self._file: IO[bytes] = open(self.path, "r+b")  # noqa: SIM115 - closed in close()
+            self._file.truncate(end)
+            self._file.seek(end)
+        else:
+            self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
+            self.append(header)
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Writes one record and flushes it to the operating system."""
+        self._file.write(pack(record))
+        self._file.flush()
+
+    def close(self) -> None:
+        """Closes the file."""
+        self._file.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class Scan:
+    """The records of a run file read so far: the header, the generation records, the
+    byte offset where the last complete record ends, and whether the file was cut."""
+
+    header: dict[str, Any]
+    records: list[dict[str, Any]] = field(default_factory=list)
+    end: int = 0
+    truncated: bool = False
+
+
+def scan(path: str | Path) -> Scan:
+    """Reads every complete record of a run file (see :func:`load_run` for the checks)."""
+    path = Path(path)
+    with open(path, "rb") as f:
+        return _scan_stream(f, str(path))
+
+
+def _records(stream: IO[bytes], where: str) -> Iterator[tuple[Any, int, bool]]:
+    """Yields (record, end offset, cut) until the stream ends or a record is torn."""
+    unpacker = msgpack.Unpacker(
+        stream,
+        ext_hook=decode_array,
+        raw=False,
+        strict_map_key=True,
+        max_buffer_size=MAX_RECORD_BYTES,
+        max_bin_len=MAX_RECORD_BYTES,
+        max_ext_len=MAX_RECORD_BYTES,
+        max_str_len=MAX_TEXT,
+        max_array_len=MAX_ITEMS,
+        max_map_len=MAX_ITEMS,
+        use_list=True,
+    )
+    end = 0
+    while True:
+        try:
+            record = unpacker.unpack()
+        except msgpack.OutOfData:
+            if end != _stream_size(stream):
+                yield None, end, True
+            return
+        except msgpack.BufferFull:
+            raise RunFileError(
+                f"{where}: a record declares more than {MAX_RECORD_BYTES} bytes"
+            ) from None
+        except RunFileError as exc:
+            raise RunFileError(f"{where}: {exc}") from None
+        except (ValueError, TypeError, msgpack.UnpackException) as exc:
+            raise RunFileError(f"{where}: damaged record ({exc})") from None
+        end = unpacker.tell()
+        yield record, end, False
+
+
+def _stream_size(stream: IO[bytes]) -> int:
+    position = stream.tell()
+    size = stream.seek(0, io.SEEK_END)
+    stream.seek(position)
+    return size
+
+
+def _scan_stream(stream: IO[bytes], where: str) -> Scan:
+    records = _records(stream, where)
+    first = next(records, None)
+    if first is None or first[2]:
+        raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
+    header, end, _ = first
+    check_header(header, where)
+    result = Scan(header, end=end)
+    for record, end, cut in records:
+        if cut:
+            result.truncated = True
+            break
+        if not isinstance(record, dict) or record.get("generation") != len(result.records):
+            raise RunFileError(
+                f"{where}: record {len(result.records) + 1} is not generation "
+                f"{len(result.records)}; the file is damaged"
+            )
+        result.records.append(record)
+        result.end = end
+    return result
+
+
+def check_header(header: Any, where: str) -> None:
+    """Refuses anything but a gacar run header of a version this gacar reads."""
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise RunFileError(f"{where}: not a gacar run file")
+    version = header.get("version")
+    if not isinstance(version, int) or version < 1:
+        raise RunFileError(f"{where}: bad run file version {version!r}")
+    if version > VERSION:
+        raise RunFileError(
+            f"{where}: run file version {version} is newer than this gacar reads "
+            f"({VERSION}); upgrade gacar"
+        )
+    for key in ("config", "terrain"):
+        if not isinstance(header.get(key), dict):
+            raise RunFileError(f"{where}: the header lacks its {key}")
+
+
+def warn_if_truncated(result: Scan, where: str) -> None:
+    """Warns that a cut file was only partly recovered."""
+    if result.truncated:
+        warnings.warn(
+            f"{where} was cut short (a killed run?): recovered {len(result.records)} "
+            "complete generations",
+            RunFileWarning,
+            stacklevel=3,
+        )

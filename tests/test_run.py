@@ -1,0 +1,195 @@
+"""Run files: writing as training goes, loading, resuming bit for bit, damaged files."""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import replace
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import gacar
+from gacar.cli import main
+from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
+from gacar.run import RunRecorder, load_run
+from gacar.runfile import RunFileError, RunFileWarning, encode_array, pack
+from gacar.trainer import Trainer, train
+
+SMALL = TrainConfig(
+    generations=8,
+    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
+    ga=GAConfig(population=16),
+    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
+)
+
+
+def _record(config: TrainConfig, folder) -> Trainer:
+    trainer = Trainer(config)
+    recorder = RunRecorder(trainer, folder)
+    trainer.run([recorder])
+    recorder.close()
+    return trainer
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("run")
+    trainer = _record(replace(SMALL, record_outputs=True), folder)
+    return folder, trainer
+
+
+def test_the_run_file_holds_every_generation(saved):
+    folder, trainer = saved
+    run = load_run(folder / "run.msgpack")
+    assert run.config == trainer.config
+    assert run.terrain == trainer.terrain
+    assert [g.stats for g in run.generations] == trainer.history
+    last = run.generations[-1]
+    assert last.genomes.dtype == np.float32 and last.genomes.shape == (16, 47)
+    assert set(last.measurements) == set(gacar.MEASUREMENTS)
+    assert run.generation("best").stats.max_fitness == max(s.max_fitness for s in trainer.history)
+
+
+def test_arrays_are_stored_as_binary_not_lists(saved):
+    folder, _ = saved
+    raw = (folder / "run.msgpack").read_bytes()
+    unpacker = msgpack.Unpacker(raw=False)
+    unpacker.feed(raw)
+    next(unpacker)  # header
+    record = next(unpacker)
+    assert isinstance(record["genomes"], msgpack.ExtType)
+    assert isinstance(record["measurements"]["distance"], msgpack.ExtType)
+
+
+def test_resuming_gives_the_uninterrupted_run(tmp_path):
+    whole = train(SMALL)
+    _record(replace(SMALL, generations=3), tmp_path)
+    resumed = Trainer.resume(load_run(tmp_path), generations=SMALL.generations)
+    resumed.run()
+    assert resumed.history == whole.history
+    np.testing.assert_array_equal(resumed.genomes, whole.genomes)
+
+
+def test_gacar_train_resume_continues_the_same_file(tmp_path, capsys):
+    base = ["train", "--quiet", "--population", "16", "--roads", "5", "--candidates", "100",
+            "--terrain-seed", "1"]  # fmt: skip
+    assert main([*base, "--generations", "6", "--out", str(tmp_path / "whole")]) == 0
+    assert main([*base, "--generations", "2", "--out", str(tmp_path / "cut")]) == 0
+    assert main(["train", "--quiet", "--resume", str(tmp_path / "cut"), "--generations", "6"]) == 0
+    whole, cut = load_run(tmp_path / "whole"), load_run(tmp_path / "cut")
+    assert len(cut.generations) == 6
+    for a, b in zip(whole.generations, cut.generations, strict=True):
+        assert a.stats.max_fitness == b.stats.max_fitness
+        np.testing.assert_array_equal(a.genomes, b.genomes)
+    assert main(["train", "--resume", str(tmp_path / "cut"), "--seed", "3"]) == 2
+    assert "drop --seed" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "cut")]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+
+
+def test_a_killed_run_keeps_its_complete_generations(saved, tmp_path):
+    folder, trainer = saved
+    raw = (folder / "run.msgpack").read_bytes()
+    (tmp_path / "run.msgpack").write_bytes(raw[: len(raw) - 100])
+    with pytest.warns(RunFileWarning, match="recovered 7 complete generations"):
+        run = load_run(tmp_path)
+    assert len(run.generations) == 7
+    # Resuming drops the torn tail and continues after generation 6.
+    resumed = Trainer.resume(run, generations=8)
+    recorder = RunRecorder(resumed, tmp_path, resume=True)
+    resumed.run([recorder])
+    recorder.close()
+    assert [g.stats for g in load_run(tmp_path).generations] == trainer.history
+
+
+def test_recorded_outputs_replay_the_stored_generation(saved):
+    folder, _ = saved
+    run = load_run(folder)
+    stored = run.generation("best")
+    sim = gacar.Simulator(run.terrain.track(), layers=run.config.layers)
+    replay = sim.drive(stored.padded_outputs(), stored.output_lengths)
+    rerun = sim.evaluate(stored.genomes, stored.stats.lifetime)
+    for name in gacar.MEASUREMENTS:
+        np.testing.assert_array_equal(getattr(replay, name), stored.measurements[name])
+        np.testing.assert_array_equal(getattr(rerun, name), stored.measurements[name])
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"", "empty or cut before its header"),
+        (b"hello, world", "not a gacar run file"),
+        (pack({"format": "gacar-run", "version": 99, "config": {}, "terrain": {}}), "newer"),
+        (pack({"format": "other"}), "not a gacar run file"),
+        (pickle.dumps({"format": "gacar-run"}), "not a gacar run file|damaged"),
+        (pack({"format": "gacar-run", "version": 1, "config": {}, "terrain": {}}), "bad header"),
+    ],
+)
+def test_foreign_and_newer_files_are_refused(tmp_path, content, message):
+    (tmp_path / "run.msgpack").write_bytes(content)
+    with pytest.raises(RunFileError, match=message):
+        load_run(tmp_path)
+
+
+def test_absurd_declared_sizes_are_refused_without_allocating(tmp_path, saved):
+    folder, _ = saved
+    header = (folder / "run.msgpack").read_bytes()
+    unpacker = msgpack.Unpacker(raw=False)
+    unpacker.feed(header)
+    next(unpacker)
+    head = header[: unpacker.tell()]
+    # A list claiming 4 billion items is refused at once.
+    (tmp_path / "run.msgpack").write_bytes(head + b"\xdd\xff\xff\xff\xff")
+    with pytest.raises(RunFileError, match="exceeds max_array_len"):
+        load_run(tmp_path)
+    # Bytes claiming 4 GiB with nothing behind them read as a cut file, allocating nothing.
+    (tmp_path / "run.msgpack").write_bytes(head + b"\xc6\xff\xff\xff\xff")
+    with pytest.warns(RunFileWarning, match="recovered 0 complete generations"):
+        assert load_run(tmp_path).generations == []
+
+
+def test_arrays_of_object_dtype_are_never_stored_or_loaded(tmp_path):
+    with pytest.raises(ValueError, match="dtype object"):
+        encode_array(np.array([{"x": 1}], dtype=object))
+    bad = msgpack.ExtType(1, msgpack.packb(["|O", [1], b"\x00" * 8]))
+    record = {"format": "gacar-run", "version": 1, "config": {"a": bad}, "terrain": {}}
+    (tmp_path / "run.msgpack").write_bytes(msgpack.packb(record))
+    with pytest.raises(RunFileError, match="unsupported dtype"):
+        load_run(tmp_path)
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.data())
+def test_truncations_and_byte_flips_give_a_run_or_one_clear_error(saved, tmp_path, data):
+    folder, _ = saved
+    raw = bytearray((folder / "run.msgpack").read_bytes())
+    raw = raw[: data.draw(st.integers(0, len(raw)))]
+    for _ in range(data.draw(st.integers(0, 4))):
+        if raw:
+            raw[data.draw(st.integers(0, len(raw) - 1))] ^= data.draw(st.integers(1, 255))
+    (tmp_path / "run.msgpack").write_bytes(bytes(raw))
+    try:
+        with _ignore_warnings():
+            run = load_run(tmp_path)
+    except RunFileError:
+        return
+    for g in run.generations:
+        assert g.genomes.shape == (16, 47)
+
+
+class _ignore_warnings:
+    def __enter__(self):
+        import warnings
+
+        self._ctx = warnings.catch_warnings()
+        self._ctx.__enter__()
+        warnings.simplefilter("ignore", RunFileWarning)
+
+    def __exit__(self, *exc):
+        self._ctx.__exit__(*exc)

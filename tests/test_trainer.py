@@ -1,0 +1,163 @@
+"""The training loop, its config, its output folder and ``gacar train`` / ``gacar plot``."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from itertools import pairwise
+
+import numpy as np
+import pytest
+
+from gacar.cli import main
+from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
+from gacar.network_file import load_network
+from gacar.run import load_run
+from gacar.trainer import Trainer, train
+
+SMALL = TrainConfig(
+    generations=6,
+    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
+    ga=GAConfig(population=20),
+    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
+)
+
+
+def test_a_run_is_fixed_by_its_seed_whatever_the_threads():
+    a = train(SMALL)
+    b = train(replace(SMALL, threads=1))
+    assert [s.max_fitness for s in a.history] == [s.max_fitness for s in b.history]
+    np.testing.assert_array_equal(a.genomes, b.genomes)
+    c = train(replace(SMALL, seed=1))
+    assert not np.array_equal(a.genomes, c.genomes)
+
+
+def test_the_best_fitness_never_falls_and_stats_are_consistent():
+    trainer = Trainer(replace(SMALL, generations=12))
+    generations = []
+    trainer.run([lambda t, g: generations.append(g)])
+    maxima = [s.max_fitness for s in trainer.history]
+    assert all(b >= a for a, b in pairwise(maxima))
+    for g in generations:
+        assert g.stats.max_fitness == g.fitness.max()
+        assert g.stats.mean_fitness == pytest.approx(g.fitness.mean())
+        assert g.stats.agent_steps == g.evaluation.agent_steps
+        assert np.all(g.evaluation.alive_time <= g.stats.lifetime)
+    assert trainer.best_fitness == max(maxima)
+
+
+def test_the_lifetime_grows_when_the_max_fitness_stalls():
+    # A fitness that is zero for every car never rises after generation 0.
+    config = replace(SMALL, generations=7, fitness="displacement=0")
+    trainer = train(config)
+    assert [s.lifetime for s in trainer.history] == [4.0, 4.0, 4.0, 6.0, 6.0, 8.0, 8.0]
+
+
+def test_efficiency_mode_uses_the_mid_track_finish():
+    trainer = Trainer(replace(SMALL, mode="efficiency"))
+    assert trainer.simulator.track.finish is not None
+    assert Trainer(SMALL).simulator.track.finish is None
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"mode": "fast"}, "mode must be one of consistency, efficiency"),
+        ({"generations": 0}, "generations must be a whole number >= 1"),
+        ({"seed": -1}, "seed must be"),
+        ({"threads": 0}, "threads must be"),
+        ({"layers": (6,)}, "layers must be"),
+        ({"fitness": "speed=1"}, "speed"),
+    ],
+)
+def test_bad_configs_are_refused(changes, message):
+    with pytest.raises(ValueError, match=message):
+        replace(SMALL, **changes)
+
+
+def test_bad_lifetime_settings_are_refused():
+    with pytest.raises(ValueError, match="initial"):
+        LifetimeSettings(initial=0.0)
+
+
+def test_config_round_trips_through_a_dict():
+    config = replace(SMALL, fitness="checkpoint_score=1,crash=-3", threads=2)
+    data = json.loads(json.dumps(config.to_dict()))
+    assert TrainConfig.from_dict(data) == config
+    with pytest.raises(ValueError, match="unknown keys: colour"):
+        TrainConfig.from_dict({**data, "colour": "red"})
+    with pytest.raises(ValueError, match="lacks 'ga'"):
+        TrainConfig.from_dict({k: v for k, v in data.items() if k != "ga"})
+
+
+def _train_args(tmp_path, *extra):
+    return [
+        "train", "--quiet", "--generations", "4", "--population", "12", "--roads", "5",
+        "--candidates", "100", "--terrain-seed", "1", "--out", str(tmp_path), *extra,
+    ]  # fmt: skip
+
+
+def test_gacar_train_writes_the_run_folder(tmp_path, capsys):
+    assert main(_train_args(tmp_path)) == 0
+    assert "4 generations in" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("generations", "first_completed_generation", "final_lifetime",
+                "min_finish_time", "wall_seconds"):  # fmt: skip
+        assert key in summary
+    assert summary["generations"] == 4
+    run = load_run(tmp_path)
+    assert len(run.generations) == 4
+    assert run.generations[-1].stats.max_fitness == summary["best_fitness"]
+    network = load_network(tmp_path / "best_network.json")
+    assert network.layers == (6, 5, 2)
+    assert network.meta["fitness"] == summary["best_fitness"]
+    for chart in ("fitness.png", "lifetime.png"):
+        assert (tmp_path / chart).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_saved_best_network_is_the_best_genome(tmp_path):
+    assert main(_train_args(tmp_path)) == 0
+    trainer = train(load_run(tmp_path).config)
+    network = load_network(tmp_path / "best_network.json")
+    np.testing.assert_array_equal(network.genome, trainer.best_genome)
+
+
+def test_gacar_plot_redraws_the_charts(tmp_path, capsys):
+    assert main(_train_args(tmp_path / "run")) == 0
+    assert main(["plot", str(tmp_path / "run"), "--out", str(tmp_path / "charts")]) == 0
+    assert (tmp_path / "charts" / "fitness.png").exists()
+    assert main(["plot", str(tmp_path / "nothing")]) == 2
+    assert "no such run file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--mode", "fast"], "invalid choice: 'fast'"),
+        (["--generations", "many"], "invalid int value"),
+        (["--population", "0"], "population must be"),
+        (["--straight", "2"], "straight_ratio"),
+        (["--wings"], "unrecognized arguments: --wings"),
+    ],
+)
+def test_gacar_train_errors_are_one_line(tmp_path, capsys, args, message):
+    try:
+        code = main(_train_args(tmp_path, *args))
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+
+
+def test_summary_marks_runs_without_finishers(tmp_path):
+    main(_train_args(tmp_path, "--generations", "1"))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    if summary["first_completed_generation"] is None:
+        assert summary["min_finish_time"] is None
+    else:
+        assert math.isfinite(summary["min_finish_time"])
