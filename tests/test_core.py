@@ -20,7 +20,7 @@ def constant_driver(throttle: float, steer: float) -> np.ndarray:
 
 def assert_same(a: gacar.Evaluation, b: gacar.Evaluation) -> None:
     """Bit-for-bit equality of every per-car array (NaN equal to NaN)."""
-    for name in (*gacar.MEASUREMENTS, "steps", "poses", "outputs"):
+    for name in (*gacar.MEASUREMENTS, "steps", "poses", "rays", "outputs"):
         x, y = getattr(a, name), getattr(b, name)
         if x is None or y is None:
             assert x is None and y is None, name
@@ -126,7 +126,7 @@ def test_lifetime_rounds_to_whole_steps():
 def test_repeats_and_thread_counts_give_the_same_bits():
     sim = gacar.Simulator(elbow())
     genomes = random_genomes(150, seed=3)
-    record = gacar.Record(poses_every=7, outputs=True)
+    record = gacar.Record(poses_every=7, outputs=True, rays=True)
     first = sim.evaluate(genomes, 12.0, threads=1, record=record)
     for threads in (1, 2, 3, None):
         assert_same(first, sim.evaluate(genomes, 12.0, threads=threads, record=record))
@@ -148,11 +148,29 @@ def test_a_car_alone_equals_the_same_car_among_a_thousand():
 
 def test_drive_reproduces_evaluate_bit_for_bit():
     sim = gacar.Simulator(elbow())
-    record = gacar.Record(poses_every=1, outputs=True)
+    record = gacar.Record(poses_every=1, outputs=True, rays=True)
     run = sim.evaluate(random_genomes(60, seed=8), 15.0, record=record)
     np.testing.assert_array_equal(run.output_lengths, run.steps)
     replay = sim.drive(run.outputs, run.output_lengths, record=record)
     assert_same(run, replay)
+
+
+def test_recorded_rays_are_what_the_car_saw_at_each_pose():
+    track = corridor(half_width=6.0)
+    run = gacar.Simulator(track).evaluate(
+        constant_driver(0.99, 0.0)[None], 3.0, record=gacar.Record(poses_every=25, rays=True)
+    )
+    assert run.rays.shape == (1, run.poses.shape[1], 5)
+    # Driving straight down the middle: 6 m to each side rail all along.
+    np.testing.assert_allclose(run.rays[0, :, [0, 4]], 6.0, atol=1e-4)
+    batch = gacar.BatchSim(track, 1)
+    for pose, rays in zip(run.poses[0], run.rays[0], strict=True):
+        batch._world.reset(starts=pose[None].astype(np.float64), indices=[0])
+        np.testing.assert_array_equal(batch.ray_lengths()[0], rays)
+    with pytest.raises(ValueError, match="rays are recorded with the poses"):
+        gacar.Simulator(track).evaluate(
+            constant_driver(0, 0)[None], 1.0, record=gacar.Record(rays=True)
+        )
 
 
 def test_recorded_poses_start_at_the_start_and_follow_the_stride():

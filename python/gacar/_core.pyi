@@ -95,6 +95,7 @@ class Simulator:
         threads: int | None = None,
         pose_every: int | None = None,
         outputs: bool = False,
+        rays: bool = False,
     ) -> dict[str, Any]: ...
     def drive(
         self,
@@ -103,6 +104,7 @@ class Simulator:
         threads: int | None = None,
         pose_every: int | None = None,
         record_outputs: bool = False,
+        rays: bool = False,
     ) -> dict[str, Any]: ...
 
 class BatchWorld:

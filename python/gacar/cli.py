@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from gacar.errors import GacarError
 
 #: Sub-command modules, in the order ``gacar --help`` lists them.
-COMMANDS = ("train", "terrain", "plot")
+COMMANDS = ("train", "terrain", "plot", "replay", "test", "formats")
 
 
 class _Parser(argparse.ArgumentParser):

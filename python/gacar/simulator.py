@@ -41,20 +41,23 @@ class Record:
     """What to keep of each car's run besides its measurements.
 
     ``poses_every``: keep ``(x, y, heading)`` at the start, every this many steps and at
-    the end. ``outputs``: keep every step's ``(throttle, steer)``, from which
+    the end. ``rays``: with each pose, keep the sensor ray lengths (m) seen from it.
+    ``outputs``: keep every step's ``(throttle, steer)``, from which
     :meth:`Simulator.drive` replays the run.
     """
 
     poses_every: int | None = None
     outputs: bool = False
+    rays: bool = False
 
 
 @dataclass(frozen=True)
 class Evaluation:
     """Per-car results of one generation, each array of length P (cars in genome order).
 
-    ``poses (P, L, 3)`` / ``pose_lengths (P,)`` and ``outputs (P, T, 2)`` /
-    ``output_lengths (P,)`` are present when recorded; rows are NaN past their length.
+    ``poses (P, L, 3)`` / ``pose_lengths (P,)``, ``rays (P, L, rays)`` (lengths as the
+    poses') and ``outputs (P, T, 2)`` / ``output_lengths (P,)`` are present when recorded;
+    rows are NaN past their length.
     ``agent_steps`` counts the steps actually simulated (stopped cars excluded).
     """
 
@@ -71,6 +74,7 @@ class Evaluation:
     agent_steps: int
     poses: np.ndarray | None = None
     pose_lengths: np.ndarray | None = None
+    rays: np.ndarray | None = None
     outputs: np.ndarray | None = None
     output_lengths: np.ndarray | None = None
 
@@ -138,7 +142,9 @@ class Simulator:
     ) -> Evaluation:
         """Drives every genome (float32 ``(P, G)``) for at most ``max_time`` seconds."""
         record = record or Record()
-        result = self._core.evaluate(genomes, max_time, threads, record.poses_every, record.outputs)
+        result = self._core.evaluate(
+            genomes, max_time, threads, record.poses_every, record.outputs, record.rays
+        )
         return Evaluation.from_core(result)
 
     def drive(
@@ -153,5 +159,7 @@ class Simulator:
         :meth:`evaluate` recorded, it reproduces that evaluation bit for bit."""
         record = record or Record()
         lengths = [int(n) for n in np.asarray(lengths).reshape(-1)]
-        result = self._core.drive(outputs, lengths, threads, record.poses_every, record.outputs)
+        result = self._core.drive(
+            outputs, lengths, threads, record.poses_every, record.outputs, record.rays
+        )
         return Evaluation.from_core(result)

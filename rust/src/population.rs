@@ -19,6 +19,8 @@ pub struct Recording {
     pub pose_every: Option<u32>,
     /// Keep every step's (throttle, steer).
     pub outputs: bool,
+    /// With the poses, keep the sensor ray lengths (m) seen from each.
+    pub rays: bool,
 }
 
 /// One car's run.
@@ -30,6 +32,8 @@ pub struct CarRun {
     pub poses: Vec<f32>,
     /// Recorded outputs, flattened `(throttle, steer)` pairs (empty unless asked for).
     pub outputs: Vec<f32>,
+    /// Ray lengths at each recorded pose, flattened (empty unless asked for).
+    pub rays: Vec<f32>,
 }
 
 /// How the cars of a shard choose their actions.
@@ -195,6 +199,11 @@ impl Simulation {
                 "pose_every must be a whole number of steps >= 1",
             ));
         }
+        if recording.rays && recording.pose_every.is_none() {
+            return Err(InputError::new(
+                "rays are recorded with the poses: set pose_every",
+            ));
+        }
         let shards: Vec<(usize, &[u32])> = limits
             .chunks(SHARD_CARS)
             .enumerate()
@@ -241,11 +250,12 @@ impl Simulation {
                 measurement: fleet.measurement(0),
                 poses: Vec::new(),
                 outputs: Vec::new(),
+                rays: Vec::new(),
             })
             .collect();
         if recording.pose_every.is_some() {
             for (i, run) in runs.iter_mut().enumerate() {
-                push_pose(&mut run.poses, fleet.pose(i));
+                record_pose(run, &fleet, i, recording.rays);
             }
         }
         let n_in = fleet.inputs();
@@ -290,7 +300,7 @@ impl Simulation {
                 for &i in &running {
                     let done = fleet.status(i) != Status::Running;
                     if done || step % every as usize == 0 {
-                        push_pose(&mut runs[i].poses, fleet.pose(i));
+                        record_pose(&mut runs[i], &fleet, i, recording.rays);
                     }
                 }
             }
@@ -302,8 +312,15 @@ impl Simulation {
     }
 }
 
-fn push_pose(poses: &mut Vec<f32>, pose: Pose) {
-    poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
+/// Appends car `i`'s pose (and, with `rays`, its ray lengths) to its run.
+fn record_pose(run: &mut CarRun, fleet: &Fleet, i: usize, rays: bool) {
+    let pose = fleet.pose(i);
+    run.poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
+    if rays {
+        let at = run.rays.len();
+        run.rays.resize(at + fleet.inputs() - 1, 0.0);
+        fleet.ray_lengths(i, &mut run.rays[at..]);
+    }
 }
 
 #[cfg(test)]
@@ -335,6 +352,7 @@ mod tests {
                 x.measurement.same_bits(&y.measurement)
                     && x.poses == y.poses
                     && x.outputs == y.outputs
+                    && x.rays == y.rays
             })
     }
 
@@ -345,6 +363,7 @@ mod tests {
         let rec = Recording {
             pose_every: Some(5),
             outputs: true,
+            rays: true,
         };
         let one = sim.evaluate(&pop, 500, Some(1), rec).unwrap();
         let three = sim.evaluate(&pop, 500, Some(3), rec).unwrap();
@@ -358,6 +377,7 @@ mod tests {
         let rec = Recording {
             pose_every: Some(1),
             outputs: true,
+            rays: false,
         };
         let runs = sim.evaluate(&pop, 400, None, rec).unwrap();
         let steps = runs.iter().map(|r| r.outputs.len() / 2).max().unwrap();

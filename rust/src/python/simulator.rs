@@ -26,7 +26,7 @@ pub fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
     }
 }
 
-fn recording(pose_every: Option<i64>, outputs: bool) -> PyResult<Recording> {
+fn recording(pose_every: Option<i64>, outputs: bool, rays: bool) -> PyResult<Recording> {
     let pose_every = match pose_every {
         None => None,
         Some(k) if k >= 1 && k <= u32::MAX as i64 => Some(k as u32),
@@ -39,6 +39,7 @@ fn recording(pose_every: Option<i64>, outputs: bool) -> PyResult<Recording> {
     Ok(Recording {
         pose_every,
         outputs,
+        rays,
     })
 }
 
@@ -117,7 +118,8 @@ impl PySimulator {
 
     /// Runs a generation: `genomes` float32 `(P, G)`, each car for at most `max_time`
     /// seconds. Returns a dict of per-car arrays (see `gacar.Evaluation`).
-    #[pyo3(signature = (genomes, max_time=15.0, threads=None, pose_every=None, outputs=false))]
+    #[pyo3(signature = (genomes, max_time=15.0, threads=None, pose_every=None, outputs=false, rays=false))]
+    #[allow(clippy::too_many_arguments)]
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
@@ -126,6 +128,7 @@ impl PySimulator {
         threads: Option<i64>,
         pose_every: Option<i64>,
         outputs: bool,
+        rays: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let view = float32_view("genomes", genomes, 2)?;
         let g = self.sim.network().genome_size();
@@ -138,17 +141,18 @@ impl PySimulator {
         }
         let steps = steps_in(max_time).map_err(value_error)?;
         let threads = thread_count(threads)?;
-        let rec = recording(pose_every, outputs)?;
+        let rec = recording(pose_every, outputs, rays)?;
         let data = view.as_slice()?;
         let runs = py
             .detach(|| self.sim.evaluate(data, steps, threads, rec))
             .map_err(value_error)?;
-        result(py, &runs, rec)
+        result(py, &runs, rec, self.sim.sensors().angles.len())
     }
 
     /// Re-drives cars from recorded outputs, float32 `(P, T, 2)`, car `i` using its first
     /// `lengths[i]` steps: the paper's replay, bit for bit the recorded run.
-    #[pyo3(signature = (outputs, lengths, threads=None, pose_every=None, record_outputs=false))]
+    #[pyo3(signature = (outputs, lengths, threads=None, pose_every=None, record_outputs=false, rays=false))]
+    #[allow(clippy::too_many_arguments)]
     fn drive<'py>(
         &self,
         py: Python<'py>,
@@ -157,6 +161,7 @@ impl PySimulator {
         threads: Option<i64>,
         pose_every: Option<i64>,
         record_outputs: bool,
+        rays: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let view = float32_view("outputs", outputs, 3)?;
         let shape = view.shape().to_vec();
@@ -174,16 +179,22 @@ impl PySimulator {
             })
             .collect::<PyResult<_>>()?;
         let threads = thread_count(threads)?;
-        let rec = recording(pose_every, record_outputs)?;
+        let rec = recording(pose_every, record_outputs, rays)?;
         let data = view.as_slice()?;
         let runs = py
             .detach(|| self.sim.drive(data, shape[1], &lengths, threads, rec))
             .map_err(value_error)?;
-        result(py, &runs, rec)
+        result(py, &runs, rec, self.sim.sensors().angles.len())
     }
 }
 
-fn result<'py>(py: Python<'py>, runs: &[CarRun], rec: Recording) -> PyResult<Bound<'py, PyDict>> {
+/// The per-car results as a dict; `n_rays` is the number of sensor rays.
+fn result<'py>(
+    py: Python<'py>,
+    runs: &[CarRun],
+    rec: Recording,
+    n_rays: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let measurements: Vec<_> = runs.iter().map(|r| r.measurement).collect();
     let d = measurements_dict(py, &measurements)?;
     if rec.pose_every.is_some() {
@@ -191,6 +202,11 @@ fn result<'py>(py: Python<'py>, runs: &[CarRun], rec: Recording) -> PyResult<Bou
         let (poses, lengths) = padded(py, &rows, 3)?;
         d.set_item("poses", poses)?;
         d.set_item("pose_lengths", lengths)?;
+    }
+    if rec.rays {
+        let rows: Vec<&[f32]> = runs.iter().map(|r| r.rays.as_slice()).collect();
+        let (rays, _) = padded(py, &rows, n_rays)?;
+        d.set_item("rays", rays)?;
     }
     if rec.outputs {
         let rows: Vec<&[f32]> = runs.iter().map(|r| r.outputs.as_slice()).collect();

@@ -1,0 +1,77 @@
+"""``gacar replay RUN --generation N|best``: re-simulate a stored generation, check it
+against the run file bit for bit, and write the HTML viewer."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from gacar.replay import replay_generation, viewer_data
+from gacar.run import load_run
+
+
+def _generation(text: str) -> int | str:
+    if text == "best":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a generation number or 'best', got {text!r}"
+        ) from None
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``replay`` sub-command."""
+    parser = subparsers.add_parser(
+        "replay",
+        help="re-simulate a stored generation, verify it, and write the HTML viewer",
+        description=(
+            "Re-simulate one generation of a run from its stored genomes (and from its "
+            "stored outputs when the run recorded them), check that every measurement "
+            "equals the run file bit for bit, and write a self-contained HTML viewer."
+        ),
+    )
+    parser.add_argument("run_path", type=Path, metavar="RUN", help="a run folder or run.msgpack")
+    parser.add_argument(
+        "--generation",
+        type=_generation,
+        default="best",
+        help="generation number or 'best' (default: best)",
+    )
+    parser.add_argument(
+        "--html",
+        type=Path,
+        metavar="FILE",
+        help="viewer file (default: RUN/replay-<generation>.html)",
+    )
+    parser.add_argument(
+        "--pose-every",
+        type=int,
+        default=5,
+        metavar="STEPS",
+        help="keep a pose every this many steps for the viewer (default: 5)",
+    )
+    parser.set_defaults(run=_run)  # fmt: skip
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.pose_every < 1:
+        raise ValueError(f"--pose-every must be >= 1, got {args.pose_every}")
+    run = load_run(args.run_path)
+    replay = replay_generation(run, args.generation, args.pose_every)
+    n = replay.stored.stats.generation
+    how = (
+        "from the genomes and from the stored outputs"
+        if replay.from_outputs
+        else "from the genomes"
+    )
+    print(f"generation {n}: {len(replay.evaluation)} cars re-simulated {how}; "
+          "every measurement equals the run file bit for bit")  # fmt: skip
+    html = args.html or run.path.parent / f"replay-{n}.html"
+    from gacar.viewer import write_viewer
+
+    write_viewer(html, viewer_data(replay))
+    print(f"viewer: {html}")
+    return 0

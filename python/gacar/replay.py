@@ -1,0 +1,122 @@
+"""Replaying a stored generation, checked against what the run file recorded.
+
+The core is deterministic, so re-simulating a generation's stored genomes with the
+lifetime it had must give the stored measurements bit for bit; a run that recorded its
+outputs can also be re-driven from them without networks (the paper's replay), which
+must follow the same trajectory. Anything else is an error, never a warning: it means
+the file, the build or the platform changed the physics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gacar import STEPS_PER_SECOND
+from gacar.errors import GacarError
+from gacar.geometry import road_outlines
+from gacar.run import Run, StoredGeneration
+from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
+
+
+class ReplayMismatch(GacarError):
+    """A re-simulation differs from the run file."""
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A re-simulated generation: what was stored, and the recorded trajectories."""
+
+    run: Run
+    stored: StoredGeneration
+    simulator: Simulator
+    evaluation: Evaluation
+    from_outputs: bool
+    pose_every: int
+
+
+def replay_generation(run: Run, which: int | str, pose_every: int = 5) -> Replay:
+    """Re-simulates generation ``which`` (an index or ``"best"``) recording poses and rays
+    every ``pose_every`` steps; raises :class:`ReplayMismatch` unless it reproduces the
+    stored measurements exactly (and, with stored outputs, the same trajectories)."""
+    stored = run.generation(which)
+    simulator = Simulator(
+        run.terrain.track(mid_finish=run.config.mid_finish), layers=run.config.layers
+    )
+    record = Record(poses_every=pose_every, rays=True)
+    evaluation = simulator.evaluate(stored.genomes, stored.stats.lifetime, record=record)
+    _check(stored.measurements, evaluation, "re-simulating the stored genomes")
+    from_outputs = stored.outputs is not None
+    if from_outputs:
+        driven = simulator.drive(stored.padded_outputs(), stored.output_lengths, record=record)
+        _check(stored.measurements, driven, "driving the stored outputs")
+        if not np.array_equal(driven.poses, evaluation.poses, equal_nan=True):
+            raise ReplayMismatch(
+                f"generation {stored.stats.generation}: driving the stored outputs gives "
+                "other trajectories than the networks"
+            )
+    return Replay(run, stored, simulator, evaluation, from_outputs, pose_every)
+
+
+def _check(expected: dict[str, np.ndarray], got: Evaluation, how: str) -> None:
+    for name in MEASUREMENTS:
+        a, b = expected[name], getattr(got, name)
+        same = a == b
+        if a.dtype.kind == "f":
+            same |= np.isnan(a) & np.isnan(b)
+        if a.dtype != b.dtype or not same.all():
+            raise ReplayMismatch(
+                f"{how} does not reproduce the run file: {name} differs for cars "
+                f"{np.flatnonzero(~same)[:10].tolist()}"
+            )
+
+
+def viewer_data(replay: Replay) -> dict[str, Any]:
+    """The data the HTML viewer shows (schema in :mod:`gacar.viewer`)."""
+    run, stored, ev = replay.run, replay.stored, replay.evaluation
+    geometry = run.terrain.geometry()
+    finish = geometry.finish if run.config.mid_finish else None
+    cars = []
+    for i in range(len(ev)):
+        n = int(ev.pose_lengths[i])
+        finish_time = float(ev.finish_time[i])
+        cars.append(
+            {
+                "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
+                "rays": ev.rays[i, :n].astype(float).round(2).tolist(),
+                "fitness": float(stored.fitness[i]),
+                "checkpoint_score": float(ev.checkpoint_score[i]),
+                "crashed": bool(ev.crashed[i]),
+                "finished": bool(np.isfinite(finish_time)),
+                "finish_time": finish_time if np.isfinite(finish_time) else None,
+                "alive_time": float(ev.alive_time[i]),
+            }
+        )
+    history = [g.stats for g in run.generations]
+    sensors, car = replay.simulator.sensors, replay.simulator.car
+    return {
+        "title": f"gacar {run.config.mode} run, generation {stored.stats.generation}",
+        "generation": stored.stats.generation,
+        "dt": 1.0 / STEPS_PER_SECOND,
+        "pose_every": replay.pose_every,
+        "terrain": {
+            "bounds": list(run.terrain.bounds),
+            "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(run.terrain)],
+            "rails": geometry.rails.round(3).tolist(),
+            "checkpoints": geometry.checkpoints.round(3).tolist(),
+            "scores": geometry.scores.tolist(),
+            "start": list(geometry.start),
+            "finish": finish,
+        },
+        "sensor_angles": [float(a) for a in sensors.angles],
+        "sensor_range": float(sensors.range),
+        "car_size": [float(car.length), float(car.width)],
+        "cars": cars,
+        "chart": {
+            "generations": [s.generation for s in history],
+            "max_fitness": [s.max_fitness for s in history],
+            "mean_fitness": [s.mean_fitness for s in history],
+        },
+    }

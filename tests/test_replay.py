@@ -1,0 +1,84 @@
+"""Replaying stored generations: bit-for-bit checks and the viewer's data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gacar.cli import main
+from gacar.replay import ReplayMismatch, replay_generation, viewer_data
+from gacar.run import load_run
+from gacar.runfile import RunWriter, scan
+
+TRAIN = ["train", "--quiet", "--generations", "6", "--population", "12", "--roads", "5",
+         "--candidates", "100", "--terrain-seed", "1"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("replay")
+    assert main([*TRAIN, "--record-outputs", "--out", str(folder)]) == 0
+    return folder
+
+
+def test_a_stored_generation_replays_exactly(run_folder):
+    run = load_run(run_folder)
+    for which in (0, 5, "best"):
+        replay = replay_generation(run, which, pose_every=3)
+        assert replay.from_outputs
+        stored = replay.stored
+        np.testing.assert_array_equal(replay.evaluation.checkpoint_score,
+                                      stored.measurements["checkpoint_score"])  # fmt: skip
+
+
+def _tampered(run_folder, tmp_path, edit) -> None:
+    result = scan(run_folder / "run.msgpack")
+    with RunWriter(tmp_path / "run.msgpack", result.header) as writer:
+        for record in result.records:
+            writer.append(edit(record) if record["generation"] == 2 else record)
+
+
+def test_a_changed_measurement_is_an_error(run_folder, tmp_path):
+    def edit(record):
+        record["measurements"]["distance"][3] += 1e-9
+        return record
+
+    _tampered(run_folder, tmp_path, edit)
+    with pytest.raises(ReplayMismatch, match=r"distance differs for cars \[3\]"):
+        replay_generation(load_run(tmp_path), 2)
+
+
+def test_changed_outputs_are_an_error(run_folder, tmp_path):
+    def edit(record):
+        # Reverse the throttle of the car that drove furthest, from its 5th step on.
+        car = int(np.argmax(record["measurements"]["distance"]))
+        start = int(record["output_lengths"][:car].sum())
+        length = int(record["output_lengths"][car])
+        record["outputs"][start + 5 : start + length, 0] *= -1.0
+        return record
+
+    _tampered(run_folder, tmp_path, edit)
+    with pytest.raises(ReplayMismatch, match="driving the stored outputs"):
+        replay_generation(load_run(tmp_path), 2)
+
+
+def test_viewer_data_follows_the_replay(run_folder):
+    run = load_run(run_folder)
+    replay = replay_generation(run, "best", pose_every=4)
+    data = viewer_data(replay)
+    assert data["generation"] == replay.stored.stats.generation
+    assert len(data["cars"]) == 12
+    for car, n in zip(data["cars"], replay.evaluation.pose_lengths, strict=True):
+        assert len(car["poses"]) == len(car["rays"]) == n
+        assert len(car["rays"][0]) == len(data["sensor_angles"]) == 5
+    assert data["chart"]["generations"] == list(range(6))
+    assert data["terrain"]["finish"] is None
+    assert len(data["terrain"]["roads"]) == 5
+
+
+def test_gacar_replay_errors_are_one_line(run_folder, capsys):
+    assert main(["replay", str(run_folder), "--generation", "99"]) == 2
+    assert "generation must be 0 to 5 or 'best'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["replay", str(run_folder), "--generation", "first"])
+    assert "expected a generation number or 'best'" in capsys.readouterr().err
