@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from gacar import genome_size
+from gacar.documents import check_format
 from gacar.errors import GacarError
 
 FORMAT = "gacar-network"
@@ -87,15 +88,14 @@ def load_network(path: str | Path) -> Network:
 
 def network_from_dict(document: Any, where: str = "network") -> Network:
     """Checks and converts a decoded network document."""
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise NetworkFileError(f"{where}: not a gacar network file (format is not {FORMAT!r})")
-    version = document.get("version")
-    if not isinstance(version, int) or version < 1:
-        raise NetworkFileError(f"{where}: bad version {version!r}")
-    if version > VERSION:
-        raise NetworkFileError(
-            f"{where}: version {version} is newer than this gacar reads ({VERSION}); upgrade gacar"
-        )
+    check_format(
+        document,
+        fmt=FORMAT,
+        version=VERSION,
+        error=NetworkFileError,
+        where=where,
+        what="network file",
+    )
     layers = document.get("layers")
     if (
         not isinstance(layers, list)

@@ -29,6 +29,7 @@ import msgpack
 import numpy as np
 
 from gacar import __version__
+from gacar.documents import check_format
 from gacar.errors import GacarError
 
 FORMAT = "gacar-run"
@@ -222,16 +223,9 @@ def _scan_stream(stream: IO[bytes], where: str) -> Scan:
 
 def check_header(header: Any, where: str) -> None:
     """Refuses anything but a gacar run header of a version this gacar reads."""
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise RunFileError(f"{where}: not a gacar run file")
-    version = header.get("version")
-    if not isinstance(version, int) or version < 1:
-        raise RunFileError(f"{where}: bad run file version {version!r}")
-    if version > VERSION:
-        raise RunFileError(
-            f"{where}: run file version {version} is newer than this gacar reads "
-            f"({VERSION}); upgrade gacar"
-        )
+    check_format(
+        header, fmt=FORMAT, version=VERSION, error=RunFileError, where=where, what="run file"
+    )
     for key in ("config", "terrain"):
         if not isinstance(header.get(key), dict):
             raise RunFileError(f"{where}: the header lacks its {key}")

@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from gacar.documents import check_format
 from gacar.geometry import TrackGeometry, track_geometry
 
 if TYPE_CHECKING:
@@ -230,10 +231,14 @@ class Terrain:
     def from_dict(cls, data: object) -> Terrain:
         """Rebuild a terrain written by :meth:`to_dict`; ``ValueError`` on malformed input."""
         root = _mapping(data, "terrain")
-        if root.get("format") != DICT_FORMAT:
-            raise ValueError(f"not a terrain: format must be {DICT_FORMAT!r}")
-        if root.get("version") != DICT_VERSION:
-            raise ValueError(f"unsupported terrain version {root.get('version')!r}")
+        check_format(
+            root,
+            fmt=DICT_FORMAT,
+            version=DICT_VERSION,
+            error=ValueError,
+            where="terrain",
+            what="terrain",
+        )
         tiles_data = _value(root, "tiles", list, "a list")
         tiles = tuple(_tile_from_dict(item, i) for i, item in enumerate(tiles_data))
         stats = _mapping(root.get("stats"), "stats")
