@@ -255,3 +255,18 @@ def test_bigger_networks_run():
     sim = gacar.Simulator(elbow(), layers=layers)
     result = sim.evaluate(random_genomes(10, layers=layers), 3.0)
     assert len(result) == 10
+
+
+def test_tracks_and_settings_pickle_and_copy_exactly():
+    import copy
+    import pickle
+
+    track = corridor(finish=4)
+    again = pickle.loads(pickle.dumps(track))
+    for name in ("rails", "checkpoints", "scores", "start"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(track, name))
+    assert again.finish == 4
+    car = gacar.CarConfig(top_speed=31.7, wheelbase=2.9)
+    assert pickle.loads(pickle.dumps(car)) == car and copy.deepcopy(car) == car
+    sensors = gacar.SensorConfig(angles=[-0.3, 0.3], range=17.5)
+    assert copy.deepcopy(sensors) == sensors

@@ -14,7 +14,11 @@ from gacar._core import (
     genome_size,
 )
 from gacar.batch import BatchSim
+from gacar.envs.registration import register_envs
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
+
+# Registers gacar/Track-v0 with Gymnasium when it is installed (pip install "gacar[gym]").
+register_envs()
 
 __all__ = [
     "MEASUREMENTS",

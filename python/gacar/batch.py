@@ -14,6 +14,15 @@ import numpy as np
 from gacar import _core
 
 
+def jittered_starts(
+    start: np.ndarray, noise: np.ndarray, rng: np.random.Generator, count: int
+) -> np.ndarray:
+    """``count`` poses around ``start = (x, y, heading)``: normal noise of standard
+    deviation ``noise[0]`` metres on x and y and ``noise[1]`` radians on the heading."""
+    sigma = np.array([noise[0], noise[0], noise[1]], dtype=np.float64)
+    return np.asarray(start, dtype=np.float64) + rng.normal(size=(count, 3)) * sigma
+
+
 class BatchSim:
     """``n`` cars on ``track``, driven one step of 1/50 s at a time.
 
@@ -53,17 +62,20 @@ class BatchSim:
         """The track."""
         return self._track
 
-    def reset(self, seed: int | None = None, indices: Sequence[int] | None = None) -> np.ndarray:
-        """Puts all cars (or those in ``indices``) back at the start; returns the
-        observations of all cars, float32 ``(n, inputs)``. A seed reseeds the start noise."""
+    def reset(
+        self,
+        seed: int | None = None,
+        indices: Sequence[int] | None = None,
+        starts: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Puts all cars (or those in ``indices``) back at the start, or at the given
+        ``starts`` poses ``(k, 3)``; returns the observations of all cars, float32
+        ``(n, inputs)``. A seed reseeds the start noise (unused with explicit starts)."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         count = self.n if indices is None else len(indices)
-        starts = None
-        if np.any(self._noise > 0):
-            base = np.asarray(self._track.start, dtype=np.float64)
-            sigma = np.array([self._noise[0], self._noise[0], self._noise[1]])
-            starts = base + self._rng.normal(size=(count, 3)) * sigma
+        if starts is None and np.any(self._noise > 0):
+            starts = jittered_starts(self._track.start, self._noise, self._rng, count)
         index_list = None if indices is None else [int(i) for i in indices]
         return self._world.reset(starts, index_list)
 

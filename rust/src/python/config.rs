@@ -2,7 +2,7 @@
 
 use pyo3::exceptions::{PyAttributeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 use crate::car::CarConfig;
 use crate::sensors::SensorConfig;
@@ -62,6 +62,14 @@ impl PyCarConfig {
             d.set_item(name, value)?;
         }
         Ok(d)
+    }
+
+    /// Pickle and copy support: the keyword arguments that rebuild this config exactly.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        Ok((PyTuple::empty(py), self.to_dict(py)?))
     }
 
     fn __repr__(&self) -> String {
@@ -126,6 +134,14 @@ impl PySensorConfig {
         d.set_item("angles", self.inner.angles.clone())?;
         d.set_item("range", self.inner.range)?;
         Ok(d)
+    }
+
+    /// Pickle and copy support: the keyword arguments that rebuild this config exactly.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        Ok((PyTuple::empty(py), self.to_dict(py)?))
     }
 
     fn __repr__(&self) -> String {

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
 
 use super::arrays::float64_array;
 use crate::track::Track;
@@ -91,6 +92,20 @@ impl PyTrack {
     #[getter]
     fn finish(&self) -> Option<usize> {
         self.inner.finish()
+    }
+
+    /// Pickle and copy support: the keyword arguments that rebuild this track exactly.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("rails", self.rails(py)?)?;
+        kwargs.set_item("checkpoints", self.checkpoints(py)?)?;
+        kwargs.set_item("scores", self.scores(py)?)?;
+        kwargs.set_item("start", self.start(py)?)?;
+        kwargs.set_item("finish", self.finish())?;
+        Ok((PyTuple::empty(py), kwargs))
     }
 
     fn __repr__(&self) -> String {

@@ -1,0 +1,107 @@
+"""Top-down RGB frames of a car on its track, for the environments' ``rgb_array`` mode.
+
+A frame is square, ``size`` pixels a side, with the whole track fitted in, so that every
+frame of a run has the same shape whatever the terrain (video writers need that): grass,
+the road surface when the track comes from a terrain, the rails, the checkpoint lines,
+then the car body, a ring around it (on a whole terrain the car is only a few pixels
+long) and its sensor rays. matplotlib (Agg backend, no display) draws the
+still picture once; each frame restores it and draws only the car and rays on top.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gacar import _core
+from gacar.geometry import road_outlines
+from gacar.terrain import Terrain
+from gacar.terrain_plot import GRASS, RAIL, ROAD
+
+CHECKPOINT = "#d9c94a"
+CAR = "#e8412c"
+CAR_EDGE = "#1b1b1b"
+RAY = "#4ad9f2"
+#: Share of the track's larger extent left as grass around it.
+MARGIN = 0.03
+_DPI = 100
+
+
+class TopDownRenderer:
+    """Draws cars on one track from above (x east, y north), with the car's true size and
+    its rays as cast by the core."""
+
+    def __init__(
+        self,
+        track: _core.Track,
+        terrain: Terrain | None = None,
+        *,
+        size: int = 512,
+        car: _core.CarConfig | None = None,
+        sensors: _core.SensorConfig | None = None,
+    ) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import LineCollection, PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Polygon
+
+        car = car or _core.CarConfig()
+        self._half_length, self._half_width = car.length / 2, car.width / 2
+        self._ray_angles = np.asarray((sensors or _core.SensorConfig()).angles)
+
+        figure = Figure(figsize=(size / _DPI, size / _DPI), dpi=_DPI, facecolor=GRASS)
+        self._canvas = FigureCanvasAgg(figure)
+        self._axes = axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
+        axes.set_axis_off()
+        xmin, ymin, xmax, ymax = _view(track, terrain)
+        axes.set_xlim(xmin, xmax)
+        axes.set_ylim(ymin, ymax)
+        if terrain is not None:
+            axes.add_collection(PolyCollection(road_outlines(terrain), fc=ROAD, ec="none"))
+        axes.add_collection(
+            LineCollection(track.checkpoints.reshape(-1, 2, 2), colors=CHECKPOINT, lw=0.4)
+        )
+        axes.add_collection(LineCollection(track.rails.reshape(-1, 2, 2), colors=RAIL, lw=1.0))
+        self._rays = LineCollection([], colors=RAY, lw=0.8, animated=True)
+        axes.add_collection(self._rays)
+        self._body = Polygon(np.zeros((4, 2)), fc=CAR, ec=CAR_EDGE, lw=0.6, animated=True)
+        axes.add_patch(self._body)
+        self._ring = Line2D([], [], marker="o", ms=12, mfc="none", mec=CAR, mew=1.5, animated=True)
+        axes.add_line(self._ring)
+        self._canvas.draw()
+        self._background = self._canvas.copy_from_bbox(figure.bbox)
+
+    def frame(self, pose: np.ndarray, ray_lengths: np.ndarray) -> np.ndarray:
+        """The track with a car at ``pose`` (x, y, heading) and rays of ``ray_lengths`` (m),
+        as a new ``(size, size, 3)`` uint8 array."""
+        x, y, heading = (float(v) for v in pose)
+        forward = np.array([np.cos(heading), np.sin(heading)])
+        left = np.array([-forward[1], forward[0]])
+        corners = [(1, 1), (1, -1), (-1, -1), (-1, 1)]
+        self._body.set_xy(
+            [
+                (x, y) + a * self._half_length * forward + b * self._half_width * left
+                for a, b in corners
+            ]
+        )
+        self._ring.set_data([x], [y])
+        angles = heading + self._ray_angles
+        ends = np.stack([x + ray_lengths * np.cos(angles), y + ray_lengths * np.sin(angles)], 1)
+        self._rays.set_segments([np.array([(x, y), end]) for end in ends])
+        self._canvas.restore_region(self._background)
+        self._axes.draw_artist(self._rays)
+        self._axes.draw_artist(self._body)
+        self._axes.draw_artist(self._ring)
+        return np.ascontiguousarray(np.asarray(self._canvas.buffer_rgba())[..., :3])
+
+
+def _view(track: _core.Track, terrain: Terrain | None) -> tuple[float, float, float, float]:
+    """A square ``(xmin, ymin, xmax, ymax)`` around the terrain's grid (or the rails)."""
+    if terrain is not None:
+        xmin, ymin, xmax, ymax = terrain.bounds
+    else:
+        points = track.rails.reshape(-1, 2)
+        (xmin, ymin), (xmax, ymax) = points.min(axis=0), points.max(axis=0)
+    half = max(xmax - xmin, ymax - ymin) * (0.5 + MARGIN)
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    return (cx - half, cy - half, cx + half, cy + half)

@@ -1,0 +1,347 @@
+"""``gacar/Track-v0``: one car on a gacar road, as a Gymnasium environment.
+
+* **Observation** ``Box(0, 1, (6,), float32)``: the five ray distances over the sensor
+  range (right to left) and the speed over the top speed, as the core feeds them to the
+  evolved networks (one ray more or less per sensor angle given in ``sensors``).
+* **Action** ``Box(-1, 1, (2,), float32)``: throttle and steer (+ = forward / right). The
+  core clamps values outside [-1, 1]; NaN, infinity or a wrong shape raise ``ValueError``.
+* **Reward** of a step: ``checkpoint_reward`` times the checkpoint score gained in the
+  step, minus ``crash_penalty`` on the step the car touches a rail.
+* **Ends**: ``terminated`` on a crash or at the finish, ``truncated`` when the lifetime
+  ``max_time`` runs out.
+* **info** (reset and step): ``checkpoint_score`` so far, ``progress`` (share of the
+  checkpoints passed) and ``finish_time`` (s to the finish; ``inf`` until it is reached,
+  where the core says NaN: NaN never equals itself, so two equal infos would compare
+  unequal, in Gymnasium's determinism checks among others).
+
+The road is chosen by ``terrain``: a seed (default 0) for one generated terrain used in
+every episode; ``None`` for a new terrain every episode, its seed drawn from the env's
+``np_random`` so that ``reset(seed=...)`` reproduces it; a :class:`~gacar.terrain.Terrain`;
+or a :class:`gacar.Track`, used as given (its ``finish`` included). A generated terrain's
+episode ends at the end of the road, not at the mid-track finish line of the paper's
+"efficiency" mode.
+
+This module also holds what the vector environment shares with the single one
+(:class:`EnvSettings`, :class:`Road`, :class:`Episodes`), so that both compute
+transitions with the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from numbers import Integral, Real
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+
+from gacar import _core
+from gacar.batch import BatchSim, jittered_starts
+from gacar.envs.render import TopDownRenderer
+from gacar.fitness import CRASH_PENALTY
+from gacar.terrain import Terrain, generate_terrain
+
+#: How many seeds a per-episode terrain tries before giving up (a seed fails when none of
+#: its candidate roads is free of overlaps: with the defaults, practically never).
+TERRAIN_TRIES = 20
+
+#: ``info`` right after a reset, before any step.
+START_INFO: dict[str, float] = {
+    "checkpoint_score": 0.0,
+    "progress": 0.0,
+    "finish_time": math.inf,
+}
+
+
+@dataclass(frozen=True)
+class Road:
+    """A track to drive and, when it was generated, its terrain (drawn by the renderer)."""
+
+    track: _core.Track
+    terrain: Terrain | None = None
+
+    @classmethod
+    def of_terrain(cls, terrain: Terrain) -> Road:
+        """``terrain`` as a track whose last checkpoint ends the episode."""
+        g = terrain.geometry()
+        track = _core.Track(
+            rails=g.rails, checkpoints=g.checkpoints, scores=g.scores, start=g.start, finish=None
+        )
+        return cls(track, terrain)
+
+    @cached_property
+    def checkpoint_count(self) -> int:
+        """Number of checkpoint lines, the denominator of ``progress``."""
+        return len(self.track.checkpoints)
+
+
+def _is_int(value: object) -> bool:
+    """Whether ``value`` is an integer (numpy's included), not a bool."""
+    return isinstance(value, Integral) and not isinstance(value, bool)
+
+
+def _is_finite(value: object) -> bool:
+    """Whether ``value`` is a finite real number, not a bool."""
+    return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Options of :class:`TrackEnv` and :class:`~gacar.envs.vector_env.TrackVectorEnv`,
+    given to either as keyword arguments (``gymnasium.make(id, **settings)``).
+
+    Attributes:
+        terrain: the road: a terrain seed (fixed terrain), ``None`` (a new terrain per
+            episode; the vector env draws one per ``reset()`` for all its cars), a
+            ``Terrain`` or a ``gacar.Track``.
+        roads, straight_ratio, candidates: settings of generated terrains (see
+            :func:`gacar.terrain.generate_terrain`); the paper's defaults. 5000
+            candidates take about 10 ms, small beside an episode, so per-episode terrains
+            use them too.
+        max_time: the car's lifetime in seconds (the episode is truncated after it);
+            ``None`` never truncates. A careful driver needs about 57 s for a default
+            20-tile road; 90 s leaves room for slower ones.
+        checkpoint_reward: reward per point of checkpoint score gained.
+        crash_penalty: subtracted on the crash step; the default is the fitness modes'
+            :data:`gacar.fitness.CRASH_PENALTY`, one turn's apex checkpoint.
+        start_noise: ``(position_sigma, heading_sigma)`` (m, rad) jitter of the start pose
+            at each reset, drawn from the episode's ``np_random``; none by default.
+        car, sensors: core settings (defaults: the paper's car and five rays).
+        render_size: side of the square ``rgb_array`` frames, pixels.
+    """
+
+    terrain: int | Terrain | _core.Track | None = 0
+    roads: int = 20
+    straight_ratio: float = 0.4
+    candidates: int = 5000
+    max_time: float | None = 90.0
+    checkpoint_reward: float = 1.0
+    crash_penalty: float = CRASH_PENALTY
+    start_noise: tuple[float, float] = (0.0, 0.0)
+    car: _core.CarConfig | None = None
+    sensors: _core.SensorConfig | None = None
+    render_size: int = 512
+
+    def __post_init__(self) -> None:
+        t = self.terrain
+        if not (t is None or isinstance(t, Terrain | _core.Track) or (_is_int(t) and t >= 0)):
+            raise TypeError(
+                "terrain must be a seed >= 0, None (a new terrain per episode), a Terrain or a "
+                f"gacar.Track, got {t!r}"
+            )
+        for name in ("checkpoint_reward", "crash_penalty"):
+            if not _is_finite(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        if not (_is_int(self.render_size) and self.render_size >= 32):
+            raise ValueError(f"render_size must be an integer >= 32, got {self.render_size!r}")
+
+    def fixed_road(self) -> Road | None:
+        """The road of every episode, or ``None`` when each episode draws its own."""
+        if self.terrain is None:
+            return None
+        if isinstance(self.terrain, _core.Track):
+            return Road(self.terrain)
+        if isinstance(self.terrain, Terrain):
+            return Road.of_terrain(self.terrain)
+        return Road.of_terrain(self._generate(int(self.terrain)))
+
+    def draw_road(self, rng: np.random.Generator) -> Road:
+        """A new terrain from seeds drawn from ``rng``; the next seed when one has no
+        overlap-free candidate."""
+        for _ in range(TERRAIN_TRIES):
+            try:
+                return Road.of_terrain(self._generate(int(rng.integers(2**31))))
+            except ValueError as error:
+                failure = error
+        raise ValueError(
+            f"no terrain in {TERRAIN_TRIES} seeds with roads={self.roads}, "
+            f"straight_ratio={self.straight_ratio}, candidates={self.candidates}: {failure}"
+        ) from failure
+
+    def _generate(self, seed: int) -> Terrain:
+        """The terrain of ``seed`` with these road settings."""
+        return generate_terrain(
+            seed=seed,
+            roads=self.roads,
+            straight_ratio=self.straight_ratio,
+            candidates=self.candidates,
+        )
+
+    def batch_sim(self, road: Road, n: int) -> BatchSim:
+        """``n`` cars on ``road`` with these car, sensor, lifetime and start settings."""
+        return BatchSim(road.track, n, self.car, self.sensors, self.max_time, self.start_noise)
+
+    def renderer(self, road: Road) -> TopDownRenderer:
+        """Draws cars with these car and sensor settings on ``road``."""
+        return TopDownRenderer(
+            road.track, road.terrain, size=self.render_size, car=self.car, sensors=self.sensors
+        )
+
+    def spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        """Observation and action space of one car."""
+        rays = len((self.sensors or _core.SensorConfig()).angles)
+        observation = spaces.Box(0.0, 1.0, (rays + 1,), np.float32)
+        action = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        return observation, action
+
+
+def start_cars(
+    sim: BatchSim,
+    indices: Sequence[int],
+    generators: Sequence[np.random.Generator],
+    start_noise: tuple[float, float],
+) -> np.ndarray:
+    """Puts cars ``indices`` back at the start, each jittered (if at all) from its own
+    episode generator, so that a car's start does not depend on which others reset with
+    it. Returns the observations of all cars."""
+    if not any(start_noise):
+        return sim.reset(indices=list(indices))
+    noise = np.asarray(start_noise, dtype=np.float64)
+    starts = np.concatenate([jittered_starts(sim.track.start, noise, rng, 1) for rng in generators])
+    return sim.reset(indices=list(indices), starts=starts)
+
+
+def checked_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``actions`` as a float64 array of ``shape`` (rows of throttle, steer), or a
+    ``ValueError`` that says what is wrong with them."""
+    try:
+        values = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(
+            f"actions must be numbers (throttle, steer) of shape {shape}, got {actions!r}"
+        ) from error
+    if values.shape != shape:
+        raise ValueError(
+            f"actions must have shape {shape} (throttle, steer), got shape {values.shape}"
+        )
+    bad = ~np.isfinite(values)
+    if bad.any():
+        where = "" if values.ndim == 1 else f" in sub-env {int(np.argwhere(bad)[0, 0])}"
+        raise ValueError(f"actions must be finite, got {values[bad][0]}{where}")
+    return values
+
+
+class Episodes:
+    """Turns the core's per-car running totals into step rewards and episode ends.
+
+    The core counts each car's checkpoint score and crash since its reset; a step's reward
+    is what changed since the previous step.
+    """
+
+    def __init__(self, n: int, checkpoint_reward: float, crash_penalty: float) -> None:
+        self._score = np.zeros(n)
+        self._crashed = np.zeros(n, dtype=bool)
+        self._checkpoint_reward = checkpoint_reward
+        self._crash_penalty = crash_penalty
+
+    def start(self, indices: Sequence[int] | np.ndarray) -> None:
+        """Cars ``indices`` begin a new episode."""
+        self._score[indices] = 0.0
+        self._crashed[indices] = False
+
+    def advance(
+        self, measurements: dict[str, np.ndarray], done: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rewards (float64), terminated and truncated (bool) of the step that led to
+        ``measurements`` and ``done``, all ``(n,)``."""
+        score, crashed = measurements["checkpoint_score"], measurements["crashed"]
+        crash_step = crashed & ~self._crashed
+        rewards = self._checkpoint_reward * (score - self._score) - self._crash_penalty * crash_step
+        terminated = crashed | measurements["completed"]
+        truncated = done & ~terminated
+        self._score = score.copy()
+        self._crashed = crashed.copy()
+        return rewards, terminated, truncated
+
+
+def step_info(measurements: dict[str, np.ndarray], road: Road) -> dict[str, np.ndarray]:
+    """The ``info`` values of every car after a step, arrays ``(n,)`` keyed as
+    :data:`START_INFO`."""
+    finish_time = measurements["finish_time"]
+    return {
+        "checkpoint_score": measurements["checkpoint_score"],
+        "progress": measurements["checkpoints_passed"] / road.checkpoint_count,
+        "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
+    }
+
+
+class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
+    """One car on a gacar road; see the module docstring and :class:`EnvSettings`.
+
+    ``render_mode="rgb_array"`` makes :meth:`render` return a top-down ``(S, S, 3)``
+    uint8 frame of the track, the car and its rays.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": _core.STEPS_PER_SECOND,
+    }
+
+    def __init__(self, render_mode: str | None = None, **settings: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.settings = EnvSettings(**settings)
+        self.observation_space, self.action_space = self.settings.spaces()
+        self._fixed_road = self.settings.fixed_road()
+        self._road = self._fixed_road
+        self._sim = None if self._road is None else self.settings.batch_sim(self._road, 1)
+        self._episodes = Episodes(1, self.settings.checkpoint_reward, self.settings.crash_penalty)
+        self._renderer: TopDownRenderer | None = None
+
+    @property
+    def road(self) -> Road | None:
+        """The road of the current episode (``None`` before the first reset of an env that
+        draws a terrain per episode)."""
+        return self._road
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, float]]:
+        """Starts an episode: a new terrain first if ``terrain=None``; ``options`` unused."""
+        super().reset(seed=seed)
+        if self._fixed_road is None:
+            self._road = self.settings.draw_road(self.np_random)
+            self._sim = self.settings.batch_sim(self._road, 1)
+            self._renderer = None
+        assert self._sim is not None
+        observations = start_cars(self._sim, [0], [self.np_random], self.settings.start_noise)
+        self._episodes.start([0])
+        return observations[0], dict(START_INFO)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, float]]:
+        """Drives 1/50 s with ``action`` (throttle, steer)."""
+        if self._sim is None or self._road is None:
+            raise ResetNeeded("call reset() before step()")
+        actions = checked_actions(action, (2,))[np.newaxis]
+        observations, measurements, done = self._sim.step(actions)
+        rewards, terminated, truncated = self._episodes.advance(measurements, done)
+        info = {key: float(value[0]) for key, value in step_info(measurements, self._road).items()}
+        return observations[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def render(self) -> np.ndarray | None:
+        """The current frame for ``render_mode="rgb_array"``; ``None`` (with a warning)
+        without a render mode."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() was called without a render mode; make the env with "
+                'render_mode="rgb_array"'
+            )
+            return None
+        if self._sim is None or self._road is None:
+            raise ResetNeeded("call reset() before render()")
+        if self._renderer is None:
+            self._renderer = self.settings.renderer(self._road)
+        return self._renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0])
+
+    def close(self) -> None:
+        """Lets go of the renderer's figure."""
+        self._renderer = None

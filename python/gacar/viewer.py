@@ -1,0 +1,296 @@
+"""A self-contained HTML replay viewer of one generation (the paper's replay system, Fig. 6).
+
+:func:`write_viewer` writes one HTML file that needs nothing else: no network, no libraries,
+the data inlined as JSON in a ``<script type="application/json">`` tag and drawn by vanilla
+JavaScript on canvases (the page is the package resource ``gacar/viewer.html``). It shows
+the terrain from above (fit to the window; drag to pan, wheel to zoom), every car moving
+with play / pause, speed and a time slider, the sensor rays of the selected car (click a car
+or a table row; the fittest car at first), a sortable table of the cars' results and the
+run's fitness chart with this generation marked.
+
+Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
+
+    {
+      "title": str,
+      "generation": int,                  # >= 0
+      "dt": float,                        # seconds per simulation step, > 0
+      "pose_every": int,                  # poses are recorded every this many steps, >= 1
+      "terrain": {
+        "bounds": [xmin, ymin, xmax, ymax],          # metres
+        "roads": [[[x, y], ...], ...],               # road surface polygons, >= 3 points each
+        "rails": [[x1, y1, x2, y2], ...],
+        "checkpoints": [[x1, y1, x2, y2], ...],      # at least one, in driving order
+        "scores": [float, ...],                      # one per checkpoint
+        "start": [x, y, heading],
+        "finish": int | None,                        # index into checkpoints
+      },
+      "sensor_angles": [float, ...],      # radians from the heading, counter-clockwise positive
+      "sensor_range": float,              # metres, > 0
+      "car_size": [length, width],        # metres, > 0
+      "cars": [                           # at least one
+        {
+          "poses": [[x, y, heading], ...],  # heading radians counter-clockwise from +x
+          "rays": [[d1, ..., dn], ...],     # ray lengths (m) at each pose, n sensor angles
+          "fitness": float,
+          "checkpoint_score": float,
+          "crashed": bool,
+          "finished": bool,
+          "finish_time": float | None,      # seconds
+          "alive_time": float,              # seconds = steps * dt
+        },
+        ...
+      ],
+      "chart": {"generations": [int, ...], "max_fitness": [float, ...],
+                "mean_fitness": [float, ...]},   # equal lengths, may be empty
+    }
+
+A car that ran ``steps = round(alive_time / dt)`` steps has ``1 + ceil(steps / pose_every)``
+poses: pose ``j`` is at time ``min(j * pose_every, steps) * dt``, the first is the start and
+the last is where the car stopped (crash, finish or time-out); the viewer keeps drawing it
+there, faded. Poses and rays are stored to the millimetre, headings to 1e-4 rad.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Where the template ``viewer.html`` takes the JSON data.
+PLACEHOLDER = "__GACAR_REPLAY_DATA__"
+
+_TOP_KEYS = (
+    "title",
+    "generation",
+    "dt",
+    "pose_every",
+    "terrain",
+    "sensor_angles",
+    "sensor_range",
+    "car_size",
+    "cars",
+    "chart",
+)
+_TERRAIN_KEYS = ("bounds", "roads", "rails", "checkpoints", "scores", "start", "finish")
+_CAR_KEYS = (
+    "poses",
+    "rays",
+    "fitness",
+    "checkpoint_score",
+    "crashed",
+    "finished",
+    "finish_time",
+    "alive_time",
+)
+_CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
+# JSON escapes for the characters that could end or confuse the <script> element holding it;
+# they occur in JSON text only inside strings, where the escapes mean the same.
+_SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}
+
+
+def render_viewer(data: Mapping[str, Any]) -> str:
+    """The viewer page of ``data`` (see the module docstring) as HTML text.
+
+    Raises ValueError, naming the offending field, where ``data`` does not fit the schema.
+    """
+    text = json.dumps(validate_viewer_data(data), separators=(",", ":"), allow_nan=False)
+    for char, escape in _SCRIPT_ESCAPES.items():
+        text = text.replace(char, escape)
+    template = resources.files("gacar").joinpath("viewer.html").read_text(encoding="utf-8")
+    return template.replace(PLACEHOLDER, text)
+
+
+def write_viewer(path: str | Path, data: Mapping[str, Any]) -> None:
+    """Write the viewer page of ``data`` to ``path`` (UTF-8); see :func:`render_viewer`."""
+    Path(path).write_text(render_viewer(data), encoding="utf-8")
+
+
+def validate_viewer_data(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A checked, JSON-ready copy of ``data``: plain lists, floats and ints, poses and rays
+    rounded. Raises ValueError, naming the field, where ``data`` does not fit the schema."""
+    _keys(data, _TOP_KEYS, "data")
+    if not isinstance(data["title"], str):
+        raise ValueError(f"title: expected a string, got {type(data['title']).__name__}")
+    dt = _positive(data["dt"], "dt")
+    pose_every = _integer(data["pose_every"], "pose_every", minimum=1)
+    angles = _numbers(data["sensor_angles"], "sensor_angles")
+    if not angles:
+        raise ValueError("sensor_angles: expected at least one angle")
+    cars = _sequence(data["cars"], "cars")
+    if not cars:
+        raise ValueError("cars: expected at least one car")
+    return {
+        "title": data["title"],
+        "generation": _integer(data["generation"], "generation", minimum=0),
+        "dt": dt,
+        "pose_every": pose_every,
+        "terrain": _terrain(data["terrain"]),
+        "sensor_angles": angles,
+        "sensor_range": _positive(data["sensor_range"], "sensor_range"),
+        "car_size": [
+            _positive(v, f"car_size[{i}]")
+            for i, v in enumerate(_numbers(data["car_size"], "car_size", length=2))
+        ],
+        "cars": [
+            _car(car, f"cars[{k}]", dt, pose_every, len(angles)) for k, car in enumerate(cars)
+        ],
+        "chart": _chart(data["chart"]),
+    }
+
+
+def _terrain(terrain: Any) -> dict[str, Any]:
+    _keys(terrain, _TERRAIN_KEYS, "terrain")
+    xmin, ymin, xmax, ymax = _numbers(terrain["bounds"], "terrain.bounds", length=4)
+    if not (xmin < xmax and ymin < ymax):
+        raise ValueError(
+            f"terrain.bounds: expected xmin < xmax and ymin < ymax, got {[xmin, ymin, xmax, ymax]}"
+        )
+    roads = []
+    for i, polygon in enumerate(_sequence(terrain["roads"], "terrain.roads")):
+        points = _rows(polygon, f"terrain.roads[{i}]", 2).tolist()
+        if len(points) < 3:
+            raise ValueError(f"terrain.roads[{i}]: expected at least 3 points, got {len(points)}")
+        roads.append(points)
+    checkpoints = _rows(terrain["checkpoints"], "terrain.checkpoints", 4).tolist()
+    if not checkpoints:
+        raise ValueError("terrain.checkpoints: expected at least one checkpoint")
+    scores = _numbers(terrain["scores"], "terrain.scores", length=len(checkpoints))
+    finish = terrain["finish"]
+    if finish is not None:
+        finish = _integer(finish, "terrain.finish", minimum=0)
+        if finish >= len(checkpoints):
+            raise ValueError(f"terrain.finish: {finish} >= {len(checkpoints)} checkpoints")
+    return {
+        "bounds": [xmin, ymin, xmax, ymax],
+        "roads": roads,
+        "rails": _rows(terrain["rails"], "terrain.rails", 4).tolist(),
+        "checkpoints": checkpoints,
+        "scores": scores,
+        "start": _numbers(terrain["start"], "terrain.start", length=3),
+        "finish": finish,
+    }
+
+
+def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict[str, Any]:
+    _keys(car, _CAR_KEYS, where)
+    alive_time = _number(car["alive_time"], f"{where}.alive_time")
+    if alive_time < 0:
+        raise ValueError(f"{where}.alive_time: expected >= 0, got {alive_time}")
+    poses = _rows(car["poses"], f"{where}.poses", 3)
+    poses[:, :2] = np.round(poses[:, :2], 3)
+    poses[:, 2] = np.round(poses[:, 2], 4)
+    expected = 1 + math.ceil(round(alive_time / dt) / pose_every)
+    if len(poses) != expected:
+        raise ValueError(
+            f"{where}.poses: expected {expected} poses (alive_time {alive_time} s, dt {dt} s, "
+            f"pose_every {pose_every}), got {len(poses)}"
+        )
+    rays = np.round(_rows(car["rays"], f"{where}.rays", sensors), 3)
+    if len(rays) != len(poses):
+        raise ValueError(f"{where}.rays: expected {len(poses)} rows (one a pose), got {len(rays)}")
+    if (rays < 0).any():
+        raise ValueError(f"{where}.rays: ray lengths must be >= 0")
+    finish_time = car["finish_time"]
+    return {
+        "poses": poses.tolist(),
+        "rays": rays.tolist(),
+        "fitness": _number(car["fitness"], f"{where}.fitness"),
+        "checkpoint_score": _number(car["checkpoint_score"], f"{where}.checkpoint_score"),
+        "crashed": _boolean(car["crashed"], f"{where}.crashed"),
+        "finished": _boolean(car["finished"], f"{where}.finished"),
+        "finish_time": None
+        if finish_time is None
+        else _number(finish_time, f"{where}.finish_time"),
+        "alive_time": alive_time,
+    }
+
+
+def _chart(chart: Any) -> dict[str, Any]:
+    _keys(chart, _CHART_KEYS, "chart")
+    generations = [
+        _integer(g, f"chart.generations[{i}]", minimum=0)
+        for i, g in enumerate(_sequence(chart["generations"], "chart.generations"))
+    ]
+    return {
+        "generations": generations,
+        "max_fitness": _numbers(chart["max_fitness"], "chart.max_fitness", len(generations)),
+        "mean_fitness": _numbers(chart["mean_fitness"], "chart.mean_fitness", len(generations)),
+    }
+
+
+def _keys(value: Any, keys: Sequence[str], where: str) -> None:
+    """``value`` must be a mapping with exactly ``keys``."""
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a mapping, got {type(value).__name__}")
+    missing = [key for key in keys if key not in value]
+    unknown = [key for key in value if key not in keys]
+    if missing or unknown:
+        raise ValueError(f"{where}: missing keys {missing}, unknown keys {unknown}")
+
+
+def _sequence(value: Any, where: str) -> list[Any]:
+    if isinstance(value, np.ndarray):
+        return list(value)
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ValueError(f"{where}: expected a list, got {type(value).__name__}")
+    return list(value)
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f"{where}: expected a number, got {type(value).__name__}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{where}: expected a finite number, got {number}")
+    return number
+
+
+def _positive(value: Any, where: str) -> float:
+    number = _number(value, where)
+    if number <= 0:
+        raise ValueError(f"{where}: expected a number > 0, got {number}")
+    return number
+
+
+def _integer(value: Any, where: str, minimum: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{where}: expected a whole number, got {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{where}: expected >= {minimum}, got {value}")
+    return int(value)
+
+
+def _boolean(value: Any, where: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{where}: expected true or false, got {type(value).__name__}")
+    return bool(value)
+
+
+def _numbers(value: Any, where: str, length: int | None = None) -> list[float]:
+    """A list of finite numbers, of ``length`` if given."""
+    items = _sequence(value, where)
+    if length is not None and len(items) != length:
+        raise ValueError(f"{where}: expected {length} numbers, got {len(items)}")
+    return [_number(v, f"{where}[{i}]") for i, v in enumerate(items)]
+
+
+def _rows(value: Any, where: str, width: int) -> np.ndarray:
+    """Rows of ``width`` finite numbers each, as an ``(N, width)`` float64 array."""
+    try:  # fast path for large, well-formed data: numpy converts it in one go
+        array = np.asarray(value)
+    except ValueError:  # ragged rows: the checks below name the bad one
+        array = None
+    if (
+        array is not None
+        and array.dtype.kind in "iuf"
+        and array.shape[1:] == (width,)
+        and np.isfinite(array).all()
+    ):
+        return array.astype(np.float64)
+    rows = [_numbers(row, f"{where}[{i}]", width) for i, row in enumerate(_sequence(value, where))]
+    return np.array(rows, dtype=np.float64).reshape(len(rows), width)
