@@ -1,0 +1,51 @@
+"""``gacar formats RUN``: the paper's MessagePack versus JSON comparison (Fig. 8)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from gacar.formats import compare_formats, draw_format_charts, format_table
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``formats`` sub-command."""
+    parser = subparsers.add_parser(
+        "formats",
+        help="compare MessagePack and JSON run files (write, read, size)",
+        description=(
+            "Write the first 100, 200, ... generations of a run as MessagePack and as JSON, "
+            "read them back, print write time, read time and file size, and draw the "
+            "paper's Fig. 8 (formats_read_time.png, formats_write_time.png, "
+            "formats_file_size.png) with the figures in formats.json."
+        ),
+    )
+    add = parser.add_argument
+    add("run_folder", type=Path, metavar="RUN", help="a gacar train output folder or run file")
+    add("--steps", type=int, default=100, help="generations between points (default: 100)")
+    add("--generations", type=int, help="use only the first N generations (default: all)")
+    add("--repeats", type=int, default=3, help="tries per point, median kept (default: 3)")
+    add("--out", type=Path, help="where to draw (default: the run folder)")
+    parser.set_defaults(run=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        measurements = compare_formats(args.run_folder, args.steps, args.generations, args.repeats)
+    for warning in caught:
+        print(f"gacar formats: warning: {warning.message}", file=sys.stderr)
+    source = args.run_folder
+    out = args.out or (source if source.is_dir() else source.parent)
+    out.mkdir(parents=True, exist_ok=True)
+    print(format_table(measurements))
+    figures = out / "formats.json"
+    figures.write_text(json.dumps([asdict(m) for m in measurements], indent=1) + "\n")
+    for path in [*draw_format_charts(measurements, out), figures]:
+        print(path)
+    return 0

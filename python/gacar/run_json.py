@@ -1,0 +1,202 @@
+"""Run files as JSON: the content of ``run.msgpack``, written the way the paper's JSON was.
+
+The paper first saved its replay data as JSON and gave it up for MessagePack (2.5 GB of
+JSON for 100 generations against < 300 MB of MessagePack for 600). This module writes
+the same header and generation records as JSON, so that :mod:`gacar.formats` can repeat
+that comparison, and reads them back as :func:`gacar.runfile.scan` does for MessagePack.
+
+Layout: one JSON document ``{"format": "gacar-run-json", "version": 1, "header": HEADER,
+"generations": [RECORD, ...]}`` (one record a line), where HEADER and RECORD are the
+MessagePack file's records with every array replaced by ``{"__array__": {"dtype": "<f4",
+"shape": [75, 47], "data": [[...], ...]}}``: ``data`` is the array as nested lists of
+numbers, as the paper's JSON held it. Each float32 is written as the float64 of the same
+value (which JSON round-trips exactly), NaN as ``null`` and infinities as the strings
+``"Infinity"`` / ``"-Infinity"``, so the file is strict JSON and arrays load back bit for
+bit with their dtype.
+
+Unlike the MessagePack stream, a JSON document cut short cannot be partly recovered: a
+truncated or damaged file raises :class:`~gacar.runfile.RunFileError`. Reading parses the
+whole document at once, so it holds the file and its decoded text (about twice the
+file's size) besides the arrays; it never executes anything.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gacar.run import RUN_FILE
+from gacar.runfile import (
+    DTYPES,
+    RunFileError,
+    RunWriter,
+    Scan,
+    check_header,
+    scan,
+    warn_if_truncated,
+)
+
+FORMAT = "gacar-run-json"
+VERSION = 1
+ARRAY_KEY = "__array__"
+_ARRAY_FIELDS = frozenset({"dtype", "shape", "data"})
+
+
+@dataclass(frozen=True)
+class RunContent:
+    """A run file's header and generation records, arrays as numpy arrays."""
+
+    header: dict[str, Any]
+    records: list[dict[str, Any]]
+
+
+def write_run_json(path: str | Path, header: dict[str, Any], records: list[dict[str, Any]]) -> None:
+    """Writes ``header`` and ``records`` (as :func:`gacar.runfile.scan` gives them) as
+    one JSON document, a record at a time so that only one is ever held as text."""
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f'{{"format":"{FORMAT}","version":{VERSION},"header":{_dumps(header)},')
+        f.write('"generations":[')
+        for i, record in enumerate(records):
+            f.write(("\n" if i == 0 else ",\n") + _dumps(record))
+        f.write("\n]}\n")
+
+
+def read_run_json(path: str | Path) -> RunContent:
+    """Reads a JSON run file; anything malformed raises :class:`RunFileError`."""
+    where = str(path)
+    try:
+        text = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise RunFileError(f"{where}: no such JSON run file") from None
+    try:
+        document = json.loads(text, object_hook=_decode_arrays)
+    except RunFileError as exc:
+        raise RunFileError(f"{where}: {exc}") from None
+    except RecursionError:
+        raise RunFileError(f"{where}: nested too deeply, not a gacar JSON run file") from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise RunFileError(f"{where}: not a gacar JSON run file, or damaged ({exc})") from None
+    return _content(document, where)
+
+
+def msgpack_to_json(
+    run_msgpack_path: str | Path, json_path: str | Path, generations: int | None = None
+) -> int:
+    """Writes a run file (or a run folder's ``run.msgpack``) as JSON, its first
+    ``generations`` generations (None: all); returns how many were written."""
+    if generations is not None and (
+        isinstance(generations, bool) or not isinstance(generations, int) or generations < 0
+    ):
+        raise ValueError(f"generations must be a whole number >= 0, got {generations!r}")
+    result = scan_run(run_msgpack_path)
+    records = result.records[:generations]
+    write_run_json(json_path, result.header, records)
+    return len(records)
+
+
+def scan_run(path: str | Path) -> Scan:
+    """The records of a MessagePack run file or run folder, as :func:`scan` reads them;
+    a missing file raises :class:`RunFileError`, a cut one warns like :func:`load_run`."""
+    source = Path(path)
+    if source.is_dir():
+        source = source / RUN_FILE
+    try:
+        result = scan(source)
+    except FileNotFoundError:
+        raise RunFileError(f"{source}: no such run file") from None
+    warn_if_truncated(result, str(source))
+    return result
+
+
+def json_to_msgpack(json_path: str | Path, run_msgpack_path: str | Path) -> int:
+    """Writes a JSON run file back as a MessagePack run file (a new file: an existing one
+    is an error); returns how many generations were written."""
+    content = read_run_json(json_path)
+    with RunWriter(run_msgpack_path, content.header) as writer:
+        for record in content.records:
+            writer.append(record)
+    return len(content.records)
+
+
+def _dumps(value: Any) -> str:
+    return json.dumps(value, default=_encode_array, allow_nan=False, separators=(",", ":"))
+
+
+def _encode_array(value: Any) -> Any:
+    """The JSON form of an array (see the module docstring); numpy scalars as numbers."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"cannot store {type(value).__name__} in a run file")
+    dtype = value.dtype.newbyteorder("<") if value.dtype.byteorder == ">" else value.dtype
+    if dtype.str not in DTYPES:
+        raise ValueError(f"cannot store arrays of dtype {value.dtype} in a run file")
+    if dtype.kind == "f":
+        wide = value.astype(np.float64)
+        finite = np.isfinite(wide)
+        if finite.all():
+            data = wide.tolist()
+        else:
+            items = wide.astype(object)
+            items[np.isnan(wide)] = None
+            items[wide == math.inf] = "Infinity"
+            items[wide == -math.inf] = "-Infinity"
+            data = items.tolist()
+    else:
+        data = value.tolist()
+    return {ARRAY_KEY: {"dtype": dtype.str, "shape": list(value.shape), "data": data}}
+
+
+def _decode_arrays(obj: dict[str, Any]) -> Any:
+    """``json.loads`` object hook: an array wrapper becomes its array. numpy reads
+    ``null`` in float data as NaN and the infinity strings (or any numeral given as a
+    string) as their value; anything else that is not a number is refused."""
+    if ARRAY_KEY not in obj:
+        return obj
+    spec = obj[ARRAY_KEY]
+    if len(obj) != 1 or not isinstance(spec, dict) or set(spec) != _ARRAY_FIELDS:
+        raise RunFileError(f"an array must be {{{ARRAY_KEY!r}: {{dtype, shape, data}}}}")
+    dtype, shape, data = spec["dtype"], spec["shape"], spec["data"]
+    if dtype not in DTYPES:
+        raise RunFileError(f"array of unsupported dtype {dtype!r}")
+    if not isinstance(shape, list) or not all(
+        isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape
+    ):
+        raise RunFileError(f"array with a bad shape {shape!r}")
+    try:
+        array = np.array(data, dtype=dtype)
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise RunFileError(f"array data of shape {shape} is damaged ({exc})") from None
+    if array.shape != tuple(shape):
+        if array.size or math.prod(shape):
+            raise RunFileError(f"array data of shape {array.shape} declared as {shape}")
+        array = array.reshape(shape)  # an empty array's data is [] whatever its shape
+    return array
+
+
+def _content(document: Any, where: str) -> RunContent:
+    """Checks the document's frame and record numbering, as :func:`scan` does."""
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise RunFileError(f"{where}: not a gacar JSON run file")
+    version = document.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise RunFileError(f"{where}: bad JSON run file version {version!r}")
+    if version > VERSION:
+        raise RunFileError(
+            f"{where}: JSON run file version {version} is newer than this gacar reads "
+            f"({VERSION}); upgrade gacar"
+        )
+    header = document.get("header")
+    check_header(header, where)
+    records = document.get("generations")
+    if not isinstance(records, list):
+        raise RunFileError(f"{where}: the generations must be a list")
+    for i, record in enumerate(records):
+        if not isinstance(record, dict) or record.get("generation") != i:
+            raise RunFileError(f"{where}: record {i + 1} is not generation {i}; damaged")
+    return RunContent(header, records)
