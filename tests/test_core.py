@@ -270,3 +270,14 @@ def test_tracks_and_settings_pickle_and_copy_exactly():
     assert pickle.loads(pickle.dumps(car)) == car and copy.deepcopy(car) == car
     sensors = gacar.SensorConfig(angles=[-0.3, 0.3], range=17.5)
     assert copy.deepcopy(sensors) == sensors
+
+
+def test_commands_act_in_steps_of_1_over_127():
+    sim = gacar.Simulator(elbow())
+    a = sim.evaluate(np.stack([constant_driver(0.51, 0.195), constant_driver(0.512, 0.199)]), 5.0)
+    np.testing.assert_array_equal(a.distance[0], a.distance[1])
+    b = sim.evaluate(constant_driver(0.52, 0.195)[None], 5.0)
+    assert b.distance[0] != a.distance[0]
+    run = sim.evaluate(random_genomes(10), 5.0, record=gacar.Record(outputs=True))
+    levels = run.outputs[~np.isnan(run.outputs)] * gacar.COMMAND_LEVELS
+    np.testing.assert_array_equal(levels, np.round(levels))

@@ -76,7 +76,7 @@ def test_json_reads_back_what_messagepack_holds(run_folder, tmp_path):
     content = read_run_json(tmp_path / "run.json")
     assert _same(content.header, packed.header)
     assert _same(content.records, packed.records)
-    assert content.records[0]["outputs"].dtype == np.float32  # every output of every step
+    assert content.records[0]["output_codes"].dtype == np.int8  # every output of every step
     assert np.isnan(content.records[0]["measurements"]["finish_time"]).any()
 
 

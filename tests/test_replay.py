@@ -54,7 +54,7 @@ def test_changed_outputs_are_an_error(run_folder, tmp_path):
         car = int(np.argmax(record["measurements"]["distance"]))
         start = int(record["output_lengths"][:car].sum())
         length = int(record["output_lengths"][car])
-        record["outputs"][start + 5 : start + length, 0] *= -1.0
+        record["output_codes"][start + 5 : start + length, 0] *= -1
         return record
 
     _tampered(run_folder, tmp_path, edit)

@@ -16,7 +16,7 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.run import RunRecorder, load_run
-from gacar.runfile import RunFileError, RunFileWarning, encode_array, pack
+from gacar.runfile import RunFileError, RunFileWarning, decode_array, encode_array, pack
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(
@@ -193,3 +193,37 @@ class _ignore_warnings:
 
     def __exit__(self, *exc):
         self._ctx.__exit__(*exc)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(-128, 127), st.integers(-128, 127)), min_size=0, max_size=300)
+)
+def test_command_codes_round_trip_through_their_compressed_form(rows):
+    codes = np.array(rows, dtype=np.int8).reshape(-1, 2)
+    packed = encode_array(codes)
+    assert packed.code == 2
+    back = decode_array(packed.code, packed.data)
+    assert back.dtype == np.int8
+    np.testing.assert_array_equal(back, codes)
+
+
+def test_compressed_arrays_never_expand_past_their_shape():
+    codes = np.zeros((1000, 2), np.int8)
+    dtype, _, data = msgpack.unpackb(encode_array(codes).data)
+    lying = msgpack.packb([dtype, [10, 2], data])  # the data inflates to 2000 bytes, not 20
+    with pytest.raises(RunFileError, match="does not expand to its 20 bytes"):
+        decode_array(2, lying)
+    huge = msgpack.packb([dtype, [2**40, 2], data])
+    with pytest.raises(RunFileError, match="refused"):
+        decode_array(2, huge)
+    with pytest.raises(RunFileError, match="damaged compressed array"):
+        decode_array(2, msgpack.packb([dtype, [1000, 2], b"not zlib"]))
+
+
+def test_recorded_outputs_are_stored_as_one_byte_per_command(saved):
+    folder, _ = saved
+    run = load_run(folder)
+    stored = run.generations[-1]
+    assert stored.output_codes.dtype == np.int8
+    np.testing.assert_array_equal(stored.outputs * gacar.COMMAND_LEVELS, stored.output_codes)

@@ -6,6 +6,7 @@ Python.
 """
 
 from gacar._core import (
+    COMMAND_LEVELS,
     STEPS_PER_SECOND,
     CarConfig,
     SensorConfig,
@@ -21,6 +22,7 @@ from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
 register_envs()
 
 __all__ = [
+    "COMMAND_LEVELS",
     "MEASUREMENTS",
     "STEPS_PER_SECOND",
     "BatchSim",

@@ -8,6 +8,8 @@ import numpy.typing as npt
 
 __version__: str
 STEPS_PER_SECOND: int
+#: Throttle and steer act in steps of 1 / COMMAND_LEVELS (clamped to [-1, 1]).
+COMMAND_LEVELS: int
 
 def genome_size(layers: Sequence[int]) -> int:
     """Number of genome values of a network with these layer sizes."""

@@ -77,6 +77,8 @@ def save_network(
 def load_network(path: str | Path) -> Network:
     """Reads a network file; anything malformed raises :class:`NetworkFileError`."""
     path = Path(path)
+    if not path.is_file():
+        raise NetworkFileError(f"{path}: no such network file")
     if path.stat().st_size > MAX_BYTES:
         raise NetworkFileError(f"{path}: larger than {MAX_BYTES} bytes, not a network file")
     try:

@@ -48,7 +48,7 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5) -> Replay
     record = Record(poses_every=pose_every, rays=True)
     evaluation = simulator.evaluate(stored.genomes, stored.stats.lifetime, record=record)
     _check(stored.measurements, evaluation, "re-simulating the stored genomes")
-    from_outputs = stored.outputs is not None
+    from_outputs = stored.output_codes is not None
     if from_outputs:
         driven = simulator.drive(stored.padded_outputs(), stored.output_lengths, record=record)
         _check(stored.measurements, driven, "driving the stored outputs")

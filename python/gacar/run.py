@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from gacar import COMMAND_LEVELS
 from gacar.config import TrainConfig
 from gacar.runfile import RunFileError, RunWriter, header_record, scan, warn_if_truncated
 from gacar.simulator import MEASUREMENTS
@@ -34,19 +35,26 @@ class StoredGeneration:
     measurements: dict[str, np.ndarray]
     rng_state: dict
     lifetime_state: dict
-    outputs: np.ndarray | None = None
+    output_codes: np.ndarray | None = None
     output_lengths: np.ndarray | None = None
+
+    @property
+    def outputs(self) -> np.ndarray | None:
+        """Every step's (throttle, steer) of every car, concatenated car after car,
+        ``(sum of output_lengths, 2)`` float32: the commands the cars acted on."""
+        if self.output_codes is None:
+            return None
+        return self.output_codes.astype(np.float32) / np.float32(COMMAND_LEVELS)
 
     def padded_outputs(self) -> np.ndarray:
         """The recorded outputs as ``(P, T, 2)`` float32, NaN past each car's length,
         as :meth:`gacar.Simulator.drive` takes them."""
-        if self.outputs is None or self.output_lengths is None:
+        outputs, lengths = self.outputs, self.output_lengths
+        if outputs is None or lengths is None:
             raise RunFileError("this run did not record outputs (train with --record-outputs)")
-        lengths = self.output_lengths
         padded = np.full((len(lengths), int(lengths.max(initial=0)), 2), np.nan, np.float32)
-        starts = np.concatenate([[0], np.cumsum(lengths)])
-        for i, n in enumerate(lengths):
-            padded[i, :n] = self.outputs[starts[i] : starts[i] + n]
+        mask = np.arange(padded.shape[1])[None, :] < lengths[:, None]
+        padded[mask] = outputs
         return padded
 
 
@@ -109,13 +117,17 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
         for name, values in measurements.items():
             if not isinstance(values, np.ndarray) or values.shape != (population,):
                 raise RunFileError(f"{what}: measurement {name} must have shape ({population},)")
-        outputs = record.get("outputs")
+        codes = record.get("output_codes")
         lengths = record.get("output_lengths")
-        if outputs is not None:
-            outputs = _array(record, "outputs", np.float32, 2, what)
+        if codes is not None:
+            codes = _array(record, "output_codes", np.int8, 2, what)
             lengths = _array(record, "output_lengths", np.int64, 1, what)
-            if lengths.shape != (population,) or outputs.shape[0] != lengths.sum():
-                raise RunFileError(f"{what}: outputs do not match their lengths")
+            if (
+                lengths.shape != (population,)
+                or codes.shape != (lengths.sum(), 2)
+                or np.abs(codes.astype(np.int16)).max(initial=0) > COMMAND_LEVELS
+            ):
+                raise RunFileError(f"{what}: output codes do not match their lengths")
         if genomes.shape[0] != population or fitness.shape != (population,):
             raise RunFileError(f"{what}: expected {population} genomes and fitness values")
         return StoredGeneration(
@@ -125,7 +137,7 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
             measurements,
             dict(record["rng_state"]),
             dict(record["lifetime"]),
-            outputs,
+            codes,
             lengths,
         )
     except (KeyError, TypeError, ValueError) as exc:
@@ -154,7 +166,8 @@ def generation_record(generation: Generation) -> dict[str, Any]:
     if evaluation.outputs is not None and evaluation.output_lengths is not None:
         lengths = evaluation.output_lengths
         mask = np.arange(evaluation.outputs.shape[1])[None, :] < lengths[:, None]
-        record["outputs"] = evaluation.outputs[mask]
+        # The core records the commands the cars acted on: exact multiples of 1/127.
+        record["output_codes"] = np.rint(evaluation.outputs[mask] * COMMAND_LEVELS).astype(np.int8)
         record["output_lengths"] = lengths.astype(np.int64)
     return record
 

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from gacar.documents import check_format
 from gacar.run import RUN_FILE
 from gacar.runfile import (
     DTYPES,
@@ -181,16 +182,9 @@ def _decode_arrays(obj: dict[str, Any]) -> Any:
 
 def _content(document: Any, where: str) -> RunContent:
     """Checks the document's frame and record numbering, as :func:`scan` does."""
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise RunFileError(f"{where}: not a gacar JSON run file")
-    version = document.get("version")
-    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise RunFileError(f"{where}: bad JSON run file version {version!r}")
-    if version > VERSION:
-        raise RunFileError(
-            f"{where}: JSON run file version {version} is newer than this gacar reads "
-            f"({VERSION}); upgrade gacar"
-        )
+    check_format(
+        document, fmt=FORMAT, version=VERSION, error=RunFileError, where=where, what="JSON run file"
+    )
     header = document.get("header")
     check_header(header, where)
     records = document.get("generations")

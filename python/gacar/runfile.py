@@ -11,15 +11,18 @@ Header record: ``format`` (``"gacar-run"``), ``version``, ``gacar_version``, ``c
 ``created``. Generation record: ``generation``, ``stats``, ``genomes (P, G) float32``,
 ``fitness (P,)``, ``measurements`` (name -> ``(P,)`` array), ``rng_state`` (the GA
 generator's state before it bred the next generation), ``lifetime`` (the schedule's
-state after the generation) and, when outputs are recorded, ``outputs`` (every step's
-throttle and steer of every car, concatenated, ``(sum of lengths, 2) float32``) with
-``output_lengths (P,)``.
+state after the generation) and, when outputs are recorded, ``output_codes`` (every
+step's throttle and steer of every car, concatenated, as ``(sum of lengths, 2) int8``
+multiples of 1/127: the car's commands exactly, see ``gacar.COMMAND_LEVELS``) with
+``output_lengths (P,)``. int8 arrays are delta-coded and zlib-compressed (extension type
+2), which shrinks the recorded commands about 14-fold.
 """
 
 from __future__ import annotations
 
 import io
 import warnings
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,8 +38,10 @@ from gacar.errors import GacarError
 FORMAT = "gacar-run"
 VERSION = 1
 ARRAY_EXT = 1
+#: Extension type of int8 arrays: delta-coded along the first axis, then zlib-compressed.
+CODES_EXT = 2
 #: dtypes an array in a run file may have.
-DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|u1", "|b1"})
+DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|i1", "|u1", "|b1"})
 #: Largest single record accepted (a generation of 75 cars is about 20 kB, 2 MB with
 #: outputs): larger declared sizes are refused before any memory is given to them.
 MAX_RECORD_BYTES = 512 * 1024 * 1024
@@ -54,19 +59,27 @@ class RunFileWarning(UserWarning):
 
 
 def encode_array(array: np.ndarray) -> msgpack.ExtType:
-    """An array as a MessagePack extension: (dtype, shape, bytes), little-endian."""
+    """An array as a MessagePack extension: (dtype, shape, bytes), little-endian. int8
+    arrays (the recorded commands, which change little from step to step) are stored as
+    the zlib-compressed differences between consecutive rows."""
     array = np.asarray(array)
     dtype = array.dtype.newbyteorder("<") if array.dtype.byteorder == ">" else array.dtype
     if dtype.str not in DTYPES:
         raise ValueError(f"cannot store arrays of dtype {array.dtype} in a run file")
     data = np.ascontiguousarray(array, dtype=dtype)
+    if dtype.str == "|i1":
+        steps = data.view(np.uint8).copy()
+        if len(steps) > 1:
+            steps[1:] -= data.view(np.uint8)[:-1]  # wraps modulo 256, undone by cumsum
+        payload = msgpack.packb([dtype.str, list(data.shape), zlib.compress(steps.tobytes())])
+        return msgpack.ExtType(CODES_EXT, payload)
     payload = msgpack.packb([dtype.str, list(data.shape), data.tobytes()])
     return msgpack.ExtType(ARRAY_EXT, payload)
 
 
 def decode_array(code: int, payload: bytes) -> np.ndarray:
     """The array an :func:`encode_array` extension holds; anything else is refused."""
-    if code != ARRAY_EXT:
+    if code not in (ARRAY_EXT, CODES_EXT):
         raise RunFileError(f"unknown MessagePack extension type {code}")
     try:
         dtype, shape, raw = msgpack.unpackb(payload)
@@ -74,12 +87,32 @@ def decode_array(code: int, payload: bytes) -> np.ndarray:
         raise RunFileError(f"damaged array ({exc})") from None
     if dtype not in DTYPES or not isinstance(raw, bytes) or not isinstance(shape, list):
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
-    if not all(isinstance(n, int) and n >= 0 for n in shape):
+    if not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
     expected = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+    if code == CODES_EXT:
+        if dtype != "|i1" or expected > MAX_RECORD_BYTES:
+            raise RunFileError(f"compressed array of dtype {dtype} and shape {shape} refused")
+        raw = _inflate(raw, expected)
     if expected != len(raw):
         raise RunFileError(f"array of shape {shape} and dtype {dtype} holds {len(raw)} bytes")
-    return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
+    array = np.frombuffer(raw, dtype=dtype).reshape(shape)
+    if code == CODES_EXT and len(array) > 1:
+        return np.cumsum(array.view(np.uint8), axis=0, dtype=np.uint8).view(np.int8)
+    return array.copy()
+
+
+def _inflate(data: bytes, size: int) -> bytes:
+    """zlib data that must expand to exactly ``size`` bytes (and is never let expand
+    further, whatever it claims)."""
+    inflater = zlib.decompressobj()
+    try:
+        raw = inflater.decompress(data, size + 1)
+    except zlib.error as exc:
+        raise RunFileError(f"damaged compressed array ({exc})") from None
+    if len(raw) != size or inflater.unconsumed_tail or not inflater.eof:
+        raise RunFileError(f"compressed array does not expand to its {size} bytes")
+    return raw
 
 
 def _default(value: Any) -> Any:

@@ -1,5 +1,7 @@
 //! The arcade car model: throttle and steer in [-1, 1] become the body's velocities.
 //!
+//! Commands are clamped to [-1, 1] and rounded to steps of 1/127 ([`command`]).
+//!
 //! The car is a kinematic rapier body; each step this model turns the driver's commands and
 //! the current velocity into the next linear and angular velocity, and rapier integrates
 //! the pose. The model, per step of `dt` seconds:
@@ -18,6 +20,18 @@
 
 use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
+
+/// Resolution of the driver's commands: throttle and steer act in steps of
+/// `1 / COMMAND_LEVELS`, like an 8-bit actuator. Every command the car acts on is thus one
+/// of 255 values, so the paper's replay data (every output of every car at every step)
+/// is stored exactly in one byte per value, and replaying it gives the same run.
+pub const COMMAND_LEVELS: f32 = 127.0;
+
+/// The command a car acts on for a driver output: clamped to [-1, 1] and rounded to the
+/// nearest step of `1 / COMMAND_LEVELS` (idempotent).
+pub fn command(output: f32) -> f32 {
+    (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() / COMMAND_LEVELS
+}
 
 /// Physical parameters of a car. Units: metres, seconds, radians.
 #[derive(Clone, Debug, PartialEq)]
@@ -133,7 +147,7 @@ impl CarConfig {
     }
 
     /// The next linear velocity (world frame) and yaw rate of a car with `heading` and
-    /// `velocity`, driven by `throttle` and `steer` (clamped to [-1, 1]) for `dt` seconds.
+    /// `velocity`, driven by `throttle` and `steer` (made [`command`]s) for `dt` seconds.
     pub fn drive(
         &self,
         heading: f32,
@@ -142,8 +156,8 @@ impl CarConfig {
         steer: f32,
         dt: f32,
     ) -> (Vec2, f32) {
-        let throttle = throttle.clamp(-1.0, 1.0);
-        let steer = steer.clamp(-1.0, 1.0);
+        let throttle = command(throttle);
+        let steer = command(steer);
         let forward = Vec2::new(heading.cos(), heading.sin());
         let left = Vec2::new(-forward.y, forward.x);
         let mut speed = velocity.dot(forward);
@@ -218,6 +232,18 @@ mod tests {
         let car = CarConfig::default();
         let (v, w) = run(&car, 0.0, 1.0, 100);
         assert_eq!((v, w), (Vec2::ZERO, 0.0));
+    }
+
+    #[test]
+    fn commands_are_clamped_and_rounded_to_127ths() {
+        assert_eq!(command(2.0), 1.0);
+        assert_eq!(command(-7.0), -1.0);
+        assert_eq!(command(0.003), 0.0);
+        assert_eq!(command(0.5), 64.0 / 127.0);
+        for k in -127..=127 {
+            let level = k as f32 / COMMAND_LEVELS;
+            assert_eq!(command(level), level, "not idempotent at {k}");
+        }
     }
 
     #[test]

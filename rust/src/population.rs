@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::car::CarConfig;
+use crate::car::{command, CarConfig};
 use crate::error::{InputError, Result};
 use crate::fleet::{Fleet, Measurement, Pose, Status};
 use crate::network::Mlp;
@@ -30,7 +30,8 @@ pub struct CarRun {
     pub measurement: Measurement,
     /// Recorded poses, flattened `(x, y, heading)` triples (empty unless asked for).
     pub poses: Vec<f32>,
-    /// Recorded outputs, flattened `(throttle, steer)` pairs (empty unless asked for).
+    /// Recorded outputs as the commands the car acted on ([`command`]), flattened
+    /// `(throttle, steer)` pairs (empty unless asked for).
     pub outputs: Vec<f32>,
     /// Ray lengths at each recorded pose, flattened (empty unless asked for).
     pub rays: Vec<f32>,
@@ -289,9 +290,8 @@ impl Simulation {
             }
             if recording.outputs {
                 for &i in &running {
-                    runs[i]
-                        .outputs
-                        .extend_from_slice(&actions[2 * i..2 * i + 2]);
+                    let acted = [command(actions[2 * i]), command(actions[2 * i + 1])];
+                    runs[i].outputs.extend_from_slice(&acted);
                 }
             }
             fleet.step(&actions);

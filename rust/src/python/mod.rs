@@ -25,6 +25,7 @@ fn genome_size(layers: Vec<i64>) -> PyResult<usize> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("STEPS_PER_SECOND", crate::fleet::STEPS_PER_SECOND)?;
+    m.add("COMMAND_LEVELS", crate::car::COMMAND_LEVELS as u32)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
     m.add_class::<track::PyTrack>()?;
     m.add_class::<config::PyCarConfig>()?;
