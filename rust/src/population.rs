@@ -54,8 +54,11 @@ pub struct Simulation {
     network: Mlp,
 }
 
-/// Cars per shard: small enough that every thread gets several shards.
-const SHARD_CARS: usize = 16;
+/// Shards per thread: enough that a thread with long-lived cars does not hold up the
+/// others, few enough that each shard's fixed cost per step stays small.
+const SHARDS_PER_THREAD: usize = 4;
+/// Bounds on the cars of one shard.
+const SHARD_CARS: std::ops::RangeInclusive<usize> = 4..=64;
 
 impl Simulation {
     /// Checks the settings against each other: the network must read one input per ray
@@ -205,10 +208,16 @@ impl Simulation {
                 "rays are recorded with the poses: set pose_every",
             ));
         }
+        // Results never depend on the sharding: a car's arithmetic reads no other car.
+        let workers = threads.unwrap_or_else(rayon::current_num_threads).max(1);
+        let per_shard = limits
+            .len()
+            .div_ceil(SHARDS_PER_THREAD * workers)
+            .clamp(*SHARD_CARS.start(), *SHARD_CARS.end());
         let shards: Vec<(usize, &[u32])> = limits
-            .chunks(SHARD_CARS)
+            .chunks(per_shard)
             .enumerate()
-            .map(|(k, chunk)| (k * SHARD_CARS, chunk))
+            .map(|(k, chunk)| (k * per_shard, chunk))
             .collect();
         let run_shard =
             |&(first, limits): &(usize, &[u32])| self.run_shard(drivers, first, limits, recording);
