@@ -281,3 +281,23 @@ def test_commands_act_in_steps_of_1_over_127():
     run = sim.evaluate(random_genomes(10), 5.0, record=gacar.Record(outputs=True))
     levels = run.outputs[~np.isnan(run.outputs)] * gacar.COMMAND_LEVELS
     np.testing.assert_array_equal(levels, np.round(levels))
+
+
+def test_absurd_sizes_are_value_errors_not_aborts():
+    with pytest.raises(ValueError, match="layers must list 2 to"):
+        gacar.Simulator(corridor(), layers=(6, 2**40, 2))
+    with pytest.raises(ValueError, match="layers must list 2 to"):
+        gacar.genome_size([2**62, 4])
+    with pytest.raises(ValueError, match="rails must lie within"):
+        gacar.Track(
+            rails=[[0, 0, 1e12, 0]], checkpoints=[[1, -1, 1, 1]], scores=[1], start=(0, 0, 0)
+        )
+
+
+def test_a_car_given_no_steps_does_not_move():
+    sim = gacar.Simulator(corridor())
+    outputs = np.ones((2, 5, 2), np.float32)
+    result = sim.drive(outputs, [0, 5], record=gacar.Record(poses_every=1))
+    assert result.steps.tolist() == [0, 5]
+    assert result.distance[0] == 0.0 and result.distance[1] > 0.0
+    assert result.pose_lengths.tolist() == [1, 6]

@@ -347,3 +347,14 @@ def test_render_without_a_mode_warns_and_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="without a render mode"):
         assert env.render() is None
+
+
+def test_crossing_a_user_tracks_finish_line_terminates_the_episode():
+    env = TrackEnv(terrain=corridor(finish=3), max_time=None)
+    env.reset(seed=0)
+    for _ in range(2000):
+        _, _, terminated, truncated, info = env.step(FULL_THROTTLE)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert math.isfinite(info["finish_time"]) and info["checkpoint_score"] == 4.0

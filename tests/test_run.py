@@ -16,7 +16,15 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.run import RunRecorder, load_run
-from gacar.runfile import RunFileError, RunFileWarning, decode_array, encode_array, pack
+from gacar.runfile import (
+    RunFileError,
+    RunFileWarning,
+    RunWriter,
+    decode_array,
+    encode_array,
+    pack,
+    scan,
+)
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(
@@ -29,7 +37,7 @@ SMALL = TrainConfig(
 
 def _record(config: TrainConfig, folder) -> Trainer:
     trainer = Trainer(config)
-    recorder = RunRecorder(trainer, folder)
+    recorder = RunRecorder(trainer, folder / "run.msgpack")
     trainer.run([recorder])
     recorder.close()
     return trainer
@@ -91,6 +99,18 @@ def test_gacar_train_resume_continues_the_same_file(tmp_path, capsys):
     assert "already holds a run" in capsys.readouterr().err
 
 
+def test_resume_continues_the_very_file_it_was_given(tmp_path):
+    base = ["train", "--quiet", "--population", "16", "--roads", "5", "--candidates", "100",
+            "--terrain-seed", "1", "--generations", "2"]  # fmt: skip
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--out", str(tmp_path / "b"), "--seed", "5"]) == 0
+    mine = tmp_path / "b" / "mine.msgpack"
+    (tmp_path / "a" / "run.msgpack").rename(mine)
+    assert main(["train", "--quiet", "--resume", str(mine), "--generations", "4"]) == 0
+    assert len(load_run(mine).generations) == 4
+    assert len(load_run(tmp_path / "b").generations) == 2  # the neighbour is untouched
+
+
 def test_a_killed_run_keeps_its_complete_generations(saved, tmp_path):
     folder, trainer = saved
     raw = (folder / "run.msgpack").read_bytes()
@@ -100,7 +120,7 @@ def test_a_killed_run_keeps_its_complete_generations(saved, tmp_path):
     assert len(run.generations) == 7
     # Resuming drops the torn tail and continues after generation 6.
     resumed = Trainer.resume(run, generations=8)
-    recorder = RunRecorder(resumed, tmp_path, resume=True)
+    recorder = RunRecorder(resumed, tmp_path / "run.msgpack", resume=True)
     resumed.run([recorder])
     recorder.close()
     assert [g.stats for g in load_run(tmp_path).generations] == trainer.history
@@ -215,8 +235,11 @@ def test_compressed_arrays_never_expand_past_their_shape():
     with pytest.raises(RunFileError, match="does not expand to its 20 bytes"):
         decode_array(2, lying)
     huge = msgpack.packb([dtype, [2**40, 2], data])
-    with pytest.raises(RunFileError, match="refused"):
+    with pytest.raises(RunFileError, match=r"exceeds the \d+ bytes left to load"):
         decode_array(2, huge)
+    overflowing = msgpack.packb([dtype, [2**64 - 1, 2**63], data])
+    with pytest.raises(RunFileError, match="exceeds"):
+        decode_array(2, overflowing)
     with pytest.raises(RunFileError, match="damaged compressed array"):
         decode_array(2, msgpack.packb([dtype, [1000, 2], b"not zlib"]))
 
@@ -227,3 +250,37 @@ def test_recorded_outputs_are_stored_as_one_byte_per_command(saved):
     stored = run.generations[-1]
     assert stored.output_codes.dtype == np.int8
     np.testing.assert_array_equal(stored.outputs * gacar.COMMAND_LEVELS, stored.output_codes)
+
+
+def _rewrite(source, target, edit) -> None:
+    result = scan(source)
+    with RunWriter(target, result.header) as writer:
+        for record in result.records:
+            writer.append(edit(record) if record["generation"] == 1 else record)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda r: {**r, "stats": [1, 2]}, "generation stats must be a mapping"),
+        (lambda r: {**r, "stats": {**r["stats"], "lifetime": "long"}}, "lifetime must be a number"),
+        (lambda r: {**r, "stats": {**r["stats"], "generation": 7}}, "its stats say generation 7"),
+        (lambda r: {**r, "rng_state": {"bit_generator": "PCG64"}}, "bad random generator state"),
+        (lambda r: {**r, "genomes": r["genomes"][:, :40]}, "47 per row"),
+        (lambda r: {**r, "output_lengths": r["output_lengths"] * 0}, "do not match their lengths"),
+    ],
+)
+def test_damaged_generation_records_are_refused(saved, tmp_path, edit, message):
+    folder, _ = saved
+    _rewrite(folder / "run.msgpack", tmp_path / "run.msgpack", edit)
+    with pytest.raises(RunFileError, match=message):
+        load_run(tmp_path)
+
+
+def test_the_cli_reports_a_cut_file_in_one_warning_line(saved, tmp_path, capsys):
+    folder, _ = saved
+    raw = (folder / "run.msgpack").read_bytes()
+    (tmp_path / "run.msgpack").write_bytes(raw[:-50])
+    assert main(["plot", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gacar plot: warning: ")

@@ -169,11 +169,12 @@ def test_no_free_candidate_is_a_clear_error() -> None:
         ({"tile_size": 0.0}, "tile_size must be a positive number"),
         ({"tile_size": -60.0}, "tile_size must be a positive number"),
         ({"tile_size": math.inf}, "tile_size must be a positive number"),
-        ({"road_width": 0.0}, "road_width must be a number in (0, tile_size=60.0)"),
-        ({"road_width": -1.0}, "road_width must be a number in (0, tile_size=60.0)"),
-        ({"road_width": 60.0}, "road_width must be a number in (0, tile_size=60.0)"),
-        ({"road_width": 80.0}, "road_width must be a number in (0, tile_size=60.0)"),
-        ({"road_width": math.nan}, "road_width must be a number in (0, tile_size=60.0)"),
+        ({"road_width": 0.0}, "road_width must be a number in [1.0, tile_size=60.0)"),
+        ({"road_width": -1.0}, "road_width must be a number in [1.0, tile_size=60.0)"),
+        ({"road_width": 60.0}, "road_width must be a number in [1.0, tile_size=60.0)"),
+        ({"road_width": 80.0}, "road_width must be a number in [1.0, tile_size=60.0)"),
+        ({"road_width": math.nan}, "road_width must be a number in [1.0, tile_size=60.0)"),
+        ({"road_width": 0.5}, "road_width must be a number in [1.0, tile_size=60.0)"),
     ],
 )
 def test_bad_arguments_raise(kwargs: dict[str, object], message: str) -> None:

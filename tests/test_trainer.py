@@ -68,7 +68,9 @@ def test_efficiency_mode_uses_the_mid_track_finish():
         ({"generations": 0}, "generations must be a whole number >= 1"),
         ({"seed": -1}, "seed must be"),
         ({"threads": 0}, "threads must be"),
-        ({"layers": (6,)}, "layers must be"),
+        ({"layers": (6,)}, "layers must list 2 to"),
+        ({"layers": (6, 2**40, 2)}, "layers must list 2 to"),
+        ({"ga": GAConfig(population=10**6), "layers": (6, 500, 2)}, "at most 100,000,000 genes"),
         ({"fitness": "speed=1"}, "speed"),
     ],
 )
@@ -161,3 +163,27 @@ def test_summary_marks_runs_without_finishers(tmp_path):
         assert summary["min_finish_time"] is None
     else:
         assert math.isfinite(summary["min_finish_time"])
+
+
+def test_ctrl_c_stops_after_the_current_generation_and_keeps_the_run(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "gacar.cli", *_train_args(out, "--generations", "100000")]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if (out / "run.msgpack").exists() and (out / "run.msgpack").stat().st_size > 20_000:
+            break
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "stopped early" in stdout and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["generations"] == len(load_run(out).generations) >= 2
+    assert (out / "best_network.json").exists()

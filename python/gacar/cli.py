@@ -11,9 +11,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
 
-from gacar.errors import GacarError
+from gacar.errors import GacarError, GacarWarning
 
 #: Sub-command modules, in the order ``gacar --help`` lists them.
 COMMANDS = ("train", "terrain", "plot", "replay", "test", "formats")
@@ -52,10 +53,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.run(args) or 0)
-    except (GacarError, ValueError, OSError) as exc:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", GacarWarning)
+            code = int(args.run(args) or 0)
+    except (GacarError, ValueError, OSError, RecursionError) as exc:
         print(f"gacar {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        for warning in caught:
+            print(f"gacar {args.command}: warning: {warning.message}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -9,9 +9,13 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
+from gacar import genome_size
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
+
+#: Most genes a population may hold (400 MB of float32).
+MAX_GENES = 100_000_000
 
 #: Training modes: the fitness preset each uses, and whether the mid-track checkpoint is
 #: the finish line that removes a car (mode 2).
@@ -78,10 +82,13 @@ class TrainConfig:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):
             raise ValueError(f"record_outputs must be True or False, got {self.record_outputs!r}")
-        if len(self.layers) < 2 or not all(
-            isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in self.layers
-        ):
-            raise ValueError(f"layers must be two or more sizes >= 1, got {self.layers!r}")
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in self.layers):
+            raise ValueError(f"layers must be whole numbers, got {self.layers!r}")
+        genes = self.ga.population * genome_size(self.layers)  # checks the sizes
+        if genes > MAX_GENES:
+            raise ValueError(
+                f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
+            )
         self.fitness_function()
 
     def fitness_function(self) -> Fitness:

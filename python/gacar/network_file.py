@@ -83,7 +83,7 @@ def load_network(path: str | Path) -> Network:
         raise NetworkFileError(f"{path}: larger than {MAX_BYTES} bytes, not a network file")
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise NetworkFileError(f"{path}: not a gacar network file (not JSON: {exc})") from None
     return network_from_dict(document, str(path))
 
@@ -131,6 +131,6 @@ def _numbers(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
         raise NetworkFileError(f"{what} must be numbers of shape {shape}") from None
     if array.shape != shape:
         raise NetworkFileError(f"{what} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise NetworkFileError(f"{what} must be finite")
+    if not np.all(np.abs(array) <= np.finfo(np.float32).max):
+        raise NetworkFileError(f"{what} must be finite float32 values")
     return array.astype(np.float32)

@@ -85,7 +85,7 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
         cars.append(
             {
                 "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
-                "rays": ev.rays[i, :n].astype(float).round(2).tolist(),
+                "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
                 "fitness": float(stored.fitness[i]),
                 "checkpoint_score": float(ev.checkpoint_score[i]),
                 "crashed": bool(ev.crashed[i]),

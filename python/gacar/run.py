@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from gacar import COMMAND_LEVELS
+from gacar import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size
 from gacar.config import TrainConfig
 from gacar.runfile import RunFileError, RunWriter, header_record, scan, warn_if_truncated
 from gacar.simulator import MEASUREMENTS
 from gacar.terrain import Terrain
-from gacar.trainer import Generation, GenerationStats, Trainer
+from gacar.trainer import Generation, GenerationStats, Trainer, numpy_state
 
 RUN_FILE = "run.msgpack"
 
@@ -109,7 +109,15 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
     population = config.ga.population
     try:
         stats = GenerationStats.from_dict(record["stats"])
+        if stats.generation != n:
+            raise RunFileError(f"{what}: its stats say generation {stats.generation}")
+        lifetime_steps = round(stats.lifetime * STEPS_PER_SECOND)
         genomes = _array(record, "genomes", np.float32, 2, what)
+        if genomes.shape[1] != genome_size(config.layers) or not np.isfinite(genomes).all():
+            raise RunFileError(
+                f"{what}: genomes must be finite, {genome_size(config.layers)} per row"
+            )
+        _check_rng_state(record["rng_state"], what)
         fitness = _array(record, "fitness", np.float64, 1, what)
         measurements = record["measurements"]
         if not isinstance(measurements, dict) or set(measurements) != set(MEASUREMENTS):
@@ -124,6 +132,8 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
             lengths = _array(record, "output_lengths", np.int64, 1, what)
             if (
                 lengths.shape != (population,)
+                or lengths.min(initial=1) < 1
+                or lengths.max(initial=1) > lifetime_steps
                 or codes.shape != (lengths.sum(), 2)
                 or np.abs(codes.astype(np.int16)).max(initial=0) > COMMAND_LEVELS
             ):
@@ -140,8 +150,16 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
             codes,
             lengths,
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise RunFileError(f"{what} is damaged ({exc!r})") from None
+
+
+def _check_rng_state(state: object, what: str) -> None:
+    """Refuses a GA generator state that numpy's PCG64 would not take."""
+    try:
+        np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise RunFileError(f"{what}: bad random generator state") from None
 
 
 def _array(record: dict, key: str, dtype: type, ndim: int, what: str) -> np.ndarray:
@@ -173,15 +191,16 @@ def generation_record(generation: Generation) -> dict[str, Any]:
 
 
 class RunRecorder:
-    """A trainer callback that appends each generation to ``run.msgpack`` in ``folder``;
-    a new run writes the header first, a resumed one continues the file."""
+    """A trainer callback that appends each generation to the run file at ``path``; a new
+    run writes the header first, a resumed one continues the file after its last complete
+    record."""
 
-    def __init__(self, trainer: Trainer, folder: Path, resume: bool = False) -> None:
-        self.path = Path(folder) / RUN_FILE
+    def __init__(self, trainer: Trainer, path: Path, resume: bool = False) -> None:
+        self.path = Path(path)
         if resume:
             self._writer = RunWriter(self.path)
         else:
-            Path(folder).mkdir(parents=True, exist_ok=True)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             header = header_record(
                 trainer.config.to_dict(),
                 trainer.terrain.to_dict(),

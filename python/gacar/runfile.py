@@ -21,6 +21,7 @@ multiples of 1/127: the car's commands exactly, see ``gacar.COMMAND_LEVELS``) wi
 from __future__ import annotations
 
 import io
+import math
 import warnings
 import zlib
 from collections.abc import Iterator
@@ -33,7 +34,7 @@ import numpy as np
 
 from gacar import __version__
 from gacar.documents import check_format
-from gacar.errors import GacarError
+from gacar.errors import GacarError, GacarWarning
 
 FORMAT = "gacar-run"
 VERSION = 1
@@ -42,9 +43,14 @@ ARRAY_EXT = 1
 CODES_EXT = 2
 #: dtypes an array in a run file may have.
 DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|i1", "|u1", "|b1"})
-#: Largest single record accepted (a generation of 75 cars is about 20 kB, 2 MB with
-#: outputs): larger declared sizes are refused before any memory is given to them.
+#: Largest single record accepted (a generation of 75 cars is about 20 kB, about 100 kB
+#: with recorded outputs): larger declared sizes are refused before any memory is given
+#: to them, and so are compressed arrays that would expand past it.
 MAX_RECORD_BYTES = 512 * 1024 * 1024
+#: Most array bytes one file may decode to, all records together: sixteen times a
+#: 600-generation run with every output recorded (about 170 MB decoded), so that a small
+#: file of highly compressed arrays cannot take all memory.
+MAX_FILE_ARRAY_BYTES = 4 * 1024**3
 #: Longest string and largest list or map accepted in a record.
 MAX_TEXT = 1024 * 1024
 MAX_ITEMS = 1_000_000
@@ -54,7 +60,7 @@ class RunFileError(GacarError):
     """A file that is not a gacar run file, of a newer version, or damaged."""
 
 
-class RunFileWarning(UserWarning):
+class RunFileWarning(GacarWarning):
     """A run file was cut short; the complete generations before the cut were loaded."""
 
 
@@ -77,8 +83,9 @@ def encode_array(array: np.ndarray) -> msgpack.ExtType:
     return msgpack.ExtType(ARRAY_EXT, payload)
 
 
-def decode_array(code: int, payload: bytes) -> np.ndarray:
-    """The array an :func:`encode_array` extension holds; anything else is refused."""
+def decode_array(code: int, payload: bytes, limit: int = MAX_RECORD_BYTES) -> np.ndarray:
+    """The array an :func:`encode_array` extension holds, at most ``limit`` bytes;
+    anything else is refused."""
     if code not in (ARRAY_EXT, CODES_EXT):
         raise RunFileError(f"unknown MessagePack extension type {code}")
     try:
@@ -89,9 +96,11 @@ def decode_array(code: int, payload: bytes) -> np.ndarray:
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
     if not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
-    expected = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+    expected = math.prod(shape) * np.dtype(dtype).itemsize
+    if expected > limit:
+        raise RunFileError(f"array of shape {shape} exceeds the {limit} bytes left to load")
     if code == CODES_EXT:
-        if dtype != "|i1" or expected > MAX_RECORD_BYTES:
+        if dtype != "|i1":
             raise RunFileError(f"compressed array of dtype {dtype} and shape {shape} refused")
         raw = _inflate(raw, expected)
     if expected != len(raw):
@@ -192,9 +201,10 @@ def scan(path: str | Path) -> Scan:
 
 def _records(stream: IO[bytes], where: str) -> Iterator[tuple[Any, int, bool]]:
     """Yields (record, end offset, cut) until the stream ends or a record is torn."""
+    budget = _ArrayBudget()
     unpacker = msgpack.Unpacker(
         stream,
-        ext_hook=decode_array,
+        ext_hook=budget.decode,
         raw=False,
         strict_map_key=True,
         max_buffer_size=MAX_RECORD_BYTES,
@@ -222,7 +232,27 @@ def _records(stream: IO[bytes], where: str) -> Iterator[tuple[Any, int, bool]]:
         except (ValueError, TypeError, msgpack.UnpackException) as exc:
             raise RunFileError(f"{where}: damaged record ({exc})") from None
         end = unpacker.tell()
+        budget.next_record()
         yield record, end, False
+
+
+class _ArrayBudget:
+    """Decodes arrays while counting their bytes: past the per-record or per-file limit,
+    loading stops with an error instead of taking more memory."""
+
+    def __init__(self) -> None:
+        self.file_left = MAX_FILE_ARRAY_BYTES
+        self.record_left = MAX_RECORD_BYTES
+
+    def decode(self, code: int, payload: bytes) -> np.ndarray:
+        limit = min(self.file_left, self.record_left)
+        array = decode_array(code, payload, limit)
+        self.file_left -= array.nbytes
+        self.record_left -= array.nbytes
+        return array
+
+    def next_record(self) -> None:
+        self.record_left = MAX_RECORD_BYTES
 
 
 def _stream_size(stream: IO[bytes]) -> int:

@@ -65,6 +65,9 @@ TURN_LABELS = tuple(
 )
 LABELS = STRAIGHT_LABELS + TURN_LABELS
 
+#: Narrowest road accepted (m): a car is 2 m wide.
+MIN_ROAD_WIDTH = 1.0
+
 #: ``format`` tag of :meth:`Terrain.to_dict`, and the version of that layout.
 DICT_FORMAT = "gacar.terrain"
 DICT_VERSION = 1
@@ -290,9 +293,10 @@ def _check_sizes(tile_size: object, road_width: object) -> None:
     """Tile size and road width must be positive, finite, and the road narrower than a tile."""
     if not (_is_real(tile_size) and math.isfinite(tile_size) and tile_size > 0):
         raise ValueError(f"tile_size must be a positive number of metres, got {tile_size!r}")
-    if not (_is_real(road_width) and 0 < road_width < tile_size):
+    if not (_is_real(road_width) and MIN_ROAD_WIDTH <= road_width < tile_size):
         raise ValueError(
-            f"road_width must be a number in (0, tile_size={tile_size}) metres, got {road_width!r}"
+            f"road_width must be a number in [{MIN_ROAD_WIDTH}, tile_size={tile_size}) metres, "
+            f"got {road_width!r}"
         )
 
 

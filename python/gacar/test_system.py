@@ -103,7 +103,7 @@ class TestReport:
     @property
     def timeout_rate(self) -> float:
         """Share of terrains where the car was still driving at ``max_time``."""
-        return 1.0 - self.completion_rate - self.crash_rate
+        return float(np.mean([not (r.completed or r.crashed) for r in self.results]))
 
     @property
     def mean_finish_time(self) -> float | None:

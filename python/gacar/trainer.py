@@ -12,7 +12,7 @@ import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,8 +56,30 @@ class GenerationStats:
 
     @classmethod
     def from_dict(cls, data: dict) -> GenerationStats:
-        """Inverse of :meth:`to_dict`."""
-        return cls(**{k: math.nan if v is None else v for k, v in data.items()})
+        """Inverse of :meth:`to_dict`; a missing, unknown or mistyped field is a
+        ValueError."""
+        if not isinstance(data, dict):
+            raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
+        values = {}
+        for f in fields(cls):
+            if f.name not in data:
+                raise ValueError(f"generation stats lack {f.name!r}")
+            value = data[f.name]
+            if f.type == "int":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
+            elif value is None:
+                value = math.nan
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"generation stats: {f.name} must be a number, got {value!r}")
+            values[f.name] = value
+        if set(data) - set(values):
+            raise ValueError(
+                f"generation stats have unknown keys {sorted(set(data) - set(values))}"
+            )
+        if not (math.isfinite(values["lifetime"]) and values["lifetime"] > 0):
+            raise ValueError(f"generation stats: bad lifetime {values['lifetime']!r}")
+        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -81,8 +103,8 @@ Callback = Callable[["Trainer", Generation], None]
 class Trainer:
     """Runs a :class:`TrainConfig` generation after generation.
 
-    ``history`` keeps every generation's stats; ``best`` the fittest genome seen so far
-    with its fitness and generation.
+    ``history`` keeps every generation's stats; ``best_genome``, ``best_fitness`` and
+    ``best_generation`` the fittest genome seen so far.
     """
 
     def __init__(self, config: TrainConfig, terrain: Terrain | None = None) -> None:
@@ -145,7 +167,7 @@ class Trainer:
             self.genomes,
             fitness,
             evaluation,
-            rng_state=_portable_state(self.rng),
+            rng_state=portable_state(self.rng),
             lifetime_state=self.schedule.to_dict(),
         )
         self._record(stats, self.genomes)
@@ -180,7 +202,7 @@ class Trainer:
             trainer._record(stored.stats, stored.genomes)
         last = run.generations[-1]
         trainer.schedule = LifetimeSchedule.from_dict(last.lifetime_state)
-        trainer.rng.bit_generator.state = _numpy_state(last.rng_state)
+        trainer.rng.bit_generator.state = numpy_state(last.rng_state)
         trainer.genomes = last.genomes
         trainer.generation = last.stats.generation
         trainer._breed(last.fitness)
@@ -204,15 +226,15 @@ def train(config: TrainConfig, callbacks: Sequence[Callback] = ()) -> Trainer:
     return trainer
 
 
-def _portable_state(rng: np.random.Generator) -> dict:
+def portable_state(rng: np.random.Generator) -> dict:
     """The generator's state with its 128-bit integers as decimal strings, so that
     MessagePack and JSON can hold it."""
     state = rng.bit_generator.state
     return {**state, "state": {k: str(v) for k, v in state["state"].items()}}
 
 
-def _numpy_state(state: dict) -> dict:
-    """Inverse of :func:`_portable_state`."""
+def numpy_state(state: dict) -> dict:
+    """Inverse of :func:`portable_state`."""
     return {**state, "state": {k: int(v) for k, v in state["state"].items()}}
 
 

@@ -212,13 +212,19 @@ impl Fleet {
     pub fn place(&mut self, i: usize, start: Pose, step_limit: u32) {
         let state = &mut self.cars[i];
         let body = &mut self.bodies[state.body];
-        body.set_enabled(true);
         body.set_position(Pose2::new(Vec2::new(start.x, start.y), start.heading), true);
         body.set_linvel(Vec2::ZERO, true);
         body.set_angvel(0.0, true);
+        // A car allowed no step at all has run out of time before it starts.
+        let status = if step_limit == 0 {
+            Status::TimedOut
+        } else {
+            Status::Running
+        };
+        body.set_enabled(status == Status::Running);
         *state = CarState {
             body: state.body,
-            status: Status::Running,
+            status,
             start: Vec2::new(start.x, start.y),
             next_checkpoint: 0,
             checkpoint_score: 0.0,

@@ -8,7 +8,14 @@ use nalgebra::{DVector, DVectorView, DVectorViewMut, Dyn, MatrixView, U1};
 
 use crate::error::{InputError, Result};
 
-/// Number of genome values of a network with these layer sizes.
+/// Largest layer accepted, and most layers: far beyond any useful driver, small enough
+/// that no size computation overflows and no allocation runs away.
+pub const MAX_LAYER_SIZE: usize = 100_000;
+/// Most layers accepted (inputs and outputs included).
+pub const MAX_LAYERS: usize = 1_000;
+
+/// Number of genome values of a network with these layer sizes (see [`Mlp::new`] for the
+/// sizes accepted).
 pub fn genome_size(layers: &[usize]) -> usize {
     layers.windows(2).map(|w| w[1] * w[0] + w[1]).sum()
 }
@@ -22,11 +29,14 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    /// A network with the given layer sizes: at least two layers, none empty.
+    /// A network with the given layer sizes: two to [`MAX_LAYERS`] layers of 1 to
+    /// [`MAX_LAYER_SIZE`] neurons.
     pub fn new(layers: &[usize]) -> Result<Self> {
-        if layers.len() < 2 || layers.contains(&0) {
+        let sizes_ok = layers.iter().all(|&n| (1..=MAX_LAYER_SIZE).contains(&n));
+        if !(2..=MAX_LAYERS).contains(&layers.len()) || !sizes_ok {
             return Err(InputError::new(format!(
-                "layers must list two or more positive sizes (inputs, ..., outputs), got {layers:?}"
+                "layers must list 2 to {MAX_LAYERS} sizes from 1 to {MAX_LAYER_SIZE} \
+                 (inputs, ..., outputs), got {layers:?}"
             )));
         }
         let widest = *layers.iter().max().unwrap_or(&0);
@@ -153,5 +163,6 @@ mod tests {
     fn rejects_degenerate_layers() {
         assert!(Mlp::new(&[6]).is_err());
         assert!(Mlp::new(&[6, 0, 2]).is_err());
+        assert!(Mlp::new(&[6, MAX_LAYER_SIZE + 1, 2]).is_err());
     }
 }

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use crate::car::{command, CarConfig};
 use crate::error::{InputError, Result};
-use crate::fleet::{Fleet, Measurement, Pose, Status};
+use crate::fleet::{Fleet, Measurement, Status};
 use crate::network::Mlp;
 use crate::sensors::SensorConfig;
 use crate::track::Track;
@@ -92,16 +92,6 @@ impl Simulation {
         })
     }
 
-    /// The track.
-    pub fn track(&self) -> &Arc<Track> {
-        &self.track
-    }
-
-    /// The car settings.
-    pub fn car(&self) -> &CarConfig {
-        &self.car
-    }
-
     /// The sensor settings.
     pub fn sensors(&self) -> &SensorConfig {
         &self.sensors
@@ -110,16 +100,6 @@ impl Simulation {
     /// The network shape.
     pub fn network(&self) -> &Mlp {
         &self.network
-    }
-
-    /// The track's start pose.
-    pub fn start_pose(&self) -> Pose {
-        let [x, y, heading] = self.track.start();
-        Pose {
-            x: x as f32,
-            y: y as f32,
-            heading: heading as f32,
-        }
     }
 
     /// Runs every genome (rows of `genomes`, `genome_size` values each, all finite) for at
@@ -251,7 +231,7 @@ impl Simulation {
             Arc::clone(&self.track),
             self.car.clone(),
             self.sensors.clone(),
-            &vec![self.start_pose(); n],
+            &vec![self.track.start_pose(); n],
             limits,
         );
         let mut network = self.network.clone();

@@ -8,7 +8,21 @@ use rapier2d::parry::query::DefaultQueryDispatcher;
 use rapier2d::prelude::*;
 
 use crate::error::{require_finite, InputError, Result};
+use crate::fleet::Pose;
 use crate::geometry::Vec2;
+
+/// Largest coordinate accepted (m): the simulation runs in f32, which is precise to
+/// millimetres out to about this distance from the origin.
+pub const MAX_COORDINATE: f64 = 10_000.0;
+
+fn require_on_map(name: &str, values: &[f64]) -> Result<()> {
+    match values.iter().find(|v| v.abs() > MAX_COORDINATE) {
+        None => Ok(()),
+        Some(v) => Err(InputError::new(format!(
+            "{name} must lie within ±{MAX_COORDINATE} m of the origin, got {v}"
+        ))),
+    }
+}
 
 /// Interaction group of the rails.
 pub const RAIL_GROUP: Group = Group::GROUP_1;
@@ -122,6 +136,9 @@ impl Track {
         require_finite("checkpoints", checkpoint_lines.as_flattened())?;
         require_finite("scores", &scores)?;
         require_finite("start", &start)?;
+        require_on_map("rails", rails.as_flattened())?;
+        require_on_map("checkpoints", checkpoint_lines.as_flattened())?;
+        require_on_map("start", &start[..2])?;
         if let Some(f) = finish {
             if f >= checkpoint_lines.len() {
                 return Err(InputError::new(format!(
@@ -168,6 +185,16 @@ impl Track {
     /// The start pose `(x, y, heading)`.
     pub fn start(&self) -> [f64; 3] {
         self.start
+    }
+
+    /// The start pose as the simulation uses it.
+    pub fn start_pose(&self) -> Pose {
+        let [x, y, heading] = self.start;
+        Pose {
+            x: x as f32,
+            y: y as f32,
+            heading: heading as f32,
+        }
     }
 
     /// Index of the finish checkpoint, if any.

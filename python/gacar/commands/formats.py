@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-import warnings
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -35,11 +33,7 @@ def register(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        measurements = compare_formats(args.run_folder, args.steps, args.generations, args.repeats)
-    for warning in caught:
-        print(f"gacar formats: warning: {warning.message}", file=sys.stderr)
+    measurements = compare_formats(args.run_folder, args.steps, args.generations, args.repeats)
     source = args.run_folder
     out = args.out or (source if source.is_dir() else source.parent)
     out.mkdir(parents=True, exist_ok=True)

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -66,11 +64,7 @@ def network_to_test(source: Path) -> tuple[np.ndarray, tuple[int, ...], str]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        genome, layers, description = network_to_test(args.source)
-    for warning in caught:
-        print(f"gacar test: warning: {warning.message}", file=sys.stderr)
+    genome, layers, description = network_to_test(args.source)
     report = test_system.test_network(
         genome,
         layers,

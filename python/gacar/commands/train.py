@@ -12,7 +12,7 @@ from typing import Any
 from gacar.config import MODES, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
 from gacar.ga import GAConfig
-from gacar.run import RunRecorder, load_run
+from gacar.run import RUN_FILE, RunRecorder, load_run
 from gacar.run_output import write_run
 from gacar.trainer import Generation, Trainer
 
@@ -100,18 +100,18 @@ def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
     if args.resume is None:
         trainer = Trainer(config_from_args(args))
         out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-        if (out / "run.msgpack").exists():
+        if (out / RUN_FILE).exists():
             raise GacarError(f"{out} already holds a run; use --resume {out} to continue it")
-        return trainer, RunRecorder(trainer, out), out
+        return trainer, RunRecorder(trainer, out / RUN_FILE), out
     clashes = [k for k in _NEW_RUN if getattr(args, k) is not None]
     if clashes:
         names = ", ".join("--" + k.replace("_", "-") for k in clashes)
         raise GacarError(f"--resume continues a run with its saved settings; drop {names}")
     run = load_run(args.resume)
     trainer = Trainer.resume(run, args.generations)
-    if args.threads is not None:
-        trainer.config = replace(trainer.config, threads=args.threads)
-    return trainer, RunRecorder(trainer, run.path.parent, resume=True), run.path.parent
+    # Threads belong to this machine, not to the run: never taken from the file.
+    trainer.config = replace(trainer.config, threads=args.threads)
+    return trainer, RunRecorder(trainer, run.path, resume=True), run.path.parent
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -68,11 +68,7 @@ class Road:
     @classmethod
     def of_terrain(cls, terrain: Terrain) -> Road:
         """``terrain`` as a track whose last checkpoint ends the episode."""
-        g = terrain.geometry()
-        track = _core.Track(
-            rails=g.rails, checkpoints=g.checkpoints, scores=g.scores, start=g.start, finish=None
-        )
-        return cls(track, terrain)
+        return cls(terrain.track(), terrain)
 
     @cached_property
     def checkpoint_count(self) -> int:
@@ -252,7 +248,9 @@ class Episodes:
         score, crashed = measurements["checkpoint_score"], measurements["crashed"]
         crash_step = crashed & ~self._crashed
         rewards = self._checkpoint_reward * (score - self._score) - self._crash_penalty * crash_step
-        terminated = crashed | measurements["completed"]
+        # Crossing the finish line ends the episode (the last checkpoint, or the finish
+        # checkpoint of a user's track): it is the only way a car stops besides a crash.
+        terminated = crashed | np.isfinite(measurements["finish_time"])
         truncated = done & ~terminated
         self._score = score.copy()
         self._crashed = crashed.copy()

@@ -8,7 +8,6 @@ use pyo3::types::PyDict;
 
 use super::arrays::{float64_array, matrix, measurements_dict};
 use super::config::{PyCarConfig, PySensorConfig};
-use super::simulator::value_error;
 use super::track::PyTrack;
 use crate::fleet::{steps_in, Fleet, Pose, Status};
 
@@ -45,19 +44,14 @@ impl PyBatchWorld {
         }
         let car = car.map_or_else(Default::default, |c| c.inner.clone());
         let sensors = sensors.map_or_else(Default::default, |s| s.inner.clone());
-        car.validate().map_err(value_error)?;
-        sensors.validate().map_err(value_error)?;
+        car.validate()?;
+        sensors.validate()?;
         let step_limit = match max_time {
             None => u32::MAX,
-            Some(t) => steps_in(t).map_err(value_error)?,
+            Some(t) => steps_in(t)?,
         };
         let track = track.get().inner.clone();
-        let [x, y, heading] = track.start();
-        let start = Pose {
-            x: x as f32,
-            y: y as f32,
-            heading: heading as f32,
-        };
+        let start = track.start_pose();
         let n = n as usize;
         let fleet = Fleet::new(track, car, sensors, &vec![start; n], &vec![step_limit; n]);
         Ok(Self {

@@ -7,10 +7,6 @@ use pyo3::types::{PyDict, PyTuple};
 use crate::car::CarConfig;
 use crate::sensors::SensorConfig;
 
-fn value_error(e: crate::error::InputError) -> PyErr {
-    PyValueError::new_err(e.0)
-}
-
 /// Physical parameters of a car (metres, seconds, radians); see the module docs of the
 /// car model for what each does. `CarConfig(top_speed=30.0)` changes one, keeping the
 /// other defaults.
@@ -40,9 +36,9 @@ impl PyCarConfig {
             let number: f32 = value.extract().map_err(|_| {
                 PyValueError::new_err(format!("car parameter {name} must be a number"))
             })?;
-            inner.set(&name, number).map_err(value_error)?;
+            inner.set(&name, number)?;
         }
-        inner.validate().map_err(value_error)?;
+        inner.validate()?;
         Ok(Self { inner })
     }
 
@@ -112,7 +108,7 @@ impl PySensorConfig {
         if let Some(range) = range {
             inner.range = range;
         }
-        inner.validate().map_err(value_error)?;
+        inner.validate()?;
         Ok(Self { inner })
     }
 

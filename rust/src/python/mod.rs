@@ -12,13 +12,17 @@ use pyo3::prelude::*;
 /// Number of genome values of a network with these layer sizes.
 #[pyfunction]
 fn genome_size(layers: Vec<i64>) -> PyResult<usize> {
-    if layers.len() < 2 || layers.iter().any(|&n| n < 1) {
-        return Err(PyValueError::new_err(format!(
-            "layers must list two or more positive sizes, got {layers:?}"
-        )));
+    let sizes: Vec<usize> = layers
+        .iter()
+        .map(|&n| usize::try_from(n).unwrap_or(0))
+        .collect();
+    Ok(crate::network::Mlp::new(&sizes)?.genome_size())
+}
+
+impl From<crate::error::InputError> for PyErr {
+    fn from(e: crate::error::InputError) -> Self {
+        PyValueError::new_err(e.0)
     }
-    let layers: Vec<usize> = layers.iter().map(|&n| n as usize).collect();
-    Ok(crate::network::genome_size(&layers))
 }
 
 #[pymodule]

@@ -11,10 +11,6 @@ use super::track::PyTrack;
 use crate::fleet::steps_in;
 use crate::population::{CarRun, Recording, Simulation};
 
-pub fn value_error(e: crate::error::InputError) -> PyErr {
-    PyValueError::new_err(e.0)
-}
-
 /// `None` (all cores) or a thread count >= 1.
 pub fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
     match threads {
@@ -76,8 +72,7 @@ impl PySimulator {
             car.get().inner.clone(),
             sensors.get().inner.clone(),
             &layers,
-        )
-        .map_err(value_error)?;
+        )?;
         Ok(Self {
             sim,
             track,
@@ -139,13 +134,11 @@ impl PySimulator {
                 view.shape()
             )));
         }
-        let steps = steps_in(max_time).map_err(value_error)?;
+        let steps = steps_in(max_time)?;
         let threads = thread_count(threads)?;
         let rec = recording(pose_every, outputs, rays)?;
         let data = view.as_slice()?;
-        let runs = py
-            .detach(|| self.sim.evaluate(data, steps, threads, rec))
-            .map_err(value_error)?;
+        let runs = py.detach(|| self.sim.evaluate(data, steps, threads, rec))?;
         result(py, &runs, rec, self.sim.sensors().angles.len())
     }
 
@@ -181,9 +174,7 @@ impl PySimulator {
         let threads = thread_count(threads)?;
         let rec = recording(pose_every, record_outputs, rays)?;
         let data = view.as_slice()?;
-        let runs = py
-            .detach(|| self.sim.drive(data, shape[1], &lengths, threads, rec))
-            .map_err(value_error)?;
+        let runs = py.detach(|| self.sim.drive(data, shape[1], &lengths, threads, rec))?;
         result(py, &runs, rec, self.sim.sensors().angles.len())
     }
 }

@@ -56,8 +56,7 @@ impl PyTrack {
             scores,
             [start[0], start[1], start[2]],
             finish,
-        )
-        .map_err(|e| PyValueError::new_err(e.0))?;
+        )?;
         Ok(Self {
             inner: Arc::new(track),
         })
