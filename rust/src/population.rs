@@ -1,7 +1,7 @@
 //! Whole generations in one call: a population of networks (or of recorded outputs) drives
 //! the track, split into shards that run on a rayon pool and are merged in shard order.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
@@ -52,6 +52,9 @@ pub struct Simulation {
     car: CarConfig,
     sensors: SensorConfig,
     network: Mlp,
+    /// The pool of the last explicit thread count, kept so that a trainer asking for
+    /// the same count every generation does not start threads every generation.
+    pool: Mutex<Option<(usize, Arc<rayon::ThreadPool>)>>,
 }
 
 /// Shards per thread: enough that a thread with long-lived cars does not hold up the
@@ -89,7 +92,28 @@ impl Simulation {
             car,
             sensors,
             network,
+            pool: Mutex::new(None),
         })
+    }
+
+    /// A pool of `n` threads, reused while the count stays the same.
+    fn pool(&self, n: usize) -> Result<Arc<rayon::ThreadPool>> {
+        let mut cached = self
+            .pool
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some((size, pool)) = cached.as_ref() {
+            if *size == n {
+                return Ok(Arc::clone(pool));
+            }
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map(Arc::new)
+            .map_err(|e| InputError::new(format!("cannot start {n} threads: {e}")))?;
+        *cached = Some((n, Arc::clone(&pool)));
+        Ok(pool)
     }
 
     /// The sensor settings.
@@ -209,10 +233,8 @@ impl Simulation {
             }
             Some(1) => shards.iter().map(run_shard).collect(),
             None => shards.par_iter().map(run_shard).collect(),
-            Some(n) => rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| InputError::new(format!("cannot start {n} threads: {e}")))?
+            Some(n) => self
+                .pool(n)?
                 .install(|| shards.par_iter().map(run_shard).collect()),
         };
         Ok(runs.into_iter().flatten().collect())

@@ -6,6 +6,7 @@ import argparse
 from collections import Counter
 from typing import Any
 
+from gacar.commands import add_road_options
 from gacar.terrain import Terrain, generate_terrain
 
 
@@ -20,17 +21,7 @@ def register(subparsers: Any) -> None:
         ),
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    parser.add_argument("--roads", type=int, default=20, help="road tiles (default: 20)")
-    parser.add_argument(
-        "--straight",
-        type=float,
-        default=0.4,
-        metavar="RATIO",
-        help="share of straight tiles in [0, 1] (default: 0.4)",
-    )
-    parser.add_argument(
-        "--candidates", type=int, default=5000, help="candidate layouts searched (default: 5000)"
-    )
+    add_road_options(parser)
     parser.add_argument("--png", metavar="FILE", help="draw the terrain from above to FILE")
     parser.set_defaults(run=_run)
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from gacar import test_system
+from gacar.commands import add_road_options
 from gacar.network_file import load_network
 from gacar.run import load_run
 
@@ -34,9 +35,7 @@ def register(subparsers: Any) -> None:
     add("source", type=Path, metavar="NETWORK.json|RUN", help="a network file or a training run")
     add("--terrains", type=int, default=test_system.TERRAINS, help="terrains (default: 100)")
     add("--seed", type=int, default=0, help="seed the terrain seeds come from (default: 0)")
-    add("--roads", type=int, default=20, help="road tiles per terrain (default: 20)")
-    add("--straight", type=float, default=0.4, metavar="RATIO", help="straight share (0.4)")
-    add("--candidates", type=int, default=5000, help="layouts searched per terrain (5000)")
+    add_road_options(parser)
     add(
         "--max-time",
         type=float,

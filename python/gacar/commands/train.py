@@ -9,27 +9,26 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from gacar.commands import add_road_options
 from gacar.config import MODES, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
-from gacar.ga import GAConfig
 from gacar.run import RUN_FILE, RunRecorder, load_run
 from gacar.run_output import write_run
 from gacar.trainer import Generation, Trainer
 
-#: Options that set up a new run, with their defaults; ``--resume`` takes them from the
-#: run file instead.
-_NEW_RUN = {
-    "mode": "consistency",
-    "population": 75,
-    "seed": 0,
-    "terrain_seed": 0,
-    "roads": 20,
-    "straight": 0.4,
-    "candidates": 5000,
-    "fitness": None,
-    "record_outputs": False,
-    "out": None,
-}
+#: Options that set up a new run; ``--resume`` takes them from the run file instead.
+_NEW_RUN = (
+    "mode",
+    "population",
+    "seed",
+    "terrain_seed",
+    "roads",
+    "straight",
+    "candidates",
+    "fitness",
+    "record_outputs",
+    "out",
+)
 
 
 def register(subparsers: Any) -> None:
@@ -53,9 +52,7 @@ def register(subparsers: Any) -> None:
     add("--population", type=int, help="cars per generation (default: 75)")
     add("--seed", type=int, help="GA seed (default: 0)")
     add("--terrain-seed", type=int, help="terrain seed (default: 0)")
-    add("--roads", type=int, help="road tiles (default: 20)")
-    add("--straight", type=float, metavar="RATIO", help="share of straight tiles (default: 0.4)")
-    add("--candidates", type=int, help="terrain layouts searched (default: 5000)")
+    add_road_options(parser, with_defaults=False)
     add(
         "--fitness",
         metavar="SPEC",
@@ -81,18 +78,28 @@ def register(subparsers: Any) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """A new run's config from the command-line options."""
-    given = {k: getattr(args, k) for k in _NEW_RUN}
-    o = {k: _NEW_RUN[k] if v is None else v for k, v in given.items()}
-    return TrainConfig(
-        mode=o["mode"],
-        generations=330 if args.generations is None else args.generations,
-        seed=o["seed"],
-        fitness=o["fitness"],
+    """A new run's config: :class:`TrainConfig`'s defaults with the options given."""
+    base = TrainConfig()
+    road = base.terrain
+
+    def given(value: Any, default: Any) -> Any:
+        return default if value is None else value
+
+    return replace(
+        base,
+        mode=given(args.mode, base.mode),
+        generations=given(args.generations, base.generations),
+        seed=given(args.seed, base.seed),
+        fitness=args.fitness,
         threads=args.threads,
-        record_outputs=o["record_outputs"],
-        terrain=TerrainSettings(o["terrain_seed"], o["roads"], o["straight"], o["candidates"]),
-        ga=GAConfig(population=o["population"]),
+        record_outputs=bool(args.record_outputs),
+        terrain=TerrainSettings(
+            seed=given(args.terrain_seed, road.seed),
+            roads=given(args.roads, road.roads),
+            straight_ratio=given(args.straight, road.straight_ratio),
+            candidates=given(args.candidates, road.candidates),
+        ),
+        ga=replace(base.ga, population=given(args.population, base.ga.population)),
     )
 
 
