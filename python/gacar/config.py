@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from gacar import genome_size
+from gacar.checks import is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
@@ -82,7 +83,7 @@ class TrainConfig:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):
             raise ValueError(f"record_outputs must be True or False, got {self.record_outputs!r}")
-        if not all(isinstance(n, int) and not isinstance(n, bool) for n in self.layers):
+        if not all(is_whole(n) for n in self.layers):
             raise ValueError(f"layers must be whole numbers, got {self.layers!r}")
         genes = self.ga.population * genome_size(self.layers)  # checks the sizes
         if genes > MAX_GENES:
@@ -138,5 +139,5 @@ def _part(kind: type, name: str, value: Any) -> Any:
 
 
 def _whole(name: str, value: object, *, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+    if not is_whole(value) or value < low:
         raise ValueError(f"{name} must be a whole number >= {low}, got {value!r}")

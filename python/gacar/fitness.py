@@ -22,10 +22,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from numbers import Real
 from types import MappingProxyType
 
 import numpy as np
+
+from gacar.checks import is_real
 
 __all__ = [
     "CRASH_PENALTY",
@@ -195,7 +196,7 @@ def _check_term(name: object) -> None:
 
 
 def _check_coefficient(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, Real):
+    if not is_real(value):
         raise ValueError(f"coefficient of {name!r} must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"coefficient of {name!r} must be finite, got {value!r}")

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import numpy as np
+
+from gacar.checks import is_real, is_whole
 
 __all__ = [
     "GAConfig",
@@ -274,7 +275,7 @@ def _check_rng(rng: object) -> None:
 
 
 def _check_count(name: str, value: object, *, low: int, high: int | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, Integral):
+    if not is_whole(value):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     if value < low or (high is not None and value > high):
         accepted = f"at least {low}" if high is None else f"in [{low}, {high}]"
@@ -282,17 +283,13 @@ def _check_count(name: str, value: object, *, low: int, high: int | None = None)
 
 
 def _check_rate(name: str, value: object) -> None:
-    if not _is_real(value) or not 0.0 <= value <= 1.0:
+    if not is_real(value) or not 0.0 <= value <= 1.0:
         raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
 
 
 def _check_scale(name: str, value: object) -> None:
-    if not _is_real(value) or not (math.isfinite(value) and value >= 0.0):
+    if not is_real(value) or not (math.isfinite(value) and value >= 0.0):
         raise ValueError(f"{name} must be a finite number of at least 0, got {value!r}")
-
-
-def _is_real(value: object) -> bool:
-    return isinstance(value, Real) and not isinstance(value, bool)
 
 
 def _check_genomes(genomes: object) -> None:

@@ -22,11 +22,11 @@ The rules, applied by :meth:`LifetimeSchedule.update` after each generation:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from numbers import Integral, Real
 from typing import Any
+
+from gacar.checks import is_finite, is_whole
 
 __all__ = ["LifetimeSchedule"]
 
@@ -63,7 +63,7 @@ class LifetimeSchedule:
             raise ValueError(f"initial must be greater than 0, got {self.initial!r}")
         if _finite("step", self.step) < 0:
             raise ValueError(f"step must be at least 0, got {self.step!r}")
-        if isinstance(self.patience, bool) or not isinstance(self.patience, Integral):
+        if not is_whole(self.patience):
             raise ValueError(f"patience must be an integer, got {self.patience!r}")
         if self.patience < 1:
             raise ValueError(f"patience must be at least 1, got {self.patience}")
@@ -119,7 +119,7 @@ class LifetimeSchedule:
     def _restore(self, data: Mapping[str, Any]) -> None:
         for key in ("growths", "stale_generations"):
             value = data[key]
-            if isinstance(value, bool) or not isinstance(value, Integral) or value < 0:
+            if not is_whole(value) or value < 0:
                 raise ValueError(f"{key} must be an integer of at least 0, got {value!r}")
         if data["best"] is not None:
             _finite("best", data["best"])
@@ -133,6 +133,6 @@ class LifetimeSchedule:
 
 def _finite(name: str, value: object) -> float:
     """``value`` as a float, after checking it is a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+    if not is_finite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     return float(value)

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.run import RUN_FILE
 from gacar.runfile import (
@@ -165,9 +166,7 @@ def _decode_arrays(obj: dict[str, Any]) -> Any:
     dtype, shape, data = spec["dtype"], spec["shape"], spec["data"]
     if dtype not in DTYPES:
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
-    if not isinstance(shape, list) or not all(
-        isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape
-    ):
+    if not isinstance(shape, list) or not all(is_whole(n) and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
     try:
         array = np.array(data, dtype=dtype)

@@ -33,6 +33,7 @@ import msgpack
 import numpy as np
 
 from gacar import __version__
+from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
 
@@ -94,7 +95,7 @@ def decode_array(code: int, payload: bytes, limit: int = MAX_RECORD_BYTES) -> np
         raise RunFileError(f"damaged array ({exc})") from None
     if dtype not in DTYPES or not isinstance(raw, bytes) or not isinstance(shape, list):
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
-    if not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape):
+    if not all(is_whole(n) and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
     expected = math.prod(shape) * np.dtype(dtype).itemsize
     if expected > limit:

@@ -44,11 +44,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from numbers import Integral, Real
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from gacar.checks import is_real, is_whole
 from gacar.documents import check_format
 from gacar.geometry import TrackGeometry, track_geometry
 
@@ -75,16 +75,6 @@ DICT_VERSION = 1
 Cell = tuple[int, int]
 
 
-def _is_int(value: object) -> bool:
-    """Whether ``value`` is an integer (numpy integers included) and not a bool."""
-    return isinstance(value, Integral) and not isinstance(value, bool)
-
-
-def _is_real(value: object) -> bool:
-    """Whether ``value`` is a real number and not a bool."""
-    return isinstance(value, Real) and not isinstance(value, bool)
-
-
 @dataclass(frozen=True)
 class Tile:
     """One road tile: its label (travel direction(s)) and the grid cell it occupies."""
@@ -96,7 +86,7 @@ class Tile:
         if self.label not in LABELS:
             raise ValueError(f"tile label must be one of {', '.join(LABELS)}, got {self.label!r}")
         if not (
-            isinstance(self.cell, tuple) and len(self.cell) == 2 and all(map(_is_int, self.cell))
+            isinstance(self.cell, tuple) and len(self.cell) == 2 and all(map(is_whole, self.cell))
         ):
             raise ValueError(f"tile cell must be a tuple of two integers, got {self.cell!r}")
 
@@ -247,16 +237,16 @@ class Terrain:
         stats = _mapping(root.get("stats"), "stats")
         return cls(
             tiles=tiles,
-            tile_size=float(_value(root, "tile_size", _is_real, "a number")),
-            road_width=float(_value(root, "road_width", _is_real, "a number")),
+            tile_size=float(_value(root, "tile_size", is_real, "a number")),
+            road_width=float(_value(root, "road_width", is_real, "a number")),
             stats=SearchStats(
-                seed=_value(stats, "seed", _is_int, "an integer"),
-                straight_ratio=float(_value(stats, "straight_ratio", _is_real, "a number")),
-                candidates=_value(stats, "candidates", _is_int, "an integer"),
-                free_candidates=_value(stats, "free_candidates", _is_int, "an integer"),
-                overlaps=_value(stats, "overlaps", _is_int, "an integer"),
-                distance=float(_value(stats, "distance", _is_real, "a number")),
-                seconds=float(_value(stats, "seconds", _is_real, "a number")),
+                seed=_value(stats, "seed", is_whole, "an integer"),
+                straight_ratio=float(_value(stats, "straight_ratio", is_real, "a number")),
+                candidates=_value(stats, "candidates", is_whole, "an integer"),
+                free_candidates=_value(stats, "free_candidates", is_whole, "an integer"),
+                overlaps=_value(stats, "overlaps", is_whole, "an integer"),
+                distance=float(_value(stats, "distance", is_real, "a number")),
+                seconds=float(_value(stats, "seconds", is_real, "a number")),
             ),
         )
 
@@ -291,9 +281,9 @@ def _tile_from_dict(item: object, index: int) -> Tile:
 
 def _check_sizes(tile_size: object, road_width: object) -> None:
     """Tile size and road width must be positive, finite, and the road narrower than a tile."""
-    if not (_is_real(tile_size) and math.isfinite(tile_size) and tile_size > 0):
+    if not (is_real(tile_size) and math.isfinite(tile_size) and tile_size > 0):
         raise ValueError(f"tile_size must be a positive number of metres, got {tile_size!r}")
-    if not (_is_real(road_width) and MIN_ROAD_WIDTH <= road_width < tile_size):
+    if not (is_real(road_width) and MIN_ROAD_WIDTH <= road_width < tile_size):
         raise ValueError(
             f"road_width must be a number in [{MIN_ROAD_WIDTH}, tile_size={tile_size}) metres, "
             f"got {road_width!r}"
@@ -321,13 +311,13 @@ def _check_generation_args(
     seed: object, roads: object, straight_ratio: object, candidates: object
 ) -> None:
     """ValueError naming the argument and its accepted range for any bad search setting."""
-    if not (_is_int(seed) and seed >= 0):
+    if not (is_whole(seed) and seed >= 0):
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if not (_is_int(roads) and roads >= 1):
+    if not (is_whole(roads) and roads >= 1):
         raise ValueError(f"roads must be an integer >= 1, got {roads!r}")
-    if not (_is_real(straight_ratio) and 0.0 <= straight_ratio <= 1.0):
+    if not (is_real(straight_ratio) and 0.0 <= straight_ratio <= 1.0):
         raise ValueError(f"straight_ratio must be a number in [0, 1], got {straight_ratio!r}")
-    if not (_is_int(candidates) and candidates >= 1):
+    if not (is_whole(candidates) and candidates >= 1):
         raise ValueError(f"candidates must be an integer >= 1, got {candidates!r}")
 
 

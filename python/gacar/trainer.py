@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.simulator import Evaluation, Record, Simulator
@@ -66,11 +67,11 @@ class GenerationStats:
                 raise ValueError(f"generation stats lack {f.name!r}")
             value = data[f.name]
             if f.type == "int":
-                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                if not is_whole(value) or value < 0:
                     raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
             elif value is None:
                 value = math.nan
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            elif not is_real(value):
                 raise ValueError(f"generation stats: {f.name} must be a number, got {value!r}")
             values[f.name] = value
         if set(data) - set(values):

@@ -32,7 +32,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from numbers import Integral, Real
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -42,6 +41,7 @@ from gymnasium.error import ResetNeeded
 
 from gacar import _core
 from gacar.batch import BatchSim, jittered_starts
+from gacar.checks import is_finite, is_whole
 from gacar.envs.render import TopDownRenderer
 from gacar.fitness import CRASH_PENALTY
 from gacar.terrain import Terrain, generate_terrain
@@ -74,16 +74,6 @@ class Road:
     def checkpoint_count(self) -> int:
         """Number of checkpoint lines, the denominator of ``progress``."""
         return len(self.track.checkpoints)
-
-
-def _is_int(value: object) -> bool:
-    """Whether ``value`` is an integer (numpy's included), not a bool."""
-    return isinstance(value, Integral) and not isinstance(value, bool)
-
-
-def _is_finite(value: object) -> bool:
-    """Whether ``value`` is a finite real number, not a bool."""
-    return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -125,15 +115,15 @@ class EnvSettings:
 
     def __post_init__(self) -> None:
         t = self.terrain
-        if not (t is None or isinstance(t, Terrain | _core.Track) or (_is_int(t) and t >= 0)):
+        if not (t is None or isinstance(t, Terrain | _core.Track) or (is_whole(t) and t >= 0)):
             raise TypeError(
                 "terrain must be a seed >= 0, None (a new terrain per episode), a Terrain or a "
                 f"gacar.Track, got {t!r}"
             )
         for name in ("checkpoint_reward", "crash_penalty"):
-            if not _is_finite(getattr(self, name)):
+            if not is_finite(getattr(self, name)):
                 raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
-        if not (_is_int(self.render_size) and self.render_size >= 32):
+        if not (is_whole(self.render_size) and self.render_size >= 32):
             raise ValueError(f"render_size must be an integer >= 32, got {self.render_size!r}")
 
     def fixed_road(self) -> Road | None:
@@ -184,6 +174,21 @@ class EnvSettings:
         observation = spaces.Box(0.0, 1.0, (rays + 1,), np.float32)
         action = spaces.Box(-1.0, 1.0, (2,), np.float32)
         return observation, action
+
+
+def renderer_for(env: Any) -> TopDownRenderer | None:
+    """The renderer of a :class:`TrackEnv` or vector env, made on first use; ``None``
+    (with Gymnasium's warning) when the env has no render mode."""
+    if env.render_mode is None:
+        gym.logger.warn(
+            'render() was called without a render mode; make the env with render_mode="rgb_array"'
+        )
+        return None
+    if env._sim is None or env._road is None:
+        raise ResetNeeded("call reset() before render()")
+    if env._renderer is None:
+        env._renderer = env.settings.renderer(env._road)
+    return env._renderer
 
 
 def start_cars(
@@ -328,17 +333,10 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
     def render(self) -> np.ndarray | None:
         """The current frame for ``render_mode="rgb_array"``; ``None`` (with a warning)
         without a render mode."""
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() was called without a render mode; make the env with "
-                'render_mode="rgb_array"'
-            )
+        renderer = renderer_for(self)
+        if renderer is None:
             return None
-        if self._sim is None or self._road is None:
-            raise ResetNeeded("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = self.settings.renderer(self._road)
-        return self._renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0])
+        return renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0])
 
     def close(self) -> None:
         """Lets go of the renderer's figure."""

@@ -23,7 +23,6 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import logger
 from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -37,6 +36,7 @@ from gacar.envs.track_env import (
     Episodes,
     Road,
     checked_actions,
+    renderer_for,
     start_cars,
     step_info,
 )
@@ -136,18 +136,11 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One ``(S, S, 3)`` uint8 frame per sub-env for ``render_mode="rgb_array"``."""
-        if self.render_mode is None:
-            logger.warn(
-                "render() was called without a render mode; make the env with "
-                'render_mode="rgb_array"'
-            )
+        renderer = renderer_for(self)
+        if renderer is None:
             return None
-        if self._sim is None or self._road is None:
-            raise ResetNeeded("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = self.settings.renderer(self._road)
         poses, rays = self._sim.poses(), self._sim.ray_lengths()
-        return tuple(self._renderer.frame(p, r) for p, r in zip(poses, rays, strict=True))
+        return tuple(renderer.frame(p, r) for p, r in zip(poses, rays, strict=True))
 
     def close_extras(self, **kwargs: Any) -> None:
         """Lets go of the renderer's figure."""
