@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from gacar import genome_size
+from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError
 
@@ -102,7 +103,7 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
     if (
         not isinstance(layers, list)
         or len(layers) < 2
-        or not all(isinstance(n, int) and 1 <= n <= 100_000 for n in layers)
+        or not all(is_whole(n) and 1 <= n <= 100_000 for n in layers)
     ):
         raise NetworkFileError(f"{where}: layers must be two or more sizes, got {layers!r}")
     if document.get("activation") != "tanh":
