@@ -1,6 +1,6 @@
-"""Trains both modes over several GA seeds on the default terrain and prints RESULTS.md's
-table: first completed generation, final lifetime, best fitness, minimum finishing time
-and wall time of each run.
+"""Trains the paper's experiment (``gacar train --paper``) in both modes over several GA
+seeds on the default terrain and prints RESULTS.md's table: first completed generation,
+final lifetime, best fitness, minimum finishing time and wall time of each run.
 
     python benches/paper_results.py --seeds 0 1 2 3 4 --out runs/results
 """
@@ -36,6 +36,7 @@ def main() -> None:
                 "gacar.cli",
                 "train",
                 "--quiet",
+                "--paper",
                 "--mode",
                 mode,
                 "--seed",

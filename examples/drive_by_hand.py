@@ -16,14 +16,13 @@ import gymnasium as gym
 import numpy as np
 
 import gacar  # importing gacar registers gacar/Track-v0
+from gacar.test_system import hand_written_driver
 
 
 def drive(observation: np.ndarray) -> np.ndarray:
-    """Throttle and steer from the five rays (right to left) and the speed, all in [0, 1]."""
-    right, right_diagonal, front, left_diagonal, left, speed = observation
-    steer = 3.0 * ((right + right_diagonal) - (left_diagonal + left))  # + steers right
-    throttle = 2.0 * front - speed
-    return np.clip([throttle, steer], -1.0, 1.0).astype(np.float32)
+    """Throttle and steer from the five rays (right to left) and the speed, all in [0, 1]:
+    the rule of :func:`gacar.test_system.hand_written_driver`, the test system's baseline."""
+    return hand_written_driver(observation[None, :])[0]
 
 
 def ending(terminated: bool, info: dict[str, float]) -> str:

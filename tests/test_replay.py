@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from gacar.cli import main
+from gacar.errors import GacarError
 from gacar.replay import ReplayMismatch, replay_generation, viewer_data
 from gacar.run import load_run
 from gacar.runfile import RunWriter, scan
@@ -28,7 +29,13 @@ def test_a_stored_generation_replays_exactly(run_folder):
         assert replay.from_outputs
         stored = replay.stored
         np.testing.assert_array_equal(replay.evaluation.checkpoint_score,
-                                      stored.measurements["checkpoint_score"])  # fmt: skip
+                                      stored.measurements["checkpoint_score"][0])  # fmt: skip
+    shown = replay_generation(run, 1, terrain=2)
+    assert shown.terrain_index == 2 and shown.terrain != run.terrain
+    np.testing.assert_array_equal(shown.evaluation.distance,
+                                  shown.stored.measurements["distance"][2])  # fmt: skip
+    with pytest.raises(GacarError, match="terrain must be an index 0 to 3"):
+        replay_generation(run, 1, terrain=4)
 
 
 def _tampered(run_folder, tmp_path, edit) -> None:
@@ -40,20 +47,24 @@ def _tampered(run_folder, tmp_path, edit) -> None:
 
 def test_a_changed_measurement_is_an_error(run_folder, tmp_path):
     def edit(record):
-        record["measurements"]["distance"][3] += 1e-9
+        record["measurements"]["distance"][1, 3] += 1e-9
         return record
 
     _tampered(run_folder, tmp_path, edit)
-    with pytest.raises(ReplayMismatch, match=r"distance differs for cars \[3\]"):
+    with pytest.raises(
+        ReplayMismatch, match=r"distance differs on training terrain 1 for cars \[3\]"
+    ):
         replay_generation(load_run(tmp_path), 2)
 
 
 def test_changed_outputs_are_an_error(run_folder, tmp_path):
     def edit(record):
-        # Reverse the throttle of the car that drove furthest, from its 5th step on.
-        car = int(np.argmax(record["measurements"]["distance"]))
-        start = int(record["output_lengths"][:car].sum())
-        length = int(record["output_lengths"][car])
+        # Reverse the throttle of the car that drove furthest on the second terrain, from
+        # its 5th step on.
+        car = int(np.argmax(record["measurements"]["distance"][1]))
+        lengths = record["output_lengths"]
+        start = int(lengths[0].sum() + lengths[1, :car].sum())
+        length = int(lengths[1, car])
         record["output_codes"][start + 5 : start + length, 0] *= -1
         return record
 

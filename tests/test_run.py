@@ -59,7 +59,11 @@ def test_the_run_file_holds_every_generation(saved):
     last = run.generations[-1]
     assert last.genomes.dtype == np.float32 and last.genomes.shape == (16, 47)
     assert set(last.measurements) == set(gacar.MEASUREMENTS)
-    assert run.generation("best").stats.max_fitness == max(s.max_fitness for s in trainer.history)
+    best = run.generation("best")
+    assert best.stats.generation == trainer.best_generation
+    np.testing.assert_array_equal(best.genomes[best.stats.best_car], trainer.best_genome)
+    if run.config.validation_terrains == 0:
+        assert best.stats.max_fitness == max(s.max_fitness for s in trainer.history)
 
 
 def test_arrays_are_stored_as_binary_not_lists(saved):
@@ -130,12 +134,13 @@ def test_recorded_outputs_replay_the_stored_generation(saved):
     folder, _ = saved
     run = load_run(folder)
     stored = run.generation("best")
-    sim = gacar.Simulator(run.terrain.track(), layers=run.config.layers)
-    replay = sim.drive(stored.padded_outputs(), stored.output_lengths)
-    rerun = sim.evaluate(stored.genomes, stored.stats.lifetime)
-    for name in gacar.MEASUREMENTS:
-        np.testing.assert_array_equal(getattr(replay, name), stored.measurements[name])
-        np.testing.assert_array_equal(getattr(rerun, name), stored.measurements[name])
+    for k, seed in enumerate(stored.terrain_seeds):
+        sim = gacar.Simulator(run.training_terrain(seed).track(), layers=run.config.layers)
+        replay = sim.drive(*stored.padded_outputs(k))
+        rerun = sim.evaluate(stored.genomes, stored.stats.lifetime)
+        for name in gacar.MEASUREMENTS:
+            np.testing.assert_array_equal(getattr(replay, name), stored.measurements[name][k])
+            np.testing.assert_array_equal(getattr(rerun, name), stored.measurements[name][k])
 
 
 @pytest.mark.parametrize(
@@ -146,7 +151,8 @@ def test_recorded_outputs_replay_the_stored_generation(saved):
         (pack({"format": "gacar-run", "version": 99, "config": {}, "terrain": {}}), "newer"),
         (pack({"format": "other"}), "not a gacar run file"),
         (pickle.dumps({"format": "gacar-run"}), "not a gacar run file|damaged"),
-        (pack({"format": "gacar-run", "version": 1, "config": {}, "terrain": {}}), "bad header"),
+        (pack({"format": "gacar-run", "version": 2, "config": {}, "terrain": {}}), "bad header"),
+        (pack({"format": "gacar-run", "version": 1, "config": {}, "terrain": {}}), "gacar 0.1"),
     ],
 )
 def test_foreign_and_newer_files_are_refused(tmp_path, content, message):

@@ -13,8 +13,9 @@ from gacar import test_system
 from gacar.cli import main
 from gacar.commands.test import network_to_test
 from gacar.network_file import load_network
+from gacar.roads import test_seeds as terrain_seeds
 from gacar.runfile import pack, scan
-from gacar.test_system import TerrainResult, TestReport, terrain_seeds
+from gacar.test_system import TerrainResult, TestReport
 
 LAYERS = (6, 5, 2)
 #: Terrains like the small training run's, quick to generate and drive.

@@ -43,8 +43,11 @@ def test_the_best_fitness_never_falls_and_stats_are_consistent():
     for g in generations:
         assert g.stats.max_fitness == g.fitness.max()
         assert g.stats.mean_fitness == pytest.approx(g.fitness.mean())
-        assert g.stats.agent_steps == g.evaluation.agent_steps
-        assert np.all(g.evaluation.alive_time <= g.stats.lifetime)
+        assert g.stats.agent_steps == sum(e.agent_steps for e in g.evaluations)
+        assert all(np.all(e.alive_time <= g.stats.lifetime) for e in g.evaluations)
+        per_terrain = np.stack([trainer.fitness(e.measurements()) for e in g.evaluations])
+        np.testing.assert_array_equal(g.fitness, per_terrain.mean(axis=0))
+        assert g.stats.crashed == sum(int(e.crashed.sum()) for e in g.evaluations)
     assert trainer.best_fitness == max(maxima)
 
 
@@ -57,14 +60,14 @@ def test_the_lifetime_grows_when_the_max_fitness_stalls():
 
 def test_efficiency_mode_uses_the_mid_track_finish():
     trainer = Trainer(replace(SMALL, mode="efficiency"))
-    assert trainer.simulator.track.finish is not None
-    assert Trainer(SMALL).simulator.track.finish is None
+    assert all(s.track.finish is not None for s in trainer.simulators(0))
+    assert all(s.track.finish is None for s in Trainer(SMALL).simulators(0))
 
 
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"mode": "fast"}, "mode must be one of consistency, efficiency"),
+        ({"mode": "fast"}, "mode must be one of racing, consistency, efficiency"),
         ({"generations": 0}, "generations must be a whole number >= 1"),
         ({"seed": -1}, "seed must be"),
         ({"threads": 0}, "threads must be"),
@@ -114,7 +117,9 @@ def test_gacar_train_writes_the_run_folder(tmp_path, capsys):
     assert run.generations[-1].stats.max_fitness == summary["best_fitness"]
     network = load_network(tmp_path / "best_network.json")
     assert network.layers == (6, 5, 2)
-    assert network.meta["fitness"] == summary["best_fitness"]
+    best = run.generation("best")
+    assert network.meta["fitness"] == best.fitness[best.stats.best_car]
+    assert summary["best_fitness"] == max(g.stats.max_fitness for g in run.generations)
     for chart in ("fitness.png", "lifetime.png"):
         assert (tmp_path / chart).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

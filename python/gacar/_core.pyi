@@ -109,6 +109,18 @@ class Simulator:
         rays: bool = False,
     ) -> dict[str, Any]: ...
 
+def evaluate_panel(
+    simulators: Sequence[Simulator],
+    genomes: npt.NDArray[np.float32],
+    max_time: float = 15.0,
+    threads: int | None = None,
+    pose_every: int | None = None,
+    outputs: bool = False,
+    rays: bool = False,
+) -> list[dict[str, Any]]:
+    """One generation on every simulator's track in one call (see
+    ``gacar.evaluate_panel``); one result dict per simulator, in order."""
+
 class BatchWorld:
     """``n`` cars on one track, stepped from outside (see ``gacar.BatchSim``)."""
 

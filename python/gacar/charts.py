@@ -4,7 +4,10 @@
   line fitted to the mean by least squares;
 * ``lifetime.png`` (Fig. 10b): max lifetime and max fitness on twin y axes;
 * ``finish_time.png`` (Fig. 13): the minimum finishing time of each generation that had a
-  finisher (drawn when any generation had one).
+  finisher (drawn when any generation had one);
+* ``validation.png`` (runs with validation terrains): beside the training max and mean
+  fitness, the share of validation terrains the generation's best validated car
+  completed and its mean finishing time there.
 """
 
 from __future__ import annotations
@@ -89,6 +92,46 @@ def finish_time_chart(history: Sequence[GenerationStats], path: Path, title: str
     return True
 
 
+def validation_chart(history: Sequence[GenerationStats], path: Path, title: str) -> bool:
+    """Training fitness (left) beside validation completion and finishing time (right);
+    returns False (and draws nothing) when the run has no validation."""
+    validated = [s for s in history if s.validation is not None]
+    if not validated:
+        return False
+    figure = _figure()
+    left, right = figure.subplots(1, 2)
+    generations = [s.generation for s in history]
+    left.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max")
+    left.plot(generations, [s.mean_fitness for s in history], color="tab:green", label="mean")
+    left.set(xlabel="generation", ylabel="training fitness", title="training terrains")
+    left.legend(loc="lower right")
+    left.grid(alpha=0.3)
+    x = [s.generation for s in validated]
+    right.plot(
+        x, [100 * s.validation.completed for s in validated], color="tab:red", label="completed"
+    )
+    right.set(
+        xlabel="generation", ylabel="completed (%)", ylim=(-2, 102), title="validation terrains"
+    )
+    twin = right.twinx()
+    twin.plot(
+        x,
+        [s.validation.finish_time for s in validated],
+        color="tab:purple",
+        marker=".",
+        linestyle="none",
+        label="mean finish time",
+    )
+    twin.set_ylabel("mean finish time (s)")
+    lines = right.get_lines() + twin.get_lines()
+    right.legend(lines, [line.get_label() for line in lines], loc="lower right")
+    right.grid(alpha=0.3)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path)
+    return True
+
+
 def draw_charts(history: Sequence[GenerationStats], folder: Path, label: str) -> list[Path]:
     """Draws every chart that has data into ``folder``; returns the files written."""
     folder = Path(folder)
@@ -98,4 +141,7 @@ def draw_charts(history: Sequence[GenerationStats], folder: Path, label: str) ->
     finish = folder / "finish_time.png"
     if finish_time_chart(history, finish, f"{label}: minimum finishing time"):
         written.append(finish)
+    validation = folder / "validation.png"
+    if validation_chart(history, validation, f"{label}: training fitness and validation"):
+        written.append(validation)
     return written

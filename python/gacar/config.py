@@ -1,7 +1,12 @@
 """The settings of a training run, validated when built and saved with the run.
 
-Every field has the paper's value as its default, so ``TrainConfig()`` is the paper's
-mode 1 run: 330 generations of 75 cars on the default 20-tile terrain, seed 0.
+``TrainConfig()`` is gacar's default run, a driver for roads it has never seen: the
+paper's GA and 75 cars, trained on a panel of :data:`DEFAULT_TERRAINS` default terrains at
+once ("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of the road, each
+car's fitness the mean over the panel) with a fixed 60 s lifetime, and the network to
+export picked on held-out validation terrains. ``TrainConfig.paper(mode)`` is the paper's
+own experiment: 330 generations on the single default terrain with the growing lifetime.
+RESULTS.md has the measurements behind these defaults.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from gacar.checks import is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
+from gacar.roads import MAX_VALIDATION_TERRAINS
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -21,14 +27,26 @@ MAX_GENES = 100_000_000
 #: Training modes: the fitness preset each uses, and whether the mid-track checkpoint is
 #: the finish line that removes a car (mode 2).
 MODES: dict[str, tuple[str, bool]] = {
+    "racing": ("checkpoints-crash+time", False),
     "consistency": ("checkpoints-crash", False),
     "efficiency": ("checkpoints-crash+time", True),
 }
 
+#: How a car's fitness on the K terrains of a panel becomes its fitness.
+PANEL_FITNESS = ("mean", "min")
+#: Most training terrains a generation may be driven on.
+MAX_TERRAINS = 1000
+#: Defaults of the generalising run (measured in RESULTS.md).
+DEFAULT_TERRAINS = 4
+DEFAULT_GENERATIONS = 80
+DEFAULT_LIFETIME = 60.0
+
 
 @dataclass(frozen=True)
 class TerrainSettings:
-    """Arguments of :func:`gacar.terrain.generate_terrain` for the training road."""
+    """Arguments of :func:`gacar.terrain.generate_terrain` for the training roads:
+    ``seed`` is the first training terrain's seed (see :mod:`gacar.roads`), the others
+    apply to every training and validation terrain."""
 
     seed: int = 0
     roads: int = 20
@@ -55,30 +73,59 @@ class LifetimeSettings:
         return LifetimeSchedule(self.initial, self.step, self.patience, self.maximum)
 
 
+def _fixed_lifetime() -> LifetimeSettings:
+    return LifetimeSettings(initial=DEFAULT_LIFETIME, step=0.0)
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A whole training run. ``seed`` fixes the GA's random numbers (and with the
     terrain seed, the whole run, bit for bit); ``fitness`` is a preset name or
     coefficients like ``"checkpoint_score=1,crash=-10"`` (None: the mode's preset);
     ``threads`` only changes the speed, never the result; ``record_outputs`` keeps every
-    output of every car at every step in the run file (the paper's replay data)."""
+    output of every car at every step in the run file (the paper's replay data).
 
-    mode: str = "consistency"
-    generations: int = 330
+    Roads (see :mod:`gacar.roads` for the seeds): each generation drives every car on
+    ``terrains`` training terrains in one core call, and a car's fitness is the
+    ``panel_fitness`` (``"mean"`` or ``"min"``) of its fitness on each;
+    ``new_terrains_every`` renews the panel every that many generations (0: one panel for
+    the whole run). After each generation the ``validation_candidates`` fittest cars
+    drive ``validation_terrains`` held-out terrains to the end of the road (at most
+    :data:`gacar.test_system.MAX_TIME` s each), and the network exported as the run's best
+    is the best of them on validation: most roads completed, then the most progress,
+    then the shortest mean finishing time (0 validation terrains: the fittest car of the
+    run, the earliest of ties, as in the paper)."""
+
+    mode: str = "racing"
+    generations: int = DEFAULT_GENERATIONS
     seed: int = 0
     fitness: str | None = None
     layers: tuple[int, ...] = (6, 5, 2)
     threads: int | None = None
     record_outputs: bool = False
     terrain: TerrainSettings = field(default_factory=TerrainSettings)
+    terrains: int = DEFAULT_TERRAINS
+    new_terrains_every: int = 0
+    panel_fitness: str = "mean"
+    validation_terrains: int = 10
+    validation_candidates: int = 3
     ga: GAConfig = field(default_factory=GAConfig)
-    lifetime: LifetimeSettings = field(default_factory=LifetimeSettings)
+    lifetime: LifetimeSettings = field(default_factory=_fixed_lifetime)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         _whole("generations", self.generations, low=1)
-        _whole("seed", self.seed, low=0)
+        _whole("seed", self.seed, low=0, high=2**64 - 1)
+        _whole("terrains", self.terrains, low=1, high=MAX_TERRAINS)
+        _whole("new_terrains_every", self.new_terrains_every, low=0)
+        if self.panel_fitness not in PANEL_FITNESS:
+            raise ValueError(
+                f"panel_fitness must be one of {', '.join(PANEL_FITNESS)}, "
+                f"got {self.panel_fitness!r}"
+            )
+        _whole("validation_terrains", self.validation_terrains, low=0, high=MAX_VALIDATION_TERRAINS)
+        _whole("validation_candidates", self.validation_candidates, low=1, high=self.ga.population)
         if self.threads is not None:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):
@@ -91,6 +138,22 @@ class TrainConfig:
                 f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
             )
         self.fitness_function()
+
+    @classmethod
+    def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
+        """The paper's experiment in ``mode`` (``"consistency"`` or ``"efficiency"``):
+        330 generations on the single default terrain, the lifetime growing from 15 s by
+        5 s after 15 stale generations, the run's best network the fittest car (no
+        validation); ``changes`` replace any other field."""
+        settings: dict[str, Any] = {
+            "mode": mode,
+            "generations": 330,
+            "terrains": 1,
+            "new_terrains_every": 0,
+            "validation_terrains": 0,
+            "lifetime": LifetimeSettings(),
+        }
+        return cls(**{**settings, **changes})
 
     def fitness_function(self) -> Fitness:
         """The fitness this run scores cars with."""
@@ -138,6 +201,7 @@ def _part(kind: type, name: str, value: Any) -> Any:
         raise ValueError(f"train config {name}: {exc}") from None
 
 
-def _whole(name: str, value: object, *, low: int) -> None:
-    if not is_whole(value) or value < low:
-        raise ValueError(f"{name} must be a whole number >= {low}, got {value!r}")
+def _whole(name: str, value: object, *, low: int, high: int | None = None) -> None:
+    if not is_whole(value) or value < low or (high is not None and value > high):
+        bounds = f">= {low}" if high is None else f"from {low} to {high}"
+        raise ValueError(f"{name} must be a whole number {bounds}, got {value!r}")

@@ -18,7 +18,8 @@ from gacar import STEPS_PER_SECOND
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
 from gacar.run import Run, StoredGeneration
-from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
+from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
+from gacar.terrain import Terrain
 
 
 class ReplayMismatch(GacarError):
@@ -27,56 +28,85 @@ class ReplayMismatch(GacarError):
 
 @dataclass(frozen=True)
 class Replay:
-    """A re-simulated generation: what was stored, and the recorded trajectories."""
+    """A re-simulated generation: what was stored, the training terrain shown (an index
+    into the generation's ``terrain_seeds``) and its recorded trajectories."""
 
     run: Run
     stored: StoredGeneration
+    terrain_index: int
+    terrain: Terrain
     simulator: Simulator
     evaluation: Evaluation
     from_outputs: bool
     pose_every: int
 
 
-def replay_generation(run: Run, which: int | str, pose_every: int = 5) -> Replay:
-    """Re-simulates generation ``which`` (an index or ``"best"``) recording poses and rays
-    every ``pose_every`` steps; raises :class:`ReplayMismatch` unless it reproduces the
-    stored measurements exactly (and, with stored outputs, the same trajectories)."""
+def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: int = 0) -> Replay:
+    """Re-simulates generation ``which`` (an index or ``"best"``) on every training
+    terrain it had, recording poses and rays every ``pose_every`` steps on terrain
+    ``terrain`` (an index into its panel); raises :class:`ReplayMismatch` unless it
+    reproduces every stored measurement exactly (and, with stored outputs, the same
+    trajectories)."""
     stored = run.generation(which)
-    simulator = Simulator(
-        run.terrain.track(mid_finish=run.config.mid_finish), layers=run.config.layers
-    )
+    seeds = stored.terrain_seeds
+    if not isinstance(terrain, int) or not 0 <= terrain < len(seeds):
+        raise GacarError(
+            f"terrain must be an index 0 to {len(seeds) - 1} into the generation's "
+            f"{len(seeds)} training terrains, got {terrain!r}"
+        )
+    terrains = [run.training_terrain(seed) for seed in seeds]
+    simulators = [
+        Simulator(t.track(mid_finish=run.config.mid_finish), layers=run.config.layers)
+        for t in terrains
+    ]
+    lifetime = stored.stats.lifetime
+    evaluations = evaluate_panel(simulators, stored.genomes, lifetime)
+    for k, evaluation in enumerate(evaluations):
+        _check(stored.measurements, k, evaluation, "re-simulating the stored genomes")
     record = Record(poses_every=pose_every, rays=True)
-    evaluation = simulator.evaluate(stored.genomes, stored.stats.lifetime, record=record)
-    _check(stored.measurements, evaluation, "re-simulating the stored genomes")
+    shown = simulators[terrain].evaluate(stored.genomes, lifetime, record=record)
+    _check(stored.measurements, terrain, shown, "re-simulating the stored genomes")
     from_outputs = stored.output_codes is not None
     if from_outputs:
-        driven = simulator.drive(stored.padded_outputs(), stored.output_lengths, record=record)
-        _check(stored.measurements, driven, "driving the stored outputs")
-        if not np.array_equal(driven.poses, evaluation.poses, equal_nan=True):
-            raise ReplayMismatch(
-                f"generation {stored.stats.generation}: driving the stored outputs gives "
-                "other trajectories than the networks"
-            )
-    return Replay(run, stored, simulator, evaluation, from_outputs, pose_every)
+        for k, simulator in enumerate(simulators):
+            outputs, lengths = stored.padded_outputs(k)
+            driven = simulator.drive(outputs, lengths, record=record)
+            _check(stored.measurements, k, driven, "driving the stored outputs")
+            if k == terrain and not np.array_equal(driven.poses, shown.poses, equal_nan=True):
+                raise ReplayMismatch(
+                    f"generation {stored.stats.generation}: driving the stored outputs gives "
+                    "other trajectories than the networks"
+                )
+    return Replay(
+        run,
+        stored,
+        terrain,
+        terrains[terrain],
+        simulators[terrain],
+        shown,
+        from_outputs,
+        pose_every,
+    )
 
 
-def _check(expected: dict[str, np.ndarray], got: Evaluation, how: str) -> None:
+def _check(expected: dict[str, np.ndarray], terrain: int, got: Evaluation, how: str) -> None:
     for name in MEASUREMENTS:
-        a, b = expected[name], getattr(got, name)
+        a, b = expected[name][terrain], getattr(got, name)
         same = a == b
         if a.dtype.kind == "f":
             same |= np.isnan(a) & np.isnan(b)
         if a.dtype != b.dtype or not same.all():
             raise ReplayMismatch(
-                f"{how} does not reproduce the run file: {name} differs for cars "
+                f"{how} does not reproduce the run file: {name} differs on training "
+                f"terrain {terrain} for cars "
                 f"{np.flatnonzero(~same)[:10].tolist()}"
             )
 
 
 def viewer_data(replay: Replay) -> dict[str, Any]:
     """The data the HTML viewer shows (schema in :mod:`gacar.viewer`)."""
-    run, stored, ev = replay.run, replay.stored, replay.evaluation
-    geometry = run.terrain.geometry()
+    run, stored, ev, terrain = replay.run, replay.stored, replay.evaluation, replay.terrain
+    geometry = terrain.geometry()
     finish = geometry.finish if run.config.mid_finish else None
     cars = []
     for i in range(len(ev)):
@@ -96,14 +126,18 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
         )
     history = [g.stats for g in run.generations]
     sensors, car = replay.simulator.sensors, replay.simulator.car
+    title = f"gacar {run.config.mode} run, generation {stored.stats.generation}"
+    if len(stored.terrain_seeds) > 1:
+        seed = stored.terrain_seeds[replay.terrain_index]
+        title += f", training terrain {replay.terrain_index} (seed {seed})"
     return {
-        "title": f"gacar {run.config.mode} run, generation {stored.stats.generation}",
+        "title": title,
         "generation": stored.stats.generation,
         "dt": 1.0 / STEPS_PER_SECOND,
         "pose_every": replay.pose_every,
         "terrain": {
-            "bounds": list(run.terrain.bounds),
-            "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(run.terrain)],
+            "bounds": list(terrain.bounds),
+            "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(terrain)],
             "rails": geometry.rails.round(3).tolist(),
             "checkpoints": geometry.checkpoints.round(3).tolist(),
             "scores": geometry.scores.tolist(),

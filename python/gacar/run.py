@@ -17,9 +17,10 @@ import numpy as np
 
 from gacar import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size
 from gacar.config import TrainConfig
+from gacar.roads import training_seeds
 from gacar.runfile import RunFileError, RunWriter, header_record, scan, warn_if_truncated
 from gacar.simulator import MEASUREMENTS
-from gacar.terrain import Terrain
+from gacar.terrain import Terrain, generate_terrain
 from gacar.trainer import Generation, GenerationStats, Trainer, numpy_state
 
 RUN_FILE = "run.msgpack"
@@ -27,11 +28,14 @@ RUN_FILE = "run.msgpack"
 
 @dataclass(frozen=True)
 class StoredGeneration:
-    """One generation as a run file keeps it."""
+    """One generation as a run file keeps it: ``terrain_seeds`` are its training
+    terrains in panel order, and every measurement is a ``(terrains, P)`` array; the
+    recorded outputs (when the run kept them) have ``output_lengths (terrains, P)``."""
 
     stats: GenerationStats
     genomes: np.ndarray
     fitness: np.ndarray
+    terrain_seeds: tuple[int, ...]
     measurements: dict[str, np.ndarray]
     rng_state: dict
     lifetime_state: dict
@@ -40,22 +44,27 @@ class StoredGeneration:
 
     @property
     def outputs(self) -> np.ndarray | None:
-        """Every step's (throttle, steer) of every car, concatenated car after car,
-        ``(sum of output_lengths, 2)`` float32: the commands the cars acted on."""
+        """Every step's (throttle, steer) of every car on every terrain, concatenated
+        terrain after terrain and car after car, ``(sum of output_lengths, 2)`` float32:
+        the commands the cars acted on."""
         if self.output_codes is None:
             return None
         return self.output_codes.astype(np.float32) / np.float32(COMMAND_LEVELS)
 
-    def padded_outputs(self) -> np.ndarray:
-        """The recorded outputs as ``(P, T, 2)`` float32, NaN past each car's length,
-        as :meth:`gacar.Simulator.drive` takes them."""
+    def padded_outputs(self, terrain: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The outputs recorded on training terrain ``terrain`` (an index into
+        ``terrain_seeds``) as ``(P, T, 2)`` float32, NaN past each car's length, with the
+        lengths ``(P,)``, as :meth:`gacar.Simulator.drive` takes them."""
         outputs, lengths = self.outputs, self.output_lengths
         if outputs is None or lengths is None:
             raise RunFileError("this run did not record outputs (train with --record-outputs)")
-        padded = np.full((len(lengths), int(lengths.max(initial=0)), 2), np.nan, np.float32)
-        mask = np.arange(padded.shape[1])[None, :] < lengths[:, None]
+        first = int(lengths[:terrain].sum())
+        mine = lengths[terrain]
+        outputs = outputs[first : first + int(mine.sum())]
+        padded = np.full((len(mine), int(mine.max(initial=0)), 2), np.nan, np.float32)
+        mask = np.arange(padded.shape[1])[None, :] < mine[:, None]
         padded[mask] = outputs
-        return padded
+        return padded, mine
 
 
 @dataclass(frozen=True)
@@ -69,18 +78,26 @@ class Run:
     generations: list[StoredGeneration]
 
     def generation(self, which: int | str) -> StoredGeneration:
-        """Generation ``which`` (an index, or ``"best"``: the one with the highest max
-        fitness, the earliest of ties)."""
+        """Generation ``which`` (an index, or ``"best"``: the one the run exported its
+        best network from, see :meth:`GenerationStats.rank`)."""
         if not self.generations:
             raise RunFileError(f"{self.path}: holds no complete generation")
         if which == "best":
-            return max(self.generations, key=lambda g: (g.stats.max_fitness, -g.stats.generation))
+            return max(self.generations, key=lambda g: g.stats.rank())
         if not isinstance(which, int) or not 0 <= which < len(self.generations):
             raise RunFileError(
                 f"{self.path}: generation must be 0 to {len(self.generations) - 1} or 'best', "
                 f"got {which!r}"
             )
         return self.generations[which]
+
+    def training_terrain(self, seed: int) -> Terrain:
+        """The training terrain of ``seed``: the header's own terrain for the first one,
+        generated from the config's terrain settings for the others."""
+        if seed == self.config.terrain.seed:
+            return self.terrain
+        t = self.config.terrain
+        return generate_terrain(seed, t.roads, t.straight_ratio, t.candidates)
 
 
 def load_run(path: str | Path) -> Run:
@@ -108,7 +125,7 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
     what = f"{where}: generation {n}"
     population = config.ga.population
     try:
-        stats = GenerationStats.from_dict(record["stats"])
+        stats = GenerationStats.from_dict(record["stats"], population)
         if stats.generation != n:
             raise RunFileError(f"{what}: its stats say generation {stats.generation}")
         lifetime_steps = round(stats.lifetime * STEPS_PER_SECOND)
@@ -119,19 +136,27 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
             )
         _check_rng_state(record["rng_state"], what)
         fitness = _array(record, "fitness", np.float64, 1, what)
+        seeds = record["terrain_seeds"]
+        if not isinstance(seeds, list) or len(seeds) != config.terrains:
+            raise RunFileError(f"{what}: terrain_seeds must list its {config.terrains} terrains")
+        if seeds != training_seeds(
+            config.terrain.seed, config.terrains, config.new_terrains_every, stats.generation
+        ):
+            raise RunFileError(f"{what}: terrain_seeds are not the ones its config trains on")
+        panel = (config.terrains, population)
         measurements = record["measurements"]
         if not isinstance(measurements, dict) or set(measurements) != set(MEASUREMENTS):
             raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
         for name, values in measurements.items():
-            if not isinstance(values, np.ndarray) or values.shape != (population,):
-                raise RunFileError(f"{what}: measurement {name} must have shape ({population},)")
+            if not isinstance(values, np.ndarray) or values.shape != panel:
+                raise RunFileError(f"{what}: measurement {name} must have shape {panel}")
         codes = record.get("output_codes")
         lengths = record.get("output_lengths")
         if codes is not None:
             codes = _array(record, "output_codes", np.int8, 2, what)
-            lengths = _array(record, "output_lengths", np.int64, 1, what)
+            lengths = _array(record, "output_lengths", np.int64, 2, what)
             if (
-                lengths.shape != (population,)
+                lengths.shape != panel
                 or lengths.min(initial=1) < 1
                 or lengths.max(initial=1) > lifetime_steps
                 or codes.shape != (lengths.sum(), 2)
@@ -144,6 +169,7 @@ def _stored(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGe
             stats,
             genomes,
             fitness,
+            tuple(seeds),
             measurements,
             dict(record["rng_state"]),
             dict(record["lifetime"]),
@@ -171,22 +197,26 @@ def _array(record: dict, key: str, dtype: type, ndim: int, what: str) -> np.ndar
 
 def generation_record(generation: Generation) -> dict[str, Any]:
     """The run file record of an evaluated generation."""
-    evaluation = generation.evaluation
     record: dict[str, Any] = {
         "generation": generation.stats.generation,
         "stats": generation.stats.to_dict(),
         "genomes": generation.genomes,
         "fitness": generation.fitness,
-        "measurements": evaluation.measurements(),
+        "terrain_seeds": list(generation.terrain_seeds),
+        "measurements": generation.measurements(),
         "rng_state": generation.rng_state,
         "lifetime": generation.lifetime_state,
     }
-    if evaluation.outputs is not None and evaluation.output_lengths is not None:
-        lengths = evaluation.output_lengths
-        mask = np.arange(evaluation.outputs.shape[1])[None, :] < lengths[:, None]
-        # The core records the commands the cars acted on: exact multiples of 1/127.
-        record["output_codes"] = np.rint(evaluation.outputs[mask] * COMMAND_LEVELS).astype(np.int8)
-        record["output_lengths"] = lengths.astype(np.int64)
+    if generation.evaluations[0].outputs is not None:
+        codes, lengths = [], []
+        for evaluation in generation.evaluations:
+            outputs, mine = np.asarray(evaluation.outputs), np.asarray(evaluation.output_lengths)
+            mask = np.arange(outputs.shape[1])[None, :] < mine[:, None]
+            # The core records the commands the cars acted on: exact multiples of 1/127.
+            codes.append(np.rint(outputs[mask] * COMMAND_LEVELS).astype(np.int8))
+            lengths.append(mine.astype(np.int64))
+        record["output_codes"] = np.concatenate(codes)
+        record["output_lengths"] = np.stack(lengths)
     return record
 
 

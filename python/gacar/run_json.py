@@ -44,7 +44,9 @@ from gacar.runfile import (
 )
 
 FORMAT = "gacar-run-json"
-VERSION = 1
+VERSION = 2
+#: Version 1 (gacar 0.1) stored one terrain's measurements per generation: refused.
+OLDEST_VERSION = 2
 ARRAY_KEY = "__array__"
 _ARRAY_FIELDS = frozenset({"dtype", "shape", "data"})
 
@@ -182,7 +184,13 @@ def _decode_arrays(obj: dict[str, Any]) -> Any:
 def _content(document: Any, where: str) -> RunContent:
     """Checks the document's frame and record numbering, as :func:`scan` does."""
     check_format(
-        document, fmt=FORMAT, version=VERSION, error=RunFileError, where=where, what="JSON run file"
+        document,
+        fmt=FORMAT,
+        version=VERSION,
+        error=RunFileError,
+        where=where,
+        what="JSON run file",
+        oldest=OLDEST_VERSION,
     )
     header = document.get("header")
     check_header(header, where)

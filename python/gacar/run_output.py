@@ -4,7 +4,8 @@
   written as the run goes by :class:`gacar.run.RunRecorder`;
 * ``summary.json``: the run at a glance (``generations``, ``first_completed_generation``,
   ``final_lifetime``, ``min_finish_time``, ``best_fitness``, ``wall_seconds`` ...);
-* ``best_network.json``: the fittest network of the run (see :mod:`gacar.network_file`);
+* ``best_network.json``: the network the run exports (see :mod:`gacar.network_file`):
+  its best car on the validation terrains, or without them its fittest car;
 * the charts of :mod:`gacar.charts`.
 """
 
@@ -35,9 +36,25 @@ def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
         "min_finish_time": min(finishes) if finishes else None,
         "best_fitness": trainer.best_fitness if history else None,
         "best_generation": trainer.best_generation if history else None,
+        "best_validation": _best_validation(trainer),
+        "terrains": trainer.config.terrains,
         "agent_steps": sum(s.agent_steps for s in history),
         "wall_seconds": round(wall_seconds, 3),
     }
+
+
+def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
+    """The validation score of the exported network, when the run validates."""
+    if not trainer.history or trainer.history[0].validation is None:
+        return None
+    stats = trainer.history[trainer.best_generation - trainer.history[0].generation]
+    return stats.validation.to_dict() if stats.validation else None
+
+
+def _exported_fitness(trainer: Trainer) -> float:
+    """The training fitness of the exported network."""
+    validation = _best_validation(trainer)
+    return trainer.best_fitness if validation is None else validation["fitness"]
 
 
 def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, Any]:
@@ -53,8 +70,9 @@ def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, 
             {
                 "run": str(folder),
                 "generation": trainer.best_generation,
-                "fitness": trainer.best_fitness,
+                "fitness": _exported_fitness(trainer),
                 "mode": trainer.config.mode,
+                "validation": _best_validation(trainer),
             },
         )
     if trainer.history:

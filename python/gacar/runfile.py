@@ -8,14 +8,18 @@ dtypes are accepted back, and nothing in a file is ever executed.
 
 Header record: ``format`` (``"gacar-run"``), ``version``, ``gacar_version``, ``config``
 (:class:`~gacar.config.TrainConfig` as a dict), ``terrain`` (the terrain dict) and
-``created``. Generation record: ``generation``, ``stats``, ``genomes (P, G) float32``,
-``fitness (P,)``, ``measurements`` (name -> ``(P,)`` array), ``rng_state`` (the GA
+``created``. Generation record: ``generation``, ``stats`` (with the generation's
+``validation`` score, or None), ``genomes (P, G) float32``, ``fitness (P,)`` (over the
+training panel), ``terrain_seeds`` (the K training terrains, in panel order),
+``measurements`` (name -> ``(K, P)`` array), ``rng_state`` (the GA
 generator's state before it bred the next generation), ``lifetime`` (the schedule's
 state after the generation) and, when outputs are recorded, ``output_codes`` (every
 step's throttle and steer of every car, concatenated, as ``(sum of lengths, 2) int8``
-multiples of 1/127: the car's commands exactly, see ``gacar.COMMAND_LEVELS``) with
-``output_lengths (P,)``. int8 arrays are delta-coded and zlib-compressed (extension type
-2), which shrinks the recorded commands about 14-fold.
+multiples of 1/127: the car's commands exactly, see ``gacar.COMMAND_LEVELS``; terrain
+after terrain, car after car) with ``output_lengths (K, P)``. Version 2 (gacar 0.2)
+added the panel and validation; version 1 files are refused with a line saying so. int8
+arrays are delta-coded and zlib-compressed (extension type 2), which shrinks the recorded
+commands about 14-fold.
 """
 
 from __future__ import annotations
@@ -38,7 +42,9 @@ from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
 
 FORMAT = "gacar-run"
-VERSION = 1
+VERSION = 2
+#: Version 1 (gacar 0.1) stored one terrain's measurements per generation: refused.
+OLDEST_VERSION = 2
 ARRAY_EXT = 1
 #: Extension type of int8 arrays: delta-coded along the first axis, then zlib-compressed.
 CODES_EXT = 2
@@ -288,7 +294,13 @@ def _scan_stream(stream: IO[bytes], where: str) -> Scan:
 def check_header(header: Any, where: str) -> None:
     """Refuses anything but a gacar run header of a version this gacar reads."""
     check_format(
-        header, fmt=FORMAT, version=VERSION, error=RunFileError, where=where, what="run file"
+        header,
+        fmt=FORMAT,
+        version=VERSION,
+        error=RunFileError,
+        where=where,
+        what="run file",
+        oldest=OLDEST_VERSION,
     )
     for key in ("config", "terrain"):
         if not isinstance(header.get(key), dict):

@@ -15,6 +15,7 @@ each.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -163,3 +164,28 @@ class Simulator:
             outputs, lengths, threads, record.poses_every, record.outputs, record.rays
         )
         return Evaluation.from_core(result)
+
+
+def evaluate_panel(
+    simulators: Sequence[Simulator],
+    genomes: np.ndarray,
+    max_time: float = 15.0,
+    threads: int | None = None,
+    record: Record | None = None,
+) -> list[Evaluation]:
+    """Drives every genome (float32 ``(P, G)``) on the track of every simulator, in one
+    call into the core: the shards of all tracks run together on all cores, so a panel of
+    K terrains costs one generation's worth of overhead, not K. Returns one
+    :class:`Evaluation` per simulator, in order; each equals what that simulator's
+    :meth:`Simulator.evaluate` gives, bit for bit. The simulators must share the layers."""
+    record = record or Record()
+    results = _core.evaluate_panel(
+        [s._core for s in simulators],
+        genomes,
+        max_time,
+        threads,
+        record.poses_every,
+        record.outputs,
+        record.rays,
+    )
+    return [Evaluation.from_core(result) for result in results]

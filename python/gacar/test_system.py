@@ -6,46 +6,65 @@ often it gets to the end, how far it gets, how often it crashes and how fast it 
 
 Choices made here:
 
-* **Terrain seeds** come from ``numpy.random.SeedSequence(seed).generate_state(terrains,
-  dtype=uint64)``: 64-bit seeds that look random, so they meet a training terrain's seed
-  (0, 1, 2 ... in practice) only by chance (odds about ``terrains / 2**64``), and the
-  first ``n`` terrains of a larger test are the ``n`` terrains of a smaller one with the
-  same ``seed``. A seed whose candidate search finds no road free of overlaps stops the
-  test with that error, rather than being skipped, so that the seeds tested are always
-  exactly these.
+* **Terrain seeds** are :func:`gacar.roads.test_seeds`: 64-bit seeds from
+  ``numpy.random.SeedSequence(seed)``, never a training or validation terrain of a run
+  (see :mod:`gacar.roads`), and the first ``n`` terrains of a larger test are the ``n``
+  terrains of a smaller one with the same ``seed``. A seed whose candidate search finds
+  no road free of overlaps stops the test with that error, rather than being skipped, so
+  that the seeds tested are always exactly these.
 * **The whole road**: the finish is the last checkpoint (no mid-track finish line), and
-  ``max_time`` defaults to :data:`MAX_TIME` (120 s), more than twice the 50 s that the
-  best car of a 600-generation default run needs for its 20 tiles; a car still driving
-  then counts as timed out.
+  ``max_time`` defaults to :data:`MAX_TIME` (120 s), twice what the default driver
+  needs for a 20-tile road; a car still driving then counts as timed out.
 * **Completed** means the car passed the road's last checkpoint without touching a rail
   (the simulator's ``completed``); **progress** is the share of the road's checkpoints
   it passed; the **finishing time** is averaged over completed terrains only (None when
   none was completed).
+* **The baseline**: :func:`test_controller` drives any Python controller (observations
+  ``(n, inputs)`` to actions ``(n, 2)``) on the same terrains through
+  :class:`gacar.BatchSim`; :func:`hand_written_driver` is the README's six-line rule,
+  which ``gacar test`` reports beside the network, so a user sees at once whether the
+  evolved driver is better than a rule anyone could write.
 
-Each terrain is its own track, so every terrain gets its own one-car
-:class:`gacar.Simulator`; terrains are generated and driven on a pool of threads (the
-core releases the GIL), and results come back in seed order whatever the thread count.
+A network drives all its terrains in one call into the core
+(:func:`gacar.simulator.evaluate_panel`, all cores); terrains are generated on a pool of
+threads; results come back in seed order whatever the thread count.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
+from gacar.batch import BatchSim
 from gacar.errors import GacarError
-from gacar.simulator import Simulator
-from gacar.terrain import generate_terrain
+from gacar.roads import TEST_TERRAINS, test_seeds
+from gacar.simulator import Simulator, evaluate_panel
+from gacar.terrain import Terrain, generate_terrain
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
 #: Default number of fresh terrains.
-TERRAINS = 100
+TERRAINS = TEST_TERRAINS
+
+#: A driver written in Python: observations ``(n, inputs)`` in [0, 1] (the rays right to
+#: left, then the speed) to actions ``(n, 2)`` (throttle, steer in [-1, 1]).
+Controller = Callable[[np.ndarray], np.ndarray]
+
+
+def hand_written_driver(observations: np.ndarray) -> np.ndarray:
+    """The README's rule, for a batch: steer towards the side with more room, throttle
+    from the free distance ahead, braking as the road ahead closes in."""
+    right, right_diagonal, front, left_diagonal, left, speed = np.asarray(observations).T[:6]
+    steer = 3.0 * ((right + right_diagonal) - (left_diagonal + left))  # + steers right
+    throttle = 2.0 * front - speed
+    return np.clip(np.stack([throttle, steer], axis=1), -1.0, 1.0).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -129,16 +148,6 @@ class TestReport:
         }
 
 
-def terrain_seeds(seed: int, terrains: int) -> list[int]:
-    """The terrain seeds of a test with ``seed`` (see the module docstring)."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
-    if isinstance(terrains, bool) or not isinstance(terrains, int) or terrains < 1:
-        raise ValueError(f"terrains must be a whole number >= 1, got {terrains!r}")
-    state = np.random.SeedSequence(seed).generate_state(terrains, dtype=np.uint64)
-    return [int(s) for s in state]
-
-
 def test_network(
     genome: np.ndarray,
     layers: Sequence[int],
@@ -156,44 +165,110 @@ def test_network(
     genome = np.asarray(genome)
     if genome.dtype != np.float32 or genome.ndim != 1:
         raise ValueError(f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}")
-    if not (isinstance(max_time, (int, float)) and math.isfinite(max_time) and max_time > 0):
+    _check_run_args(max_time, threads)
+    seeds = test_seeds(seed, terrains)
+    tracks = [
+        t.track() for t in _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
+    ]
+    simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
+    evaluations = evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
+    results = tuple(
+        _result(s, len(track.checkpoints), e.measurements())
+        for s, track, e in zip(seeds, tracks, evaluations, strict=True)
+    )
+    return TestReport(seed, roads, float(straight_ratio), candidates, float(max_time), results)
+
+
+def test_controller(
+    controller: Controller,
+    terrains: int = TERRAINS,
+    seed: int = 0,
+    roads: int = 20,
+    straight_ratio: float = 0.4,
+    candidates: int = 5000,
+    max_time: float = MAX_TIME,
+    threads: int | None = None,
+) -> TestReport:
+    """Drives a Python ``controller`` (default of ``gacar test``: :func:`hand_written_driver`)
+    on the terrains :func:`test_network` would use with the same arguments. All terrains
+    advance together, one controller call per step for every car still driving."""
+    _check_run_args(max_time, threads)
+    seeds = test_seeds(seed, terrains)
+    tracks = [
+        t.track() for t in _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
+    ]
+    batches = [BatchSim(track, 1, max_time=max_time) for track in tracks]
+    observations = np.concatenate([b.reset() for b in batches])
+    final: list[dict[str, np.ndarray] | None] = [None] * len(batches)
+    driving = list(range(len(batches)))
+    while driving:
+        actions = np.asarray(controller(observations[driving]), dtype=np.float32)
+        if actions.shape != (len(driving), 2):
+            raise ValueError(
+                f"the controller must return actions of shape ({len(driving)}, 2), got "
+                f"{actions.shape}"
+            )
+        still = []
+        for row, k in enumerate(driving):
+            seen, measurements, done = batches[k].step(actions[row : row + 1])
+            observations[k] = seen[0]
+            if done[0]:
+                final[k] = measurements
+            else:
+                still.append(k)
+        driving = still
+    results = tuple(
+        _result(s, len(track.checkpoints), m)
+        for s, track, m in zip(seeds, tracks, final, strict=True)
+        if m is not None
+    )
+    return TestReport(seed, roads, float(straight_ratio), candidates, float(max_time), results)
+
+
+test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test either
+test_controller.__test__ = False  # type: ignore[attr-defined]
+
+
+def _result(seed: int, checkpoints: int, m: dict[str, np.ndarray]) -> TerrainResult:
+    """One terrain's result from the measurements of its one car."""
+    finish = float(m["finish_time"][0])
+    return TerrainResult(
+        seed=seed,
+        checkpoints=checkpoints,
+        checkpoints_passed=int(m["checkpoints_passed"][0]),
+        completed=bool(m["completed"][0]),
+        crashed=bool(m["crashed"][0]),
+        alive_time=float(m["alive_time"][0]),
+        finish_time=None if math.isnan(finish) else finish,
+    )
+
+
+def _check_run_args(max_time: object, threads: object) -> None:
+    if not (
+        isinstance(max_time, (int, float))
+        and not isinstance(max_time, bool)
+        and math.isfinite(max_time)
+        and max_time > 0
+    ):
         raise ValueError(f"max_time must be a number of seconds > 0, got {max_time!r}")
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     ):
         raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
-    layers = tuple(layers)
-    population = genome[None, :]
 
-    def drive(terrain_seed: int) -> TerrainResult:
+
+@functools.lru_cache(maxsize=4)
+def _terrains(
+    seeds: tuple[int, ...], roads: int, straight_ratio: float, candidates: int, threads: int | None
+) -> tuple[Terrain, ...]:
+    """The test terrains of these seeds, generated on a pool of threads (kept for the
+    next call, so the network and the baseline of one ``gacar test`` share them)."""
+
+    def generate(terrain_seed: int) -> Terrain:
         try:
-            terrain = generate_terrain(terrain_seed, roads, straight_ratio, candidates)
+            return generate_terrain(terrain_seed, roads, straight_ratio, candidates)
         except ValueError as exc:
             raise GacarError(f"terrain seed {terrain_seed}: {exc}") from None
-        track = terrain.track()
-        result = Simulator(track, layers=layers).evaluate(population, max_time, threads=1)
-        finish = float(result.finish_time[0])
-        return TerrainResult(
-            seed=terrain_seed,
-            checkpoints=len(track.checkpoints),
-            checkpoints_passed=int(result.checkpoints_passed[0]),
-            completed=bool(result.completed[0]),
-            crashed=bool(result.crashed[0]),
-            alive_time=float(result.alive_time[0]),
-            finish_time=None if math.isnan(finish) else finish,
-        )
 
-    seeds = terrain_seeds(seed, terrains)
     with ThreadPoolExecutor(min(threads or os.cpu_count() or 1, len(seeds))) as pool:
-        results = tuple(pool.map(drive, seeds))
-    return TestReport(
-        seed=seed,
-        roads=roads,
-        straight_ratio=float(straight_ratio),
-        candidates=candidates,
-        max_time=float(max_time),
-        results=results,
-    )
-
-
-test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test either
+        return tuple(pool.map(generate, seeds))

@@ -1,8 +1,14 @@
 """The learning loop: evaluate a generation in one core call, score it, breed the next.
 
+Each generation drives every car on all the terrains of its training panel in one call
+into the core (:func:`gacar.simulator.evaluate_panel`); a car's fitness is the mean (or
+minimum) of its fitness on each terrain. Then the fittest few drive the held-out
+validation terrains (:mod:`gacar.validation`), which decides the network the run exports.
+
 One ``numpy.random.Generator`` seeded with ``config.seed`` drives the whole run (the
-first population, then every gene pool draw, crossover and mutation), and the core is
-deterministic whatever the thread count, so a config fixes a run bit for bit.
+first population, then every gene pool draw, crossover and mutation), the terrains come
+from seeds fixed by the config (:mod:`gacar.roads`), and the core is deterministic
+whatever the thread count, so a config fixes a run bit for bit.
 """
 
 from __future__ import annotations
@@ -17,11 +23,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gacar import genome_size
 from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
+from gacar.errors import GacarError
 from gacar.lifetime import LifetimeSchedule
-from gacar.simulator import Evaluation, Record, Simulator
+from gacar.roads import training_seed_range, training_seeds, validation_seeds
+from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain, generate_terrain
+from gacar.validation import ValidationScore, Validator, best_of
+
+#: Time limit of a validation drive, seconds: the test system's (gacar.test_system).
+VALIDATION_TIME = 120.0
 
 if TYPE_CHECKING:
     from gacar.run import Run
@@ -29,9 +42,13 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class GenerationStats:
-    """What a generation achieved. ``finished`` counts cars that reached the mode's finish
-    line (the end of the road in mode 1, the mid-track line in mode 2); ``completed``
-    those that passed the last checkpoint. ``min_finish_time`` is NaN without finishers."""
+    """What a generation achieved. Counts are over every (car, training terrain) drive:
+    ``finished`` those that reached the mode's finish line (the end of the road, or the
+    mid-track line in mode 2), ``completed`` those that passed the last checkpoint,
+    ``crashed`` those that touched a rail; ``min_finish_time`` is the shortest of those
+    finishes (NaN without finishers), ``max_checkpoints`` the most checkpoints one drive
+    passed. ``validation`` is the best validated car of the generation (None when the
+    run has no validation terrains)."""
 
     generation: int
     lifetime: float
@@ -45,20 +62,36 @@ class GenerationStats:
     min_finish_time: float
     max_checkpoints: int
     agent_steps: int
+    validation: ValidationScore | None
     #: Wall time of the evaluation; not part of equality (it is not a result).
     seconds: float = field(compare=False)
 
-    def to_dict(self) -> dict[str, float | int | None]:
+    @property
+    def best_car(self) -> int:
+        """The car this generation would export: its best validated car, or without
+        validation its fittest."""
+        return self.best_index if self.validation is None else self.validation.index
+
+    def rank(self) -> tuple:
+        """Larger is a better generation to export from: by the validation score when the
+        run validates, else by the max fitness; the earlier generation wins ties."""
+        if self.validation is not None:
+            return (*self.validation.key(), -self.generation)
+        return (self.max_fitness, -self.generation)
+
+    def to_dict(self) -> dict:
         """Plain JSON types; NaN becomes None."""
-        return {
+        data = {
             k: None if isinstance(v, float) and math.isnan(v) else v
             for k, v in asdict(self).items()
         }
+        data["validation"] = None if self.validation is None else self.validation.to_dict()
+        return data
 
     @classmethod
-    def from_dict(cls, data: dict) -> GenerationStats:
-        """Inverse of :meth:`to_dict`; a missing, unknown or mistyped field is a
-        ValueError."""
+    def from_dict(cls, data: dict, population: int) -> GenerationStats:
+        """Inverse of :meth:`to_dict`; a missing, unknown or mistyped field, or a car
+        index outside ``population``, is a ValueError."""
         if not isinstance(data, dict):
             raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
         values = {}
@@ -66,7 +99,10 @@ class GenerationStats:
             if f.name not in data:
                 raise ValueError(f"generation stats lack {f.name!r}")
             value = data[f.name]
-            if f.type == "int":
+            if f.name == "validation":
+                if value is not None:
+                    value = ValidationScore.from_dict(value, population)
+            elif f.type == "int":
                 if not is_whole(value) or value < 0:
                     raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
             elif value is None:
@@ -80,21 +116,34 @@ class GenerationStats:
             )
         if not (math.isfinite(values["lifetime"]) and values["lifetime"] > 0):
             raise ValueError(f"generation stats: bad lifetime {values['lifetime']!r}")
+        if values["best_index"] >= population:
+            raise ValueError(
+                f"generation stats: best_index must be a car 0 to {population - 1}, "
+                f"got {values['best_index']}"
+            )
         return cls(**values)
 
 
 @dataclass(frozen=True)
 class Generation:
-    """One evaluated generation: its genomes, their fitness and measurements, and the
-    state a resumed run restarts from (the GA generator's state before it bred the next
-    generation, and the lifetime schedule's state after this one)."""
+    """One evaluated generation: its genomes, their fitness, its training terrains'
+    seeds with one :class:`Evaluation` per terrain, and the state a resumed run restarts
+    from (the GA generator's state before it bred the next generation, and the lifetime
+    schedule's state after this one)."""
 
     stats: GenerationStats
     genomes: np.ndarray
     fitness: np.ndarray
-    evaluation: Evaluation
+    terrain_seeds: tuple[int, ...]
+    evaluations: tuple[Evaluation, ...]
     rng_state: dict
     lifetime_state: dict
+
+    def measurements(self) -> dict[str, np.ndarray]:
+        """Every measurement as a ``(terrains, P)`` array, terrains in panel order."""
+        return {
+            name: np.stack([getattr(e, name) for e in self.evaluations]) for name in MEASUREMENTS
+        }
 
 
 #: Called after every generation with the trainer and the generation just evaluated.
@@ -105,28 +154,68 @@ class Trainer:
     """Runs a :class:`TrainConfig` generation after generation.
 
     ``history`` keeps every generation's stats; ``best_genome``, ``best_fitness`` and
-    ``best_generation`` the fittest genome seen so far.
+    ``best_generation`` the network the run exports: the best validated car of the run
+    (the fittest car when the run has no validation terrains), the earliest of ties.
     """
 
     def __init__(self, config: TrainConfig, terrain: Terrain | None = None) -> None:
-        """A fresh run of ``config`` on ``terrain`` (default: generated from the config)."""
+        """A fresh run of ``config``; ``terrain`` replaces the first training terrain
+        (only for a run on one fixed terrain: the road of your own)."""
         self.config = config
-        t = config.terrain
-        self.terrain = terrain or generate_terrain(
-            seed=t.seed, roads=t.roads, straight_ratio=t.straight_ratio, candidates=t.candidates
-        )
-        self.simulator = Simulator(
-            self.terrain.track(mid_finish=config.mid_finish), layers=config.layers
-        )
+        if terrain is not None and (config.terrains != 1 or config.new_terrains_every != 0):
+            raise ValueError("a terrain of your own needs terrains=1 and new_terrains_every=0")
+        self._given = terrain
+        self._panel: dict[int, Simulator] = {}
+        self.terrain = self._terrain(config.terrain.seed)
         self.fitness = config.fitness_function()
         self.schedule = config.lifetime.schedule()
         self.rng = np.random.default_rng(config.seed)
-        self.genomes = config.ga.random_population(self.rng, self.simulator.genome_size)
+        self.genomes = config.ga.random_population(self.rng, genome_size(config.layers))
+        self.validator = self._validator()
         self.generation = 0
         self.history: list[GenerationStats] = []
         self.best_genome: np.ndarray | None = None
         self.best_fitness = -math.inf
         self.best_generation = -1
+        self._best_rank: tuple | None = None
+
+    def _terrain(self, seed: int) -> Terrain:
+        if self._given is not None:
+            return self._given
+        t = self.config.terrain
+        try:
+            return generate_terrain(seed, t.roads, t.straight_ratio, t.candidates)
+        except ValueError as exc:
+            raise GacarError(f"terrain seed {seed}: {exc}") from None
+
+    def _validator(self) -> Validator | None:
+        config = self.config
+        if config.validation_terrains == 0:
+            return None
+        training = training_seed_range(config.terrain.seed)
+        seeds = validation_seeds(config.terrain.seed, config.validation_terrains, training)
+        terrains = [self._terrain(seed) for seed in seeds]
+        return Validator(terrains, config.layers, VALIDATION_TIME, config.threads)
+
+    def panel_seeds(self, generation: int) -> list[int]:
+        """The seeds of the terrains generation ``generation`` trains on."""
+        c = self.config
+        return training_seeds(c.terrain.seed, c.terrains, c.new_terrains_every, generation)
+
+    def simulators(self, generation: int) -> list[Simulator]:
+        """One simulator per training terrain of generation ``generation``; those of the
+        previous panel are dropped when the panel is renewed."""
+        seeds = self.panel_seeds(generation)
+        if set(seeds) != set(self._panel):
+            mid_finish = self.config.mid_finish
+            self._panel = {
+                seed: self._panel.get(seed)
+                or Simulator(
+                    self._terrain(seed).track(mid_finish=mid_finish), layers=self.config.layers
+                )
+                for seed in seeds
+            }
+        return [self._panel[seed] for seed in seeds]
 
     @property
     def done(self) -> bool:
@@ -136,38 +225,32 @@ class Trainer:
     def step(self) -> Generation:
         """Evaluates the current generation, records it and breeds the next one."""
         lifetime = self.schedule.lifetime
+        seeds = self.panel_seeds(self.generation)
         started = time.perf_counter()
         record = Record(outputs=True) if self.config.record_outputs else None
-        evaluation = self.simulator.evaluate(
-            self.genomes, lifetime, threads=self.config.threads, record=record
+        evaluations = evaluate_panel(
+            self.simulators(self.generation),
+            self.genomes,
+            lifetime,
+            threads=self.config.threads,
+            record=record,
         )
+        per_terrain = np.stack([self.fitness(e.measurements()) for e in evaluations])
+        fitness = (
+            per_terrain.mean(axis=0)
+            if self.config.panel_fitness == "mean"
+            else per_terrain.min(axis=0)
+        )
+        validation = self._validate(fitness)
         seconds = time.perf_counter() - started
-        fitness = self.fitness(evaluation.measurements())
-        best = int(np.argmax(fitness))
-        finished = np.isfinite(evaluation.finish_time)
-        stats = GenerationStats(
-            generation=self.generation,
-            lifetime=lifetime,
-            max_fitness=float(fitness[best]),
-            mean_fitness=float(fitness.mean()),
-            median_fitness=float(np.median(fitness)),
-            best_index=best,
-            completed=int(evaluation.completed.sum()),
-            finished=int(finished.sum()),
-            crashed=int(evaluation.crashed.sum()),
-            min_finish_time=float(evaluation.finish_time[finished].min())
-            if finished.any()
-            else math.nan,
-            max_checkpoints=int(evaluation.checkpoints_passed.max()),
-            agent_steps=evaluation.agent_steps,
-            seconds=seconds,
-        )
-        self.schedule.update(stats.max_fitness, bool(finished.any()))
+        stats = _stats(self.generation, lifetime, fitness, evaluations, validation, seconds)
+        self.schedule.update(stats.max_fitness, stats.finished > 0)
         generation = Generation(
             stats,
             self.genomes,
             fitness,
-            evaluation,
+            tuple(seeds),
+            tuple(evaluations),
             rng_state=portable_state(self.rng),
             lifetime_state=self.schedule.to_dict(),
         )
@@ -175,12 +258,21 @@ class Trainer:
         self._breed(fitness)
         return generation
 
+    def _validate(self, fitness: np.ndarray) -> ValidationScore | None:
+        """The best of the generation's fittest cars on the validation terrains."""
+        if self.validator is None:
+            return None
+        order = np.argsort(-fitness, kind="stable")[: self.config.validation_candidates]
+        return best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
+
     def _record(self, stats: GenerationStats, genomes: np.ndarray) -> None:
         """Adds a generation to the history and the best-so-far."""
-        if stats.max_fitness > self.best_fitness:
-            self.best_fitness = stats.max_fitness
-            self.best_genome = genomes[stats.best_index].copy()
+        rank = stats.rank()
+        if self._best_rank is None or rank > self._best_rank:
+            self._best_rank = rank
+            self.best_genome = genomes[stats.best_car].copy()
             self.best_generation = stats.generation
+        self.best_fitness = max(self.best_fitness, stats.max_fitness)
         self.history.append(stats)
 
     def _breed(self, fitness: np.ndarray) -> None:
@@ -196,7 +288,13 @@ class Trainer:
         config = run.config
         if generations is not None:
             config = replace(config, generations=generations)
-        trainer = cls(config, run.terrain)
+        one_road = config.terrains == 1 and config.new_terrains_every == 0
+        trainer = cls(config, run.terrain if one_road else None)
+        if trainer.terrain != run.terrain:
+            raise GacarError(
+                f"{run.path}: this gacar generates another first training terrain than the "
+                "one in the run file; resume it with the gacar version that wrote it"
+            )
         if not run.generations:
             return trainer
         for stored in run.generations:
@@ -218,6 +316,36 @@ class Trainer:
                 for callback in callbacks:
                     callback(self, generation)
         return self.done
+
+
+def _stats(
+    generation: int,
+    lifetime: float,
+    fitness: np.ndarray,
+    evaluations: Sequence[Evaluation],
+    validation: ValidationScore | None,
+    seconds: float,
+) -> GenerationStats:
+    """The stats of a generation from its fitness and its drives on every terrain."""
+    finish_times = np.concatenate([e.finish_time for e in evaluations])
+    finished = np.isfinite(finish_times)
+    best = int(np.argmax(fitness))
+    return GenerationStats(
+        generation=generation,
+        lifetime=lifetime,
+        max_fitness=float(fitness[best]),
+        mean_fitness=float(fitness.mean()),
+        median_fitness=float(np.median(fitness)),
+        best_index=best,
+        completed=sum(int(e.completed.sum()) for e in evaluations),
+        finished=int(finished.sum()),
+        crashed=sum(int(e.crashed.sum()) for e in evaluations),
+        min_finish_time=float(finish_times[finished].min()) if finished.any() else math.nan,
+        max_checkpoints=max(int(e.checkpoints_passed.max()) for e in evaluations),
+        agent_steps=sum(e.agent_steps for e in evaluations),
+        validation=validation,
+        seconds=seconds,
+    )
 
 
 def train(config: TrainConfig, callbacks: Sequence[Callback] = ()) -> Trainer:

@@ -135,6 +135,13 @@ impl Simulation {
         threads: Option<usize>,
         recording: Recording,
     ) -> Result<Vec<CarRun>> {
+        self.check_genomes(genomes)?;
+        let limits = vec![max_steps; genomes.len() / self.network.genome_size()];
+        self.run(Drivers::Networks(genomes), &limits, threads, recording)
+    }
+
+    /// Refuses genomes that are not whole rows of finite values for this network.
+    fn check_genomes(&self, genomes: &[f32]) -> Result<()> {
         let g = self.network.genome_size();
         if genomes.len() % g != 0 {
             return Err(InputError::new(format!(
@@ -150,8 +157,7 @@ impl Simulation {
                 i % g
             )));
         }
-        let limits = vec![max_steps; genomes.len() / g];
-        self.run(Drivers::Networks(genomes), &limits, threads, recording)
+        Ok(())
     }
 
     /// Drives cars from recorded outputs (`steps` pairs per car, car `i` using the first
@@ -202,42 +208,8 @@ impl Simulation {
         threads: Option<usize>,
         recording: Recording,
     ) -> Result<Vec<CarRun>> {
-        if recording.pose_every == Some(0) {
-            return Err(InputError::new(
-                "pose_every must be a whole number of steps >= 1",
-            ));
-        }
-        if recording.rays && recording.pose_every.is_none() {
-            return Err(InputError::new(
-                "rays are recorded with the poses: set pose_every",
-            ));
-        }
-        // Results never depend on the sharding: a car's arithmetic reads no other car.
-        let workers = threads.unwrap_or_else(rayon::current_num_threads).max(1);
-        let per_shard = limits
-            .len()
-            .div_ceil(SHARDS_PER_THREAD * workers)
-            .clamp(*SHARD_CARS.start(), *SHARD_CARS.end());
-        let shards: Vec<(usize, &[u32])> = limits
-            .chunks(per_shard)
-            .enumerate()
-            .map(|(k, chunk)| (k * per_shard, chunk))
-            .collect();
-        let run_shard =
-            |&(first, limits): &(usize, &[u32])| self.run_shard(drivers, first, limits, recording);
-        let runs: Vec<Vec<CarRun>> = match threads {
-            Some(0) => {
-                return Err(InputError::new(
-                    "threads must be >= 1, or None for all cores",
-                ));
-            }
-            Some(1) => shards.iter().map(run_shard).collect(),
-            None => shards.par_iter().map(run_shard).collect(),
-            Some(n) => self
-                .pool(n)?
-                .install(|| shards.par_iter().map(run_shard).collect()),
-        };
-        Ok(runs.into_iter().flatten().collect())
+        let mut runs = run_jobs(&[(self, drivers, limits)], threads, recording)?;
+        Ok(runs.pop().unwrap_or_default())
     }
 
     /// Runs cars `first .. first + limits.len()` in a fleet of their own.
@@ -321,6 +293,103 @@ impl Simulation {
         }
         runs
     }
+}
+
+/// Evaluates one population on every simulation of `panel` (one track each) in one pass
+/// over the thread pool: the shards of all tracks are run together, so a panel of K tracks
+/// keeps every core busy even when the population alone is small. Returns one list of runs
+/// per simulation, in panel order, each in genome order; every simulation must take the
+/// same genome size. The result of each (track, genome) pair is the one
+/// [`Simulation::evaluate`] gives for it alone.
+pub fn evaluate_panel(
+    panel: &[&Simulation],
+    genomes: &[f32],
+    max_steps: u32,
+    threads: Option<usize>,
+    recording: Recording,
+) -> Result<Vec<Vec<CarRun>>> {
+    let Some(first) = panel.first() else {
+        return Err(InputError::new("a panel needs at least one track"));
+    };
+    for sim in panel {
+        if sim.network.layers() != first.network.layers() {
+            return Err(InputError::new(format!(
+                "every simulation of a panel must have the same layers, got {:?} and {:?}",
+                first.network.layers(),
+                sim.network.layers()
+            )));
+        }
+    }
+    first.check_genomes(genomes)?;
+    let limits = vec![max_steps; genomes.len() / first.network.genome_size()];
+    let jobs: Vec<_> = panel
+        .iter()
+        .map(|&sim| (sim, Drivers::Networks(genomes), limits.as_slice()))
+        .collect();
+    run_jobs(&jobs, threads, recording)
+}
+
+/// Runs every job (a simulation, its drivers and the step limit of each car), split into
+/// shards sized by the total number of cars and the thread count, on one pass over the
+/// pool; results are merged in job order, then shard order, never in completion order.
+fn run_jobs(
+    jobs: &[(&Simulation, Drivers<'_>, &[u32])],
+    threads: Option<usize>,
+    recording: Recording,
+) -> Result<Vec<Vec<CarRun>>> {
+    if recording.pose_every == Some(0) {
+        return Err(InputError::new(
+            "pose_every must be a whole number of steps >= 1",
+        ));
+    }
+    if recording.rays && recording.pose_every.is_none() {
+        return Err(InputError::new(
+            "rays are recorded with the poses: set pose_every",
+        ));
+    }
+    let Some(&(owner, _, _)) = jobs.first() else {
+        return Ok(Vec::new());
+    };
+    // Results never depend on the sharding: a car's arithmetic reads no other car.
+    let workers = threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let cars: usize = jobs.iter().map(|(_, _, limits)| limits.len()).sum();
+    let per_shard = cars
+        .div_ceil(SHARDS_PER_THREAD * workers)
+        .clamp(*SHARD_CARS.start(), *SHARD_CARS.end());
+    let shards: Vec<(usize, usize, &[u32])> = jobs
+        .iter()
+        .enumerate()
+        .flat_map(|(j, (_, _, limits))| {
+            limits
+                .chunks(per_shard)
+                .enumerate()
+                .map(move |(k, chunk)| (j, k * per_shard, chunk))
+        })
+        .collect();
+    let run_shard = |&(j, first, limits): &(usize, usize, &[u32])| {
+        let (sim, drivers, _) = jobs[j];
+        (j, sim.run_shard(drivers, first, limits, recording))
+    };
+    let runs: Vec<(usize, Vec<CarRun>)> = match threads {
+        Some(0) => {
+            return Err(InputError::new(
+                "threads must be >= 1, or None for all cores",
+            ));
+        }
+        Some(1) => shards.iter().map(run_shard).collect(),
+        None => shards.par_iter().map(run_shard).collect(),
+        Some(n) => owner
+            .pool(n)?
+            .install(|| shards.par_iter().map(run_shard).collect()),
+    };
+    let mut merged: Vec<Vec<CarRun>> = jobs
+        .iter()
+        .map(|(_, _, limits)| Vec::with_capacity(limits.len()))
+        .collect();
+    for (j, shard) in runs {
+        merged[j].extend(shard);
+    }
+    Ok(merged)
 }
 
 /// Appends car `i`'s pose (and, with `rays`, its ray lengths) to its run.
@@ -421,5 +490,35 @@ mod tests {
             &[5, 2],
         );
         assert!(bad.is_err());
+    }
+    #[test]
+    fn a_panel_gives_each_track_what_it_gives_alone() {
+        let tracks = [corridor(300.0), corridor(120.0), corridor(60.0)];
+        let sims: Vec<Simulation> = tracks
+            .into_iter()
+            .map(|t| {
+                Simulation::new(
+                    Arc::new(t),
+                    CarConfig::default(),
+                    SensorConfig::default(),
+                    &[6, 5, 2],
+                )
+                .unwrap()
+            })
+            .collect();
+        let panel: Vec<&Simulation> = sims.iter().collect();
+        let pop = genomes(30);
+        let rec = Recording::default();
+        let together = evaluate_panel(&panel, &pop, 600, Some(2), rec).unwrap();
+        let serial = evaluate_panel(&panel, &pop, 600, Some(1), rec).unwrap();
+        assert_eq!(together.len(), 3);
+        for (k, sim) in sims.iter().enumerate() {
+            let alone = sim.evaluate(&pop, 600, Some(1), rec).unwrap();
+            assert!(same(&together[k], &alone), "track {k}");
+            assert!(same(&serial[k], &alone), "track {k}");
+        }
+        // The corridors differ in length, so the tracks really give different runs.
+        assert!(!same(&together[0], &together[2]));
+        assert!(evaluate_panel(&[], &pop, 600, None, rec).is_err());
     }
 }

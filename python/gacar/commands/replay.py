@@ -41,6 +41,14 @@ def register(subparsers: Any) -> None:
         help="generation number or 'best' (default: best)",
     )
     parser.add_argument(
+        "--terrain",
+        type=int,
+        default=0,
+        metavar="K",
+        help="which of the generation's training terrains the viewer shows, an index "
+        "into its panel (default: 0); every terrain is re-simulated and checked",
+    )
+    parser.add_argument(
         "--html",
         type=Path,
         metavar="FILE",
@@ -60,16 +68,18 @@ def _run(args: argparse.Namespace) -> int:
     if args.pose_every < 1:
         raise ValueError(f"--pose-every must be >= 1, got {args.pose_every}")
     run = load_run(args.run_path)
-    replay = replay_generation(run, args.generation, args.pose_every)
+    replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
     n = replay.stored.stats.generation
+    terrains = len(replay.stored.terrain_seeds)
     how = (
         "from the genomes and from the stored outputs"
         if replay.from_outputs
         else "from the genomes"
     )
-    print(f"generation {n}: {len(replay.evaluation)} cars re-simulated {how}; "
-          "every measurement equals the run file bit for bit")  # fmt: skip
-    html = args.html or run.path.parent / f"replay-{n}.html"
+    print(f"generation {n}: {len(replay.evaluation)} cars on {terrains} training terrain(s) "
+          f"re-simulated {how}; every measurement equals the run file bit for bit")  # fmt: skip
+    suffix = f"-terrain{args.terrain}" if terrains > 1 else ""
+    html = args.html or run.path.parent / f"replay-{n}{suffix}.html"
     from gacar.viewer import write_viewer
 
     write_viewer(html, viewer_data(replay))

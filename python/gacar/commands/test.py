@@ -1,8 +1,10 @@
 """``gacar test NETWORK.json|RUN``: the test system, drive a network on fresh terrains.
 
 A ``.json`` file is read as a network file (:mod:`gacar.network_file`); anything else
-(a run folder or a run file) as a run, whose best network is tested: the genome with the
-highest fitness over the whole run (the earliest of ties), as ``best_network.json`` holds.
+(a run folder or a run file) as a run, whose best network is tested: the one
+``best_network.json`` holds (the best validated car, or in a run without validation the
+fittest car, the earliest of ties). The README's hand-written driver drives the same
+terrains as the baseline, reported beside the network (``--no-baseline`` skips it).
 """
 
 from __future__ import annotations
@@ -44,6 +46,12 @@ def register(subparsers: Any) -> None:
         help=f"time limit per terrain (default: {test_system.MAX_TIME:g})",
     )
     add("--threads", type=int, help="terrains driven at once (default: all cores)")
+    add(
+        "--baseline",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also drive the README's hand-written driver on the same terrains (default: yes)",
+    )
     add("--json", action="store_true", help="print one JSON object instead of a table")
     parser.set_defaults(run=_run)
 
@@ -57,51 +65,76 @@ def network_to_test(source: Path) -> tuple[np.ndarray, tuple[int, ...], str]:
         return network.genome, network.layers, f"{source}{origin}"
     run = load_run(source)
     best = run.generation("best")
-    index = int(np.argmax(best.fitness))
+    index = best.stats.best_car
     description = f"{run.path}, generation {best.stats.generation}, car {index}"
     return best.genomes[index], run.config.layers, description
 
 
 def _run(args: argparse.Namespace) -> int:
     genome, layers, description = network_to_test(args.source)
-    report = test_system.test_network(
-        genome,
-        layers,
-        terrains=args.terrains,
-        seed=args.seed,
-        roads=args.roads,
-        straight_ratio=args.straight,
-        candidates=args.candidates,
-        max_time=args.max_time,
-        threads=args.threads,
+    settings = {
+        "terrains": args.terrains,
+        "seed": args.seed,
+        "roads": args.roads,
+        "straight_ratio": args.straight,
+        "candidates": args.candidates,
+        "max_time": args.max_time,
+        "threads": args.threads,
+    }
+    report = test_system.test_network(genome, layers, **settings)
+    baseline = (
+        test_system.test_controller(test_system.hand_written_driver, **settings)
+        if args.baseline
+        else None
     )
     if args.json:
-        print(json.dumps({"network": description, **report.to_dict()}, allow_nan=False))
+        document = {"network": description, **report.to_dict()}
+        if baseline is not None:
+            document["baseline"] = {"driver": BASELINE, **baseline.to_dict()}
+        print(json.dumps(document, allow_nan=False))
     else:
-        print(_table(report, description))
+        print(_table(report, description, baseline))
     return 0
 
 
-def _table(report: test_system.TestReport, description: str) -> str:
-    """The report as an aligned two-column table."""
+#: How the baseline is named in the report.
+BASELINE = "hand-written driver (README)"
+
+
+def _table(
+    report: test_system.TestReport,
+    description: str,
+    baseline: test_system.TestReport | None = None,
+) -> str:
+    """The report as an aligned table: one column for the network, one for the baseline."""
     n = report.terrains
-    completed = sum(r.completed for r in report.results)
-    finish = report.mean_finish_time
-    rows = [
-        ("network", description),
-        (
-            "terrains",
-            f"{n} (seed {report.seed}, {report.roads} tiles, {report.straight_ratio:.0%} "
-            f"straight, best of {report.candidates}, at most {report.max_time:g} s each)",
-        ),
-        ("completed", f"{report.completion_rate:6.1%}  ({completed} of {n})"),
-        ("progress", f"{report.mean_progress:6.1%}  mean share of checkpoints passed"),
-        ("crashed", f"{report.crash_rate:6.1%}"),
-        ("timed out", f"{report.timeout_rate:6.1%}"),
-        (
-            "finish time",
-            "none completed" if finish is None else f"{finish:6.2f} s mean over completed",
-        ),
+    columns = [report] if baseline is None else [report, baseline]
+
+    def completed(r: test_system.TestReport) -> str:
+        return f"{r.completion_rate:6.1%} ({sum(x.completed for x in r.results)} of {n})"
+
+    def finish(r: test_system.TestReport) -> str:
+        return "none completed" if r.mean_finish_time is None else f"{r.mean_finish_time:6.2f} s"
+
+    cells = [
+        ("completed", completed),
+        ("progress", lambda r: f"{r.mean_progress:6.1%}"),
+        ("crashed", lambda r: f"{r.crash_rate:6.1%}"),
+        ("timed out", lambda r: f"{r.timeout_rate:6.1%}"),
+        ("finish time", finish),
     ]
-    width = max(len(name) for name, _ in rows)
-    return "\n".join(f"{name:<{width}}  {value}" for name, value in rows)
+    header = ["", "network"] + ([] if baseline is None else ["baseline"])
+    rows = [header] + [[name, *(cell(r) for r in columns)] for name, cell in cells]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    lines = [
+        f"network   {description}",
+        *([f"baseline  {BASELINE}"] if baseline is not None else []),
+        f"terrains  {n} (seed {report.seed}, {report.roads} tiles, {report.straight_ratio:.0%} "
+        f"straight, best of {report.candidates}, at most {report.max_time:g} s each)",
+        "",
+    ]
+    lines += [
+        "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows
+    ]
+    lines.append("(progress: mean share of checkpoints passed; finish time: mean over completed)")
+    return "\n".join(lines)

@@ -1,4 +1,8 @@
-"""``gacar train``: the paper's training run, from the command line."""
+"""``gacar train``: a training run from the command line.
+
+Without options it trains gacar's default driver for unseen roads (``TrainConfig()``);
+``--paper`` (with ``--mode consistency|efficiency``) is the paper's single-road run.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from gacar.commands import add_road_options
-from gacar.config import MODES, TerrainSettings, TrainConfig
+from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
 from gacar.run import RUN_FILE, RunRecorder, load_run
 from gacar.run_output import write_run
@@ -18,6 +22,7 @@ from gacar.trainer import Generation, Trainer
 
 #: Options that set up a new run; ``--resume`` takes them from the run file instead.
 _NEW_RUN = (
+    "paper",
     "mode",
     "population",
     "seed",
@@ -26,6 +31,13 @@ _NEW_RUN = (
     "straight",
     "candidates",
     "fitness",
+    "terrains",
+    "new_terrains_every",
+    "panel_fitness",
+    "validation_terrains",
+    "validation_candidates",
+    "lifetime",
+    "lifetime_step",
     "record_outputs",
     "out",
 )
@@ -33,26 +45,90 @@ _NEW_RUN = (
 
 def register(subparsers: Any) -> None:
     """Adds the ``train`` sub-command."""
+    default = TrainConfig()
+    paper = TrainConfig.paper()
     parser = subparsers.add_parser(
         "train",
-        help="evolve drivers (default: the paper's mode 1, 330 generations x 75 cars)",
+        help=f"evolve drivers (default: {default.generations} generations x "
+        f"{default.ga.population} cars on {default.terrains} terrains at once)",
         description=(
-            "Evolve neural-network drivers with the genetic algorithm on a procedural road "
-            "and write the run file, the summary, the best network and the charts into --out."
+            "Evolve neural-network drivers with the genetic algorithm on procedural roads "
+            "and write the run file, the summary, the best network and the charts into "
+            "--out. The default trains a driver for roads it has never seen; --paper "
+            "runs the paper's single-road experiment."
         ),
     )
     add = parser.add_argument
     add(
+        "--paper",
+        action="store_true",
+        default=None,
+        help=f"the paper's experiment: {paper.generations} generations on the one default "
+        "terrain, lifetime 15 s growing by 5 s, no validation (with --mode consistency, "
+        "the default, or efficiency)",
+    )
+    add(
         "--mode",
         choices=list(MODES),
-        help="consistency (mode 1, default: checkpoints - crash) or efficiency "
+        help="racing (default: checkpoints - 10 crash + 5000/time to the end of the road), "
+        "consistency (the paper's mode 1: checkpoints - 10 crash) or efficiency "
         "(mode 2: + 5000/time to the mid-track finish line)",
     )
-    add("--generations", type=int, help="generations in all (default: 330)")
+    add(
+        "--generations",
+        type=int,
+        help=f"generations in all (default: {default.generations}; --paper: {paper.generations})",
+    )
     add("--population", type=int, help="cars per generation (default: 75)")
     add("--seed", type=int, help="GA seed (default: 0)")
-    add("--terrain-seed", type=int, help="terrain seed (default: 0)")
+    add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
     add_road_options(parser, with_defaults=False)
+    add(
+        "--terrains",
+        type=int,
+        metavar="K",
+        help=f"training terrains every car drives each generation (default: {default.terrains}"
+        "; --paper: 1)",
+    )
+    add(
+        "--new-terrains-every",
+        type=int,
+        metavar="N",
+        help="renew the training terrains every N generations (default: 0, never)",
+    )
+    add(
+        "--panel-fitness",
+        choices=list(PANEL_FITNESS),
+        help="a car's fitness over its training terrains: mean (default) or min",
+    )
+    add(
+        "--validation-terrains",
+        type=int,
+        metavar="V",
+        help="held-out terrains that pick the exported network (default: "
+        f"{default.validation_terrains}; 0: the fittest car, as --paper)",
+    )
+    add(
+        "--validation-candidates",
+        type=int,
+        metavar="C",
+        help="fittest cars of each generation driven on the validation terrains "
+        f"(default: {default.validation_candidates})",
+    )
+    add(
+        "--lifetime",
+        type=float,
+        metavar="SECONDS",
+        help=f"lifetime of the first generation (default: {default.lifetime.initial:g}; "
+        f"--paper: {paper.lifetime.initial:g})",
+    )
+    add(
+        "--lifetime-step",
+        type=float,
+        metavar="SECONDS",
+        help=f"seconds the lifetime grows after {paper.lifetime.patience} generations without "
+        f"a rise (default: {default.lifetime.step:g}, fixed; --paper: {paper.lifetime.step:g})",
+    )
     add(
         "--fitness",
         metavar="SPEC",
@@ -78,13 +154,15 @@ def register(subparsers: Any) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """A new run's config: :class:`TrainConfig`'s defaults with the options given."""
-    base = TrainConfig()
+    """A new run's config: :class:`TrainConfig`'s defaults (``--paper``:
+    :meth:`TrainConfig.paper`'s) with the options given."""
+    base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
     road = base.terrain
 
     def given(value: Any, default: Any) -> Any:
         return default if value is None else value
 
+    population = given(args.population, base.ga.population)
     return replace(
         base,
         mode=given(args.mode, base.mode),
@@ -99,7 +177,20 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             straight_ratio=given(args.straight, road.straight_ratio),
             candidates=given(args.candidates, road.candidates),
         ),
-        ga=replace(base.ga, population=given(args.population, base.ga.population)),
+        terrains=given(args.terrains, base.terrains),
+        new_terrains_every=given(args.new_terrains_every, base.new_terrains_every),
+        panel_fitness=given(args.panel_fitness, base.panel_fitness),
+        validation_terrains=given(args.validation_terrains, base.validation_terrains),
+        validation_candidates=given(
+            args.validation_candidates, min(base.validation_candidates, population)
+        ),
+        ga=replace(base.ga, population=population),
+        lifetime=LifetimeSettings(
+            initial=given(args.lifetime, base.lifetime.initial),
+            step=given(args.lifetime_step, base.lifetime.step),
+            patience=base.lifetime.patience,
+            maximum=base.lifetime.maximum,
+        ),
     )
 
 

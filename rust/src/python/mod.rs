@@ -31,6 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("STEPS_PER_SECOND", crate::fleet::STEPS_PER_SECOND)?;
     m.add("COMMAND_LEVELS", crate::car::COMMAND_LEVELS as u32)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
+    m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
     m.add_class::<track::PyTrack>()?;
     m.add_class::<config::PyCarConfig>()?;
     m.add_class::<config::PySensorConfig>()?;

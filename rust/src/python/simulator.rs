@@ -9,7 +9,7 @@ use super::arrays::{float32_view, measurements_dict, padded};
 use super::config::{PyCarConfig, PySensorConfig};
 use super::track::PyTrack;
 use crate::fleet::steps_in;
-use crate::population::{CarRun, Recording, Simulation};
+use crate::population::{evaluate_panel as run_panel, CarRun, Recording, Simulation};
 
 /// `None` (all cores) or a thread count >= 1.
 pub fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
@@ -177,6 +177,49 @@ impl PySimulator {
         let runs = py.detach(|| self.sim.drive(data, shape[1], &lengths, threads, rec))?;
         result(py, &runs, rec, self.sim.sensors().angles.len())
     }
+}
+
+/// Runs one generation on every simulator of `simulators` (one track each) in one call,
+/// the shards of all tracks together on the thread pool with the GIL released. Returns
+/// one dict per simulator, in order, as `Simulator.evaluate` gives it for that track.
+#[pyfunction]
+#[pyo3(signature = (simulators, genomes, max_time=15.0, threads=None, pose_every=None, outputs=false, rays=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_panel<'py>(
+    py: Python<'py>,
+    simulators: Vec<Py<PySimulator>>,
+    genomes: &Bound<'py, PyAny>,
+    max_time: f64,
+    threads: Option<i64>,
+    pose_every: Option<i64>,
+    outputs: bool,
+    rays: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let Some(first) = simulators.first() else {
+        return Err(PyValueError::new_err(
+            "simulators must hold at least one Simulator",
+        ));
+    };
+    let view = float32_view("genomes", genomes, 2)?;
+    let network = first.get().sim.network();
+    if view.shape()[1] != network.genome_size() {
+        return Err(PyValueError::new_err(format!(
+            "genomes must have shape (P, {}) for layers {:?}, got {:?}",
+            network.genome_size(),
+            network.layers(),
+            view.shape()
+        )));
+    }
+    let steps = steps_in(max_time)?;
+    let threads = thread_count(threads)?;
+    let rec = recording(pose_every, outputs, rays)?;
+    let data = view.as_slice()?;
+    let panel: Vec<&Simulation> = simulators.iter().map(|s| &s.get().sim).collect();
+    let runs = py.detach(|| run_panel(&panel, data, steps, threads, rec))?;
+    runs.iter()
+        .zip(&panel)
+        .map(|(runs, sim)| result(py, runs, rec, sim.sensors().angles.len()))
+        .collect()
 }
 
 /// The per-car results as a dict; `n_rays` is the number of sensor rays.

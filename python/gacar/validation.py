@@ -1,0 +1,130 @@
+"""Validation: which network of a run is most likely to drive roads it has never seen.
+
+Training fitness says how well a car drove its training roads; once several cars drive
+them all, it no longer says which one will drive the next road. So after every
+generation the fittest few cars drive a fixed set of held-out validation terrains (see
+:mod:`gacar.roads`: never trained on, never among ``gacar test``'s), to the end of the
+road, as the test system does, and each gets a :class:`ValidationScore`. The run's best
+network is the best validated car of the whole run, compared by
+:meth:`ValidationScore.key`.
+
+Validation never touches the GA: it draws no random numbers and changes no fitness, so a
+run is the same bit for bit with or without it, apart from which network it exports.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gacar.checks import is_real, is_whole
+from gacar.simulator import Evaluation, Simulator, evaluate_panel
+from gacar.terrain import Terrain
+
+
+@dataclass(frozen=True)
+class ValidationScore:
+    """How one car drove the validation terrains: ``index`` is the car in its
+    generation and ``fitness`` its training fitness, ``completed`` the share of terrains
+    whose end it reached, ``progress`` the mean share of checkpoints passed and
+    ``finish_time`` the mean time to the end over the completed terrains (NaN when none
+    was)."""
+
+    index: int
+    fitness: float
+    completed: float
+    progress: float
+    finish_time: float
+
+    def key(self) -> tuple[float, float, float]:
+        """Larger is better: most terrains completed, then most progress, then the
+        shortest mean finishing time."""
+        time = self.finish_time if math.isfinite(self.finish_time) else math.inf
+        return (self.completed, self.progress, -time)
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        """Plain JSON types; NaN becomes None."""
+        return {
+            k: None if isinstance(v, float) and math.isnan(v) else v
+            for k, v in asdict(self).items()
+        }
+
+    @classmethod
+    def from_dict(cls, data: object, population: int) -> ValidationScore:
+        """Inverse of :meth:`to_dict`; a car index outside the population, a share
+        outside [0, 1] or a negative time is a ValueError."""
+        keys = ("index", "fitness", "completed", "progress", "finish_time")
+        if not isinstance(data, dict) or set(data) != set(keys):
+            raise ValueError(f"a validation score needs {', '.join(keys)}, got {data!r}")
+        index = data["index"]
+        if not is_whole(index) or not 0 <= index < population:
+            raise ValueError(f"validation index must be a car 0 to {population - 1}, got {index!r}")
+        if not (is_real(data["fitness"]) and math.isfinite(data["fitness"])):
+            raise ValueError(f"validation fitness must be a finite number, got {data['fitness']!r}")
+        shares = [data["completed"], data["progress"]]
+        if not all(is_real(v) and 0.0 <= v <= 1.0 for v in shares):
+            raise ValueError(f"validation shares must be in [0, 1], got {shares!r}")
+        time = data["finish_time"]
+        if time is None:
+            time = math.nan
+        elif not (is_real(time) and math.isfinite(time) and time > 0):
+            raise ValueError(f"validation finish_time must be a positive number, got {time!r}")
+        return cls(int(index), float(data["fitness"]), float(shares[0]), float(shares[1]), time)
+
+
+class Validator:
+    """Drives candidate genomes on the validation terrains, all of them in one core call.
+
+    A genome scored in the previous call (an elite passed on unchanged) is not driven
+    again: the core is deterministic, so its score could not change.
+    """
+
+    def __init__(
+        self,
+        terrains: Sequence[Terrain],
+        layers: tuple[int, ...],
+        max_time: float,
+        threads: int | None = None,
+    ) -> None:
+        self.terrains = tuple(terrains)
+        self.max_time = max_time
+        self.threads = threads
+        self._simulators = [Simulator(t.track(), layers=layers) for t in self.terrains]
+        self._checkpoints = np.array([len(s.track.checkpoints) for s in self._simulators])
+        self._seen: dict[bytes, tuple[float, float, float]] = {}
+
+    def score(
+        self, genomes: np.ndarray, fitness: np.ndarray, indices: Sequence[int]
+    ) -> list[ValidationScore]:
+        """The scores of ``genomes[i]`` (training fitness ``fitness[i]``) for each ``i``
+        in ``indices``, in that order."""
+        rows = [genomes[i] for i in indices]
+        new = [k for k, row in enumerate(rows) if row.tobytes() not in self._seen]
+        scored: dict[bytes, tuple[float, float, float]] = {}
+        if new:
+            batch = np.stack([rows[k] for k in new])
+            evaluations = evaluate_panel(self._simulators, batch, self.max_time, self.threads)
+            for j, k in enumerate(new):
+                scored[rows[k].tobytes()] = self._summary(evaluations, j)
+        seen = {**self._seen, **scored}
+        self._seen = {row.tobytes(): seen[row.tobytes()] for row in rows}
+        return [
+            ValidationScore(int(i), float(fitness[i]), *self._seen[row.tobytes()])
+            for i, row in zip(indices, rows, strict=True)
+        ]
+
+    def _summary(self, evaluations: Sequence[Evaluation], car: int) -> tuple[float, float, float]:
+        completed = np.array([bool(e.completed[car]) for e in evaluations])
+        passed = np.array([int(e.checkpoints_passed[car]) for e in evaluations])
+        times = np.array([float(e.finish_time[car]) for e in evaluations])
+        finish = float(times[completed].mean()) if completed.any() else math.nan
+        return float(completed.mean()), float((passed / self._checkpoints).mean()), finish
+
+
+def best_of(scores: Sequence[ValidationScore]) -> ValidationScore:
+    """The best score (the first of ties)."""
+    best = max(range(len(scores)), key=lambda k: (scores[k].key(), -k))
+    return scores[best]
