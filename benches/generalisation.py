@@ -21,19 +21,24 @@ from pathlib import Path
 from gacar.network_file import load_network
 from gacar.test_system import hand_written_driver, test_controller, test_network
 
+DEFAULT = "default (new terrain every generation, growing lifetime)"
+FIXED_4 = ["--terrains", "4", "--new-terrains-every", "0"]
+LIFE_60 = ["--lifetime", "60", "--lifetime-step", "0"]
 #: Scheme name -> the ``gacar train`` options that make it (on top of the defaults).
 SCHEMES: dict[str, list[str]] = {
-    "paper (1 road, mode 1, 330 gens, growing lifetime)": ["--paper"],
-    "1 fixed terrain": ["--terrains", "1"],
-    "default (4 fixed terrains)": [],
-    "8 fixed terrains": ["--terrains", "8"],
-    "16 fixed terrains": ["--terrains", "16"],
-    "1 new terrain every generation": ["--terrains", "1", "--new-terrains-every", "1"],
-    "4 terrains, new every 10 gens": ["--new-terrains-every", "10"],
-    "4 terrains, min fitness": ["--panel-fitness", "min"],
-    "4 terrains, growing lifetime": ["--lifetime", "15", "--lifetime-step", "5"],
-    "4 terrains, mode 1 fitness (no time bonus)": ["--mode", "consistency"],
-    "4 terrains, no validation (fittest car)": ["--validation-terrains", "0"],
+    "paper (1 road, mode 1, 330 gens)": ["--paper"],
+    DEFAULT: [],
+    "1 fixed terrain": ["--new-terrains-every", "0"],
+    "4 fixed terrains": FIXED_4,
+    "8 fixed terrains": ["--terrains", "8", "--new-terrains-every", "0"],
+    "16 fixed terrains": ["--terrains", "16", "--new-terrains-every", "0"],
+    "4 new terrains every generation": ["--terrains", "4"],
+    "4 terrains, new every 10 gens": ["--terrains", "4", "--new-terrains-every", "10"],
+    "4 fixed terrains, min fitness": [*FIXED_4, "--panel-fitness", "min"],
+    "fixed 60 s lifetime": LIFE_60,
+    "4 fixed terrains, fixed 60 s lifetime": [*FIXED_4, *LIFE_60],
+    "mode 1 fitness (no time bonus)": ["--mode", "consistency"],
+    "no validation (fittest car exported)": ["--validation-terrains", "0"],
 }
 #: The unseen settings, as test_network keyword arguments.
 SETTINGS: dict[str, dict[str, float]] = {
@@ -53,7 +58,7 @@ def main() -> None:
     parser.add_argument("--terrains", type=int, default=100, help="unseen terrains per setting")
     args = parser.parse_args()
     if args.schemes == ["default"]:
-        schemes = {"default (4 fixed terrains)": []}
+        schemes = {DEFAULT: []}
     elif args.schemes:
         schemes = {name: SCHEMES[name] for name in args.schemes}
     else:

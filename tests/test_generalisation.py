@@ -73,13 +73,13 @@ def test_training_validation_and_test_seeds_never_meet():
     training = {
         s
         for g in range(config.generations)
-        for s in training_seeds(config.terrain.seed, config.terrains, 0, g)
+        for s in training_seeds(config.terrain.seed, config.terrains, config.new_terrains_every, g)
     }
     rotating = {s for g in range(500) for s in training_seeds(0, 4, 1, g)}
     validation = set(validation_seeds(0, 1000, training_seed_range(0)))
     tests = set(test_seeds(0, TEST_TERRAINS))
     assert len(validation) == 1000 and len(tests) == TEST_TERRAINS
-    assert training == {0, 1, 2, 3}
+    assert training == set(range(config.generations))
     assert not (validation & training or validation & rotating or validation & tests)
     assert not (tests & training or tests & rotating)
 
@@ -210,7 +210,7 @@ def test_the_paper_flag_is_the_single_road_experiment(tmp_path):
     config = config_from_args(args)
     assert config == TrainConfig.paper("efficiency")
     assert (config.terrains, config.generations, config.validation_terrains) == (1, 330, 0)
-    assert config.lifetime == LifetimeSettings()
+    assert config.lifetime == LifetimeSettings() == TrainConfig().lifetime
     assert config_from_args(parser().parse_args(["train"])) == TrainConfig()
 
 

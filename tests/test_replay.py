@@ -12,7 +12,8 @@ from gacar.run import load_run
 from gacar.runfile import RunWriter, scan
 
 TRAIN = ["train", "--quiet", "--generations", "6", "--population", "12", "--roads", "5",
-         "--candidates", "100", "--terrain-seed", "1"]  # fmt: skip
+         "--candidates", "100", "--terrain-seed", "1", "--terrains", "4",
+         "--new-terrains-every", "2"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")

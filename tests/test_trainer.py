@@ -35,7 +35,8 @@ def test_a_run_is_fixed_by_its_seed_whatever_the_threads():
 
 
 def test_the_best_fitness_never_falls_and_stats_are_consistent():
-    trainer = Trainer(replace(SMALL, generations=12))
+    # On a fixed panel the elites keep their fitness (a renewed panel may lower it).
+    trainer = Trainer(replace(SMALL, generations=12, new_terrains_every=0))
     generations = []
     trainer.run([lambda t, g: generations.append(g)])
     maxima = [s.max_fitness for s in trainer.history]

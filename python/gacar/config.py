@@ -1,11 +1,11 @@
 """The settings of a training run, validated when built and saved with the run.
 
 ``TrainConfig()`` is gacar's default run, a driver for roads it has never seen: the
-paper's GA and 75 cars, trained on a panel of :data:`DEFAULT_TERRAINS` default terrains at
-once ("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of the road, each
-car's fitness the mean over the panel) with a fixed 60 s lifetime, and the network to
-export picked on held-out validation terrains. ``TrainConfig.paper(mode)`` is the paper's
-own experiment: 330 generations on the single default terrain with the growing lifetime.
+paper's GA, 75 cars and growing lifetime, each generation on a new default terrain
+("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of the road), and the
+network to export picked on held-out validation terrains. ``TrainConfig.paper(mode)`` is
+the paper's own experiment: 330 generations on the single default terrain, the fittest
+car exported.
 RESULTS.md has the measurements behind these defaults.
 """
 
@@ -36,10 +36,11 @@ MODES: dict[str, tuple[str, bool]] = {
 PANEL_FITNESS = ("mean", "min")
 #: Most training terrains a generation may be driven on.
 MAX_TERRAINS = 1000
-#: Defaults of the generalising run (measured in RESULTS.md).
-DEFAULT_TERRAINS = 4
+#: Defaults of the generalising run (measured in RESULTS.md): one new terrain every
+#: generation was as reliable as a fixed panel of 4, 8 or 16 at a fraction of the time.
+DEFAULT_TERRAINS = 1
+DEFAULT_NEW_TERRAINS_EVERY = 1
 DEFAULT_GENERATIONS = 80
-DEFAULT_LIFETIME = 60.0
 
 
 @dataclass(frozen=True)
@@ -73,10 +74,6 @@ class LifetimeSettings:
         return LifetimeSchedule(self.initial, self.step, self.patience, self.maximum)
 
 
-def _fixed_lifetime() -> LifetimeSettings:
-    return LifetimeSettings(initial=DEFAULT_LIFETIME, step=0.0)
-
-
 @dataclass(frozen=True)
 class TrainConfig:
     """A whole training run. ``seed`` fixes the GA's random numbers (and with the
@@ -105,12 +102,12 @@ class TrainConfig:
     record_outputs: bool = False
     terrain: TerrainSettings = field(default_factory=TerrainSettings)
     terrains: int = DEFAULT_TERRAINS
-    new_terrains_every: int = 0
+    new_terrains_every: int = DEFAULT_NEW_TERRAINS_EVERY
     panel_fitness: str = "mean"
     validation_terrains: int = 10
     validation_candidates: int = 3
     ga: GAConfig = field(default_factory=GAConfig)
-    lifetime: LifetimeSettings = field(default_factory=_fixed_lifetime)
+    lifetime: LifetimeSettings = field(default_factory=LifetimeSettings)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -142,16 +139,14 @@ class TrainConfig:
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
         """The paper's experiment in ``mode`` (``"consistency"`` or ``"efficiency"``):
-        330 generations on the single default terrain, the lifetime growing from 15 s by
-        5 s after 15 stale generations, the run's best network the fittest car (no
-        validation); ``changes`` replace any other field."""
+        330 generations on the single default terrain, the run's best network the
+        fittest car (no validation); ``changes`` replace any other field."""
         settings: dict[str, Any] = {
             "mode": mode,
             "generations": 330,
             "terrains": 1,
             "new_terrains_every": 0,
             "validation_terrains": 0,
-            "lifetime": LifetimeSettings(),
         }
         return cls(**{**settings, **changes})
 

@@ -31,10 +31,8 @@ from gacar.lifetime import LifetimeSchedule
 from gacar.roads import training_seed_range, training_seeds, validation_seeds
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain, generate_terrain
+from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore, Validator, best_of
-
-#: Time limit of a validation drive, seconds: the test system's (gacar.test_system).
-VALIDATION_TIME = 120.0
 
 if TYPE_CHECKING:
     from gacar.run import Run

@@ -50,7 +50,7 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "train",
         help=f"evolve drivers (default: {default.generations} generations x "
-        f"{default.ga.population} cars on {default.terrains} terrains at once)",
+        f"{default.ga.population} cars, a new terrain every generation)",
         description=(
             "Evolve neural-network drivers with the genetic algorithm on procedural roads "
             "and write the run file, the summary, the best network and the charts into "
@@ -64,7 +64,7 @@ def register(subparsers: Any) -> None:
         action="store_true",
         default=None,
         help=f"the paper's experiment: {paper.generations} generations on the one default "
-        "terrain, lifetime 15 s growing by 5 s, no validation (with --mode consistency, "
+        "terrain, the fittest car exported, no validation (with --mode consistency, "
         "the default, or efficiency)",
     )
     add(
@@ -94,7 +94,8 @@ def register(subparsers: Any) -> None:
         "--new-terrains-every",
         type=int,
         metavar="N",
-        help="renew the training terrains every N generations (default: 0, never)",
+        help="renew the training terrains every N generations (default: "
+        f"{default.new_terrains_every}; 0: never, as --paper)",
     )
     add(
         "--panel-fitness",
@@ -119,15 +120,14 @@ def register(subparsers: Any) -> None:
         "--lifetime",
         type=float,
         metavar="SECONDS",
-        help=f"lifetime of the first generation (default: {default.lifetime.initial:g}; "
-        f"--paper: {paper.lifetime.initial:g})",
+        help=f"lifetime of the first generation (default: {default.lifetime.initial:g})",
     )
     add(
         "--lifetime-step",
         type=float,
         metavar="SECONDS",
-        help=f"seconds the lifetime grows after {paper.lifetime.patience} generations without "
-        f"a rise (default: {default.lifetime.step:g}, fixed; --paper: {paper.lifetime.step:g})",
+        help=f"seconds the lifetime grows after {default.lifetime.patience} generations "
+        f"without a rise, until a car finishes (default: {default.lifetime.step:g}; 0: fixed)",
     )
     add(
         "--fitness",
@@ -224,11 +224,28 @@ def _run(args: argparse.Namespace) -> int:
             bar.close()
     summary = write_run(trainer, out, time.perf_counter() - started)
     first = summary["first_completed_generation"]
+    validation = summary["best_validation"]
+    exported = (
+        ""
+        if validation is None
+        else f"; exported generation {summary['best_generation']}: "
+        f"{validation['completed']:.0%} of {trainer.config.validation_terrains} validation "
+        "terrains completed"
+        + (
+            f" in {validation['finish_time']:.1f} s"
+            if validation["finish_time"] is not None
+            else ""
+        )
+    )
     print(
         f"{summary['generations']} generations in {summary['wall_seconds']:.1f} s"
         f"{'' if complete else ' (stopped early)'}; "
-        + (f"first finish in generation {first}" if first is not None else "no car finished")
-        + f"; best fitness {summary['best_fitness']:.1f}; results in {out}"
+        + (
+            f"first finish in training in generation {first}"
+            if first is not None
+            else "no car finished a training road"
+        )
+        + f"; best fitness {summary['best_fitness']:.1f}{exported}; results in {out}"
     )
     return 0 if complete else 130
 
