@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the core: one fleet step, and whole generations.
+//! Criterion benchmarks of the core: the sensors' rays, one fleet step, whole generations.
 //!
 //! The track is a hand-made zig-zag road (Python owns the terrain generator): 20 straight
 //! 60 m pieces joined at right angles, 12 m wide, with a checkpoint every 10 m.
@@ -7,11 +7,12 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use gacar::car::CarConfig;
-use gacar::fleet::{Fleet, Pose};
+use gacar::fleet::{Fleet, Pose, REGATHER_DISTANCE};
+use gacar::geometry::Vec2;
 use gacar::network::genome_size;
 use gacar::population::{Recording, Simulation};
 use gacar::sensors::SensorConfig;
-use gacar::track::Track;
+use gacar::track::{NearRails, Reach, Track};
 
 /// A staircase road: east 60 m, north 60 m, east, north, … (20 pieces), half-width 6 m.
 fn staircase() -> Track {
@@ -72,6 +73,60 @@ fn simulation() -> Simulation {
     .unwrap()
 }
 
+/// 1000 poses along the staircase's centre line, heading along the road, each with its
+/// near rails gathered up to the margin behind.
+fn road_poses(track: &Track, reach: Reach) -> Vec<(Vec2, f32, NearRails)> {
+    (0..1000)
+        .map(|k| {
+            let (piece, t) = (k % 20, ((k * 37) % 60) as f32);
+            let corner = 60.0 * (piece / 2) as f32;
+            let (position, heading) = if piece % 2 == 0 {
+                (Vec2::new(corner + t, corner), 0.0)
+            } else {
+                (
+                    Vec2::new(corner + 60.0, corner + t),
+                    std::f32::consts::FRAC_PI_2,
+                )
+            };
+            let mut near = NearRails::default();
+            let behind = Vec2::new(heading.cos(), heading.sin()) * (reach.margin * 0.5);
+            track
+                .rail_map()
+                .gather(position - behind, reach.radius, &mut near);
+            (position, heading + 0.01 * (k % 7) as f32, near)
+        })
+        .collect()
+}
+
+fn bench_rays(c: &mut Criterion) {
+    let track = staircase();
+    let sensors = SensorConfig::default();
+    let car = CarConfig::default();
+    let half = Vec2::new(car.length / 2.0, car.width / 2.0);
+    let poses = road_poses(&track, Reach::new(sensors.range, half, REGATHER_DISTANCE));
+    let map = track.rail_map();
+    let mut out = [0.0f32; 5];
+    let mut group = c.benchmark_group("5 rays at 1000 poses");
+    group.bench_function("whole map (BVH)", |b| {
+        let full = map.queries();
+        b.iter(|| {
+            for (position, heading, _) in &poses {
+                sensors.read_full(&full, *position, *heading, &mut out);
+            }
+            out
+        })
+    });
+    group.bench_function("near rails", |b| {
+        b.iter(|| {
+            for (position, heading, near) in &poses {
+                sensors.read(map, near, *position, *heading, &mut out);
+            }
+            out
+        })
+    });
+    group.finish();
+}
+
 fn bench_step(c: &mut Criterion) {
     let track = Arc::new(staircase());
     let n = 1000;
@@ -123,5 +178,5 @@ fn bench_generation(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_step, bench_generation);
+criterion_group!(benches, bench_rays, bench_step, bench_generation);
 criterion_main!(benches);

@@ -6,14 +6,19 @@
 //! against the rails for a crash and checks the time limit.
 //!
 //! Cars never interact: their boxes belong to the car interaction group, which only meets
-//! the rails, and they are tested against the track's rail map by a shape query rather
-//! than inserted into a broad phase (a thousand boxes parked on the start line would
-//! otherwise cost a million pair tests per step). A car's arithmetic therefore never reads
-//! another car's state: its result is the same alone or among thousands, whatever the
-//! sharding.
+//! the rails, and they are tested against the track's rails by shape queries rather than
+//! inserted into a broad phase (a thousand boxes parked on the start line would otherwise
+//! cost a million pair tests per step). A car's arithmetic therefore never reads another
+//! car's state: its result is the same alone or among thousands, whatever the sharding.
+//!
+//! Each car carries its near rails ([`NearRails`]): the rails within reach of its rays and
+//! box, gathered again whenever it has moved [`REGATHER_DISTANCE`] from where they were
+//! gathered. Its sensors and crash test read only those, and give the bits the whole rail
+//! map would.
 
 use std::sync::Arc;
 
+use rapier2d::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
 
@@ -21,12 +26,16 @@ use crate::car::CarConfig;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
 use crate::sensors::SensorConfig;
-use crate::track::Track;
+use crate::track::{NearRails, RailMap, Reach, Track};
 
 /// Simulation steps per second.
 pub const STEPS_PER_SECOND: u32 = 50;
 /// The fixed time step (s).
 pub const DT: f32 = 1.0 / STEPS_PER_SECOND as f32;
+
+/// How far a car moves before its near rails are gathered again (m): a larger margin
+/// gathers less often but keeps more rails to test at every step.
+pub const REGATHER_DISTANCE: f32 = 10.0;
 
 /// Seconds in `steps` steps, exact in f64.
 pub fn seconds(steps: u32) -> f64 {
@@ -109,6 +118,8 @@ struct CarState {
     step_limit: u32,
     finish_step: Option<u32>,
     distance: f64,
+    /// The rails within reach of the car's rays and box.
+    near: NearRails,
 }
 
 /// Cars on one track in one rapier world.
@@ -117,6 +128,7 @@ pub struct Fleet {
     car: CarConfig,
     sensors: SensorConfig,
     body_shape: Cuboid,
+    reach: Reach,
     cars: Vec<CarState>,
     /// Scratch: every car's position before the current step.
     positions: Vec<Vec2>,
@@ -165,6 +177,7 @@ impl Fleet {
         step_limits: &[u32],
     ) -> Self {
         let body_shape = Cuboid::new(Vec2::new(car.length / 2.0, car.width / 2.0));
+        let reach = Reach::new(sensors.range, body_shape.half_extents, REGATHER_DISTANCE);
         let params = IntegrationParameters {
             dt: DT,
             ..IntegrationParameters::default()
@@ -174,6 +187,7 @@ impl Fleet {
             car,
             sensors,
             body_shape,
+            reach,
             cars: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             bodies: RigidBodySet::new(),
@@ -202,6 +216,7 @@ impl Fleet {
                 step_limit: limit,
                 finish_step: None,
                 distance: 0.0,
+                near: NearRails::default(),
             });
             fleet.place(fleet.cars.len() - 1, *start, limit);
         }
@@ -222,16 +237,22 @@ impl Fleet {
             Status::Running
         };
         body.set_enabled(status == Status::Running);
+        let position = Vec2::new(start.x, start.y);
+        let mut near = std::mem::take(&mut state.near);
+        self.track
+            .rail_map()
+            .gather(position, self.reach.radius, &mut near);
         *state = CarState {
             body: state.body,
             status,
-            start: Vec2::new(start.x, start.y),
+            start: position,
             next_checkpoint: 0,
             checkpoint_score: 0.0,
             steps: 0,
             step_limit,
             finish_step: None,
             distance: 0.0,
+            near,
         };
     }
 
@@ -275,9 +296,13 @@ impl Fleet {
     /// The sensor ray lengths of car `i` in metres (range when nothing is hit).
     pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
         let pose = self.pose(i);
-        let rails = self.track.rail_map().queries();
-        self.sensors
-            .read(&rails, Vec2::new(pose.x, pose.y), pose.heading, out);
+        self.sensors.read(
+            self.track.rail_map(),
+            &self.cars[i].near,
+            Vec2::new(pose.x, pose.y),
+            pose.heading,
+            out,
+        );
     }
 
     /// The network inputs of car `i`: each ray's distance over the range, then the speed
@@ -346,6 +371,7 @@ impl Fleet {
         let state = &mut self.cars[i];
         state.steps += 1;
         state.distance += (to - from).length() as f64;
+        state.near.follow(track.rail_map(), to, self.reach);
 
         let checkpoints = track.checkpoints();
         let finish = track.finish().unwrap_or(checkpoints.len() - 1);
@@ -362,12 +388,7 @@ impl Fleet {
             }
         }
         if state.status == Status::Running {
-            let rails = track.rail_map().queries();
-            if rails
-                .intersect_shape(pose, &self.body_shape)
-                .next()
-                .is_some()
-            {
+            if touches_rail(track.rail_map(), &state.near, pose, &self.body_shape) {
                 state.status = Status::Crashed;
             } else if state.steps >= state.step_limit {
                 state.status = Status::TimedOut;
@@ -405,10 +426,23 @@ impl Fleet {
     }
 }
 
+/// Whether the car box `shape` at `pose` touches a rail: the answer of the rail map's
+/// `intersect_shape` (the same leaf-box filter, then the same intersection test on the
+/// same relative pose), from the rails of `near`, which must have been gathered within
+/// the reach's margin of `pose`.
+fn touches_rail(map: &RailMap, near: &NearRails, pose: Pose2, shape: &Cuboid) -> bool {
+    near.overlapping(shape.compute_aabb(&pose)).any(|leaf| {
+        let rail = map.rail(leaf);
+        DefaultQueryDispatcher
+            .intersection_test(&pose.inv_mul(&rail.pose), shape, &rail.segment)
+            .is_ok_and(|hit| hit.intersecting)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::track::tests::corridor;
+    use crate::track::tests::{corridor, ring, staircase, tile_loop};
 
     fn fleet(track: Track, starts: &[Pose], limit: u32) -> Fleet {
         Fleet::new(
@@ -503,5 +537,258 @@ mod tests {
         }
         assert!(alone.measurement(0).same_bits(&crowd.measurement(3)));
         assert_eq!(alone.pose(0), crowd.pose(3));
+    }
+
+    /// A xorshift generator: the equivalence test's poses, the same on every run.
+    struct Rng(u64);
+
+    impl Rng {
+        /// Uniform in [0, 1).
+        fn unit(&mut self) -> f32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+
+        /// Uniform in [lo, hi).
+        fn within(&mut self, lo: f32, hi: f32) -> f32 {
+            lo + (hi - lo) * self.unit()
+        }
+
+        /// Uniform index below `n`.
+        fn index(&mut self, n: usize) -> usize {
+            ((self.unit() * n as f32) as usize).min(n - 1)
+        }
+
+        /// A vector of length `r` in a uniform direction.
+        fn towards(&mut self, r: f32) -> Vec2 {
+            let a = self.within(-std::f32::consts::PI, std::f32::consts::PI);
+            Vec2::new(a.cos(), a.sin()) * r
+        }
+    }
+
+    /// What the equivalence test saw on one track.
+    #[derive(Default)]
+    struct Tally {
+        poses: usize,
+        kept: usize,
+        crashes: usize,
+        range_edge: usize,
+    }
+
+    /// A pose to test: position and heading, drawn by one of several rules that aim at the
+    /// hard cases: next to a rail (crashes, hits at a few metres), one ray's length from a
+    /// rail (hits at the edge of the range), on a tile border, anywhere around the track.
+    fn test_pose(track: &Track, sensors: &SensorConfig, rng: &mut Rng) -> (Vec2, f32) {
+        let rails = track.rails();
+        let r = rails[rng.index(rails.len())];
+        let u = rng.unit();
+        let on_rail = Vec2::new(
+            (r[0] + (r[2] - r[0]) * u as f64) as f32,
+            (r[1] + (r[3] - r[1]) * u as f64) as f32,
+        );
+        let mut heading = rng.within(-std::f32::consts::PI, std::f32::consts::PI);
+        let mut position = match rng.index(4) {
+            0 => {
+                let r = rng.within(0.0, 4.0);
+                on_rail + rng.towards(r)
+            }
+            1 => {
+                // One ray points at the rail point from a ray's length away, give or take
+                // a few rounding errors.
+                let along = rng.towards(1.0);
+                let k = rng.index(sensors.angles.len());
+                heading = along.y.atan2(along.x) - sensors.angles[k];
+                let stretch = [1.0, 1.0 - 1e-6, 1.0 + 1e-6, rng.within(0.99, 1.01)][rng.index(4)];
+                on_rail - along * sensors.range * stretch
+            }
+            2 => {
+                let (lo, hi) = bounds(track);
+                let pad = Vec2::splat(sensors.range);
+                Vec2::new(
+                    rng.within(lo.x - pad.x, hi.x + pad.x),
+                    rng.within(lo.y - pad.y, hi.y + pad.y),
+                )
+            }
+            _ => {
+                let r = rng.within(0.0, 20.0);
+                on_rail + rng.towards(r)
+            }
+        };
+        if rng.unit() < 0.25 {
+            // Onto a 60 m tile border, or within a rounding error of it.
+            let snap = |v: f32, rng: &mut Rng| {
+                (v / 60.0).round() * 60.0 + [0.0, 1e-4, -1e-4][rng.index(3)]
+            };
+            if rng.unit() < 0.5 {
+                position.x = snap(position.x, rng);
+            } else {
+                position.y = snap(position.y, rng);
+            }
+        }
+        if rng.unit() < 0.1 {
+            // Headings that make a ray's direction exactly axis-parallel.
+            heading = [0.0, -sensors.angles[rng.index(sensors.angles.len())]][rng.index(2)];
+        }
+        (position, heading)
+    }
+
+    /// The track's bounding box.
+    fn bounds(track: &Track) -> (Vec2, Vec2) {
+        let mut lo = Vec2::splat(f32::INFINITY);
+        let mut hi = Vec2::splat(f32::NEG_INFINITY);
+        for r in track.rails() {
+            for (x, y) in [(r[0], r[1]), (r[2], r[3])] {
+                lo = lo.min(Vec2::new(x as f32, y as f32));
+                hi = hi.max(Vec2::new(x as f32, y as f32));
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Compares the near-rail rays and crash test with the whole map's at `poses` poses:
+    /// each pose is tested with a rail set gathered up to the margin away (a third exactly
+    /// at the margin, give or take a rounding error), and `follow` must keep that set.
+    fn compare_with_full_map(
+        track: &Track,
+        sensors: &SensorConfig,
+        poses: usize,
+        rng: &mut Rng,
+    ) -> Tally {
+        let map = track.rail_map();
+        let full = map.queries();
+        let car = CarConfig::default();
+        let shape = Cuboid::new(Vec2::new(car.length / 2.0, car.width / 2.0));
+        let reach = Reach::new(sensors.range, shape.half_extents, REGATHER_DISTANCE);
+        let n = sensors.angles.len();
+        let (mut near_rays, mut full_rays) = (vec![0.0f32; n], vec![0.0f32; n]);
+        let mut near = NearRails::default();
+        let mut tally = Tally::default();
+        for _ in 0..poses {
+            let (position, heading) = test_pose(track, sensors, rng);
+            let drift = if rng.unit() < 1.0 / 3.0 {
+                reach.margin * [1.0, 1.0 - 1e-6][rng.index(2)]
+            } else {
+                reach.margin * rng.unit().sqrt()
+            };
+            let centre = position + rng.towards(drift);
+            map.gather(centre, reach.radius, &mut near);
+            let gathered = near.centre();
+            near.follow(map, position, reach);
+            tally.kept += usize::from(near.centre() == gathered);
+            sensors.read(map, &near, position, heading, &mut near_rays);
+            sensors.read_full(&full, position, heading, &mut full_rays);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&near_rays),
+                bits(&full_rays),
+                "rays at {position:?} heading {heading}"
+            );
+            let pose = Pose2::new(position, heading);
+            let crashed = touches_rail(map, &near, pose, &shape);
+            assert_eq!(
+                crashed,
+                map.touches_any(pose, &shape),
+                "crash at {position:?} heading {heading}"
+            );
+            tally.poses += 1;
+            tally.crashes += usize::from(crashed);
+            tally.range_edge += full_rays
+                .iter()
+                .filter(|&&d| d < sensors.range && d > sensors.range - 0.01)
+                .count();
+        }
+        tally
+    }
+
+    #[test]
+    fn near_rails_give_the_full_maps_rays_and_crashes_bit_for_bit() {
+        let deg = std::f32::consts::PI / 180.0;
+        let wide = SensorConfig {
+            angles: (-4..=4).map(|k| k as f32 * 22.5 * deg).collect(),
+            range: 25.0,
+        };
+        let tracks = [corridor(200.0), staircase(), ring(), tile_loop()];
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut total = 0;
+        for (t, track) in tracks.iter().enumerate() {
+            for sensors in [SensorConfig::default(), wide.clone()] {
+                let tally = compare_with_full_map(track, &sensors, 13_000, &mut rng);
+                total += tally.poses;
+                // The refresh rule keeps the set within the margin; some poses crash and
+                // some rays end just short of the range, so those cases were tested too.
+                assert!(
+                    tally.kept * 10 >= tally.poses * 9,
+                    "track {t}: kept {}",
+                    tally.kept
+                );
+                assert!(
+                    tally.crashes * 50 > tally.poses,
+                    "track {t}: {} crashes",
+                    tally.crashes
+                );
+                assert!(
+                    tally.range_edge * 100 > tally.poses,
+                    "track {t}: {} at the range",
+                    tally.range_edge
+                );
+            }
+        }
+        assert!(total >= 100_000);
+    }
+
+    #[test]
+    fn driving_cars_read_what_the_full_map_reads() {
+        // Cars that weave down the staircase: at every step each running car's rays equal
+        // the whole map's, while its rail set is gathered again and again on the way.
+        let track = Arc::new(staircase());
+        let starts: Vec<Pose> = (0..20)
+            .map(|i| Pose {
+                x: 0.0,
+                y: (i as f32 - 10.0) * 0.4,
+                heading: 0.0,
+            })
+            .collect();
+        let mut f = Fleet::new(
+            Arc::clone(&track),
+            CarConfig::default(),
+            SensorConfig::default(),
+            &starts,
+            &vec![3000; starts.len()],
+        );
+        let full = track.rail_map().queries();
+        let (mut near_rays, mut full_rays) = ([0.0f32; 5], [0.0f32; 5]);
+        let mut gathers = 0;
+        for t in 0..3000 {
+            let mut running = Vec::new();
+            f.running(&mut running);
+            if running.is_empty() {
+                break;
+            }
+            for &i in &running {
+                f.ray_lengths(i, &mut near_rays);
+                let p = f.pose(i);
+                f.sensors
+                    .read_full(&full, Vec2::new(p.x, p.y), p.heading, &mut full_rays);
+                assert_eq!(
+                    near_rays.map(f32::to_bits),
+                    full_rays.map(f32::to_bits),
+                    "car {i} step {t}"
+                );
+            }
+            let centres: Vec<Vec2> = f.cars.iter().map(|c| c.near.centre()).collect();
+            let actions: Vec<f32> = (0..f.len())
+                .flat_map(|i| [0.7, ((t / 40 + i) % 3) as f32 * 0.1 - 0.1])
+                .collect();
+            f.step(&actions);
+            gathers += f
+                .cars
+                .iter()
+                .zip(&centres)
+                .filter(|(c, &was)| c.near.centre() != was)
+                .count();
+        }
+        assert!(gathers > 20, "{gathers} gathers");
     }
 }

@@ -1,9 +1,30 @@
 //! The distance sensors: rays from the car's centre, cast against the rails only.
+//!
+//! A ray reads the distance the rail map's BVH cast gives ([`SensorConfig::read_full`]),
+//! found among the car's near rails alone ([`SensorConfig::read`]), bit for bit.
+//!
+//! Why the near rails give the same bits. The BVH cast is best-first: with `best` the
+//! nearest hit so far (the range at first), it accepts a leaf when both the entry distance
+//! of the ray into the leaf's box (`entry`, parry's slab test) and the segment's hit
+//! distance (`hit`, parry's segment cast with the collider's pose) are below `best`, and
+//! then sets `best = hit`. Neither value depends on `best`, which only decides whether
+//! they count. Boxes of inner nodes contain their leaves' boxes and the slab test is
+//! monotone in the box, so an inner node is never pruned while a leaf below it could
+//! still be accepted. So let `first` be the least `hit` of the rails that can be accepted
+//! at all (`entry` and `hit` below the range), `key` the least `max(entry, hit)` among the
+//! rails hit at `first`, and `second` the least `hit` beyond `first`. If `second > key`,
+//! no rail accepted before a nearest one can lower `best` to `key` or below, so a nearest
+//! one is accepted and the cast returns `first`, whatever the traversal order. Only when
+//! two rails are hit within a rounding error of each other (`second <= key`: a ray through
+//! the joint of two rails, a few in a million rays) can the order matter; then the ray is
+//! cast on the whole map. The near rails hold every rail whose leaf box the ray can enter
+//! before the range ([`crate::track::Reach`]), so no other rail can be accepted.
 
 use rapier2d::prelude::*;
 
 use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
+use crate::track::{NearRails, RailMap};
 
 /// Where the rays point and how far they see.
 #[derive(Clone, Debug, PartialEq)]
@@ -52,14 +73,69 @@ impl SensorConfig {
     }
 
     /// Writes the distance seen by each ray, in metres clamped to the range, from a car at
-    /// `position` with `heading`.
-    pub fn read(&self, rails: &QueryPipeline, position: Vec2, heading: f32, out: &mut [f32]) {
+    /// `position` with `heading`, casting on the rails of `near`: they must have been
+    /// gathered from `map` within [`crate::track::Reach::margin`] of `position`, for a
+    /// reach of at least this range. Gives the bits of [`Self::read_full`].
+    pub fn read(
+        &self,
+        map: &RailMap,
+        near: &NearRails,
+        position: Vec2,
+        heading: f32,
+        out: &mut [f32],
+    ) {
         for (angle, slot) in self.angles.iter().zip(out.iter_mut()) {
-            let a = heading + angle;
-            let ray = Ray::new(position, Vec2::new(a.cos(), a.sin()));
-            *slot = rails
-                .cast_ray(&ray, self.range, true)
-                .map_or(self.range, |(_, toi)| toi.min(self.range));
+            let ray = ray(position, heading, *angle);
+            *slot = cast_near(map, near, &ray, self.range)
+                .unwrap_or_else(|| cast_full(&map.queries(), &ray, self.range));
         }
+    }
+
+    /// [`Self::read`] by the rail map's BVH alone: the reference it reproduces.
+    pub fn read_full(&self, rails: &QueryPipeline, position: Vec2, heading: f32, out: &mut [f32]) {
+        for (angle, slot) in self.angles.iter().zip(out.iter_mut()) {
+            *slot = cast_full(rails, &ray(position, heading, *angle), self.range);
+        }
+    }
+}
+
+/// The ray at `angle` from a car at `position` with `heading`.
+fn ray(position: Vec2, heading: f32, angle: f32) -> Ray {
+    let a = heading + angle;
+    Ray::new(position, Vec2::new(a.cos(), a.sin()))
+}
+
+/// The BVH's nearest hit within `range`, or `range`.
+fn cast_full(rails: &QueryPipeline, ray: &Ray, range: f32) -> f32 {
+    rails
+        .cast_ray(ray, range, true)
+        .map_or(range, |(_, toi)| toi.min(range))
+}
+
+/// What [`cast_full`] returns, found among the rails of `near`; `None` when two rails are
+/// hit so close together that the BVH's traversal order decides (see the module doc).
+fn cast_near(map: &RailMap, near: &NearRails, ray: &Ray, range: f32) -> Option<f32> {
+    let (mut first, mut key, mut second) = (f32::INFINITY, f32::INFINITY, f32::INFINITY);
+    near.ray_entries(ray, range, |leaf, entry| {
+        let rail = map.rail(leaf);
+        let hit = rail.segment.cast_ray(&rail.pose, ray, range, true);
+        let Some(hit) = hit.filter(|&hit| hit < range) else {
+            return;
+        };
+        let rail_key = entry.max(hit);
+        if hit < first {
+            second = first;
+            first = hit;
+            key = rail_key;
+        } else if hit == first {
+            key = key.min(rail_key);
+        } else {
+            second = second.min(hit);
+        }
+    });
+    if first == f32::INFINITY {
+        Some(range)
+    } else {
+        (second > key).then_some(first)
     }
 }

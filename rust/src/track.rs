@@ -1,8 +1,11 @@
 //! The road a population drives on: rails, checkpoint lines and the start pose.
 //!
 //! The rails are fixed rapier colliders (segments) in a broad-phase BVH that is built once
-//! per track and then shared, read-only, by every shard: the sensors ray-cast against it and
-//! the cars' boxes are tested against it for crashes.
+//! per track and then shared, read-only, by every shard. Each car keeps the few rails it can
+//! reach ([`NearRails`], gathered from the BVH and gathered again once the car has moved
+//! [`Reach::margin`]); its sensors and crash test read those instead of walking the whole
+//! BVH, with the very leaf boxes, shapes and poses the BVH queries use, so that they give
+//! the BVH's answers bit for bit (see `sensors` and `fleet`).
 
 use rapier2d::parry::query::DefaultQueryDispatcher;
 use rapier2d::prelude::*;
@@ -34,6 +37,58 @@ pub struct RailMap {
     colliders: ColliderSet,
     broad_phase: BroadPhaseBvh,
     bodies: RigidBodySet,
+    /// Every rail as the BVH queries see it, indexed by leaf (collider index).
+    rails: Vec<Rail>,
+}
+
+/// One rail as the rail map's scene queries see it: the collider's segment and pose, which
+/// its ray casts and intersection tests take, and the box of its BVH leaf, which they test
+/// first. Copies of the very values, so that a query over a few rails repeats the BVH's
+/// arithmetic exactly.
+#[derive(Clone, Copy, Debug)]
+pub struct Rail {
+    /// The collider's shape, in its own frame.
+    pub segment: Segment,
+    /// The collider's pose.
+    pub pose: Pose2,
+    /// The box of the collider's BVH leaf (world frame).
+    pub aabb: Aabb,
+}
+
+/// Rounding allowance of the gathering radius (m): far more than the f32 rounding of the
+/// slab and box tests, of the distances and of the car's move, at any coordinate within
+/// [`MAX_COORDINATE`].
+const REACH_SLACK: f32 = 0.5;
+
+/// How far a car's rail set reaches: the rails whose leaf box lies within `radius` of the
+/// point where the set was gathered, gathered again once the car is more than `margin`
+/// from that point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    /// Gathering radius (m).
+    pub radius: f32,
+    /// Distance the car may move before the set is gathered again (m).
+    pub margin: f32,
+}
+
+impl Reach {
+    /// The reach that keeps every rail a car can touch from anywhere within `margin` of
+    /// the gathering point: one its rays of length `range` can hit, or one its box of
+    /// half-extents `half` can overlap.
+    ///
+    /// Why it suffices: the BVH accepts a ray hit only on a rail whose leaf box the ray
+    /// enters before `range`, so that box lies within `range` of the car; and it tests the
+    /// box against a rail only when the leaf box meets the car box's bounding box, whose
+    /// points lie within `half.x + half.y` of the car's centre. Add the car's drift
+    /// (`margin`) and `REACH_SLACK` (0.5 m) for rounding. The larger of the two distances is
+    /// enough (rather than `range` plus the car's half-diagonal) because a ray starts at
+    /// the car's centre and the crash test only needs the rails touching the box.
+    pub fn new(range: f32, half: Vec2, margin: f32) -> Self {
+        Self {
+            radius: range.max(half.x + half.y) + margin + REACH_SLACK,
+            margin,
+        }
+    }
 }
 
 impl RailMap {
@@ -65,14 +120,36 @@ impl RailMap {
             &(),
             &(),
         );
-        Self {
+        let mut map = Self {
             colliders,
             broad_phase,
             bodies,
-        }
+            rails: Vec::new(),
+        };
+        map.rails = map.leaf_rails();
+        map
     }
 
-    /// A query view that sees rails only, as a car does.
+    /// Every collider as a [`Rail`], in leaf order. Leaves are collider indices, and the
+    /// colliders were inserted into an empty set, so they are `0..n` in iteration order.
+    fn leaf_rails(&self) -> Vec<Rail> {
+        let bvh = self.queries().bvh;
+        self.colliders
+            .iter()
+            .enumerate()
+            .map(|(k, (handle, co))| {
+                let leaf = handle.into_raw_parts().0;
+                assert_eq!(leaf as usize, k, "rail colliders must be indexed 0..n");
+                Rail {
+                    segment: *co.shape().as_segment().expect("rails are segments"),
+                    pose: *co.position(),
+                    aabb: bvh.leaf_node(leaf).expect("every rail is a leaf").aabb(),
+                }
+            })
+            .collect()
+    }
+
+    /// A query view that sees rails only, as a car does. Every rail passes its filter.
     pub fn queries(&self) -> QueryPipeline<'_> {
         let car_view = InteractionGroups::new(CAR_GROUP, RAIL_GROUP, InteractionTestMode::And);
         self.broad_phase.as_query_pipeline(
@@ -81,6 +158,199 @@ impl RailMap {
             &self.colliders,
             QueryFilter::default().groups(car_view),
         )
+    }
+
+    /// The rail of BVH leaf `leaf`.
+    pub fn rail(&self, leaf: u32) -> &Rail {
+        &self.rails[leaf as usize]
+    }
+
+    /// Fills `near` with the rails whose leaf box lies within `radius` of `centre`: the BVH
+    /// yields the leaves that meet the square around the disc, and a distance test in f64
+    /// keeps those that meet the disc.
+    pub fn gather(&self, centre: Vec2, radius: f32, near: &mut NearRails) {
+        // One metre beyond the radius covers the f32 rounding of the square's corners.
+        let square = Aabb::new(
+            centre - Vec2::splat(radius + 1.0),
+            centre + Vec2::splat(radius + 1.0),
+        );
+        let leaves = self
+            .queries()
+            .bvh
+            .leaves(|node| node.aabb().intersects(&square))
+            .filter(|&leaf| {
+                box_distance_squared(&self.rail(leaf).aabb, centre) <= (radius as f64).powi(2)
+            });
+        near.fill(centre, leaves.map(|leaf| (leaf, self.rail(leaf).aabb)));
+    }
+
+    /// Whether a box `shape` at `pose` touches a rail: the full map's answer, for the tests
+    /// of the near-rail crash test.
+    #[cfg(test)]
+    pub fn touches_any(&self, pose: Pose2, shape: &dyn Shape) -> bool {
+        self.queries().intersect_shape(pose, shape).next().is_some()
+    }
+}
+
+/// Squared distance (m², f64) from `point` to the box `aabb`; 0 inside it.
+fn box_distance_squared(aabb: &Aabb, point: Vec2) -> f64 {
+    let gap = |lo: f32, hi: f32, x: f32| (lo as f64 - x as f64).max(x as f64 - hi as f64).max(0.0);
+    let dx = gap(aabb.mins.x, aabb.maxs.x, point.x);
+    let dy = gap(aabb.mins.y, aabb.maxs.y, point.y);
+    dx * dx + dy * dy
+}
+
+/// `a.max(b)` for numbers that are never NaN (the slab test's), up to the sign of a zero
+/// result, which no comparison sees: a plain comparison, cheaper to vectorise.
+fn larger(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.min(b)` for numbers that are never NaN, up to the sign of a zero result.
+fn smaller(a: f32, b: f32) -> f32 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// Lanes of the near-rail box tests: the boxes are padded to a multiple of this with empty
+/// boxes, so that the loops run over whole chunks the compiler can vectorise.
+const LANES: usize = 8;
+
+/// The rails one car can reach, gathered around a centre by [`RailMap::gather`]: their leaf
+/// indices and leaf boxes, the boxes stored coordinate by coordinate (padded to whole
+/// `LANES` chunks with empty boxes that no test accepts).
+#[derive(Clone, Debug, Default)]
+pub struct NearRails {
+    centre: Vec2,
+    leaves: Vec<u32>,
+    min_x: Vec<f32>,
+    min_y: Vec<f32>,
+    max_x: Vec<f32>,
+    max_y: Vec<f32>,
+}
+
+impl NearRails {
+    /// Replaces the set with `rails` (leaf, leaf box), gathered around `centre`.
+    fn fill(&mut self, centre: Vec2, rails: impl Iterator<Item = (u32, Aabb)>) {
+        self.centre = centre;
+        self.leaves.clear();
+        for column in [
+            &mut self.min_x,
+            &mut self.min_y,
+            &mut self.max_x,
+            &mut self.max_y,
+        ] {
+            column.clear();
+        }
+        for (leaf, aabb) in rails {
+            self.leaves.push(leaf);
+            self.push_box(aabb.mins, aabb.maxs);
+        }
+        // Empty boxes (mins above maxs, at infinity): the slab test never enters them.
+        while self.min_x.len() % LANES != 0 {
+            self.push_box(Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        }
+    }
+
+    fn push_box(&mut self, mins: Vec2, maxs: Vec2) {
+        self.min_x.push(mins.x);
+        self.min_y.push(mins.y);
+        self.max_x.push(maxs.x);
+        self.max_y.push(maxs.y);
+    }
+
+    /// Where the set was gathered.
+    #[cfg(test)]
+    pub fn centre(&self) -> Vec2 {
+        self.centre
+    }
+
+    /// Gathers the set again around `position` unless `position` is within `reach.margin`
+    /// of where it was gathered: the refresh rule that keeps every reachable rail in it.
+    pub fn follow(&mut self, map: &RailMap, position: Vec2, reach: Reach) {
+        if (position - self.centre).length_squared() > reach.margin * reach.margin {
+            map.gather(position, reach.radius, self);
+        }
+    }
+
+    /// The leaf box of entry `k`.
+    fn aabb(&self, k: usize) -> Aabb {
+        Aabb::new(
+            Vec2::new(self.min_x[k], self.min_y[k]),
+            Vec2::new(self.max_x[k], self.max_y[k]),
+        )
+    }
+
+    /// Calls `visit(leaf, entry)` for every rail whose leaf box `ray` enters before
+    /// `range`, with the entry distance: the cost the BVH's best-first ray cast gives the
+    /// leaf (parry's solid slab test, `Aabb::cast_local_ray`), computed with the same
+    /// operations in the same order, eight boxes at a time.
+    pub fn ray_entries(&self, ray: &Ray, range: f32, mut visit: impl FnMut(u32, f32)) {
+        let (o, d) = (ray.origin, ray.dir);
+        if d.x == 0.0 || d.y == 0.0 {
+            // parry takes a branch of its own for a direction along an axis: call it.
+            for (k, &leaf) in self.leaves.iter().enumerate() {
+                match self.aabb(k).cast_local_ray(ray, range, true) {
+                    Some(entry) if entry < range => visit(leaf, entry),
+                    _ => {}
+                }
+            }
+            return;
+        }
+        let inv = Vec2::new(1.0 / d.x, 1.0 / d.y);
+        // parry orders each slab's two distances by swapping them: for a positive inverse
+        // the near side is the box's min side, for a negative one its max side.
+        let (near_x, far_x) = if inv.x > 0.0 {
+            (&self.min_x, &self.max_x)
+        } else {
+            (&self.max_x, &self.min_x)
+        };
+        let (near_y, far_y) = if inv.y > 0.0 {
+            (&self.min_y, &self.max_y)
+        } else {
+            (&self.max_y, &self.min_y)
+        };
+        let chunks = near_x
+            .chunks_exact(LANES)
+            .zip(far_x.chunks_exact(LANES))
+            .zip(near_y.chunks_exact(LANES).zip(far_y.chunks_exact(LANES)));
+        for (c, ((nx, fx), (ny, fy))) in chunks.enumerate() {
+            let mut entries = [f32::INFINITY; LANES];
+            for l in 0..LANES {
+                let t_min = larger(larger(0.0, (nx[l] - o.x) * inv.x), (ny[l] - o.y) * inv.y);
+                let t_max = smaller(smaller(range, (fx[l] - o.x) * inv.x), (fy[l] - o.y) * inv.y);
+                entries[l] = if t_min <= t_max && t_min < range {
+                    t_min
+                } else {
+                    f32::INFINITY
+                };
+            }
+            for (l, &entry) in entries.iter().enumerate() {
+                if entry < range {
+                    visit(self.leaves[c * LANES + l], entry);
+                }
+            }
+        }
+    }
+
+    /// The rails whose leaf box meets `aabb`: the leaves the BVH's shape intersection
+    /// visits (parry's `Aabb::intersects`, the same comparisons).
+    pub fn overlapping(&self, aabb: Aabb) -> impl Iterator<Item = u32> + '_ {
+        (0..self.leaves.len())
+            .filter(move |&k| {
+                self.min_x[k] <= aabb.maxs.x
+                    && self.min_y[k] <= aabb.maxs.y
+                    && self.max_x[k] >= aabb.mins.x
+                    && self.max_y[k] >= aabb.mins.y
+            })
+            .map(move |k| self.leaves[k])
     }
 }
 
@@ -230,6 +500,85 @@ pub(crate) mod tests {
             .collect();
         let scores = vec![1.0; lines.len()];
         Track::new(rails, lines, scores, [5.0, 0.0, 0.0], None).unwrap()
+    }
+
+    /// A track of `rails` with one checkpoint, starting at the origin heading east.
+    fn rails_only(rails: Vec<[f64; 4]>) -> Track {
+        Track::new(rails, vec![[0.0, 0.0, 0.0, 1.0]], vec![1.0], [0.0; 3], None).unwrap()
+    }
+
+    /// The benchmark's staircase road: east 60 m, north 60 m, … (20 pieces), half-width 6 m,
+    /// closed at the start.
+    pub fn staircase() -> Track {
+        let (half, piece) = (6.0, 60.0);
+        let mut rails = vec![[-half, -half, -half, half]];
+        for k in 0..10 {
+            let (x0, y0) = (k as f64 * piece, k as f64 * piece);
+            let (x1, y1) = (x0 + piece, y0 + piece);
+            rails.push([x0 - half, y0 - half, x1 + half, y0 - half]);
+            rails.push([x1 + half, y0 - half, x1 + half, y1 - half]);
+            rails.push([x0 - half, y0 + half, x1 - half, y0 + half]);
+            rails.push([x1 - half, y0 + half, x1 - half, y1 + half]);
+        }
+        rails_only(rails)
+    }
+
+    /// `n` chords of the arc of radius `r` around `centre` from angle `from` to `to`.
+    fn arc(centre: (f64, f64), r: f64, from: f64, to: f64, n: usize) -> Vec<[f64; 4]> {
+        let at = |k: usize| {
+            let a = from + (to - from) * k as f64 / n as f64;
+            (centre.0 + r * a.cos(), centre.1 + r * a.sin())
+        };
+        (0..n)
+            .map(|k| {
+                let (p, q) = (at(k), at(k + 1));
+                [p.0, p.1, q.0, q.1]
+            })
+            .collect()
+    }
+
+    /// A ring road: rails on circles of radius 40 and 52 m around (100, 100), 48 chords
+    /// each; every rail is oblique.
+    pub fn ring() -> Track {
+        let tau = std::f64::consts::TAU;
+        let mut rails = arc((100.0, 100.0), 40.0, 0.0, tau, 48);
+        rails.extend(arc((100.0, 100.0), 52.0, 0.0, tau, 48));
+        rails_only(rails)
+    }
+
+    /// A loop of 60 m tiles laid like the terrain generator's: the boundary cells of a 4 × 3
+    /// grid, a 12 m road along the middle of each tile, one rail piece per straight tile
+    /// side and, in the corner tiles, 8-chord arcs of radius 24 and 36 m around the tile's
+    /// inner corner. Tile borders lie at multiples of 60 m.
+    pub fn tile_loop() -> Track {
+        let (tile, half) = (60.0, 6.0);
+        let (w, h) = (4.0 * tile, 3.0 * tile);
+        let mid = tile / 2.0;
+        let pi = std::f64::consts::PI;
+        let mut rails = Vec::new();
+        // Corners: (inner corner point, start angle of the quarter turn).
+        let corners = [
+            ((tile, tile), pi),
+            ((w - tile, tile), 1.5 * pi),
+            ((w - tile, h - tile), 0.0),
+            ((tile, h - tile), 0.5 * pi),
+        ];
+        for ((cx, cy), a) in corners {
+            for r in [mid - half, mid + half] {
+                rails.extend(arc((cx, cy), r, a, a + 0.5 * pi, 8));
+            }
+        }
+        // Straight tiles: bottom and top rows between the corners, then the side columns.
+        for k in 1..3 {
+            let (x0, x1) = (k as f64 * tile, (k + 1) as f64 * tile);
+            for y in [mid - half, mid + half, h - mid - half, h - mid + half] {
+                rails.push([x0, y, x1, y]);
+            }
+        }
+        for x in [mid - half, mid + half, w - mid - half, w - mid + half] {
+            rails.push([x, tile, x, 2.0 * tile]);
+        }
+        rails_only(rails)
     }
 
     #[test]
