@@ -2,7 +2,12 @@
 
 The simulation (cars on a rapier2d track, ray sensors, batched networks) runs in the Rust
 extension ``gacar._core``; terrain, the genetic algorithm, fitness and save formats are
-Python.
+Python. Everything a user needs is importable from here::
+
+    import gacar
+
+    trainer = gacar.train(gacar.TrainConfig(generations=40))
+    report = gacar.test_network(trainer.best_genome, trainer.config.layers)
 """
 
 from gacar._core import (
@@ -15,8 +20,17 @@ from gacar._core import (
     genome_size,
 )
 from gacar.batch import BatchSim
+from gacar.config import TrainConfig
 from gacar.envs.registration import register_envs
-from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator
+from gacar.errors import GacarError, GacarWarning
+from gacar.network_file import NetworkFileError, load_network, save_network
+from gacar.replay import ReplayMismatch
+from gacar.run import load_run
+from gacar.runfile import RunFileError, RunFileWarning
+from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
+from gacar.terrain import Terrain, generate_terrain
+from gacar.test_system import hand_written_driver, test_controller, test_network
+from gacar.trainer import Trainer, train
 
 # Registers gacar/Track-v0 with Gymnasium when it is installed (pip install "gacar[gym]").
 register_envs()
@@ -28,10 +42,28 @@ __all__ = [
     "BatchSim",
     "CarConfig",
     "Evaluation",
+    "GacarError",
+    "GacarWarning",
+    "NetworkFileError",
     "Record",
+    "ReplayMismatch",
+    "RunFileError",
+    "RunFileWarning",
     "SensorConfig",
     "Simulator",
+    "Terrain",
     "Track",
+    "TrainConfig",
+    "Trainer",
     "__version__",
+    "evaluate_panel",
+    "generate_terrain",
     "genome_size",
+    "hand_written_driver",
+    "load_network",
+    "load_run",
+    "save_network",
+    "test_controller",
+    "test_network",
+    "train",
 ]

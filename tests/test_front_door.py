@@ -1,0 +1,36 @@
+"""``import gacar`` gives the user-level API, without loading matplotlib."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import gacar
+
+
+def test_every_public_name_is_importable_from_gacar():
+    for name in gacar.__all__:
+        assert getattr(gacar, name) is not None, name
+    for name in ("generate_terrain", "load_run", "train", "save_network", "load_network"):
+        assert name in gacar.__all__
+
+
+def test_the_front_door_trains_and_tests_a_network(tmp_path):
+    config = gacar.TrainConfig(
+        generations=2,
+        terrain=gacar.config.TerrainSettings(roads=5, candidates=100),
+        validation_terrains=2,
+        ga=gacar.ga.GAConfig(population=8),
+    )
+    trainer = gacar.train(config)
+    path = tmp_path / "net.json"
+    gacar.save_network(path, trainer.best_genome, config.layers)
+    network = gacar.load_network(path)
+    report = gacar.test_network(network.genome, network.layers, terrains=2, roads=5, candidates=100)
+    assert report.terrains == 2
+
+
+def test_importing_gacar_loads_no_matplotlib():
+    code = "import sys, gacar; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
