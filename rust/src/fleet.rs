@@ -1,9 +1,10 @@
 //! A fleet: cars driving one track in one rapier world, stepped together.
 //!
 //! Each car is a kinematic, velocity-based rapier rigid body. Per step the fleet
-//! turns every running car's (throttle, steer) into velocities with the car model, lets
-//! rapier integrate the poses, then scores checkpoint crossings, tests the car's box
-//! against the rails for a crash and checks the time limit.
+//! turns every running car's (throttle, steer) into velocities with the car model,
+//! integrates the poses with the arithmetic of rapier's physics pipeline (`integrate`,
+//! without the pipeline's per-step fixed cost), then scores checkpoint crossings, tests the
+//! car's box against the rails for a crash and checks the time limit.
 //!
 //! Cars never interact: their boxes belong to the car interaction group, which only meets
 //! the rails, and they are tested against the track's rails by shape queries rather than
@@ -18,6 +19,7 @@
 
 use std::sync::Arc;
 
+use rapier2d::math::Rotation;
 use rapier2d::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
@@ -133,15 +135,8 @@ pub struct Fleet {
     /// Scratch: every car's position before the current step.
     positions: Vec<Vec2>,
     bodies: RigidBodySet,
-    colliders: ColliderSet,
-    broad_phase: BroadPhaseBvh,
-    narrow_phase: NarrowPhase,
-    islands: IslandManager,
-    impulse_joints: ImpulseJointSet,
-    multibody_joints: MultibodyJointSet,
-    soft_bodies: SoftBodySet,
-    ccd: CCDSolver,
-    pipeline: PhysicsPipeline,
+    /// The integration parameters of rapier's physics pipeline, whose integration of a
+    /// kinematic velocity-based body [`integrate`] reproduces.
     params: IntegrationParameters,
 }
 
@@ -191,15 +186,6 @@ impl Fleet {
             cars: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             bodies: RigidBodySet::new(),
-            colliders: ColliderSet::new(),
-            broad_phase: BroadPhaseBvh::new(),
-            narrow_phase: NarrowPhase::new(),
-            islands: IslandManager::new(),
-            impulse_joints: ImpulseJointSet::new(),
-            multibody_joints: MultibodyJointSet::new(),
-            soft_bodies: SoftBodySet::new(),
-            ccd: CCDSolver::new(),
-            pipeline: PhysicsPipeline::new(),
             params,
         };
         for (start, &limit) in starts.iter().zip(step_limits) {
@@ -338,21 +324,11 @@ impl Fleet {
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
         before.extend(self.cars.iter().map(|s| self.bodies[s.body].translation()));
-        self.pipeline.step(
-            Vec2::ZERO,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.soft_bodies,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
+        for state in &self.cars {
+            if state.status == Status::Running {
+                integrate(&mut self.bodies[state.body], &self.params);
+            }
+        }
         for (i, &from) in before.iter().enumerate() {
             if self.cars[i].status == Status::Running {
                 self.after_move(i, from);
@@ -426,6 +402,102 @@ impl Fleet {
     }
 }
 
+/// Advances a running car's kinematic velocity-based body one step of `params.dt` exactly
+/// as rapier's `PhysicsPipeline::step` does in a world without colliders, joints or other
+/// bodies, bit for bit, without the pipeline's per-step fixed cost:
+///
+/// - sleep: an awake body whose velocities are both exactly zero (squared) accumulates
+///   `dt` of stillness, any other resets it; once still for `time_until_sleep` its
+///   single-body island falls asleep (velocities zeroed) before the solver, and a sleeping
+///   body is not integrated at all (setting a different velocity wakes it);
+/// - the solver's substeps: `num_solver_iterations` substeps of `dt / n`, each adding the
+///   body's (zero) external-force increment, capping the speed at `max_linear_velocity`
+///   and the yaw rate at π/4 per step, then integrating the pose linearized at the centre
+///   of mass;
+/// - the writeback: velocities damped by the body's damping, the pose moved back from
+///   the centre of mass, both stored with their exact bits.
+fn integrate(body: &mut RigidBody, params: &IntegrationParameters) {
+    if body.is_sleeping() {
+        return;
+    }
+    let still = body.linvel().length_squared() == 0.0 && body.angvel() * body.angvel() == 0.0;
+    let activation = body.activation_mut();
+    if still {
+        activation.time_since_can_sleep += params.dt;
+    } else {
+        activation.time_since_can_sleep = 0.0;
+    }
+    if activation.is_eligible_for_sleep() {
+        body.sleep();
+        return;
+    }
+
+    // The cast is a no-op in f64 mode but narrows in f32 mode, as in rapier.
+    #[allow(clippy::unnecessary_cast)]
+    let max_angvel = std::f64::consts::FRAC_PI_4 as f32 * params.inv_dt();
+    let max_linvel = params.max_linear_velocity();
+    let substeps = params.num_solver_iterations;
+    let substep_dt = params.dt / substeps as f32;
+    let local_com = body.local_center_of_mass();
+    let start = body.position().prepend_translation(local_com);
+    let (mut translation, mut rotation) = (start.translation, start.rotation);
+    let (mut linvel, mut angvel) = (body.linvel(), body.angvel());
+    for _ in 0..substeps {
+        // The external-force increment of a kinematic body: exactly +0, which turns a -0
+        // velocity component into +0.
+        linvel += Vec2::ZERO;
+        angvel += 0.0;
+        if max_linvel != f32::MAX {
+            let speed = linvel.length();
+            if speed > max_linvel {
+                linvel *= max_linvel / speed;
+            }
+        }
+        if angvel.abs() > max_angvel {
+            angvel = angvel.signum() * max_angvel;
+        }
+        let turn = angvel * substep_dt;
+        let cos = rotation.re - turn * rotation.im;
+        let sin = rotation.im + turn * rotation.re;
+        rotation = Rotation::from_cos_sin_unchecked(cos, sin);
+        rotation.normalize_mut();
+        translation += linvel * substep_dt;
+    }
+    let linvel = linvel * (1.0 / (1.0 + params.dt * body.linear_damping()));
+    let angvel = angvel * (1.0 / (1.0 + params.dt * body.angular_damping()));
+    let pose = Pose2::from_parts(translation, rotation).prepend_translation(-local_com);
+
+    // rapier's setters skip a value equal to the current one, but equal floats may differ
+    // in the sign of a zero: a NaN first forces the exact bits in.
+    if !same_bits(&[linvel.x, linvel.y], &[body.linvel().x, body.linvel().y]) {
+        body.set_linvel(Vec2::NAN, false);
+        body.set_linvel(linvel, false);
+    }
+    if angvel.to_bits() != body.angvel().to_bits() {
+        body.set_angvel(f32::NAN, false);
+        body.set_angvel(angvel, false);
+    }
+    let bits = |p: &Pose2| {
+        [
+            p.translation.x,
+            p.translation.y,
+            p.rotation.re,
+            p.rotation.im,
+        ]
+    };
+    if !same_bits(&bits(&pose), &bits(body.position())) {
+        body.set_position(Pose2::from_translation(Vec2::NAN), false);
+        body.set_position(pose, false);
+    }
+}
+
+/// Whether two lists of floats hold the same bits.
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.iter()
+        .map(|v| v.to_bits())
+        .eq(b.iter().map(|v| v.to_bits()))
+}
+
 /// Whether the car box `shape` at `pose` touches a rail: the answer of the rail map's
 /// `intersect_shape` (the same leaf-box filter, then the same intersection test on the
 /// same relative pose), from the rails of `near`, which must have been gathered within
@@ -452,6 +524,115 @@ mod tests {
             starts,
             &vec![limit; starts.len()],
         )
+    }
+
+    /// `integrate` against rapier's own pipeline, bit for bit: velocities that stop (the
+    /// body falls asleep, then wakes), negative zeros, speeds and yaw rates over rapier's
+    /// caps, over thousands of steps and several bodies.
+    #[test]
+    fn integrate_reproduces_the_physics_pipeline() {
+        let params = IntegrationParameters {
+            dt: DT,
+            ..IntegrationParameters::default()
+        };
+        let mut world = RigidBodySet::new();
+        let mut ours = RigidBodySet::new();
+        let starts = [
+            Pose2::new(Vec2::new(0.0, -0.0), 0.0),
+            Pose2::new(Vec2::new(-3.25, 17.5), 1.0),
+            Pose2::new(Vec2::new(-0.0, 0.0), -2.5),
+        ];
+        let handles: Vec<_> = starts
+            .iter()
+            .map(|&pose| {
+                let body = RigidBodyBuilder::kinematic_velocity_based()
+                    .pose(pose)
+                    .build();
+                (world.insert(body.clone()), ours.insert(body))
+            })
+            .collect();
+        let (mut islands, mut broad_phase, mut narrow_phase) = (
+            IslandManager::new(),
+            BroadPhaseBvh::new(),
+            NarrowPhase::new(),
+        );
+        let (mut colliders, mut impulse_joints, mut multibody_joints) = (
+            ColliderSet::new(),
+            ImpulseJointSet::new(),
+            MultibodyJointSet::new(),
+        );
+        let (mut soft_bodies, mut ccd, mut pipeline) =
+            (SoftBodySet::new(), CCDSolver::new(), PhysicsPipeline::new());
+        let mut seed = 12345u64;
+        let mut random = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut slept = false;
+        for step in 0..3000 {
+            for (k, &(a, b)) in handles.iter().enumerate() {
+                // Phases: moving, stopped long enough to sleep, -0 components, over the caps.
+                let phase = (step / 60 + k) % 5;
+                let (v, w) = match phase {
+                    0 => (
+                        Vec2::new(random() * 40.0 - 20.0, random() * 40.0 - 20.0),
+                        random() * 6.0 - 3.0,
+                    ),
+                    1 => (Vec2::ZERO, 0.0),
+                    2 => (Vec2::new(-0.0, random() * 2.0), -0.0),
+                    3 => (
+                        Vec2::new(random() * 900.0 - 450.0, 300.0),
+                        random() * 200.0 - 100.0,
+                    ),
+                    _ => (
+                        Vec2::new(-0.0, -0.0),
+                        if random() < 0.5 { -0.0 } else { 0.0 },
+                    ),
+                };
+                for (set, h) in [(&mut world, a), (&mut ours, b)] {
+                    set[h].set_linvel(v, true);
+                    set[h].set_angvel(w, true);
+                }
+            }
+            pipeline.step(
+                Vec2::ZERO,
+                &params,
+                &mut islands,
+                &mut broad_phase,
+                &mut narrow_phase,
+                &mut world,
+                &mut colliders,
+                &mut impulse_joints,
+                &mut multibody_joints,
+                &mut soft_bodies,
+                &mut ccd,
+                &(),
+                &(),
+            );
+            for &(a, b) in &handles {
+                integrate(&mut ours[b], &params);
+                let (x, y) = (&world[a], &ours[b]);
+                let bits = |r: &RigidBody| {
+                    let p = r.position();
+                    [
+                        p.translation.x,
+                        p.translation.y,
+                        p.rotation.re,
+                        p.rotation.im,
+                        r.linvel().x,
+                        r.linvel().y,
+                        r.angvel(),
+                    ]
+                    .map(f32::to_bits)
+                };
+                assert_eq!(bits(x), bits(y), "step {step}");
+                assert_eq!(x.is_sleeping(), y.is_sleeping(), "step {step}");
+                slept |= x.is_sleeping();
+            }
+        }
+        assert!(slept, "no body fell asleep: the sleep path went untested");
     }
 
     fn east(x: f32) -> Pose {
