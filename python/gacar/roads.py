@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from gacar.checks import is_whole
+from gacar.errors import GacarError
+from gacar.terrain import Terrain, generate_terrain
 
 #: Default number of fresh terrains of ``gacar test``.
 TEST_TERRAINS = 100
@@ -74,6 +76,15 @@ def validation_seeds(terrain_seed: int, count: int, training: range) -> list[int
         chosen = list(dict.fromkeys(chosen))[:count]
         drawn += count
     return chosen
+
+
+def seeded_terrain(seed: int, roads: int, straight_ratio: float, candidates: int) -> Terrain:
+    """The terrain of ``seed``; a seed whose candidate search finds no road free of
+    overlaps is a :class:`GacarError` naming the seed."""
+    try:
+        return generate_terrain(seed, roads, straight_ratio, candidates)
+    except ValueError as exc:
+        raise GacarError(f"terrain seed {seed}: {exc}") from None
 
 
 test_seeds.__test__ = False  # type: ignore[attr-defined]  # not a pytest test

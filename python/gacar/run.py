@@ -17,10 +17,10 @@ import numpy as np
 
 from gacar import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size
 from gacar.config import TrainConfig
-from gacar.roads import training_seeds
+from gacar.roads import seeded_terrain, training_seeds
 from gacar.runfile import RunFileError, RunWriter, header_record, scan, warn_if_truncated
 from gacar.simulator import MEASUREMENTS
-from gacar.terrain import Terrain, generate_terrain
+from gacar.terrain import Terrain
 from gacar.trainer import Generation, GenerationStats, Trainer, numpy_state
 
 RUN_FILE = "run.msgpack"
@@ -97,7 +97,7 @@ class Run:
         if seed == self.config.terrain.seed:
             return self.terrain
         t = self.config.terrain
-        return generate_terrain(seed, t.roads, t.straight_ratio, t.candidates)
+        return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
 
 
 def load_run(path: str | Path) -> Run:

@@ -43,10 +43,9 @@ from typing import Any
 import numpy as np
 
 from gacar.batch import BatchSim
-from gacar.errors import GacarError
-from gacar.roads import TEST_TERRAINS, test_seeds
+from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Simulator, evaluate_panel
-from gacar.terrain import Terrain, generate_terrain
+from gacar.terrain import Terrain
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
@@ -265,10 +264,7 @@ def _terrains(
     next call, so the network and the baseline of one ``gacar test`` share them)."""
 
     def generate(terrain_seed: int) -> Terrain:
-        try:
-            return generate_terrain(terrain_seed, roads, straight_ratio, candidates)
-        except ValueError as exc:
-            raise GacarError(f"terrain seed {terrain_seed}: {exc}") from None
+        return seeded_terrain(terrain_seed, roads, straight_ratio, candidates)
 
     with ThreadPoolExecutor(min(threads or os.cpu_count() or 1, len(seeds))) as pool:
         return tuple(pool.map(generate, seeds))

@@ -28,9 +28,9 @@ from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.lifetime import LifetimeSchedule
-from gacar.roads import training_seed_range, training_seeds, validation_seeds
+from gacar.roads import seeded_terrain, training_seed_range, training_seeds, validation_seeds
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
-from gacar.terrain import Terrain, generate_terrain
+from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore, Validator, best_of
 
@@ -181,10 +181,7 @@ class Trainer:
         if self._given is not None:
             return self._given
         t = self.config.terrain
-        try:
-            return generate_terrain(seed, t.roads, t.straight_ratio, t.candidates)
-        except ValueError as exc:
-            raise GacarError(f"terrain seed {seed}: {exc}") from None
+        return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
 
     def _validator(self) -> Validator | None:
         config = self.config
