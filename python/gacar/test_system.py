@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from gacar._core import Track
 from gacar.batch import BatchSim
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Simulator, evaluate_panel
@@ -164,11 +165,9 @@ def test_network(
     genome = np.asarray(genome)
     if genome.dtype != np.float32 or genome.ndim != 1:
         raise ValueError(f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}")
-    _check_run_args(max_time, threads)
-    seeds = test_seeds(seed, terrains)
-    tracks = [
-        t.track() for t in _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
-    ]
+    seeds, tracks = _test_tracks(
+        terrains, seed, roads, straight_ratio, candidates, max_time, threads
+    )
     simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
     evaluations = evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
     results = tuple(
@@ -191,11 +190,9 @@ def test_controller(
     """Drives a Python ``controller`` (default of ``gacar test``: :func:`hand_written_driver`)
     on the terrains :func:`test_network` would use with the same arguments. All terrains
     advance together, one controller call per step for every car still driving."""
-    _check_run_args(max_time, threads)
-    seeds = test_seeds(seed, terrains)
-    tracks = [
-        t.track() for t in _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
-    ]
+    seeds, tracks = _test_tracks(
+        terrains, seed, roads, straight_ratio, candidates, max_time, threads
+    )
     batches = [BatchSim(track, 1, max_time=max_time) for track in tracks]
     observations = np.concatenate([b.reset() for b in batches])
     final: list[dict[str, np.ndarray] | None] = [None] * len(batches)
@@ -240,6 +237,23 @@ def _result(seed: int, checkpoints: int, m: dict[str, np.ndarray]) -> TerrainRes
         alive_time=float(m["alive_time"][0]),
         finish_time=None if math.isnan(finish) else finish,
     )
+
+
+def _test_tracks(
+    terrains: int,
+    seed: int,
+    roads: int,
+    straight_ratio: float,
+    candidates: int,
+    max_time: object,
+    threads: object,
+) -> tuple[list[int], list[Track]]:
+    """The seeds and tracks of a test (after checking its time limit and thread count),
+    the same for a network and for a controller."""
+    _check_run_args(max_time, threads)
+    seeds = test_seeds(seed, terrains)
+    terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
+    return seeds, [t.track() for t in terrain_list]
 
 
 def _check_run_args(max_time: object, threads: object) -> None:
