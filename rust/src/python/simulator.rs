@@ -1,6 +1,6 @@
 //! `Simulator`: whole generations (or replays) in one call, with the GIL released.
 
-use numpy::PyUntypedArrayMethods;
+use numpy::{PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -9,6 +9,7 @@ use super::arrays::{float32_view, measurements_dict, padded};
 use super::config::{PyCarConfig, PySensorConfig};
 use super::track::PyTrack;
 use crate::fleet::steps_in;
+use crate::network::Mlp;
 use crate::population::{evaluate_panel as run_panel, CarRun, Recording, Simulation};
 
 /// `None` (all cores) or a thread count >= 1.
@@ -125,15 +126,7 @@ impl PySimulator {
         outputs: bool,
         rays: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let view = float32_view("genomes", genomes, 2)?;
-        let g = self.sim.network().genome_size();
-        if view.shape()[1] != g {
-            return Err(PyValueError::new_err(format!(
-                "genomes must have shape (P, {g}) for layers {:?}, got {:?}",
-                self.sim.network().layers(),
-                view.shape()
-            )));
-        }
+        let view = genomes_view(genomes, self.sim.network())?;
         let steps = steps_in(max_time)?;
         let threads = thread_count(threads)?;
         let rec = recording(pose_every, outputs, rays)?;
@@ -200,16 +193,7 @@ pub fn evaluate_panel<'py>(
             "simulators must hold at least one Simulator",
         ));
     };
-    let view = float32_view("genomes", genomes, 2)?;
-    let network = first.get().sim.network();
-    if view.shape()[1] != network.genome_size() {
-        return Err(PyValueError::new_err(format!(
-            "genomes must have shape (P, {}) for layers {:?}, got {:?}",
-            network.genome_size(),
-            network.layers(),
-            view.shape()
-        )));
-    }
+    let view = genomes_view(genomes, first.get().sim.network())?;
     let steps = steps_in(max_time)?;
     let threads = thread_count(threads)?;
     let rec = recording(pose_every, outputs, rays)?;
@@ -220,6 +204,23 @@ pub fn evaluate_panel<'py>(
         .zip(&panel)
         .map(|(runs, sim)| result(py, runs, rec, sim.sensors().angles.len()))
         .collect()
+}
+
+/// `genomes` as a float32 `(P, G)` view, `G` the genome size of `network`.
+fn genomes_view<'py>(
+    genomes: &Bound<'py, PyAny>,
+    network: &Mlp,
+) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
+    let view = float32_view("genomes", genomes, 2)?;
+    let g = network.genome_size();
+    if view.shape()[1] != g {
+        return Err(PyValueError::new_err(format!(
+            "genomes must have shape (P, {g}) for layers {:?}, got {:?}",
+            network.layers(),
+            view.shape()
+        )));
+    }
+    Ok(view)
 }
 
 /// The per-car results as a dict; `n_rays` is the number of sensor rays.
