@@ -47,14 +47,8 @@ def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
     """The validation score of the exported network, when the run validates."""
     if not trainer.history or trainer.history[0].validation is None:
         return None
-    stats = trainer.history[trainer.best_generation - trainer.history[0].generation]
-    return stats.validation.to_dict() if stats.validation else None
-
-
-def _exported_fitness(trainer: Trainer) -> float:
-    """The training fitness of the exported network."""
-    validation = _best_validation(trainer)
-    return trainer.best_fitness if validation is None else validation["fitness"]
+    validation = trainer.history[trainer.best_generation].validation
+    return None if validation is None else validation.to_dict()
 
 
 def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, Any]:
@@ -62,6 +56,7 @@ def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, 
     folder.mkdir(parents=True, exist_ok=True)
     summary = summarize(trainer, wall_seconds)
     _write_json(folder / "summary.json", summary)
+    validation = summary["best_validation"]
     if trainer.best_genome is not None:
         save_network(
             folder / "best_network.json",
@@ -70,9 +65,9 @@ def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, 
             {
                 "run": str(folder),
                 "generation": trainer.best_generation,
-                "fitness": _exported_fitness(trainer),
+                "fitness": trainer.best_fitness if validation is None else validation["fitness"],
                 "mode": trainer.config.mode,
-                "validation": _best_validation(trainer),
+                "validation": validation,
             },
         )
     if trainer.history:
