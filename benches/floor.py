@@ -57,8 +57,8 @@ def main() -> None:
     args = parser.parse_args()
     compiler = os.environ.get("CC") or shutil.which("cc")
     if compiler is None or not SOURCE.is_file():
-        missing = "a C compiler (cc)" if compiler is None else f"the floor's source {SOURCE}"
-        print(f"skipped: no {missing}")
+        missing = "no C compiler (cc)" if compiler is None else f"{SOURCE} not found"
+        print(f"skipped: {missing}")
         sys.exit(0)
     floor = measure_floor(compiler)
     sim = gacar.Simulator(generate_terrain(seed=0).track())
