@@ -14,21 +14,18 @@ def check_format(
     where: str,
     what: str,
     oldest: int = 1,
+    too_old: str = "",
 ) -> None:
     """Raises ``error`` unless ``document`` is a mapping tagged ``format == fmt`` with a
-    ``version`` from ``oldest`` to ``version`` (a newer one asks the user to upgrade
-    gacar, an older one says which gacar wrote it)."""
+    ``version`` from ``oldest`` to ``version``: a newer one asks the user to upgrade
+    gacar, an older one gets ``too_old``, the format's own words for what to do."""
     if not isinstance(document, dict) or document.get("format") != fmt:
         raise error(f"{where}: not a gacar {what} (format is not {fmt!r})")
     found = document.get("version")
     if isinstance(found, bool) or not isinstance(found, int) or found < 1:
         raise error(f"{where}: bad {what} version {found!r}")
     if found < oldest:
-        raise error(
-            f"{where}: {what} version {found} was written by gacar 0.1 and this gacar reads "
-            f"versions {oldest} to {version} only (its runs train on several terrains); "
-            "train the run again, or read it with gacar 0.1"
-        )
+        raise error(f"{where}: {what} version {found} {too_old}")
     if found > version:
         raise error(
             f"{where}: {what} version {found} is newer than this gacar reads ({version}); "

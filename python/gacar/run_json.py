@@ -35,6 +35,7 @@ from gacar.documents import check_format
 from gacar.run import RUN_FILE
 from gacar.runfile import (
     DTYPES,
+    TOO_OLD,
     RunFileError,
     RunWriter,
     Scan,
@@ -191,6 +192,7 @@ def _content(document: Any, where: str) -> RunContent:
         where=where,
         what="JSON run file",
         oldest=OLDEST_VERSION,
+        too_old=TOO_OLD,
     )
     header = document.get("header")
     check_header(header, where)

@@ -45,6 +45,11 @@ FORMAT = "gacar-run"
 VERSION = 2
 #: Version 1 (gacar 0.1) stored one terrain's measurements per generation: refused.
 OLDEST_VERSION = 2
+#: What a refused older run file (or JSON run file) is told.
+TOO_OLD = (
+    "was written by gacar 0.1, whose runs trained on one terrain; this gacar reads "
+    f"version {VERSION}: train the run again, or read it with gacar 0.1"
+)
 ARRAY_EXT = 1
 #: Extension type of int8 arrays: delta-coded along the first axis, then zlib-compressed.
 CODES_EXT = 2
@@ -301,6 +306,7 @@ def check_header(header: Any, where: str) -> None:
         where=where,
         what="run file",
         oldest=OLDEST_VERSION,
+        too_old=TOO_OLD,
     )
     for key in ("config", "terrain"):
         if not isinstance(header.get(key), dict):
