@@ -79,11 +79,21 @@ class BatchSim:
         index_list = None if indices is None else [int(i) for i in indices]
         return self._world.reset(starts, index_list)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
-        """Advances every running car with ``actions (n, 2)`` (throttle, steer in [-1, 1]);
-        returns ``(observations, measurements, done)``. Stopped cars stay where they
-        stopped until they are reset."""
-        return self._world.step(actions)
+    def step(
+        self,
+        actions: np.ndarray,
+        restarts: Sequence[int] | np.ndarray = (),
+        starts: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """Advances every running car with ``actions (n, 2)`` (throttle, steer in [-1, 1]),
+        then puts the stopped cars ``restarts`` back at the start as :meth:`reset` does
+        (at ``starts (k, 3)``, or jittered by the start noise), all in one call; returns
+        ``(observations, measurements, done)`` after both. Stopped cars not restarted stay
+        where they stopped."""
+        restart_list = [int(i) for i in restarts]
+        if starts is None and restart_list and np.any(self._noise > 0):
+            starts = jittered_starts(self._track.start, self._noise, self._rng, len(restart_list))
+        return self._world.step(actions, restart_list, starts)
 
     def observe(self) -> np.ndarray:
         """Observations of all cars, float32 ``(n, inputs)`` in [0, 1]."""

@@ -28,8 +28,12 @@ use crate::geometry::Vec2;
 pub const COMMAND_LEVELS: f32 = 127.0;
 
 /// The command a car acts on for a driver output: clamped to [-1, 1] and rounded to the
-/// nearest step of `1 / COMMAND_LEVELS` (idempotent).
+/// nearest step of `1 / COMMAND_LEVELS` (idempotent). NaN (a network whose sums overflowed
+/// to ∞ − ∞) commands 0.
 pub fn command(output: f32) -> f32 {
+    if output.is_nan() {
+        return 0.0;
+    }
     (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() / COMMAND_LEVELS
 }
 
@@ -146,11 +150,12 @@ impl CarConfig {
         Ok(())
     }
 
-    /// The next linear velocity (world frame) and yaw rate of a car with `heading` and
-    /// `velocity`, driven by `throttle` and `steer` (made [`command`]s) for `dt` seconds.
+    /// The next linear velocity (world frame) and yaw rate of a car heading along the unit
+    /// vector `forward` at `velocity`, driven by `throttle` and `steer` (made [`command`]s)
+    /// for `dt` seconds.
     pub fn drive(
         &self,
-        heading: f32,
+        forward: Vec2,
         velocity: Vec2,
         throttle: f32,
         steer: f32,
@@ -158,7 +163,6 @@ impl CarConfig {
     ) -> (Vec2, f32) {
         let throttle = command(throttle);
         let steer = command(steer);
-        let forward = Vec2::new(heading.cos(), heading.sin());
         let left = Vec2::new(-forward.y, forward.x);
         let mut speed = velocity.dot(forward);
         let mut slip = velocity.dot(left);
@@ -195,7 +199,7 @@ mod tests {
     fn run(car: &CarConfig, throttle: f32, steer: f32, steps: usize) -> (Vec2, f32) {
         let (mut v, mut w, mut h) = (Vec2::ZERO, 0.0, 0.0f32);
         for _ in 0..steps {
-            (v, w) = car.drive(h, v, throttle, steer, DT);
+            (v, w) = car.drive(Vec2::new(h.cos(), h.sin()), v, throttle, steer, DT);
             h += w * DT;
         }
         (v, w)
@@ -239,6 +243,7 @@ mod tests {
         assert_eq!(command(2.0), 1.0);
         assert_eq!(command(-7.0), -1.0);
         assert_eq!(command(0.003), 0.0);
+        assert_eq!(command(f32::NAN), 0.0);
         assert_eq!(command(0.5), 64.0 / 127.0);
         for k in -127..=127 {
             let level = k as f32 / COMMAND_LEVELS;

@@ -75,7 +75,7 @@ pub enum Status {
 }
 
 /// What is known of one car at the end of its run (or now, while it runs).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Measurement {
     /// Sum of the scores of the checkpoints passed.
     pub checkpoint_score: f64,
@@ -129,6 +129,8 @@ pub struct Fleet {
     track: Arc<Track>,
     car: CarConfig,
     sensors: SensorConfig,
+    /// The rays' directions in the car's frame ([`SensorConfig::directions`]).
+    directions: Vec<Vec2>,
     body_shape: Cuboid,
     reach: Reach,
     cars: Vec<CarState>,
@@ -180,6 +182,7 @@ impl Fleet {
         let mut fleet = Self {
             track,
             car,
+            directions: sensors.directions(),
             sensors,
             body_shape,
             reach,
@@ -281,12 +284,11 @@ impl Fleet {
 
     /// The sensor ray lengths of car `i` in metres (range when nothing is hit).
     pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
-        let pose = self.pose(i);
         self.sensors.read(
             self.track.rail_map(),
             &self.cars[i].near,
-            Vec2::new(pose.x, pose.y),
-            pose.heading,
+            self.bodies[self.cars[i].body].position(),
+            &self.directions,
             out,
         );
     }
@@ -311,8 +313,9 @@ impl Fleet {
                 continue;
             }
             let body = &mut self.bodies[state.body];
+            let rotation = body.rotation();
             let (velocity, yaw_rate) = self.car.drive(
-                body.rotation().angle(),
+                Vec2::new(rotation.re, rotation.im),
                 body.linvel(),
                 actions[2 * i],
                 actions[2 * i + 1],
@@ -843,6 +846,7 @@ mod tests {
         let shape = Cuboid::new(Vec2::new(car.length / 2.0, car.width / 2.0));
         let reach = Reach::new(sensors.range, shape.half_extents, REGATHER_DISTANCE);
         let n = sensors.angles.len();
+        let directions = sensors.directions();
         let (mut near_rays, mut full_rays) = (vec![0.0f32; n], vec![0.0f32; n]);
         let mut near = NearRails::default();
         let mut tally = Tally::default();
@@ -858,15 +862,15 @@ mod tests {
             let gathered = near.centre();
             near.follow(map, position, reach);
             tally.kept += usize::from(near.centre() == gathered);
-            sensors.read(map, &near, position, heading, &mut near_rays);
-            sensors.read_full(&full, position, heading, &mut full_rays);
+            let pose = Pose2::new(position, heading);
+            sensors.read(map, &near, &pose, &directions, &mut near_rays);
+            sensors.read_full(&full, &pose, &directions, &mut full_rays);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(
                 bits(&near_rays),
                 bits(&full_rays),
                 "rays at {position:?} heading {heading}"
             );
-            let pose = Pose2::new(position, heading);
             let crashed = touches_rail(map, &near, pose, &shape);
             assert_eq!(
                 crashed,
@@ -949,9 +953,9 @@ mod tests {
             }
             for &i in &running {
                 f.ray_lengths(i, &mut near_rays);
-                let p = f.pose(i);
+                let pose = f.bodies[f.cars[i].body].position();
                 f.sensors
-                    .read_full(&full, Vec2::new(p.x, p.y), p.heading, &mut full_rays);
+                    .read_full(&full, pose, &f.directions, &mut full_rays);
                 assert_eq!(
                     near_rays.map(f32::to_bits),
                     full_rays.map(f32::to_bits),

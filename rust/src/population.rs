@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::car::{command, CarConfig};
 use crate::error::{InputError, Result};
 use crate::fleet::{Fleet, Measurement, Status};
-use crate::network::Mlp;
+use crate::network::{Brains, Mlp, LANES};
 use crate::sensors::SensorConfig;
 use crate::track::Track;
 
@@ -43,6 +43,14 @@ enum Drivers<'a> {
     /// Genome rows of a `(P, G)` population, run through the network.
     Networks(&'a [f32]),
     /// Recorded outputs, `steps` (throttle, steer) pairs per car.
+    Replay { outputs: &'a [f32], steps: usize },
+}
+
+/// [`Drivers`] as a shard runs them: the networks of its cars, laid out in lanes.
+enum Pilots<'a> {
+    /// The shard's networks.
+    Networks(Brains),
+    /// Recorded outputs, as in [`Drivers::Replay`].
     Replay { outputs: &'a [f32], steps: usize },
 }
 
@@ -228,7 +236,13 @@ impl Simulation {
             &vec![self.track.start_pose(); n],
             limits,
         );
-        let mut network = self.network.clone();
+        let g = self.network.genome_size();
+        let mut pilots = match drivers {
+            Drivers::Networks(genomes) => {
+                Pilots::Networks(self.network.brains(&genomes[first * g..], n))
+            }
+            Drivers::Replay { outputs, steps } => Pilots::Replay { outputs, steps },
+        };
         let mut runs: Vec<CarRun> = (0..n)
             .map(|_| CarRun {
                 measurement: fleet.measurement(0),
@@ -244,8 +258,7 @@ impl Simulation {
         }
         let n_in = fleet.inputs();
         let mut running = Vec::with_capacity(n);
-        let mut inputs = vec![0.0f32; n * n_in];
-        let mut outputs = vec![0.0f32; n * 2];
+        let mut inputs = vec![0.0f32; n_in];
         let mut actions = vec![0.0f32; n * 2];
         let mut step = 0usize;
         loop {
@@ -253,18 +266,22 @@ impl Simulation {
             if running.is_empty() {
                 break;
             }
-            match drivers {
-                Drivers::Networks(genomes) => {
-                    for (k, &i) in running.iter().enumerate() {
-                        fleet.observe(i, &mut inputs[k * n_in..(k + 1) * n_in]);
+            match &mut pilots {
+                Pilots::Networks(brains) => {
+                    for &i in &running {
+                        fleet.observe(i, &mut inputs);
+                        brains.set_inputs(i, &inputs);
                     }
-                    let rows: Vec<usize> = running.iter().map(|&i| first + i).collect();
-                    network.forward_batch(genomes, &rows, &inputs, &mut outputs);
-                    for (k, &i) in running.iter().enumerate() {
-                        actions[2 * i..2 * i + 2].copy_from_slice(&outputs[2 * k..2 * k + 2]);
+                    brains.forward(|block| {
+                        (block * LANES..n.min((block + 1) * LANES))
+                            .any(|i| fleet.status(i) == Status::Running)
+                    });
+                    for &i in &running {
+                        actions[2 * i] = brains.output(i, 0);
+                        actions[2 * i + 1] = brains.output(i, 1);
                     }
                 }
-                Drivers::Replay { outputs, steps } => {
+                &mut Pilots::Replay { outputs, steps } => {
                     for &i in &running {
                         let at = ((first + i) * steps + step) * 2;
                         actions[2 * i..2 * i + 2].copy_from_slice(&outputs[at..at + 2]);

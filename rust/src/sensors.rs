@@ -72,37 +72,54 @@ impl SensorConfig {
         self.angles.len() + 1
     }
 
+    /// The ray directions in the car's frame, unit vectors: computed once per fleet, so
+    /// that a step turns them with the car's rotation instead of taking sines and cosines.
+    pub fn directions(&self) -> Vec<Vec2> {
+        self.angles
+            .iter()
+            .map(|a| Vec2::new(a.cos(), a.sin()))
+            .collect()
+    }
+
     /// Writes the distance seen by each ray, in metres clamped to the range, from a car at
-    /// `position` with `heading`, casting on the rails of `near`: they must have been
-    /// gathered from `map` within [`crate::track::Reach::margin`] of `position`, for a
-    /// reach of at least this range. Gives the bits of [`Self::read_full`].
+    /// `pose`, the rays pointing along `directions` (from [`Self::directions`]) turned by
+    /// the car's rotation, casting on the rails of `near`: they must have been gathered
+    /// from `map` within [`crate::track::Reach::margin`] of the position, for a reach of
+    /// at least this range. Gives the bits of [`Self::read_full`].
     pub fn read(
         &self,
         map: &RailMap,
         near: &NearRails,
-        position: Vec2,
-        heading: f32,
+        pose: &Pose2,
+        directions: &[Vec2],
         out: &mut [f32],
     ) {
-        for (angle, slot) in self.angles.iter().zip(out.iter_mut()) {
-            let ray = ray(position, heading, *angle);
+        for (&direction, slot) in directions.iter().zip(out.iter_mut()) {
+            let ray = ray(pose, direction);
             *slot = cast_near(map, near, &ray, self.range)
                 .unwrap_or_else(|| cast_full(&map.queries(), &ray, self.range));
         }
     }
 
     /// [`Self::read`] by the rail map's BVH alone: the reference it reproduces.
-    pub fn read_full(&self, rails: &QueryPipeline, position: Vec2, heading: f32, out: &mut [f32]) {
-        for (angle, slot) in self.angles.iter().zip(out.iter_mut()) {
-            *slot = cast_full(rails, &ray(position, heading, *angle), self.range);
+    pub fn read_full(
+        &self,
+        rails: &QueryPipeline,
+        pose: &Pose2,
+        directions: &[Vec2],
+        out: &mut [f32],
+    ) {
+        for (&direction, slot) in directions.iter().zip(out.iter_mut()) {
+            *slot = cast_full(rails, &ray(pose, direction), self.range);
         }
     }
 }
 
-/// The ray at `angle` from a car at `position` with `heading`.
-fn ray(position: Vec2, heading: f32, angle: f32) -> Ray {
-    let a = heading + angle;
-    Ray::new(position, Vec2::new(a.cos(), a.sin()))
+/// The ray from a car at `pose` along `direction` (car frame) turned by its rotation.
+fn ray(pose: &Pose2, direction: Vec2) -> Ray {
+    let (c, s) = (pose.rotation.re, pose.rotation.im);
+    let world = Vec2::new(c * direction.x - s * direction.y, s * direction.x + c * direction.y);
+    Ray::new(pose.translation, world)
 }
 
 /// The BVH's nearest hit within `range`, or `range`.

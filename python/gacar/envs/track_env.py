@@ -191,20 +191,27 @@ def renderer_for(env: Any) -> TopDownRenderer | None:
     return env._renderer
 
 
+def start_poses(
+    sim: BatchSim, generators: Sequence[np.random.Generator], start_noise: tuple[float, float]
+) -> np.ndarray | None:
+    """Start poses ``(k, 3)`` for the cars whose episode generators are ``generators``, each
+    jittered from its own generator so that a car's start does not depend on which others
+    restart with it; ``None`` (the track's start) without start noise or cars."""
+    if not any(start_noise) or not generators:
+        return None
+    noise = np.asarray(start_noise, dtype=np.float64)
+    return np.concatenate([jittered_starts(sim.track.start, noise, rng, 1) for rng in generators])
+
+
 def start_cars(
     sim: BatchSim,
     indices: Sequence[int],
     generators: Sequence[np.random.Generator],
     start_noise: tuple[float, float],
 ) -> np.ndarray:
-    """Puts cars ``indices`` back at the start, each jittered (if at all) from its own
-    episode generator, so that a car's start does not depend on which others reset with
-    it. Returns the observations of all cars."""
-    if not any(start_noise):
-        return sim.reset(indices=list(indices))
-    noise = np.asarray(start_noise, dtype=np.float64)
-    starts = np.concatenate([jittered_starts(sim.track.start, noise, rng, 1) for rng in generators])
-    return sim.reset(indices=list(indices), starts=starts)
+    """Puts cars ``indices`` back at the start (:func:`start_poses`); returns the
+    observations of all cars."""
+    return sim.reset(indices=list(indices), starts=start_poses(sim, generators, start_noise))
 
 
 def checked_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:

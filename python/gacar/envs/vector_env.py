@@ -38,6 +38,7 @@ from gacar.envs.track_env import (
     checked_actions,
     renderer_for,
     start_cars,
+    start_poses,
     step_info,
 )
 
@@ -113,13 +114,13 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if self._sim is None or self._road is None:
             raise ResetNeeded("call reset() before step()")
         checked = checked_actions(actions, (self.num_envs, 2))
-        observations, measurements, done = self._sim.step(checked)
+        restarting = np.flatnonzero(self._autoreset)
+        generators = [self._generators[i] for i in restarting]
+        starts = start_poses(self._sim, generators, self.settings.start_noise)
+        observations, measurements, done = self._sim.step(checked, restarting, starts)
         rewards, terminated, truncated = self._episodes.advance(measurements, done)
         info = step_info(measurements, self._road)
-        restarting = np.flatnonzero(self._autoreset)
         if restarting.size:
-            generators = [self._generators[i] for i in restarting]
-            observations = start_cars(self._sim, restarting, generators, self.settings.start_noise)
             self._episodes.start(restarting)
             rewards[restarting] = 0.0
             terminated[restarting] = False

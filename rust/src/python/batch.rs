@@ -1,9 +1,11 @@
 //! `BatchWorld`: the step-wise API for external controllers (Gymnasium, hand-written
 //! drivers): n cars on one track, stepped together with actions chosen outside.
 //!
-//! The cars are split into fleets of [`FLEET_CARS`]; a step releases the GIL and steps
-//! (and observes) the fleets on all cores. A car's arithmetic never reads another car's
-//! state, so the results are those of one fleet on one thread, bit for bit.
+//! The cars are split into fleets of [`FLEET_CARS`]; a call releases the GIL and visits
+//! the fleets on all cores in one pass: each fleet steps its cars, puts back on the road
+//! the cars asked for, and reads every car's observation, measurement and done flag. A
+//! car's arithmetic never reads another car's state, so the results are those of one
+//! fleet on one thread, bit for bit.
 
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -39,37 +41,40 @@ pub struct PyBatchWorld {
     start: Pose,
 }
 
-/// Steps every fleet with its chunk of `actions` (two per car): on the calling thread for
-/// one fleet, on the rayon pool for several.
-fn step_fleets(fleets: &mut [Fleet], actions: &[f32]) {
-    if let [fleet] = fleets {
-        fleet.step(actions);
-    } else {
-        fleets
-            .par_iter_mut()
-            .zip(actions.par_chunks(2 * FLEET_CARS))
-            .for_each(|(fleet, part)| fleet.step(part));
-    }
+/// Every car's state after a pass, in car order.
+struct Outcome {
+    observations: Vec<f32>,
+    measurements: Vec<Measurement>,
+    done: Vec<bool>,
 }
 
-/// Every car's network inputs, `inputs` per car in car order: fleet by fleet on the calling
-/// thread for one fleet, on the rayon pool for several.
-fn observations(fleets: &[Fleet], n: usize, inputs: usize) -> Vec<f32> {
-    let observe = |fleet: &Fleet, part: &mut [f32]| {
-        for (i, row) in part.chunks_exact_mut(inputs).enumerate() {
-            fleet.observe(i, row);
+/// One fleet's part of a pass and of its outcome.
+struct Visit<'a> {
+    fleet: &'a mut Fleet,
+    /// Two per car: the fleet is stepped with them; `None`: not stepped.
+    actions: Option<&'a [f32]>,
+    /// Cars (index in the fleet) put back on the road after the step, at these poses.
+    restarts: Vec<(usize, Pose)>,
+    observations: &'a mut [f32],
+    measurements: &'a mut [Measurement],
+    done: &'a mut [bool],
+}
+
+impl Visit<'_> {
+    fn run(self, step_limit: u32) {
+        if let Some(actions) = self.actions {
+            self.fleet.step(actions);
         }
-    };
-    let mut obs = vec![0.0f32; n * inputs];
-    if let [fleet] = fleets {
-        observe(fleet, &mut obs);
-    } else {
-        fleets
-            .par_iter()
-            .zip(obs.par_chunks_mut(inputs * FLEET_CARS))
-            .for_each(|(fleet, part)| observe(fleet, part));
+        for &(i, start) in &self.restarts {
+            self.fleet.place(i, start, step_limit);
+        }
+        let inputs = self.observations.len() / self.fleet.len();
+        for (i, row) in self.observations.chunks_exact_mut(inputs).enumerate() {
+            self.fleet.observe(i, row);
+            self.measurements[i] = self.fleet.measurement(i);
+            self.done[i] = self.fleet.status(i) != Status::Running;
+        }
     }
-    obs
 }
 
 /// Every car's `(fleet, car)` in car order.
@@ -77,6 +82,88 @@ fn cars(fleets: &[Fleet]) -> impl Iterator<Item = (&Fleet, usize)> {
     fleets
         .iter()
         .flat_map(|f| (0..f.len()).map(move |i| (f, i)))
+}
+
+impl PyBatchWorld {
+    /// The cars `indices` with the poses they restart at: `starts` (`(k, 3)`, one per
+    /// index) or the track's start.
+    fn placements(
+        &self,
+        indices: &[i64],
+        starts: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Vec<(usize, Pose)>> {
+        let n = self.n;
+        let cars: Vec<usize> = indices
+            .iter()
+            .map(|&i| {
+                usize::try_from(i).ok().filter(|&i| i < n).ok_or_else(|| {
+                    PyValueError::new_err(format!("indices must be in 0..{n}, got {i}"))
+                })
+            })
+            .collect::<PyResult<_>>()?;
+        let poses: Vec<Pose> = match starts {
+            None => vec![self.start; cars.len()],
+            Some(s) => {
+                let (flat, _) = float64_array("starts", s, &[Some(cars.len()), Some(3)])?;
+                if flat.iter().any(|v| !v.is_finite()) {
+                    return Err(PyValueError::new_err("starts must be finite"));
+                }
+                flat.chunks_exact(3)
+                    .map(|p| Pose {
+                        x: p[0] as f32,
+                        y: p[1] as f32,
+                        heading: p[2] as f32,
+                    })
+                    .collect()
+            }
+        };
+        Ok(cars.into_iter().zip(poses).collect())
+    }
+
+    /// One pass over the fleets without the GIL: each is stepped with its actions (when
+    /// given), restarts its cars of `restarts`, and is read.
+    fn pass(
+        &mut self,
+        py: Python<'_>,
+        actions: Option<&[f32]>,
+        restarts: Vec<(usize, Pose)>,
+    ) -> Outcome {
+        let (n, inputs, step_limit) = (self.n, self.inputs, self.step_limit);
+        let fleets = &mut self.fleets;
+        py.detach(move || {
+            let mut outcome = Outcome {
+                observations: vec![0.0; n * inputs],
+                measurements: vec![Measurement::default(); n],
+                done: vec![false; n],
+            };
+            let mut by_fleet: Vec<Vec<(usize, Pose)>> = vec![Vec::new(); fleets.len()];
+            for (car, pose) in restarts {
+                by_fleet[car / FLEET_CARS].push((car % FLEET_CARS, pose));
+            }
+            let visits: Vec<Visit<'_>> = fleets
+                .iter_mut()
+                .zip(by_fleet)
+                .zip(outcome.observations.chunks_mut(inputs * FLEET_CARS))
+                .zip(outcome.measurements.chunks_mut(FLEET_CARS))
+                .zip(outcome.done.chunks_mut(FLEET_CARS))
+                .enumerate()
+                .map(|(k, ((((fleet, restarts), observations), measurements), done))| Visit {
+                    fleet,
+                    actions: actions.map(|a| &a[2 * FLEET_CARS * k..(2 * FLEET_CARS * (k + 1)).min(a.len())]),
+                    restarts,
+                    observations,
+                    measurements,
+                    done,
+                })
+                .collect();
+            if visits.len() == 1 {
+                visits.into_iter().for_each(|v| v.run(step_limit));
+            } else {
+                visits.into_par_iter().for_each(|v| v.run(step_limit));
+            }
+            outcome
+        })
+    }
 }
 
 #[pymethods]
@@ -145,49 +232,25 @@ impl PyBatchWorld {
         starts: Option<&Bound<'py, PyAny>>,
         indices: Option<Vec<i64>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let n = self.n;
-        let indices: Vec<usize> = match indices {
-            None => (0..n).collect(),
-            Some(list) => list
-                .iter()
-                .map(|&i| {
-                    usize::try_from(i).ok().filter(|&i| i < n).ok_or_else(|| {
-                        PyValueError::new_err(format!("indices must be in 0..{n}, got {i}"))
-                    })
-                })
-                .collect::<PyResult<_>>()?,
-        };
-        let poses: Vec<Pose> = match starts {
-            None => vec![self.start; indices.len()],
-            Some(s) => {
-                let (flat, _) = float64_array("starts", s, &[Some(indices.len()), Some(3)])?;
-                if flat.iter().any(|v| !v.is_finite()) {
-                    return Err(PyValueError::new_err("starts must be finite"));
-                }
-                flat.chunks_exact(3)
-                    .map(|p| Pose {
-                        x: p[0] as f32,
-                        y: p[1] as f32,
-                        heading: p[2] as f32,
-                    })
-                    .collect()
-            }
-        };
-        for (&i, &pose) in indices.iter().zip(&poses) {
-            self.fleets[i / FLEET_CARS].place(i % FLEET_CARS, pose, self.step_limit);
-        }
-        self.observe(py)
+        let indices = indices.unwrap_or_else(|| (0..self.n as i64).collect());
+        let restarts = self.placements(&indices, starts)?;
+        let outcome = self.pass(py, None, restarts);
+        matrix(py, outcome.observations, self.inputs)
     }
 
     /// Steps every running car with `actions` `(n, 2)` (throttle, steer; clamped to
-    /// [-1, 1]). Returns `(observations (n, inputs), measurements dict, done (n,))`.
+    /// [-1, 1]), then puts the cars in `restarts` back on the road as `reset` does (they
+    /// should be stopped: a running car's step is lost), at `starts` or the track's start.
+    /// Returns `(observations (n, inputs), measurements dict, done (n,))` after both.
+    #[pyo3(signature = (actions, restarts=None, starts=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
+        restarts: Option<Vec<i64>>,
+        starts: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<StepResult<'py>> {
-        let n = self.n;
-        let (flat, _) = float64_array("actions", actions, &[Some(n), Some(2)])?;
+        let (flat, _) = float64_array("actions", actions, &[Some(self.n), Some(2)])?;
         if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "actions must be finite, car {} has {}",
@@ -196,31 +259,19 @@ impl PyBatchWorld {
             )));
         }
         let actions: Vec<f32> = flat.iter().map(|&v| v as f32).collect();
-        let (n, inputs) = (self.n, self.inputs);
-        let fleets = &mut self.fleets;
-        let (obs, measurements, done) = py.detach(move || {
-            step_fleets(fleets, &actions);
-            let obs = observations(fleets, n, inputs);
-            let measurements: Vec<Measurement> =
-                cars(fleets).map(|(f, i)| f.measurement(i)).collect();
-            let done: Vec<bool> = cars(fleets)
-                .map(|(f, i)| f.status(i) != Status::Running)
-                .collect();
-            (obs, measurements, done)
-        });
+        let restarts = self.placements(&restarts.unwrap_or_default(), starts)?;
+        let outcome = self.pass(py, Some(&actions), restarts);
         Ok((
-            matrix(py, obs, inputs)?,
-            measurements_dict(py, &measurements)?,
-            PyArray1::from_vec(py, done),
+            matrix(py, outcome.observations, self.inputs)?,
+            measurements_dict(py, &outcome.measurements)?,
+            PyArray1::from_vec(py, outcome.done),
         ))
     }
 
     /// The network inputs of every car `(n, inputs)`, each in [0, 1].
-    fn observe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let (n, inputs) = (self.n, self.inputs);
-        let fleets = &self.fleets;
-        let obs = py.detach(move || observations(fleets, n, inputs));
-        matrix(py, obs, inputs)
+    fn observe<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let outcome = self.pass(py, None, Vec::new());
+        matrix(py, outcome.observations, self.inputs)
     }
 
     /// Every car's measurements so far.
