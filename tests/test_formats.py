@@ -14,16 +14,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gacar.cli import main
-from gacar.formats import CHARTS, compare_formats, generation_counts
-from gacar.run import load_run
-from gacar.run_json import (
+from gacar.runs.codec import RunFileError, scan
+from gacar.runs.formats import CHARTS, compare_formats, generation_counts
+from gacar.runs.json_form import (
     RunContent,
     json_to_msgpack,
     msgpack_to_json,
     read_run_json,
     write_run_json,
 )
-from gacar.runfile import RunFileError, scan
+from gacar.runs.load import load_run
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,9 @@ from gacar.roads import (
     training_seeds,
     validation_seeds,
 )
-from gacar.run import RunRecorder, load_run
-from gacar.runfile import RunFileError, RunWriter, pack
+from gacar.runs.codec import RunFileError, RunWriter, pack
+from gacar.runs.folder import RunRecorder
+from gacar.runs.load import load_run
 from gacar.simulator import Simulator, evaluate_panel
 from gacar.terrain import generate_terrain
 from gacar.test_system import hand_written_driver, test_controller, test_network
@@ -270,7 +271,7 @@ def test_a_record_whose_seeds_are_not_its_configs_is_refused(tmp_path):
     path = tmp_path / "run.msgpack"
     recorder = RunRecorder(Trainer(PANEL), path)
     recorder.close()
-    from gacar.run import generation_record
+    from gacar.runs.schema import generation_record
 
     generation = Trainer(PANEL).step()
     record = generation_record(generation)

@@ -7,9 +7,9 @@ import pytest
 
 from gacar.cli import main
 from gacar.errors import GacarError
-from gacar.replay import ReplayMismatch, replay_generation, viewer_data
-from gacar.run import load_run
-from gacar.runfile import RunWriter, scan
+from gacar.runs.codec import RunWriter, scan
+from gacar.runs.load import load_run
+from gacar.runs.replay import ReplayMismatch, replay_generation, viewer_data
 
 TRAIN = ["train", "--quiet", "--generations", "6", "--population", "12", "--roads", "5",
          "--candidates", "100", "--terrain-seed", "1", "--terrains", "4",

@@ -15,8 +15,7 @@ import gacar
 from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
-from gacar.run import RunRecorder, load_run
-from gacar.runfile import (
+from gacar.runs.codec import (
     RunFileError,
     RunFileWarning,
     RunWriter,
@@ -25,6 +24,8 @@ from gacar.runfile import (
     pack,
     scan,
 )
+from gacar.runs.folder import RunRecorder
+from gacar.runs.load import load_run
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(

@@ -14,7 +14,7 @@ from gacar.cli import main
 from gacar.commands.test import network_to_test
 from gacar.network_file import load_network
 from gacar.roads import test_seeds as terrain_seeds
-from gacar.runfile import pack, scan
+from gacar.runs.codec import pack, scan
 from gacar.test_system import TerrainResult, TestReport
 
 LAYERS = (6, 5, 2)

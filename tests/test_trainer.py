@@ -14,7 +14,7 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.network_file import load_network
-from gacar.run import load_run
+from gacar.runs.load import load_run
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(

@@ -24,9 +24,9 @@ from gacar.config import TrainConfig
 from gacar.envs.registration import register_envs
 from gacar.errors import GacarError, GacarWarning
 from gacar.network_file import NetworkFileError, load_network, save_network
-from gacar.replay import ReplayMismatch
-from gacar.run import load_run
-from gacar.runfile import RunFileError, RunFileWarning
+from gacar.runs.codec import RunFileError, RunFileWarning
+from gacar.runs.load import load_run
+from gacar.runs.replay import ReplayMismatch
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain, generate_terrain
 from gacar.test_system import hand_written_driver, test_controller, test_network

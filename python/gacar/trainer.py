@@ -18,130 +18,24 @@ import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gacar import genome_size
-from gacar.checks import is_real, is_whole
+from gacar._core import genome_size
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.lifetime import LifetimeSchedule
 from gacar.roads import seeded_terrain, training_seed_range, training_seeds, validation_seeds
-from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
+from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
+from gacar.simulator import Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore, Validator, best_of
 
 if TYPE_CHECKING:
-    from gacar.run import Run
-
-
-@dataclass(frozen=True)
-class GenerationStats:
-    """What a generation achieved. Counts are over every (car, training terrain) drive:
-    ``finished`` those that reached the mode's finish line (the end of the road, or the
-    mid-track line in mode 2), ``completed`` those that passed the last checkpoint,
-    ``crashed`` those that touched a rail; ``min_finish_time`` is the shortest of those
-    finishes (NaN without finishers), ``max_checkpoints`` the most checkpoints one drive
-    passed. ``validation`` is the best validated car of the generation (None when the
-    run has no validation terrains)."""
-
-    generation: int
-    lifetime: float
-    max_fitness: float
-    mean_fitness: float
-    median_fitness: float
-    best_index: int
-    completed: int
-    finished: int
-    crashed: int
-    min_finish_time: float
-    max_checkpoints: int
-    agent_steps: int
-    validation: ValidationScore | None
-    #: Wall time of the evaluation; not part of equality (it is not a result).
-    seconds: float = field(compare=False)
-
-    @property
-    def best_car(self) -> int:
-        """The car this generation would export: its best validated car, or without
-        validation its fittest."""
-        return self.best_index if self.validation is None else self.validation.index
-
-    def rank(self) -> tuple:
-        """Larger is a better generation to export from: by the validation score when the
-        run validates, else by the max fitness; the earlier generation wins ties."""
-        if self.validation is not None:
-            return (*self.validation.key(), -self.generation)
-        return (self.max_fitness, -self.generation)
-
-    def to_dict(self) -> dict:
-        """Plain JSON types; NaN becomes None."""
-        data = {
-            k: None if isinstance(v, float) and math.isnan(v) else v
-            for k, v in asdict(self).items()
-        }
-        data["validation"] = None if self.validation is None else self.validation.to_dict()
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict, population: int) -> GenerationStats:
-        """Inverse of :meth:`to_dict`; a missing, unknown or mistyped field, or a car
-        index outside ``population``, is a ValueError."""
-        if not isinstance(data, dict):
-            raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
-        values = {}
-        for f in fields(cls):
-            if f.name not in data:
-                raise ValueError(f"generation stats lack {f.name!r}")
-            value = data[f.name]
-            if f.name == "validation":
-                if value is not None:
-                    value = ValidationScore.from_dict(value, population)
-            elif f.type == "int":
-                if not is_whole(value) or value < 0:
-                    raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
-            elif value is None:
-                value = math.nan
-            elif not is_real(value):
-                raise ValueError(f"generation stats: {f.name} must be a number, got {value!r}")
-            values[f.name] = value
-        if set(data) - set(values):
-            raise ValueError(
-                f"generation stats have unknown keys {sorted(set(data) - set(values))}"
-            )
-        if not (math.isfinite(values["lifetime"]) and values["lifetime"] > 0):
-            raise ValueError(f"generation stats: bad lifetime {values['lifetime']!r}")
-        if values["best_index"] >= population:
-            raise ValueError(
-                f"generation stats: best_index must be a car 0 to {population - 1}, "
-                f"got {values['best_index']}"
-            )
-        return cls(**values)
-
-
-@dataclass(frozen=True)
-class Generation:
-    """One evaluated generation: its genomes, their fitness, its training terrains'
-    seeds with one :class:`Evaluation` per terrain, and the state a resumed run restarts
-    from (the GA generator's state before it bred the next generation, and the lifetime
-    schedule's state after this one)."""
-
-    stats: GenerationStats
-    genomes: np.ndarray
-    fitness: np.ndarray
-    terrain_seeds: tuple[int, ...]
-    evaluations: tuple[Evaluation, ...]
-    rng_state: dict
-    lifetime_state: dict
-
-    def measurements(self) -> dict[str, np.ndarray]:
-        """Every measurement as a ``(terrains, P)`` array, terrains in panel order."""
-        return {
-            name: np.stack([getattr(e, name) for e in self.evaluations]) for name in MEASUREMENTS
-        }
+    from gacar.runs.load import Run
 
 
 #: Called after every generation with the trainer and the generation just evaluated.
@@ -348,18 +242,6 @@ def train(config: TrainConfig, callbacks: Sequence[Callback] = ()) -> Trainer:
     trainer = Trainer(config)
     trainer.run(callbacks)
     return trainer
-
-
-def portable_state(rng: np.random.Generator) -> dict:
-    """The generator's state with its 128-bit integers as decimal strings, so that
-    MessagePack and JSON can hold it."""
-    state = rng.bit_generator.state
-    return {**state, "state": {k: str(v) for k, v in state["state"].items()}}
-
-
-def numpy_state(state: dict) -> dict:
-    """Inverse of :func:`portable_state`."""
-    return {**state, "state": {k: int(v) for k, v in state["state"].items()}}
 
 
 @contextmanager

@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from gacar.formats import compare_formats, draw_format_charts, format_table
+from gacar.runs.formats import compare_formats, draw_format_charts, format_table
 
 
 def register(subparsers: Any) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from gacar.charts import draw_charts
-from gacar.run import load_run
+from gacar.runs.load import load_run
 
 
 def register(subparsers: Any) -> None:

@@ -7,8 +7,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from gacar.replay import replay_generation, viewer_data
-from gacar.run import load_run
+from gacar.runs.load import load_run
+from gacar.runs.replay import replay_generation, viewer_data
 
 
 def _generation(text: str) -> int | str:

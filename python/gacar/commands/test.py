@@ -19,7 +19,7 @@ import numpy as np
 from gacar import test_system
 from gacar.commands import add_road_options
 from gacar.network_file import load_network
-from gacar.run import load_run
+from gacar.runs.load import load_run
 
 
 def register(subparsers: Any) -> None:

@@ -16,9 +16,10 @@ from typing import Any
 from gacar.commands import add_road_options
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
-from gacar.run import RUN_FILE, RunRecorder, load_run
-from gacar.run_output import write_run
-from gacar.trainer import Generation, Trainer
+from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
+from gacar.runs.load import load_run
+from gacar.runs.schema import Generation
+from gacar.trainer import Trainer
 
 #: Options that set up a new run; ``--resume`` takes them from the run file instead.
 _NEW_RUN = (

@@ -1,24 +1,57 @@
-"""What a training run leaves in its output folder.
-
-* ``run.msgpack``: the run file (config, terrain, every generation; see :mod:`gacar.run`),
-  written as the run goes by :class:`gacar.run.RunRecorder`;
-* ``summary.json``: the run at a glance (``generations``, ``first_completed_generation``,
-  ``final_lifetime``, ``min_finish_time``, ``best_fitness``, ``wall_seconds`` ...);
-* ``best_network.json``: the network the run exports (see :mod:`gacar.network_file`):
-  its best car on the validation terrains, or without them its fittest car;
-* the charts of :mod:`gacar.charts`.
+"""What a training run leaves in its output folder: ``run.msgpack`` (the run file, written
+as the run goes by :class:`RunRecorder`), ``summary.json`` (the run at a glance),
+``best_network.json`` (the network the run exports) and the charts of :mod:`gacar.charts`.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gacar.charts import draw_charts
 from gacar.network_file import save_network
-from gacar.trainer import Trainer
+from gacar.runs.codec import RunWriter, header_record
+from gacar.runs.schema import Generation, generation_record
+
+if TYPE_CHECKING:
+    from gacar.trainer import Trainer
+
+RUN_FILE = "run.msgpack"
+
+
+def run_file(path: str | Path) -> Path:
+    """The run file ``path`` names: itself, or the ``run.msgpack`` of a run folder."""
+    path = Path(path)
+    return path / RUN_FILE if path.is_dir() else path
+
+
+class RunRecorder:
+    """A trainer callback that appends each generation to the run file at ``path``; a new
+    run writes the header first, a resumed one continues the file after its last complete
+    record."""
+
+    def __init__(self, trainer: Trainer, path: Path, resume: bool = False) -> None:
+        self.path = Path(path)
+        if resume:
+            self._writer = RunWriter(self.path)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            header = header_record(
+                trainer.config.to_dict(),
+                trainer.terrain.to_dict(),
+                datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            )
+            self._writer = RunWriter(self.path, header)
+
+    def __call__(self, trainer: Trainer, generation: Generation) -> None:
+        self._writer.append(generation_record(generation))
+
+    def close(self) -> None:
+        """Closes the file."""
+        self._writer.close()
 
 
 def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:

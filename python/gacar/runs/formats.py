@@ -1,18 +1,11 @@
-"""The paper's save format comparison (Fig. 8): MessagePack against JSON.
+"""The paper's save format comparison (Fig. 8): the first ``step``, ``2 * step`` ...
+generations of a run written as a MessagePack and as a JSON run file, read back, timed
+and sized.
 
-For the first ``step``, ``2 * step`` ... generations of a run (and all of them last), the
-same header and records are written as a MessagePack run file (with
-:class:`gacar.runfile.RunWriter`, as training writes it) and as a JSON run file (with
-:func:`gacar.run_json.write_run_json`) into a temporary folder, and read back (with
-:func:`gacar.runfile.scan` and :func:`gacar.run_json.read_run_json`, arrays and all). We
-measure the write time, the read time and the file size of each.
-
-Timing: ``time.perf_counter`` around each whole write or read, with the garbage collector
-off as ``timeit`` does; each point is the median of up to ``repeats`` tries, stopping
-early once a point has taken :data:`REPEAT_BUDGET` seconds, so small runs get stable
-medians and large ones are not written many times. Files are read right after they are
-written, so both formats read from the operating system's cache: this compares the
-formats' encoding and decoding, not the disk.
+Each write or read is timed whole with the garbage collector off, as ``timeit`` does; a
+point is the median of up to ``repeats`` tries, fewer once it has taken
+:data:`REPEAT_BUDGET` seconds. Files are read right after they are written, from the
+operating system's cache: this compares encoding and decoding, not the disk.
 """
 
 from __future__ import annotations
@@ -26,8 +19,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from gacar.run_json import read_run_json, scan_run, write_run_json
-from gacar.runfile import RunFileError, RunWriter, scan
+from gacar.runs.codec import RunFileError, RunWriter, scan
+from gacar.runs.json_form import read_run_json, scan_run, write_run_json
 
 T = TypeVar("T")
 

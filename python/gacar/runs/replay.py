@@ -14,10 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from gacar import STEPS_PER_SECOND
+from gacar._core import STEPS_PER_SECOND
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
-from gacar.run import Run, StoredGeneration
+from gacar.runs.load import Run
+from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
 

@@ -1,23 +1,8 @@
-"""Run files as JSON: the content of ``run.msgpack``, written the way the paper's JSON was.
-
-The paper first saved its replay data as JSON and gave it up for MessagePack (2.5 GB of
-JSON for 100 generations against < 300 MB of MessagePack for 600). This module writes
-the same header and generation records as JSON, so that :mod:`gacar.formats` can repeat
-that comparison, and reads them back as :func:`gacar.runfile.scan` does for MessagePack.
-
-Layout: one JSON document ``{"format": "gacar-run-json", "version": 1, "header": HEADER,
-"generations": [RECORD, ...]}`` (one record a line), where HEADER and RECORD are the
-MessagePack file's records with every array replaced by ``{"__array__": {"dtype": "<f4",
-"shape": [75, 47], "data": [[...], ...]}}``: ``data`` is the array as nested lists of
-numbers, as the paper's JSON held it. Each float32 is written as the float64 of the same
-value (which JSON round-trips exactly), NaN as ``null`` and infinities as the strings
-``"Infinity"`` / ``"-Infinity"``, so the file is strict JSON and arrays load back bit for
-bit with their dtype.
-
-Unlike the MessagePack stream, a JSON document cut short cannot be partly recovered: a
-truncated or damaged file raises :class:`~gacar.runfile.RunFileError`. Reading parses the
-whole document at once, so it holds the file and its decoded text (about twice the
-file's size) besides the arrays; it never executes anything.
+"""Run files as JSON, as the paper first saved its replay data: the records of
+``run.msgpack`` in one strict JSON document, every array as ``{"__array__": {"dtype",
+"shape", "data"}}`` with its data as nested lists of numbers, loading back bit for bit
+(layout in the README). Unlike the MessagePack stream, a JSON document cut short cannot
+be partly recovered: it raises :class:`~gacar.runs.codec.RunFileError`.
 """
 
 from __future__ import annotations
@@ -32,8 +17,7 @@ import numpy as np
 
 from gacar.checks import is_whole
 from gacar.documents import check_format
-from gacar.run import RUN_FILE
-from gacar.runfile import (
+from gacar.runs.codec import (
     DTYPES,
     TOO_OLD,
     RunFileError,
@@ -43,6 +27,7 @@ from gacar.runfile import (
     scan,
     warn_if_truncated,
 )
+from gacar.runs.folder import run_file
 
 FORMAT = "gacar-run-json"
 VERSION = 2
@@ -61,7 +46,7 @@ class RunContent:
 
 
 def write_run_json(path: str | Path, header: dict[str, Any], records: list[dict[str, Any]]) -> None:
-    """Writes ``header`` and ``records`` (as :func:`gacar.runfile.scan` gives them) as
+    """Writes ``header`` and ``records`` (as :func:`~gacar.runs.codec.scan` gives them) as
     one JSON document, a record at a time so that only one is ever held as text."""
     with open(path, "w", encoding="utf-8") as f:
         f.write(f'{{"format":"{FORMAT}","version":{VERSION},"header":{_dumps(header)},')
@@ -106,10 +91,8 @@ def msgpack_to_json(
 
 def scan_run(path: str | Path) -> Scan:
     """The records of a MessagePack run file or run folder, as :func:`scan` reads them;
-    a missing file raises :class:`RunFileError`, a cut one warns like :func:`load_run`."""
-    source = Path(path)
-    if source.is_dir():
-        source = source / RUN_FILE
+    a missing file raises :class:`RunFileError`, a cut one warns as ``load_run`` does."""
+    source = run_file(path)
     try:
         result = scan(source)
     except FileNotFoundError:
@@ -133,7 +116,8 @@ def _dumps(value: Any) -> str:
 
 
 def _encode_array(value: Any) -> Any:
-    """The JSON form of an array (see the module docstring); numpy scalars as numbers."""
+    """The JSON form of an array: floats as the float64 of the same value (exact), NaN as
+    ``null``, infinities as ``"Infinity"`` / ``"-Infinity"``; numpy scalars as numbers."""
     if isinstance(value, np.generic):
         return value.item()
     if not isinstance(value, np.ndarray):

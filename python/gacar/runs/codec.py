@@ -1,25 +1,11 @@
-"""Run files: a MessagePack stream of one header record and one record per generation.
+"""Run files' bytes: a MessagePack stream of one header record and one record per
+generation, each appended and flushed as its generation ends, so that a killed run keeps
+every finished generation.
 
-The trainer appends a generation's record and flushes it as soon as the generation ends,
-so a killed run keeps every finished generation, and ``gacar train --resume`` continues
-it bit for bit. Arrays go in as MessagePack extension objects (type 1) holding their
-dtype, shape and raw little-endian bytes, never as lists of floats; only plain numeric
-dtypes are accepted back, and nothing in a file is ever executed.
-
-Header record: ``format`` (``"gacar-run"``), ``version``, ``gacar_version``, ``config``
-(:class:`~gacar.config.TrainConfig` as a dict), ``terrain`` (the terrain dict) and
-``created``. Generation record: ``generation``, ``stats`` (with the generation's
-``validation`` score, or None), ``genomes (P, G) float32``, ``fitness (P,)`` (over the
-training panel), ``terrain_seeds`` (the K training terrains, in panel order),
-``measurements`` (name -> ``(K, P)`` array), ``rng_state`` (the GA
-generator's state before it bred the next generation), ``lifetime`` (the schedule's
-state after the generation) and, when outputs are recorded, ``output_codes`` (every
-step's throttle and steer of every car, concatenated, as ``(sum of lengths, 2) int8``
-multiples of 1/127: the car's commands exactly, see ``gacar.COMMAND_LEVELS``; terrain
-after terrain, car after car) with ``output_lengths (K, P)``. Version 2 (gacar 0.2)
-added the panel and validation; version 1 files are refused with a line saying so. int8
-arrays are delta-coded and zlib-compressed (extension type 2), which shrinks the recorded
-commands about 14-fold.
+Arrays are MessagePack extension objects holding their dtype, shape and raw little-endian
+bytes (int8 arrays delta-coded and zlib-compressed); only plain numeric dtypes are
+accepted back, sizes are bounded before any memory is given to them, and nothing in a
+file is ever executed. What the records hold: the README and :mod:`gacar.runs.schema`.
 """
 
 from __future__ import annotations
@@ -36,7 +22,7 @@ from typing import IO, Any
 import msgpack
 import numpy as np
 
-from gacar import __version__
+from gacar._core import __version__
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
@@ -205,7 +191,7 @@ class Scan:
 
 
 def scan(path: str | Path) -> Scan:
-    """Reads every complete record of a run file (see :func:`load_run` for the checks)."""
+    """Reads every complete record of a run file (``load_run`` checks what they hold)."""
     path = Path(path)
     with open(path, "rb") as f:
         return _scan_stream(f, str(path))
