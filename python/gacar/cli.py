@@ -14,6 +14,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from gacar._core import __version__
 from gacar.errors import GacarError, GacarWarning
 
 #: Sub-command modules, in the order ``gacar --help`` lists them.
@@ -30,8 +31,6 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every available sub-command."""
     parser = _Parser(prog="gacar", description=__doc__.splitlines()[0])
-    from gacar import __version__
-
     parser.add_argument("--version", action="version", version=f"gacar {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from gacar import genome_size
+from gacar._core import genome_size
 from gacar.checks import is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig

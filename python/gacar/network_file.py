@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from gacar import genome_size
+from gacar._core import genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError
