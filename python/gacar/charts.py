@@ -1,4 +1,4 @@
-"""The paper's training charts, drawn with matplotlib (Agg, no display needed).
+"""The paper's training charts, drawn from a run's :class:`Progress`.
 
 * ``fitness.png`` (Fig. 9): max and mean fitness per generation, with a straight trend
   line fitted to the mean by least squares;
@@ -12,136 +12,126 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gacar.trainer import GenerationStats
+from gacar.figures import legend, png
+
+SIZE = {"figsize": (8, 4.5), "dpi": 120}
 
 
-def _figure():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+@dataclass(frozen=True)
+class Progress:
+    """What the charts draw: one value per generation in each array, NaN where a
+    generation has none (no finisher, no validation, no validated finish)."""
 
-    figure = Figure(figsize=(8, 4.5), dpi=120)
-    FigureCanvasAgg(figure)
-    return figure
+    generation: np.ndarray
+    max_fitness: np.ndarray
+    mean_fitness: np.ndarray
+    lifetime: np.ndarray
+    min_finish_time: np.ndarray
+    validation_completed: np.ndarray
+    validation_finish_time: np.ndarray
 
 
-def fitness_chart(history: Sequence[GenerationStats], path: Path, title: str) -> None:
+def fitness_chart(run: Progress, path: Path, title: str) -> None:
     """Max and mean fitness per generation, with the mean's trend line."""
-    generations = np.array([s.generation for s in history])
-    mean = np.array([s.mean_fitness for s in history])
-    figure = _figure()
-    ax = figure.add_subplot()
-    ax.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max fitness")
-    ax.plot(generations, mean, color="tab:green", label="average fitness")
-    if len(history) >= 2:
-        slope, intercept = np.polyfit(generations, mean, 1)
-        ax.plot(
-            generations,
-            slope * generations + intercept,
-            color="tab:red",
-            label=f"trend of the average ({slope:+.2f} / generation)",
-        )
-    ax.set(xlabel="generation", ylabel="fitness", title=title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left")
-    figure.tight_layout()
-    figure.savefig(path)
+    generations, mean = run.generation, run.mean_fitness
+    with png(path, **SIZE) as figure:
+        ax = figure.add_subplot()
+        ax.plot(generations, run.max_fitness, color="tab:blue", label="max fitness")
+        ax.plot(generations, mean, color="tab:green", label="average fitness")
+        if len(generations) >= 2:
+            slope, intercept = np.polyfit(generations, mean, 1)
+            ax.plot(
+                generations,
+                slope * generations + intercept,
+                color="tab:red",
+                label=f"trend of the average ({slope:+.2f} / generation)",
+            )
+        ax.set(xlabel="generation", ylabel="fitness", title=title)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left")
 
 
-def lifetime_chart(history: Sequence[GenerationStats], path: Path, title: str) -> None:
+def lifetime_chart(run: Progress, path: Path, title: str) -> None:
     """Max lifetime and max fitness against the generation, on twin y axes."""
-    generations = [s.generation for s in history]
-    figure = _figure()
-    ax = figure.add_subplot()
-    ax.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max fitness")
-    ax.set(xlabel="generation", ylabel="fitness", title=title)
-    twin = ax.twinx()
-    twin.step(
-        generations,
-        [s.lifetime for s in history],
-        where="post",
-        color="tab:orange",
-        label="max lifetime",
-    )
-    twin.set_ylabel("lifetime (s)")
-    lines = ax.get_lines() + twin.get_lines()
-    ax.legend(lines, [line.get_label() for line in lines], loc="upper left")
-    ax.grid(alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path)
+    with png(path, **SIZE) as figure:
+        ax = figure.add_subplot()
+        ax.plot(run.generation, run.max_fitness, color="tab:blue", label="max fitness")
+        ax.set(xlabel="generation", ylabel="fitness", title=title)
+        twin = ax.twinx()
+        twin.step(
+            run.generation, run.lifetime, where="post", color="tab:orange", label="max lifetime"
+        )
+        twin.set_ylabel("lifetime (s)")
+        legend(ax, twin, loc="upper left")
+        ax.grid(alpha=0.3)
 
 
-def finish_time_chart(history: Sequence[GenerationStats], path: Path, title: str) -> bool:
+def finish_time_chart(run: Progress, path: Path, title: str) -> bool:
     """Minimum finishing time per generation; returns False (and draws nothing) when no
     car ever finished."""
-    points = [(s.generation, s.min_finish_time) for s in history if np.isfinite(s.min_finish_time)]
-    if not points:
+    finished = np.isfinite(run.min_finish_time)
+    if not finished.any():
         return False
-    figure = _figure()
-    ax = figure.add_subplot()
-    x, y = zip(*points, strict=True)
-    ax.plot(x, y, marker=".", color="tab:purple")
-    ax.set(xlabel="generation", ylabel="minimum finishing time (s)", title=title)
-    ax.grid(alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path)
+    with png(path, **SIZE) as figure:
+        ax = figure.add_subplot()
+        ax.plot(
+            run.generation[finished], run.min_finish_time[finished], marker=".", color="tab:purple"
+        )
+        ax.set(xlabel="generation", ylabel="minimum finishing time (s)", title=title)
+        ax.grid(alpha=0.3)
     return True
 
 
-def validation_chart(history: Sequence[GenerationStats], path: Path, title: str) -> bool:
+def validation_chart(run: Progress, path: Path, title: str) -> bool:
     """Training fitness (left) beside validation completion and finishing time (right);
     returns False (and draws nothing) when the run has no validation."""
-    validated = [s for s in history if s.validation is not None]
-    if not validated:
+    validated = np.isfinite(run.validation_completed)
+    if not validated.any():
         return False
-    figure = _figure()
-    left, right = figure.subplots(1, 2)
-    generations = [s.generation for s in history]
-    left.plot(generations, [s.max_fitness for s in history], color="tab:blue", label="max")
-    left.plot(generations, [s.mean_fitness for s in history], color="tab:green", label="mean")
-    left.set(xlabel="generation", ylabel="training fitness", title="training terrains")
-    left.legend(loc="lower right")
-    left.grid(alpha=0.3)
-    x = [s.generation for s in validated]
-    right.plot(
-        x, [100 * s.validation.completed for s in validated], color="tab:red", label="completed"
-    )
-    right.set(
-        xlabel="generation", ylabel="completed (%)", ylim=(-2, 102), title="validation terrains"
-    )
-    twin = right.twinx()
-    twin.plot(
-        x,
-        [s.validation.finish_time for s in validated],
-        color="tab:purple",
-        marker=".",
-        linestyle="none",
-        label="mean finish time",
-    )
-    twin.set_ylabel("mean finish time (s)")
-    lines = right.get_lines() + twin.get_lines()
-    right.legend(lines, [line.get_label() for line in lines], loc="lower right")
-    right.grid(alpha=0.3)
-    figure.suptitle(title)
-    figure.tight_layout()
-    figure.savefig(path)
+    with png(path, **SIZE) as figure:
+        left, right = figure.subplots(1, 2)
+        left.plot(run.generation, run.max_fitness, color="tab:blue", label="max")
+        left.plot(run.generation, run.mean_fitness, color="tab:green", label="mean")
+        left.set(xlabel="generation", ylabel="training fitness", title="training terrains")
+        left.legend(loc="lower right")
+        left.grid(alpha=0.3)
+        x = run.generation[validated]
+        completed = 100 * run.validation_completed[validated]
+        right.plot(x, completed, color="tab:red", label="completed")
+        right.set(
+            xlabel="generation", ylabel="completed (%)", ylim=(-2, 102), title="validation terrains"
+        )
+        twin = right.twinx()
+        twin.plot(
+            x,
+            run.validation_finish_time[validated],
+            color="tab:purple",
+            marker=".",
+            linestyle="none",
+            label="mean finish time",
+        )
+        twin.set_ylabel("mean finish time (s)")
+        legend(right, twin, loc="lower right")
+        right.grid(alpha=0.3)
+        figure.suptitle(title)
     return True
 
 
-def draw_charts(history: Sequence[GenerationStats], folder: Path, label: str) -> list[Path]:
+def draw_charts(run: Progress, folder: Path, label: str) -> list[Path]:
     """Draws every chart that has data into ``folder``; returns the files written."""
     folder = Path(folder)
     written = [folder / "fitness.png", folder / "lifetime.png"]
-    fitness_chart(history, written[0], f"{label}: fitness")
-    lifetime_chart(history, written[1], f"{label}: max lifetime and max fitness")
+    fitness_chart(run, written[0], f"{label}: fitness")
+    lifetime_chart(run, written[1], f"{label}: max lifetime and max fitness")
     finish = folder / "finish_time.png"
-    if finish_time_chart(history, finish, f"{label}: minimum finishing time"):
+    if finish_time_chart(run, finish, f"{label}: minimum finishing time"):
         written.append(finish)
     validation = folder / "validation.png"
-    if validation_chart(history, validation, f"{label}: training fitness and validation"):
+    if validation_chart(run, validation, f"{label}: training fitness and validation"):
         written.append(validation)
     return written

@@ -1,7 +1,4 @@
-"""Bird's-eye drawing of a terrain, as the paper's Fig. 3: grass, road, rails, checkpoints.
-
-matplotlib is imported only when drawing, and renders with the Agg backend (no display).
-"""
+"""Bird's-eye drawing of a terrain, as the paper's Fig. 3: grass, road, rails, checkpoints."""
 
 from __future__ import annotations
 
@@ -10,6 +7,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gacar.figures import png
 from gacar.geometry import road_outlines
 
 if TYPE_CHECKING:
@@ -28,9 +26,7 @@ def save_terrain_png(
     terrain: Terrain, path: str | Path, *, arc_segments: int = 8, dpi: int = 150
 ) -> None:
     """Draw ``terrain`` from above and write it to ``path`` as a PNG image."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection, PolyCollection
-    from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
     geometry = terrain.geometry(arc_segments)
@@ -38,33 +34,32 @@ def save_terrain_png(
     size = terrain.tile_size
     width, height = terrain.grid_size
     scale = 7 / max(width, height)
-    figure = Figure(
-        layout="constrained", figsize=(max(6.5, 2 + scale * width), 1.5 + scale * height)
-    )
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot()
-    for x, y in itertools.product(range(width), range(height)):  # grass under every tile
-        ax.add_patch(Rectangle((x * size, y * size), size, size, fc=GRASS, ec=GRASS_EDGE, lw=0.5))
-    ax.add_collection(PolyCollection(road_outlines(terrain, arc_segments), fc=ROAD, ec="none"))
-    ax.add_collection(LineCollection(geometry.rails.reshape(-1, 2, 2), colors=RAIL, lw=1.2))
-    lines = LineCollection(geometry.checkpoints.reshape(-1, 2, 2), cmap="plasma", lw=1.0)
-    lines.set_array(geometry.scores)
-    ax.add_collection(lines)
-    figure.colorbar(lines, ax=ax, label="checkpoint score", shrink=0.8)
-    _mark_start_and_finish(ax, geometry)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m, east)")
-    ax.set_ylabel("y (m, north)")
-    stats = terrain.stats
-    ax.set_title(
-        f"seed {stats.seed}: {len(terrain.tiles)} road tiles, "
-        f"{terrain.straight_share:.0%} straight, {stats.distance:.0f} m start to end",
-        fontsize=10,
-    )
-    figure.legend(loc="outside lower center", ncols=2)
-    figure.savefig(path, format="png", dpi=dpi)
+    figsize = (max(6.5, 2 + scale * width), 1.5 + scale * height)
+    with png(path, layout="constrained", figsize=figsize, dpi=dpi) as figure:
+        ax = figure.add_subplot()
+        for x, y in itertools.product(range(width), range(height)):  # grass under every tile
+            ax.add_patch(
+                Rectangle((x * size, y * size), size, size, fc=GRASS, ec=GRASS_EDGE, lw=0.5)
+            )
+        ax.add_collection(PolyCollection(road_outlines(terrain, arc_segments), fc=ROAD, ec="none"))
+        ax.add_collection(LineCollection(geometry.rails.reshape(-1, 2, 2), colors=RAIL, lw=1.2))
+        lines = LineCollection(geometry.checkpoints.reshape(-1, 2, 2), cmap="plasma", lw=1.0)
+        lines.set_array(geometry.scores)
+        ax.add_collection(lines)
+        figure.colorbar(lines, ax=ax, label="checkpoint score", shrink=0.8)
+        _mark_start_and_finish(ax, geometry)
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m, east)")
+        ax.set_ylabel("y (m, north)")
+        stats = terrain.stats
+        ax.set_title(
+            f"seed {stats.seed}: {len(terrain.tiles)} road tiles, "
+            f"{terrain.straight_share:.0%} straight, {stats.distance:.0f} m start to end",
+            fontsize=10,
+        )
+        figure.legend(loc="outside lower center", ncols=2)
 
 
 def _mark_start_and_finish(ax: Axes, geometry: TrackGeometry) -> None:

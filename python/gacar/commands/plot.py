@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from gacar.charts import draw_charts
+from gacar.runs.folder import draw_run_charts
 from gacar.runs.load import load_run
 
 
@@ -28,7 +28,6 @@ def _run(args: argparse.Namespace) -> int:
     run = load_run(args.run_folder)
     out = args.out or run.path.parent
     out.mkdir(parents=True, exist_ok=True)
-    history = [g.stats for g in run.generations]
-    for path in draw_charts(history, out, f"gacar {run.config.mode}"):
+    for path in draw_run_charts([g.stats for g in run.generations], out, run.config.mode):
         print(path)
     return 0

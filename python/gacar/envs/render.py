@@ -4,8 +4,8 @@ A frame is square, ``size`` pixels a side, with the whole track fitted in, so th
 frame of a run has the same shape whatever the terrain (video writers need that): grass,
 the road surface when the track comes from a terrain, the rails, the checkpoint lines,
 then the car body, a ring around it (on a whole terrain the car is only a few pixels
-long) and its sensor rays. matplotlib (Agg backend, no display) draws the
-still picture once; each frame restores it and draws only the car and rays on top.
+long) and its sensor rays. The still picture is drawn once; each frame restores it and
+draws only the car and rays on top.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from gacar import _core
+from gacar.figures import new_figure
 from gacar.geometry import road_outlines
 from gacar.terrain import Terrain
 from gacar.terrain_plot import GRASS, RAIL, ROAD
@@ -39,9 +40,7 @@ class TopDownRenderer:
         car: _core.CarConfig | None = None,
         sensors: _core.SensorConfig | None = None,
     ) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.collections import LineCollection, PolyCollection
-        from matplotlib.figure import Figure
         from matplotlib.lines import Line2D
         from matplotlib.patches import Polygon
 
@@ -49,8 +48,8 @@ class TopDownRenderer:
         self._half_length, self._half_width = car.length / 2, car.width / 2
         self._ray_angles = np.asarray((sensors or _core.SensorConfig()).angles)
 
-        figure = Figure(figsize=(size / _DPI, size / _DPI), dpi=_DPI, facecolor=GRASS)
-        self._canvas = FigureCanvasAgg(figure)
+        figure = new_figure(figsize=(size / _DPI, size / _DPI), dpi=_DPI, facecolor=GRASS)
+        self._canvas = figure.canvas
         self._axes = axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
         axes.set_axis_off()
         xmin, ymin, xmax, ymax = _view(track, terrain)

@@ -7,14 +7,17 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gacar.charts import draw_charts
+import numpy as np
+
+from gacar.charts import Progress, draw_charts
 from gacar.network_file import save_network
 from gacar.runs.codec import RunWriter, header_record
-from gacar.runs.schema import Generation, generation_record
+from gacar.runs.schema import Generation, GenerationStats, generation_record
 
 if TYPE_CHECKING:
     from gacar.trainer import Trainer
@@ -104,8 +107,22 @@ def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, 
             },
         )
     if trainer.history:
-        draw_charts(trainer.history, folder, f"gacar {trainer.config.mode}")
+        draw_run_charts(trainer.history, folder, trainer.config.mode)
     return summary
+
+
+def draw_run_charts(history: Sequence[GenerationStats], folder: Path, mode: str) -> list[Path]:
+    """Draws the charts of a run's history into ``folder``; returns the files written."""
+    column = {
+        name: np.array([getattr(s, name) for s in history], dtype=float)
+        for name in ("generation", "max_fitness", "mean_fitness", "lifetime", "min_finish_time")
+    }
+    scores = [s.validation for s in history]  # None, without validation, gives NaN
+    validation = {
+        f"validation_{name}": np.array([getattr(v, name, math.nan) for v in scores], dtype=float)
+        for name in ("completed", "finish_time")
+    }
+    return draw_charts(Progress(**column, **validation), folder, f"gacar {mode}")
 
 
 def _write_json(path: Path, data: Any) -> None:

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+from gacar.figures import png
 from gacar.runs.codec import RunFileError, RunWriter, scan
 from gacar.runs.json_form import read_run_json, scan_run, write_run_json
 
@@ -161,9 +162,6 @@ def format_table(measurements: Sequence[FormatMeasurement]) -> str:
 def draw_format_charts(measurements: Sequence[FormatMeasurement], out: Path) -> list[Path]:
     """Fig. 8: read time, write time and file size against generations, both formats;
     returns the PNG paths."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     titles = {
         "read_seconds": ("Read times", "seconds"),
         "write_seconds": ("Write times", "seconds"),
@@ -172,26 +170,22 @@ def draw_format_charts(measurements: Sequence[FormatMeasurement], out: Path) -> 
     scale = {"read_seconds": 1.0, "write_seconds": 1.0, "size_bytes": 1e-6}
     paths = []
     for quantity, filename in CHARTS.items():
-        figure = Figure(figsize=(6, 4), dpi=120)
-        FigureCanvasAgg(figure)
-        ax = figure.add_subplot()
-        for name, marker in zip(FORMATS, "os", strict=True):
-            points = [m for m in measurements if m.format == name]
-            ax.plot(
-                [m.generations for m in points],
-                [asdict(m)[quantity] * scale[quantity] for m in points],
-                marker=marker,
-                label=name,
-            )
-        title, unit = titles[quantity]
-        ax.set(xlabel="generations", ylabel=unit, title=title)
-        ax.set_ylim(bottom=0)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left")
-        figure.tight_layout()
-        path = out / filename
-        figure.savefig(path)
-        paths.append(path)
+        with png(out / filename, figsize=(6, 4), dpi=120) as figure:
+            ax = figure.add_subplot()
+            for name, marker in zip(FORMATS, "os", strict=True):
+                points = [m for m in measurements if m.format == name]
+                ax.plot(
+                    [m.generations for m in points],
+                    [asdict(m)[quantity] * scale[quantity] for m in points],
+                    marker=marker,
+                    label=name,
+                )
+            title, unit = titles[quantity]
+            ax.set(xlabel="generations", ylabel=unit, title=title)
+            ax.set_ylim(bottom=0)
+            ax.grid(alpha=0.3)
+            ax.legend(loc="upper left")
+        paths.append(out / filename)
     return paths
 
 
