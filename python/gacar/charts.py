@@ -1,14 +1,6 @@
-"""The paper's training charts, drawn from a run's :class:`Progress`.
-
-* ``fitness.png`` (Fig. 9): max and mean fitness per generation, with a straight trend
-  line fitted to the mean by least squares;
-* ``lifetime.png`` (Fig. 10b): max lifetime and max fitness on twin y axes;
-* ``finish_time.png`` (Fig. 13): the minimum finishing time of each generation that had a
-  finisher (drawn when any generation had one);
-* ``validation.png`` (runs with validation terrains): beside the training max and mean
-  fitness, the share of validation terrains the generation's best validated car
-  completed and its mean finishing time there.
-"""
+"""The paper's training charts (``fitness.png``, Fig. 9; ``lifetime.png``, Fig. 10b;
+``finish_time.png``, Fig. 13) and ``validation.png``, drawn from a run's
+:class:`Progress`; the README says what each shows."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ The paper starts with a short lifetime (15 s) so that early generations are quic
 lengthens it only once the agents have made the most of it: after "generation improvement"
 GI = 15 generations without a rise of the max fitness, the lifetime grows by 5 s (the
 paper's mode 1 run grew from 15 s to 65 s). Once a car completes the track the lifetime
-stops growing, as in the paper, where more time was "utterly unnecessary".
+stops growing: gacar's choice, where the paper stopped its run instead.
 
 The rules, applied by :meth:`LifetimeSchedule.update` after each generation:
 

@@ -1,33 +1,12 @@
 """The paper's test system: drive a trained network on fresh random terrains.
 
-A network that only learned its training road is of little use; this drives one network
-(a genome and its layer sizes) on ``terrains`` roads it has never seen and reports how
-often it gets to the end, how far it gets, how often it crashes and how fast it is.
-
-Choices made here:
-
-* **Terrain seeds** are :func:`gacar.roads.test_seeds`: 64-bit seeds from
-  ``numpy.random.SeedSequence(seed)``, never a training or validation terrain of a run
-  (see :mod:`gacar.roads`), and the first ``n`` terrains of a larger test are the ``n``
-  terrains of a smaller one with the same ``seed``. A seed whose candidate search finds
-  no road free of overlaps stops the test with that error, rather than being skipped, so
-  that the seeds tested are always exactly these.
-* **The whole road**: the finish is the last checkpoint (no mid-track finish line), and
-  ``max_time`` defaults to :data:`MAX_TIME` (120 s), twice what the default driver
-  needs for a 20-tile road; a car still driving then counts as timed out.
-* **Completed** means the car passed the road's last checkpoint without touching a rail
-  (the simulator's ``completed``); **progress** is the share of the road's checkpoints
-  it passed; the **finishing time** is averaged over completed terrains only (None when
-  none was completed).
-* **The baseline**: :func:`test_controller` drives any Python controller (observations
-  ``(n, inputs)`` to actions ``(n, 2)``) on the same terrains through
-  :class:`gacar.BatchSim`; :func:`hand_written_driver` is the README's six-line rule,
-  which ``gacar test`` reports beside the network, so a user sees at once whether the
-  evolved driver is better than a rule anyone could write.
-
-A network drives all its terrains in one call into the core
-(:func:`gacar.simulator.evaluate_panel`, all cores); terrains are generated on a pool of
-threads; results come back in seed order whatever the thread count.
+:func:`test_network` drives one network (a genome and its layer sizes) in one call into
+the core on ``terrains`` roads it has never seen (:func:`gacar.roads.test_seeds`), to
+the end of the road, and reports how often it completes them, how far it gets, how often
+it crashes and how fast it is. :func:`test_controller` drives any Python controller on
+the same terrains; :func:`hand_written_driver` is the baseline ``gacar test`` reports
+beside the network. The choices (seeds, time limit, what counts as completed) are in
+the README.
 """
 
 from __future__ import annotations
