@@ -1,18 +1,11 @@
-"""The paper's save format comparison (Fig. 8): MessagePack against JSON.
+"""The paper's save format comparison (Fig. 8): the first ``step``, ``2 * step`` ...
+generations of a run written as a MessagePack and as a JSON run file, read back, timed
+and sized.
 
-For the first ``step``, ``2 * step`` ... generations of a run (and all of them last), the
-same header and records are written as a MessagePack run file (with
-:class:`gacar.runfile.RunWriter`, as training writes it) and as a JSON run file (with
-:func:`gacar.run_json.write_run_json`) into a temporary folder, and read back (with
-:func:`gacar.runfile.scan` and :func:`gacar.run_json.read_run_json`, arrays and all). We
-measure the write time, the read time and the file size of each.
-
-Timing: ``time.perf_counter`` around each whole write or read, with the garbage collector
-off as ``timeit`` does; each point is the median of up to ``repeats`` tries, stopping
-early once a point has taken :data:`REPEAT_BUDGET` seconds, so small runs get stable
-medians and large ones are not written many times. Files are read right after they are
-written, so both formats read from the operating system's cache: this compares the
-formats' encoding and decoding, not the disk.
+Each write or read is timed whole with the garbage collector off, as ``timeit`` does; a
+point is the median of up to ``repeats`` tries, fewer once it has taken
+:data:`REPEAT_BUDGET` seconds. Files are read right after they are written, from the
+operating system's cache: this compares encoding and decoding, not the disk.
 """
 
 from __future__ import annotations
@@ -26,8 +19,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from gacar.run_json import read_run_json, scan_run, write_run_json
-from gacar.runfile import RunFileError, RunWriter, scan
+from gacar.figures import png
+from gacar.runs.codec import RunFileError, RunWriter, scan
+from gacar.runs.json_form import read_run_json, scan_run, write_run_json
 
 T = TypeVar("T")
 
@@ -168,9 +162,6 @@ def format_table(measurements: Sequence[FormatMeasurement]) -> str:
 def draw_format_charts(measurements: Sequence[FormatMeasurement], out: Path) -> list[Path]:
     """Fig. 8: read time, write time and file size against generations, both formats;
     returns the PNG paths."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     titles = {
         "read_seconds": ("Read times", "seconds"),
         "write_seconds": ("Write times", "seconds"),
@@ -179,26 +170,22 @@ def draw_format_charts(measurements: Sequence[FormatMeasurement], out: Path) -> 
     scale = {"read_seconds": 1.0, "write_seconds": 1.0, "size_bytes": 1e-6}
     paths = []
     for quantity, filename in CHARTS.items():
-        figure = Figure(figsize=(6, 4), dpi=120)
-        FigureCanvasAgg(figure)
-        ax = figure.add_subplot()
-        for name, marker in zip(FORMATS, "os", strict=True):
-            points = [m for m in measurements if m.format == name]
-            ax.plot(
-                [m.generations for m in points],
-                [asdict(m)[quantity] * scale[quantity] for m in points],
-                marker=marker,
-                label=name,
-            )
-        title, unit = titles[quantity]
-        ax.set(xlabel="generations", ylabel=unit, title=title)
-        ax.set_ylim(bottom=0)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left")
-        figure.tight_layout()
-        path = out / filename
-        figure.savefig(path)
-        paths.append(path)
+        with png(out / filename, figsize=(6, 4), dpi=120) as figure:
+            ax = figure.add_subplot()
+            for name, marker in zip(FORMATS, "os", strict=True):
+                points = [m for m in measurements if m.format == name]
+                ax.plot(
+                    [m.generations for m in points],
+                    [asdict(m)[quantity] * scale[quantity] for m in points],
+                    marker=marker,
+                    label=name,
+                )
+            title, unit = titles[quantity]
+            ax.set(xlabel="generations", ylabel=unit, title=title)
+            ax.set_ylim(bottom=0)
+            ax.grid(alpha=0.3)
+            ax.legend(loc="upper left")
+        paths.append(out / filename)
     return paths
 
 

@@ -1,0 +1,129 @@
+"""What a training run leaves in its output folder: ``run.msgpack`` (the run file, written
+as the run goes by :class:`RunRecorder`), ``summary.json`` (the run at a glance),
+``best_network.json`` (the network the run exports) and the charts of :mod:`gacar.charts`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from gacar.charts import Progress, draw_charts
+from gacar.network_file import save_network
+from gacar.runs.codec import RunWriter, header_record
+from gacar.runs.schema import Generation, GenerationStats, generation_record
+
+if TYPE_CHECKING:
+    from gacar.trainer import Trainer
+
+RUN_FILE = "run.msgpack"
+
+
+def run_file(path: str | Path) -> Path:
+    """The run file ``path`` names: itself, or the ``run.msgpack`` of a run folder."""
+    path = Path(path)
+    return path / RUN_FILE if path.is_dir() else path
+
+
+class RunRecorder:
+    """A trainer callback that appends each generation to the run file at ``path``; a new
+    run writes the header first, a resumed one continues the file after its last complete
+    record."""
+
+    def __init__(self, trainer: Trainer, path: Path, resume: bool = False) -> None:
+        self.path = Path(path)
+        if resume:
+            self._writer = RunWriter(self.path)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            header = header_record(
+                trainer.config.to_dict(),
+                trainer.terrain.to_dict(),
+                datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            )
+            self._writer = RunWriter(self.path, header)
+
+    def __call__(self, trainer: Trainer, generation: Generation) -> None:
+        self._writer.append(generation_record(generation))
+
+    def close(self) -> None:
+        """Closes the file."""
+        self._writer.close()
+
+
+def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
+    """The run at a glance."""
+    history = trainer.history
+    finishes = [s.min_finish_time for s in history if math.isfinite(s.min_finish_time)]
+    first = next((s.generation for s in history if s.finished > 0), None)
+    return {
+        "mode": trainer.config.mode,
+        "seed": trainer.config.seed,
+        "terrain_seed": trainer.config.terrain.seed,
+        "generations": len(history),
+        "first_completed_generation": first,
+        "final_lifetime": history[-1].lifetime if history else None,
+        "min_finish_time": min(finishes) if finishes else None,
+        "best_fitness": trainer.best_fitness if history else None,
+        "best_generation": trainer.best_generation if history else None,
+        "best_validation": _best_validation(trainer),
+        "terrains": trainer.config.terrains,
+        "agent_steps": sum(s.agent_steps for s in history),
+        "wall_seconds": round(wall_seconds, 3),
+    }
+
+
+def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
+    """The validation score of the exported network, when the run validates."""
+    if not trainer.history or trainer.history[0].validation is None:
+        return None
+    validation = trainer.history[trainer.best_generation].validation
+    return None if validation is None else validation.to_dict()
+
+
+def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, Any]:
+    """Writes every file of a finished (or interrupted) run; returns the summary."""
+    folder.mkdir(parents=True, exist_ok=True)
+    summary = summarize(trainer, wall_seconds)
+    _write_json(folder / "summary.json", summary)
+    validation = summary["best_validation"]
+    if trainer.best_genome is not None:
+        save_network(
+            folder / "best_network.json",
+            trainer.best_genome,
+            trainer.config.layers,
+            {
+                "run": str(folder),
+                "generation": trainer.best_generation,
+                "fitness": trainer.best_fitness if validation is None else validation["fitness"],
+                "mode": trainer.config.mode,
+                "validation": validation,
+            },
+        )
+    if trainer.history:
+        draw_run_charts(trainer.history, folder, trainer.config.mode)
+    return summary
+
+
+def draw_run_charts(history: Sequence[GenerationStats], folder: Path, mode: str) -> list[Path]:
+    """Draws the charts of a run's history into ``folder``; returns the files written."""
+    column = {
+        name: np.array([getattr(s, name) for s in history], dtype=float)
+        for name in ("generation", "max_fitness", "mean_fitness", "lifetime", "min_finish_time")
+    }
+    scores = [s.validation for s in history]  # None, without validation, gives NaN
+    validation = {
+        f"validation_{name}": np.array([getattr(v, name, math.nan) for v in scores], dtype=float)
+        for name in ("completed", "finish_time")
+    }
+    return draw_charts(Progress(**column, **validation), folder, f"gacar {mode}")
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
