@@ -17,6 +17,7 @@ from gacar.cli import main
 from gacar.runs.codec import RunFileError, scan
 from gacar.runs.formats import CHARTS, compare_formats, generation_counts
 from gacar.runs.json_form import (
+    VERSION,
     RunContent,
     json_to_msgpack,
     msgpack_to_json,
@@ -156,8 +157,8 @@ def _edit_array(small_json: bytes, **changes: Any) -> dict:
         (lambda s: s[: len(s) // 2], "damaged"),
         (lambda s: b"[" * 100_000, "nested too deeply|damaged"),
         (lambda s: json.dumps({"format": "other"}).encode(), "not a gacar JSON run file"),
-        (lambda s: json.dumps({**_document(s), "version": 3}).encode(), "newer"),
-        (lambda s: json.dumps({**_document(s), "version": 1}).encode(), "gacar 0.1"),
+        (lambda s: json.dumps({**_document(s), "version": VERSION + 1}).encode(), "newer"),
+        (lambda s: json.dumps({**_document(s), "version": VERSION - 1}).encode(), "0.2 or older"),
         (lambda s: json.dumps({**_document(s), "header": {"format": "x"}}).encode(), "not a gacar"),
         (lambda s: json.dumps({**_document(s), "generations": {}}).encode(), "must be a list"),
         (

@@ -262,7 +262,7 @@ def test_the_run_folder_has_the_validation_chart_and_score(tmp_path):
 def test_a_version_1_run_file_is_refused_with_one_clear_line(tmp_path):
     path = tmp_path / "run.msgpack"
     path.write_bytes(pack({"format": "gacar-run", "version": 1, "config": {}, "terrain": {}}))
-    with pytest.raises(RunFileError, match=r"version 1 was written by gacar 0\.1"):
+    with pytest.raises(RunFileError, match=r"version 1 was written by gacar 0\.2 or older"):
         load_run(path)
 
 

@@ -16,6 +16,7 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.runs.codec import (
+    VERSION,
     RunFileError,
     RunFileWarning,
     RunWriter,
@@ -152,8 +153,17 @@ def test_recorded_outputs_replay_the_stored_generation(saved):
         (pack({"format": "gacar-run", "version": 99, "config": {}, "terrain": {}}), "newer"),
         (pack({"format": "other"}), "not a gacar run file"),
         (pickle.dumps({"format": "gacar-run"}), "not a gacar run file|damaged"),
-        (pack({"format": "gacar-run", "version": 2, "config": {}, "terrain": {}}), "bad header"),
-        (pack({"format": "gacar-run", "version": 1, "config": {}, "terrain": {}}), "gacar 0.1"),
+        (
+            pack({"format": "gacar-run", "version": VERSION, "config": {}, "terrain": {}}),
+            "bad header",
+        ),
+        *(
+            (
+                pack({"format": "gacar-run", "version": v, "config": {}, "terrain": {}}),
+                "0.2 or older",
+            )
+            for v in range(1, VERSION)
+        ),
     ],
 )
 def test_foreign_and_newer_files_are_refused(tmp_path, content, message):

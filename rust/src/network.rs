@@ -187,7 +187,8 @@ impl Brains {
             let mut offset = 0;
             for w in self.layers.windows(2) {
                 let (n_in, n_out) = (w[0], w[1]);
-                let (rows, biases) = genome[offset..offset + n_out * (n_in + 1)].split_at(n_out * n_in);
+                let (rows, biases) =
+                    genome[offset..offset + n_out * (n_in + 1)].split_at(n_out * n_in);
                 offset += n_out * (n_in + 1);
                 for ((y, row), bias) in dst.iter_mut().zip(rows.chunks_exact(n_in)).zip(biases) {
                     let mut sum = *bias;
@@ -210,7 +211,12 @@ mod tests {
     use super::*;
 
     /// Outputs of car `car` of `genomes` run alone through `layers`, the hand's way.
-    fn outputs_of(layers: &[usize], genomes: &[f32], cars: usize, inputs: &[Vec<f32>]) -> Vec<Vec<f32>> {
+    fn outputs_of(
+        layers: &[usize],
+        genomes: &[f32],
+        cars: usize,
+        inputs: &[Vec<f32>],
+    ) -> Vec<Vec<f32>> {
         let mlp = Mlp::new(layers).unwrap();
         let mut brains = mlp.brains(genomes, cars);
         for (car, x) in inputs.iter().enumerate() {
@@ -238,7 +244,11 @@ mod tests {
         let h1 = (-0.2 + 2.0 * x[0] + 0.25 * x[1]).tanh();
         let expected = (0.3 + h0 - 0.5 * h1).tanh();
         let out = outputs_of(&[2, 2, 1], &genome, 1, &[vec![0.4, -0.8]]);
-        assert!((out[0][0] as f64 - expected).abs() < 1e-6, "{} vs {expected}", out[0][0]);
+        assert!(
+            (out[0][0] as f64 - expected).abs() < 1e-6,
+            "{} vs {expected}",
+            out[0][0]
+        );
     }
 
     #[test]
@@ -252,11 +262,20 @@ mod tests {
             .map(|i| ((i * 37 % 101) as f32 / 25.0) - 2.0)
             .collect();
         let inputs: Vec<Vec<f32>> = (0..cars)
-            .map(|c| (0..6).map(|k| ((c * 7 + k * 3) % 11) as f32 / 10.0).collect())
+            .map(|c| {
+                (0..6)
+                    .map(|k| ((c * 7 + k * 3) % 11) as f32 / 10.0)
+                    .collect()
+            })
             .collect();
         let together = outputs_of(&layers, &genomes, cars, &inputs);
         for car in 0..cars {
-            let alone = outputs_of(&layers, &genomes[car * g..(car + 1) * g], 1, &inputs[car..=car]);
+            let alone = outputs_of(
+                &layers,
+                &genomes[car * g..(car + 1) * g],
+                1,
+                &inputs[car..=car],
+            );
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&together[car]), bits(&alone[0]), "car {car}");
         }
@@ -265,7 +284,9 @@ mod tests {
     #[test]
     fn inactive_blocks_are_not_run() {
         let layers = [1, 1];
-        let mut brains = Mlp::new(&layers).unwrap().brains(&[1.0, 0.0].repeat(16), 16);
+        let mut brains = Mlp::new(&layers)
+            .unwrap()
+            .brains(&[1.0, 0.0].repeat(16), 16);
         for car in 0..16 {
             brains.set_inputs(car, &[0.5]);
         }
@@ -276,7 +297,17 @@ mod tests {
 
     /// Every `stride`-th f32 bit pattern, then the special values and the clamp's edges.
     fn tanh_inputs(stride: u32) -> impl Iterator<Item = f32> {
-        let specials = [0.0f32, -0.0, 0.0004, -0.0004, 7.905_311, 8.0, 1e-45, f32::MAX, f32::MIN];
+        let specials = [
+            0.0f32,
+            -0.0,
+            0.0004,
+            -0.0004,
+            7.905_311,
+            8.0,
+            1e-45,
+            f32::MAX,
+            f32::MIN,
+        ];
         (0..=u32::MAX / stride)
             .map(move |k| f32::from_bits(k * stride))
             .chain(specials)
@@ -294,7 +325,10 @@ mod tests {
         }
         assert!(worst <= TANH_MAX_ERROR, "worst error {worst:e}");
         // The bound is tight enough to say something: libm-grade, not a loose curve fit.
-        assert!(worst > TANH_MAX_ERROR / 10.0, "bound {TANH_MAX_ERROR:e} is loose: {worst:e}");
+        assert!(
+            worst > TANH_MAX_ERROR / 10.0,
+            "bound {TANH_MAX_ERROR:e} is loose: {worst:e}"
+        );
     }
 
     #[test]

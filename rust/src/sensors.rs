@@ -118,7 +118,10 @@ impl SensorConfig {
 /// The ray from a car at `pose` along `direction` (car frame) turned by its rotation.
 fn ray(pose: &Pose2, direction: Vec2) -> Ray {
     let (c, s) = (pose.rotation.re, pose.rotation.im);
-    let world = Vec2::new(c * direction.x - s * direction.y, s * direction.x + c * direction.y);
+    let world = Vec2::new(
+        c * direction.x - s * direction.y,
+        s * direction.x + c * direction.y,
+    );
     Ray::new(pose.translation, world)
 }
 

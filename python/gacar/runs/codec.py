@@ -28,13 +28,16 @@ from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
 
 FORMAT = "gacar-run"
-VERSION = 2
-#: Version 1 (gacar 0.1) stored one terrain's measurements per generation: refused.
-OLDEST_VERSION = 2
+VERSION = 3
+#: Version 1 (gacar 0.1) stored one terrain's measurements per generation; version 2
+#: (gacar 0.2) came from a core whose networks and sensors rounded differently, so its
+#: runs do not replay here: both refused.
+OLDEST_VERSION = 3
 #: What a refused older run file (or JSON run file) is told.
 TOO_OLD = (
-    "was written by gacar 0.1, whose runs trained on one terrain; this gacar reads "
-    f"version {VERSION}: train the run again, or read it with gacar 0.1"
+    "was written by gacar 0.2 or older, whose core drove the cars with other arithmetic "
+    f"(its runs would not replay here); this gacar reads version {VERSION}: train the run "
+    "again, or read it with the gacar that wrote it"
 )
 ARRAY_EXT = 1
 #: Extension type of int8 arrays: delta-coded along the first axis, then zlib-compressed.

@@ -30,9 +30,9 @@ from gacar.runs.codec import (
 from gacar.runs.folder import run_file
 
 FORMAT = "gacar-run-json"
-VERSION = 2
-#: Version 1 (gacar 0.1) stored one terrain's measurements per generation: refused.
-OLDEST_VERSION = 2
+VERSION = 3
+#: Older versions are refused, as in the run file (:data:`gacar.runs.codec.OLDEST_VERSION`).
+OLDEST_VERSION = 3
 ARRAY_KEY = "__array__"
 _ARRAY_FIELDS = frozenset({"dtype", "shape", "data"})
 

@@ -147,14 +147,18 @@ impl PyBatchWorld {
                 .zip(outcome.measurements.chunks_mut(FLEET_CARS))
                 .zip(outcome.done.chunks_mut(FLEET_CARS))
                 .enumerate()
-                .map(|(k, ((((fleet, restarts), observations), measurements), done))| Visit {
-                    fleet,
-                    actions: actions.map(|a| &a[2 * FLEET_CARS * k..(2 * FLEET_CARS * (k + 1)).min(a.len())]),
-                    restarts,
-                    observations,
-                    measurements,
-                    done,
-                })
+                .map(
+                    |(k, ((((fleet, restarts), observations), measurements), done))| Visit {
+                        fleet,
+                        actions: actions.map(|a| {
+                            &a[2 * FLEET_CARS * k..(2 * FLEET_CARS * (k + 1)).min(a.len())]
+                        }),
+                        restarts,
+                        observations,
+                        measurements,
+                        done,
+                    },
+                )
                 .collect();
             if visits.len() == 1 {
                 visits.into_iter().for_each(|v| v.run(step_limit));
