@@ -471,15 +471,16 @@ fn integrate(body: &mut RigidBody, params: &IntegrationParameters) {
     let pose = Pose2::from_parts(translation, rotation).prepend_translation(-local_com);
 
     // rapier's setters skip a value equal to the current one, but equal floats may differ
-    // in the sign of a zero: a NaN first forces the exact bits in.
-    if !same_bits(&[linvel.x, linvel.y], &[body.linvel().x, body.linvel().y]) {
+    // in the sign of a zero: then a NaN first forces the exact bits in.
+    let (old_linvel, old_angvel) = (body.linvel(), body.angvel());
+    if linvel == old_linvel && !same_bits(&[linvel.x, linvel.y], &[old_linvel.x, old_linvel.y]) {
         body.set_linvel(Vec2::NAN, false);
-        body.set_linvel(linvel, false);
     }
-    if angvel.to_bits() != body.angvel().to_bits() {
+    body.set_linvel(linvel, false);
+    if angvel == old_angvel && angvel.to_bits() != old_angvel.to_bits() {
         body.set_angvel(f32::NAN, false);
-        body.set_angvel(angvel, false);
     }
+    body.set_angvel(angvel, false);
     let bits = |p: &Pose2| {
         [
             p.translation.x,
@@ -488,8 +489,11 @@ fn integrate(body: &mut RigidBody, params: &IntegrationParameters) {
             p.rotation.im,
         ]
     };
-    if !same_bits(&bits(&pose), &bits(body.position())) {
-        body.set_position(Pose2::from_translation(Vec2::NAN), false);
+    let (new_bits, old_bits) = (bits(&pose), bits(body.position()));
+    if new_bits != old_bits || !same_bits(&new_bits, &old_bits) {
+        if new_bits == old_bits {
+            body.set_position(Pose2::from_translation(Vec2::NAN), false);
+        }
         body.set_position(pose, false);
     }
 }
