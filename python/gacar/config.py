@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from gacar import genome_size
-from gacar.checks import is_whole
+from gacar.checks import is_real, is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
-from gacar.roads import MAX_VALIDATION_TERRAINS
+from gacar.roads import MAX_VALIDATION_TERRAINS, TRAINING_SPAN
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -41,6 +41,9 @@ MAX_TERRAINS = 1000
 DEFAULT_TERRAINS = 1
 DEFAULT_NEW_TERRAINS_EVERY = 1
 DEFAULT_GENERATIONS = 80
+#: Largest terrain seed: a run trains on the :data:`~gacar.roads.TRAINING_SPAN` seeds
+#: from it, and the run file stores each as an unsigned 64-bit integer.
+MAX_TERRAIN_SEED = 2**64 - TRAINING_SPAN
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,17 @@ class TerrainSettings:
     roads: int = 20
     straight_ratio: float = 0.4
     candidates: int = 5000
+
+    def __post_init__(self) -> None:
+        # Checked here, not when the first terrain is generated, so that a bad value is
+        # named as the terrain's ("terrain seed", not the GA's "seed") before a run starts.
+        _whole("terrain seed", self.seed, low=0, high=MAX_TERRAIN_SEED)
+        _whole("terrain roads", self.roads, low=1)
+        if not (is_real(self.straight_ratio) and 0.0 <= self.straight_ratio <= 1.0):
+            raise ValueError(
+                f"terrain straight_ratio must be a number from 0 to 1, got {self.straight_ratio!r}"
+            )
+        _whole("terrain candidates", self.candidates, low=1)
 
 
 @dataclass(frozen=True)
@@ -67,7 +81,11 @@ class LifetimeSettings:
     maximum: float | None = None
 
     def __post_init__(self) -> None:
-        self.schedule()
+        try:
+            self.schedule()
+        except ValueError as exc:
+            # The schedule names its own fields ("initial"); say they are the lifetime's.
+            raise ValueError(f"lifetime {exc}") from None
 
     def schedule(self) -> LifetimeSchedule:
         """A fresh schedule with these settings."""
@@ -122,7 +140,14 @@ class TrainConfig:
                 f"got {self.panel_fitness!r}"
             )
         _whole("validation_terrains", self.validation_terrains, low=0, high=MAX_VALIDATION_TERRAINS)
-        _whole("validation_candidates", self.validation_candidates, low=1, high=self.ga.population)
+        _whole("validation_candidates", self.validation_candidates, low=1)
+        if self.validation_terrains > 0 and self.validation_candidates > self.ga.population:
+            # Only a run that validates drives the candidates: a population smaller than
+            # the default 3 must not fail on a setting that run never uses.
+            raise ValueError(
+                f"validation_candidates must be at most the population "
+                f"({self.ga.population}), got {self.validation_candidates}"
+            )
         if self.threads is not None:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):

@@ -38,6 +38,8 @@ __all__ = [
 ]
 
 GENOME_DTYPE = np.float32
+#: The paper's elites, GAConfig's default.
+_DEFAULT_ELITES = 2
 
 
 @dataclass(frozen=True)
@@ -54,7 +56,7 @@ class GAConfig:
     """
 
     population: int = 75
-    elites: int = 2
+    elites: int = _DEFAULT_ELITES
     crossover_rate: float = 0.5
     mutation_rate: float = 0.05
     mutation_scale: float = 1.0
@@ -62,7 +64,15 @@ class GAConfig:
 
     def __post_init__(self) -> None:
         _check_count("population", self.population, low=1)
-        _check_count("elites", self.elites, low=0, high=self.population)
+        _check_count("elites", self.elites, low=0)
+        if self.elites > self.population:
+            if self.elites == _DEFAULT_ELITES:
+                # Most likely only the population was given: say what it must be.
+                raise ValueError(
+                    f"population must be at least {self.elites}, the number of elites (the "
+                    f"fittest genomes kept unchanged each generation), got {self.population}"
+                )
+            _check_count("elites", self.elites, low=0, high=self.population)
         _check_rate("crossover_rate", self.crossover_rate)
         _check_rate("mutation_rate", self.mutation_rate)
         _check_scale("mutation_scale", self.mutation_scale)

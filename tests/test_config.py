@@ -1,0 +1,89 @@
+"""Train config errors name what the user gave: the option typed, not a setting it clashed with."""
+
+from __future__ import annotations
+
+import pytest
+
+from gacar.cli import main
+from gacar.config import MAX_TERRAIN_SEED, LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
+from gacar.roads import TRAINING_SPAN
+
+
+def _cli_error(tmp_path, capsys, *args: str) -> str:
+    """The one stderr line of a ``gacar train`` that must fail with exit code 2 before it
+    trains anything."""
+    out = tmp_path / "run"
+    argv = ["train", "--quiet", "--generations", "1", "--out", str(out), *args]
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()  # refused before the run folder was made
+    return err
+
+
+@pytest.mark.parametrize(
+    ("args", "message", "not_named"),
+    [
+        # The default keeps 2 elites: a population of 1 is the population's fault.
+        (["--population", "1"], "population must be at least 2", "elites must"),
+        (["--paper", "--population", "1"], "population must be at least 2", "elites must"),
+        (["--population", "3", "--validation-candidates", "5"], "at most the population (3)", ""),
+        # The terrain's seed, not the GA's --seed.
+        (["--terrain-seed", "-1"], "terrain seed must be a whole number", "error: seed"),
+        (["--terrain-seed", str(2**64)], "terrain seed must be a whole number", "Traceback"),
+        (["--roads", "0"], "terrain roads must be a whole number >= 1, got 0", ""),
+        (["--straight", "2"], "terrain straight_ratio must be a number from 0 to 1", ""),
+        (["--candidates", "0"], "terrain candidates must be a whole number >= 1", ""),
+        (["--lifetime", "0"], "lifetime initial must be greater than 0", ""),
+        (["--lifetime", "nan"], "lifetime initial must be a finite number", ""),
+        (["--lifetime-step", "-1"], "lifetime step must be at least 0", ""),
+    ],
+)
+def test_bad_train_options_name_the_option_given(tmp_path, capsys, args, message, not_named):
+    err = _cli_error(tmp_path, capsys, *args)
+    assert err.startswith("gacar train: error: ") and message in err
+    assert not not_named or not_named not in err
+
+
+def test_a_small_population_needs_no_other_setting():
+    """The default validation candidates (3) are only checked against the population when
+    the run validates; the paper's run (no validation) takes a population of 2."""
+    assert TrainConfig.paper(ga=GAConfig(population=2)).ga.population == 2
+    with pytest.raises(ValueError, match=r"validation_candidates must be at most the population"):
+        TrainConfig(ga=GAConfig(population=2))
+
+
+def test_elites_are_named_when_they_are_not_the_default():
+    with pytest.raises(ValueError, match=r"elites must be in \[0, 3\], got 4"):
+        GAConfig(population=3, elites=4)
+    with pytest.raises(ValueError, match="population must be at least 2"):
+        GAConfig(population=1)
+    assert GAConfig(population=1, elites=0).population == 1
+
+
+def test_the_terrain_seed_leaves_room_for_every_training_seed():
+    """A run trains on the TRAINING_SPAN seeds from its terrain seed, each stored in 64
+    bits: the largest terrain seed is the last whose span fits."""
+    assert MAX_TERRAIN_SEED + TRAINING_SPAN - 1 == 2**64 - 1
+    assert TerrainSettings(seed=MAX_TERRAIN_SEED).seed == MAX_TERRAIN_SEED
+    with pytest.raises(ValueError, match="terrain seed"):
+        TerrainSettings(seed=MAX_TERRAIN_SEED + 1)
+    with pytest.raises(ValueError, match="terrain roads"):
+        TerrainSettings(roads=True)
+
+
+def test_a_saved_config_with_bad_parts_is_refused_naming_the_part():
+    data = TrainConfig().to_dict()
+    data["lifetime"] = {**data["lifetime"], "maximum": 1.0}
+    with pytest.raises(ValueError, match="lifetime maximum must be at least initial"):
+        TrainConfig.from_dict(data)
+    data = TrainConfig().to_dict()
+    data["terrain"] = {**data["terrain"], "straight_ratio": "0.4"}
+    with pytest.raises(ValueError, match="terrain straight_ratio"):
+        TrainConfig.from_dict(data)
+    assert LifetimeSettings().schedule().lifetime == LifetimeSettings().initial
