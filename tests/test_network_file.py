@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import struct
+import warnings
 
 import numpy as np
 import pytest
@@ -53,7 +56,10 @@ def test_a_loaded_network_drives_like_the_original(tmp_path):
         (lambda d: {**d, "layers": [6]}, "layers must be two or more"),
         (lambda d: {**d, "activation": "relu"}, "unsupported"),
         (lambda d: {**d, "biases": d["biases"][:1]}, "2 layers of weights expected"),
-        (lambda d: {**d, "weights": [[["x"] * 6] * 5, d["weights"][1]]}, "must be numbers"),
+        (lambda d: {**d, "weights": [[["x"] * 6] * 5, d["weights"][1]]}, "must be JSON numbers"),
+        (lambda d: {**d, "weights": [d["weights"][0][:4], d["weights"][1]]}, "5 rows of 6"),
+        (lambda d: {**d, "sha256": 42}, "sha256 must be 64 lowercase hexadecimal digits"),
+        (lambda d: {**d, "sha256": "AB" * 32}, "sha256 must be 64 lowercase hexadecimal"),
         (lambda d: [1, 2, 3], "not a gacar network file"),
     ],
 )
@@ -98,3 +104,154 @@ def test_truncated_or_flipped_files_never_crash_the_loader(tmp_path_factory, dat
     except NetworkFileError:
         return
     assert network.genome.shape == (47,)
+
+
+# --- what a weight may be -----------------------------------------------------------------
+
+
+def _edited(tmp_path, change, *, keep_digest: bool = True) -> str:
+    """Saves a network, applies ``change`` to its decoded document, writes it back (without
+    its digest unless ``keep_digest``) and returns the error message of loading it."""
+    save_network(tmp_path / "n.json", _genome(), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    change(document)
+    if not keep_digest:
+        del document["sha256"]
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError) as caught:
+        load_network(tmp_path / "bad.json")
+    return str(caught.value)
+
+
+def _set(layer: int, row: int, column: int, value):
+    def change(document):
+        document["weights"][layer][row][column] = value
+
+    return change
+
+
+@pytest.mark.parametrize("keep_digest", [True, False])
+@pytest.mark.parametrize(
+    ("value", "kind"),
+    [("0.5", 'a string, "0.5"'), (True, "a boolean, true"), (None, "null, null")],
+)
+def test_weights_that_are_not_json_numbers_are_refused(tmp_path, value, kind, keep_digest):
+    message = _edited(tmp_path, _set(1, 1, 3, value), keep_digest=keep_digest)
+    assert f"weights[1][1][3] (layer 2) is {kind}" in message
+    assert "must be JSON numbers, not strings or booleans" in message
+
+
+def test_biases_that_are_strings_are_refused_naming_the_bias(tmp_path):
+    def change(document):
+        document["biases"][0][4] = "0.5"
+
+    message = _edited(tmp_path, change)
+    assert 'biases[0][4] (layer 1) is a string, "0.5"' in message
+
+
+def test_a_401_digit_weight_is_out_of_float32_range_not_an_overflow(tmp_path):
+    message = _edited(tmp_path, _set(0, 2, 0, -(10**400)))
+    assert "weights[0][2][0] (layer 1) is out of float32 range" in message
+    assert "an integer of 401 digits" in message
+    assert f"magnitude at most {float(np.finfo(np.float32).max)!r}" in message
+
+
+def test_an_integer_too_long_to_convert_is_one_clear_error(tmp_path):
+    # Longer than Python's 4300-digit limit of int(str), at which json.loads raises a bare
+    # ValueError: the loader names the length instead.
+    save_network(tmp_path / "n.json", _genome(), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    document["biases"][0][0] = "@"
+    (tmp_path / "n.json").write_text(json.dumps(document).replace('"@"', "9" * 5000))
+    with pytest.raises(NetworkFileError, match="an integer of 5000 digits, far outside float32"):
+        load_network(tmp_path / "n.json")
+
+
+@pytest.mark.parametrize(
+    ("literal", "why"),
+    [("1e39", "out of float32 range (1e+39)"), ("1e400", "not finite (inf)"),
+     ("NaN", "not finite (nan)"), ("-Infinity", "not finite (-inf)")],
+)  # fmt: skip
+def test_numbers_outside_float32_are_refused(tmp_path, literal, why):
+    save_network(tmp_path / "n.json", _genome(), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    document["weights"][0][0][1] = "@"
+    text = json.dumps(document).replace('"@"', literal)
+    (tmp_path / "n.json").write_text(text)
+    with pytest.raises(NetworkFileError) as caught:
+        load_network(tmp_path / "n.json")
+    assert f"weights[0][0][1] (layer 1) is {why}" in str(caught.value)
+
+
+def test_whole_and_float64_numbers_are_rounded_to_float32(tmp_path):
+    save_network(tmp_path / "n.json", _genome(), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    del document["sha256"]
+    document["weights"][0][0][:3] = [1, -(2**24 + 1), 0.1]
+    (tmp_path / "n.json").write_text(json.dumps(document))
+    genome = load_network(tmp_path / "n.json").genome
+    assert genome[:3].tolist() == [1.0, float(np.float32(-(2**24 + 1))), float(np.float32(0.1))]
+
+
+# --- the digest ---------------------------------------------------------------------------
+
+
+def _canonical_sha256(document: dict) -> str:
+    """The module docstring's digest, computed here from the document's own numbers."""
+    values = []
+    for w, b in zip(document["weights"], document["biases"], strict=True):
+        values += [x for row in w for x in row] + b
+    layers = document["layers"]
+    data = struct.pack(f"<{len(layers)}I", *layers) + struct.pack(f"<{len(values)}f", *values)
+    return hashlib.sha256(data).hexdigest()
+
+
+def test_a_saved_network_carries_the_sha256_of_its_values(tmp_path):
+    save_network(tmp_path / "n.json", _genome(3), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    assert document["sha256"] == _canonical_sha256(document)
+
+
+def test_an_altered_weight_is_refused_as_altered_or_corrupted(tmp_path):
+    def change(document):
+        row = document["weights"][0][3]
+        row[5] = float(np.nextafter(np.float32(row[5]), np.float32(np.inf)))  # one bit
+
+    message = _edited(tmp_path, change)
+    assert "do not match the file's sha256 digest" in message
+    assert "altered or corrupted" in message
+    assert "remove its 'sha256' field" in message
+
+
+def test_a_changed_bias_or_layer_order_is_caught_too(tmp_path):
+    def swap(document):
+        document["biases"][1].reverse()
+
+    assert "altered or corrupted" in _edited(tmp_path, swap)
+
+
+def test_reformatted_text_and_edited_meta_keep_the_digest_valid(tmp_path):
+    genome = _genome(4)
+    save_network(tmp_path / "n.json", genome, (6, 5, 2), {"generation": 1})
+    document = json.loads((tmp_path / "n.json").read_text())
+    document["meta"] = {"note": "renamed"}
+    text = json.dumps(document, separators=(",", ":")).replace("e-", "E-")
+    (tmp_path / "n.json").write_text(text)
+    network = load_network(tmp_path / "n.json")
+    np.testing.assert_array_equal(network.genome.view(np.uint32), genome.view(np.uint32))
+    assert network.meta == {"note": "renamed"}
+
+
+def test_a_file_without_a_digest_loads_unchecked_and_silently(tmp_path):
+    """Files written before the digest existed: no check, no warning."""
+    genome = _genome(5)
+    save_network(tmp_path / "n.json", genome, (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    del document["sha256"]
+    document["weights"][1][0][0] = 0.25  # an edit no digest vouches for
+    (tmp_path / "n.json").write_text(json.dumps(document, indent=1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        network = load_network(tmp_path / "n.json")
+    assert network.genome[35] == np.float32(0.25)  # layer 2's first weight
+    np.testing.assert_array_equal(network.genome[:35], genome[:35])

@@ -2,14 +2,41 @@
 
 A network file holds ``format`` (``"gacar-network"``), ``version``, the layer sizes, the
 activation, every layer's weights (row-major, out x in) and biases as lists of numbers,
-and ``meta`` (where it came from: run, generation, fitness). Each float32 is written as
-the float64 of the same value, which JSON round-trips exactly, so a network loads back
-bit for bit.
+``sha256`` (the network's digest, below) and ``meta`` (where it came from: run,
+generation, fitness). Each float32 is written as the float64 of the same value, which JSON
+round-trips exactly, so a network loads back bit for bit.
+
+Weights and biases must be JSON numbers: a string (``"0.5"``), a boolean (``true``) or
+``null`` is refused, not converted, named by its place in the file (``weights[0][2][1]``:
+layer 1, row 2, column 1, counted from 0 as JSON indexes). A number (integer or not) is
+rounded to the nearest float32 and must be finite and of magnitude at most float32's
+largest (about 3.4e38): NaN, infinities and larger numbers (such as a 401-digit integer)
+are refused, named the same way.
+
+**Digest.** ``sha256`` is the lowercase hex SHA-256 of the network's canonical bytes: the
+layer sizes as little-endian uint32, then the genome as little-endian IEEE-754 float32, in
+the genome's order (:mod:`gacar.simulator`: per layer its weights row-major, then its
+biases). It is the digest of the values, not of the text, so re-indenting a file or
+writing ``5e-1`` for ``0.5`` keeps it valid, while any changed weight, bias or layer size
+is caught: :func:`load_network` refuses a file whose digest does not match, as altered or
+corrupted since it was saved. In numpy::
+
+    hashlib.sha256(np.asarray(layers, "<u4").tobytes() + genome.astype("<f4").tobytes())
+
+``meta`` is not covered: it describes the network and may be edited freely. A file
+without ``sha256`` (written by gacar before the field existed, or by hand) loads without
+the check and without a warning: nothing is wrong with such a file, and a warning on
+every older run folder's ``best_network.json`` would teach users to ignore warnings. To
+edit a network's weights on purpose, drop its ``sha256`` (or save it again with
+:func:`save_network`). The field is optional within version 1, so older gacar versions,
+which ignore keys they do not know, still read the new files.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
@@ -26,6 +53,14 @@ FORMAT = "gacar-network"
 VERSION = 1
 #: Largest file accepted: a network is a few kilobytes; this guards memory.
 MAX_BYTES = 64 * 1024 * 1024
+#: Key of the digest of the network's values (see the module docstring).
+DIGEST = "sha256"
+#: Longest integer literal read (float32's largest has 39 digits): a longer one is refused
+#: while parsing, below Python's own 4300-digit limit of int(str), whose bare ValueError
+#: would say nothing of weights. Shorter ones out of range are named where they stand.
+MAX_INT_DIGITS = 4000
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_HEX_DIGEST = re.compile(r"[0-9a-f]{64}")
 
 
 class NetworkFileError(GacarError):
@@ -70,6 +105,7 @@ def save_network(
         "activation": "tanh",
         "weights": weights,
         "biases": biases,
+        DIGEST: network_digest(genome, layers),
         "meta": meta or {},
     }
     Path(path).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
@@ -83,10 +119,37 @@ def load_network(path: str | Path) -> Network:
     if path.stat().st_size > MAX_BYTES:
         raise NetworkFileError(f"{path}: larger than {MAX_BYTES} bytes, not a network file")
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        document = json.loads(path.read_text(encoding="utf-8"), parse_int=_parse_int)
+    except _HugeInteger as exc:
+        raise NetworkFileError(
+            f"{path}: holds an integer of {exc.digits} digits, far outside float32 range; "
+            f"weights and biases must be finite numbers of magnitude at most {_FLOAT32_MAX!r}"
+        ) from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSONDecodeError too
         raise NetworkFileError(f"{path}: not a gacar network file (not JSON: {exc})") from None
     return network_from_dict(document, str(path))
+
+
+def network_digest(genome: np.ndarray, layers: tuple[int, ...]) -> str:
+    """The ``sha256`` of a network file: the hex SHA-256 of the layer sizes (little-endian
+    uint32) followed by the genome (little-endian float32)."""
+    data = np.asarray(layers, "<u4").tobytes() + np.asarray(genome).astype("<f4").tobytes()
+    return hashlib.sha256(data).hexdigest()
+
+
+class _HugeInteger(Exception):
+    """An integer literal of more than :data:`MAX_INT_DIGITS` digits."""
+
+    def __init__(self, digits: int) -> None:
+        super().__init__(digits)
+        self.digits = digits
+
+
+def _parse_int(literal: str) -> int:
+    digits = len(literal.lstrip("-"))
+    if digits > MAX_INT_DIGITS:
+        raise _HugeInteger(digits)
+    return int(literal)
 
 
 def network_from_dict(document: Any, where: str = "network") -> Network:
@@ -116,22 +179,101 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
         raise NetworkFileError(f"{where}: {len(pairs)} layers of weights expected")
     parts = []
     for k, ((n_in, n_out), w, b) in enumerate(zip(pairs, weights, biases, strict=True)):
-        w_arr = _numbers(w, (n_out, n_in), f"{where}: weights of layer {k + 1}")
-        b_arr = _numbers(b, (n_out,), f"{where}: biases of layer {k + 1}")
+        w_arr = _numbers(w, (n_out, n_in), where, "weights", k)
+        b_arr = _numbers(b, (n_out,), where, "biases", k)
         parts += [w_arr.reshape(-1), b_arr]
     meta = document.get("meta", {})
     if not isinstance(meta, dict):
         raise NetworkFileError(f"{where}: meta must be a mapping")
-    return Network(np.concatenate(parts), tuple(layers), "tanh", meta)
+    genome = np.concatenate(parts)
+    _check_digest(document, genome, tuple(layers), where)
+    return Network(genome, tuple(layers), "tanh", meta)
 
 
-def _numbers(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise NetworkFileError(f"{what} must be numbers of shape {shape}") from None
-    if array.shape != shape:
-        raise NetworkFileError(f"{what} must have shape {shape}, got {array.shape}")
-    if not np.all(np.abs(array) <= np.finfo(np.float32).max):
-        raise NetworkFileError(f"{what} must be finite float32 values")
-    return array.astype(np.float32)
+def _check_digest(document: dict, genome: np.ndarray, layers: tuple[int, ...], where: str) -> None:
+    """Refuses a document whose ``sha256`` is malformed or not its network's; a document
+    without one is an older file and passes (see the module docstring)."""
+    if DIGEST not in document:
+        return
+    stored = document[DIGEST]
+    if not isinstance(stored, str) or not _HEX_DIGEST.fullmatch(stored):
+        raise NetworkFileError(
+            f"{where}: {DIGEST} must be 64 lowercase hexadecimal digits, got {_shown(stored)}"
+        )
+    if stored != network_digest(genome, layers):
+        raise NetworkFileError(
+            f"{where}: the weights, biases or layer sizes do not match the file's {DIGEST} "
+            "digest: the file was altered or corrupted after it was saved (to edit a "
+            f"network on purpose, remove its {DIGEST!r} field)"
+        )
+
+
+def _numbers(value: Any, shape: tuple[int, ...], where: str, key: str, k: int) -> np.ndarray:
+    """The float32 array of layer ``k``'s (from 0) ``key``: weights (``shape`` (out, in), a
+    list of rows) or biases (``shape`` (out,)); every entry must be a JSON number in float32
+    range. A bad entry is named by its JSON path, ``weights[k][row][column]``."""
+    what = f"{where}: {key} of layer {k + 1}"
+    rows = value if len(shape) == 2 else [value]
+    width = shape[-1]
+    if (
+        not isinstance(value, list)
+        or len(value) != shape[0]
+        or not all(isinstance(row, list) and len(row) == width for row in rows)
+    ):
+        expected = f"{shape[0]} rows of {width} numbers" if len(shape) == 2 else f"{width} numbers"
+        raise NetworkFileError(f"{what} must have shape {shape} ({expected}), got {_shape(value)}")
+    for i, row in enumerate(rows):
+        # Exact types: JSON numbers decode to int or float; bool is an int to Python.
+        if all(type(x) is float or type(x) is int for x in row) and all(
+            -_FLOAT32_MAX <= x <= _FLOAT32_MAX
+            for x in row  # False for NaN
+        ):
+            continue
+        for j, x in enumerate(row):
+            index = f"[{i}][{j}]" if len(shape) == 2 else f"[{j}]"
+            at = f"{where}: {key}[{k}]{index} (layer {k + 1})"
+            _check_number(x, at)
+    return np.array(rows, dtype=np.float64).reshape(shape).astype(np.float32)
+
+
+def _check_number(x: Any, at: str) -> None:
+    """Raises the error that says why ``x`` is not a weight."""
+    accepted = (
+        f"weights and biases must be finite JSON numbers of magnitude at most {_FLOAT32_MAX!r}"
+    )
+    if type(x) is not float and type(x) is not int:
+        kind = {
+            bool: "a boolean",
+            str: "a string",
+            type(None): "null",
+            list: "a list",
+            dict: "a mapping",
+        }.get(type(x), type(x).__name__)
+        raise NetworkFileError(
+            f"{at} is {kind}, {_shown(x)}; weights and biases must be JSON numbers, "
+            "not strings or booleans"
+        )
+    if x != x or x in (float("inf"), float("-inf")):
+        raise NetworkFileError(f"{at} is not finite ({x}); {accepted}")
+    if not -_FLOAT32_MAX <= x <= _FLOAT32_MAX:
+        raise NetworkFileError(f"{at} is out of float32 range ({_shown(x)}); {accepted}")
+
+
+def _shown(value: Any) -> str:
+    """``value`` as JSON, shortened: a 401-digit integer is named by its length."""
+    if type(value) is int and len(str(abs(value))) > 20:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _shape(value: Any) -> str:
+    """What a malformed weight list looks like: a shape, or the type found."""
+    if not isinstance(value, list):
+        return type(value).__name__
+    lengths = [len(row) if isinstance(row, list) else None for row in value]
+    if all(n is None for n in lengths):
+        return f"({len(value)},)"
+    if len(set(lengths)) == 1:
+        return f"({len(value)}, {lengths[0]})"
+    return f"{len(value)} rows of lengths {lengths[:10]}{'...' if len(lengths) > 10 else ''}"
