@@ -291,31 +291,47 @@ def test_crossover_rejects_mismatched_parents() -> None:
 # --- mutation ---------------------------------------------------------------------------
 
 
-def test_mutation_touches_five_percent_of_genes_with_uniform_offsets() -> None:
+#: Largest rounding error of ``float32(old + delta)`` for ``|old| + |delta|`` below 8.
+ROUNDING = float(np.spacing(np.float32(8.0)))
+
+
+def test_mutation_adds_uniform_offsets_to_five_percent_of_genes() -> None:
+    """The paper adds U(-1, 1) to a mutated gene, keeping its old value underneath: on
+    genes spread over [-5, 5], the change of a mutated gene is uniform on [-1, 1] and
+    independent of the old value (replacing the gene by U(-1, 1) would change it by
+    ``U - old``, mostly beyond 1 and against the old value)."""
     population, genome_size = 400, 500
-    genomes = np.zeros((population, genome_size), np.float32)
+    genomes = rng(12).uniform(-5.0, 5.0, (population, genome_size)).astype(np.float32)
     new, info = next_generation(genomes, np.ones(population), rng(13), elites=0)
-    changed = new != 0
-    assert np.array_equal(changed, info.mutated)
-    n = changed.size
-    assert abs(changed.mean() - 0.05) < binomial_tolerance(0.05, n)
-    per_child = changed.mean(axis=1)
+    # Each child gene before mutation: its parent's, as GenerationInfo says.
+    first, second = genomes[info.parents[:, 0]], genomes[info.parents[:, 1]]
+    before = np.where(info.from_first_parent, first, second)
+    assert np.array_equal(new[~info.mutated], before[~info.mutated])
+    n = info.mutated.size
+    assert abs(info.mutated.mean() - 0.05) < binomial_tolerance(0.05, n)
+    per_child = info.mutated.mean(axis=1)
     assert np.abs(per_child - 0.05).max() < binomial_tolerance(0.05, genome_size, 1e-3 / n)
-    offsets = new[changed]
-    assert np.abs(offsets).max() <= 1.0
+    old = before[info.mutated].astype(np.float64)
+    delta = new[info.mutated].astype(np.float64) - old
+    assert np.abs(delta).max() <= 1.0 + ROUNDING
     # U(-1, 1): ten equal bins, and both signs.
-    counts = np.histogram(offsets, bins=10, range=(-1.0, 1.0))[0]
+    counts = np.histogram(delta, bins=10, range=(-1.0 - ROUNDING, 1.0 + ROUNDING))[0]
     statistic, degrees = chi_square(counts, np.full(10, 0.1))
     assert statistic < chi_square_critical(degrees)
+    # Added to the old value, not drawn in its place: the change ignores the old value.
+    z = NormalDist().inv_cdf(1.0 - ALPHA / 2.0)
+    assert abs(np.corrcoef(old, delta)[0, 1]) < z / math.sqrt(delta.size)
 
 
 def test_mutation_scale_bounds_the_offsets() -> None:
-    children = np.zeros((200, 100), np.float32)
+    children = rng(15).uniform(-3.0, 3.0, (200, 100)).astype(np.float32)
     mutated, mask = mutate(children, rng(14), rate=0.5, scale=0.25)
-    assert np.abs(mutated).max() <= 0.25
-    assert np.abs(mutated).max() > 0.24
-    assert np.array_equal(mutated != 0, mask)
-    assert not children.any()  # mutate works on a copy
+    delta = mutated.astype(np.float64) - children
+    assert np.abs(delta).max() <= 0.25 + ROUNDING
+    assert np.abs(delta).max() > 0.24
+    assert not delta[~mask].any()
+    assert (delta[mask] != 0).mean() > 0.999  # a tiny offset may round away
+    assert np.array_equal(children, rng(15).uniform(-3.0, 3.0, (200, 100)).astype(np.float32))
 
 
 def test_mutation_rate_zero_changes_nothing() -> None:
