@@ -12,7 +12,7 @@ import pytest
 
 from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
-from gacar.ga import GAConfig
+from gacar.ga import GAConfig, elite_indices
 from gacar.network_file import load_network
 from gacar.run import load_run
 from gacar.trainer import Trainer, train
@@ -34,13 +34,31 @@ def test_a_run_is_fixed_by_its_seed_whatever_the_threads():
     assert not np.array_equal(a.genomes, c.genomes)
 
 
-def test_the_best_fitness_never_falls_and_stats_are_consistent():
-    # On a fixed panel the elites keep their fitness (a renewed panel may lower it).
+def test_elites_keep_their_fitness_while_the_lifetime_stays_and_stats_are_consistent():
+    """What is promised (ga.py, lifetime.py): the elites pass into the next generation
+    unchanged, so on the same terrains for the same lifetime they score the same and the
+    best fitness cannot fall. Once the lifetime grows an elite may crash later in its
+    longer life, so across a growth nothing is promised (and this run has growths)."""
     trainer = Trainer(replace(SMALL, generations=12, new_terrains_every=0))
     generations = []
     trainer.run([lambda t, g: generations.append(g)])
+    elites = trainer.config.ga.elites
+    steady = 0
+    for before, after in pairwise(generations):
+        kept = elite_indices(before.fitness, elites)
+        np.testing.assert_array_equal(
+            after.genomes[:elites].view(np.uint32), before.genomes[kept].view(np.uint32)
+        )
+        if (before.stats.lifetime, before.terrain_seeds) == (
+            after.stats.lifetime,
+            after.terrain_seeds,
+        ):
+            steady += 1
+            np.testing.assert_array_equal(after.fitness[:elites], before.fitness[kept])
+            assert after.stats.max_fitness >= before.stats.max_fitness
+    lifetimes = [g.stats.lifetime for g in generations]
+    assert len(set(lifetimes)) > 1 and steady >= 5, lifetimes
     maxima = [s.max_fitness for s in trainer.history]
-    assert all(b >= a for a, b in pairwise(maxima))
     for g in generations:
         assert g.stats.max_fitness == g.fitness.max()
         assert g.stats.mean_fitness == pytest.approx(g.fitness.mean())
@@ -162,13 +180,18 @@ def test_gacar_train_errors_are_one_line(tmp_path, capsys, args, message):
     assert "Traceback" not in err
 
 
-def test_summary_marks_runs_without_finishers(tmp_path):
-    main(_train_args(tmp_path, "--generations", "1"))
+def test_summary_marks_runs_without_finishers(tmp_path, capsys):
+    # One second of life: at most 4 m from rest at 8 m/s², far short of 5 tiles of road.
+    args = ("--generations", "2", "--lifetime", "1", "--lifetime-step", "0")
+    assert main(_train_args(tmp_path, *args)) == 0
+    run = load_run(tmp_path)
+    assert [g.stats.finished for g in run.generations] == [0, 0]
+    assert all(math.isnan(g.stats.min_finish_time) for g in run.generations)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    if summary["first_completed_generation"] is None:
-        assert summary["min_finish_time"] is None
-    else:
-        assert math.isfinite(summary["min_finish_time"])
+    assert summary["generations"] == 2
+    assert summary["first_completed_generation"] is None
+    assert summary["min_finish_time"] is None
+    assert "no car finished a training road" in capsys.readouterr().out
 
 
 def test_ctrl_c_stops_after_the_current_generation_and_keeps_the_run(tmp_path):
