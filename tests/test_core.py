@@ -110,6 +110,54 @@ def test_the_finish_checkpoint_removes_the_car():
     assert math.isnan(result.finish_time[1]) and result.alive_time[1] == 15.0
 
 
+def _walled_road(wall: float, finish_x: float) -> gacar.Track:
+    """The corridor's road with its end wall at ``x = wall``: checkpoints every 10 m to
+    x = 90, then the finish line (the last checkpoint) at ``x = finish_x``."""
+    w = 6.0
+    rails = [[0, -w, 400, -w], [0, w, 400, w], [0, -w, 0, w], [wall, -w, wall, w]]
+    xs = [*np.arange(10.0, 100.0, 10.0), finish_x]
+    return gacar.Track(
+        rails=[[float(v) for v in r] for r in rails],
+        checkpoints=[[x, -w, x, w] for x in xs],
+        scores=np.ones(len(xs)),
+        start=(5.0, 0.0, 0.0),
+    )
+
+
+def test_the_finish_beats_a_crash_in_the_same_step():
+    """A car that crosses the finish line and touches a rail in the same step has
+    finished. The step of each event alone is measured on a road without the other (the
+    same straight drive, the finish line at x = 100 with the wall far, or the wall with
+    the finish line out of reach); then the wall is put where both fall in one step."""
+    driver = constant_driver(0.99, 0.0)[None]
+
+    def run(wall: float, finish_x: float) -> gacar.Evaluation:
+        return gacar.Simulator(_walled_road(wall, finish_x)).evaluate(driver, max_time=60.0)
+
+    finish_alone = run(399.0, 100.0)
+    assert not finish_alone.crashed[0] and not math.isnan(finish_alone.finish_time[0])
+    finish_step = finish_alone.steps[0]
+    walls = np.arange(100.0, 104.0, 0.02)  # steps of 2 cm: the car moves ~30 cm a step
+    crash_step = {}
+    for wall in walls:
+        crash_alone = run(wall, 300.0)
+        assert crash_alone.crashed[0]
+        crash_step[wall] = crash_alone.steps[0]
+    same = [wall for wall in walls if crash_step[wall] == finish_step]
+    earlier = [wall for wall in walls if crash_step[wall] == finish_step - 1]
+    assert same and earlier
+    for wall in same:
+        both = run(wall, 100.0)
+        assert not both.crashed[0], wall
+        assert both.finish_time[0] == finish_alone.finish_time[0]
+        assert both.completed[0] and both.checkpoints_passed[0] == 10
+        assert both.steps[0] == finish_step
+    # One step sooner the rail is touched before the line: a crash, no finish.
+    both = run(earlier[-1], 100.0)
+    assert both.crashed[0] and math.isnan(both.finish_time[0]) and not both.completed[0]
+    assert both.steps[0] == finish_step - 1
+
+
 def test_a_steering_driver_crashes_into_the_rail():
     sim = gacar.Simulator(corridor())
     result = sim.evaluate(constant_driver(0.5, 0.9)[None], max_time=20.0)
