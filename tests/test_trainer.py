@@ -10,11 +10,13 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
+from gacar import STEPS_PER_SECOND
 from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig, elite_indices
 from gacar.network_file import load_network
 from gacar.run import load_run
+from gacar.simulator import Record, Simulator
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(
@@ -81,6 +83,63 @@ def test_efficiency_mode_uses_the_mid_track_finish():
     trainer = Trainer(replace(SMALL, mode="efficiency"))
     assert all(s.track.finish is not None for s in trainer.simulators(0))
     assert all(s.track.finish is None for s in Trainer(SMALL).simulators(0))
+
+
+def _crossing_step(poses: np.ndarray, line: np.ndarray) -> int:
+    """The first step (counted from 1) whose move, from one recorded centre to the next,
+    crosses the segment ``line``; -1 if none does."""
+    (ax, ay), (bx, by) = line[:2], line[2:]
+
+    def side(px, py, qx, qy, rx, ry):
+        return np.sign((qx - px) * (ry - py) - (qy - py) * (rx - px))
+
+    for k, ((x0, y0), (x1, y1)) in enumerate(pairwise(poses.astype(np.float64))):
+        if side(x0, y0, x1, y1, ax, ay) != side(x0, y0, x1, y1, bx, by) and side(
+            ax, ay, bx, by, x0, y0
+        ) != side(ax, ay, bx, by, x1, y1):
+            return k + 1
+    return -1
+
+
+def test_efficiency_mode_scores_a_car_removed_at_the_mid_line_5000_over_its_time():
+    """Mode 2 end to end, through the trainer's own evaluation: a car that reaches the
+    mid-track line is removed there and scores its checkpoints + 5000 / seconds; the time
+    is found here from the same drive on the whole road, where the line does not stop it."""
+    config = TrainConfig.paper(
+        "efficiency",
+        generations=1,
+        terrain=TerrainSettings(seed=0, roads=6, straight_ratio=1.0, candidates=20),
+        ga=GAConfig(population=3),
+        lifetime=LifetimeSettings(initial=30.0, step=0.0),
+    )
+    trainer = Trainer(config)
+    straight = np.zeros(trainer.genomes.shape[1], np.float32)
+    straight[-2] = np.arctanh(0.99)  # full throttle, no steer: down the straight road
+    standing = np.zeros_like(straight)
+    crasher = straight.copy()
+    crasher[-2:] = np.arctanh([0.5, 0.9])
+    trainer.genomes = np.stack([straight, standing, crasher])
+    generation = trainer.step()
+    evaluation = generation.evaluations[0]
+
+    whole_road = trainer.terrain.track()
+    mid = trainer.simulators(0)[0].track.finish
+    assert mid is not None and 0 < mid < len(whole_road.scores) - 1
+    free = Simulator(whole_road).evaluate(straight[None], 30.0, record=Record(poses_every=1))
+    assert free.checkpoints_passed[0] > mid + 1  # unstopped, it drives past the line
+    step = _crossing_step(free.poses[0, : free.pose_lengths[0], :2], whole_road.checkpoints[mid])
+    assert step > 0
+    seconds = step / STEPS_PER_SECOND
+    assert evaluation.alive_time[0] == pytest.approx(seconds)  # removed at the line
+    assert evaluation.checkpoints_passed[0] == mid + 1 and not evaluation.crashed[0]
+    expected = whole_road.scores[: mid + 1].sum() + 5000.0 / seconds
+    assert generation.fitness[0] == pytest.approx(expected, rel=1e-12)
+    # No finish, no bonus: the standing car scores nothing, the crasher its checkpoints - 10.
+    assert not evaluation.crashed[1] and evaluation.checkpoints_passed[1] == 0
+    assert generation.fitness[1] == 0.0
+    assert evaluation.crashed[2] and evaluation.checkpoints_passed[2] <= mid
+    passed = whole_road.scores[: evaluation.checkpoints_passed[2]].sum()
+    assert generation.fitness[2] == pytest.approx(passed - 10.0, rel=1e-12)
 
 
 @pytest.mark.parametrize(
