@@ -10,11 +10,13 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
+from gacar import STEPS_PER_SECOND
 from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
-from gacar.ga import GAConfig
+from gacar.ga import GAConfig, elite_indices
 from gacar.network_file import load_network
 from gacar.runs.load import load_run
+from gacar.simulator import Record, Simulator
 from gacar.trainer import Trainer, train
 
 SMALL = TrainConfig(
@@ -34,13 +36,31 @@ def test_a_run_is_fixed_by_its_seed_whatever_the_threads():
     assert not np.array_equal(a.genomes, c.genomes)
 
 
-def test_the_best_fitness_never_falls_and_stats_are_consistent():
-    # On a fixed panel the elites keep their fitness (a renewed panel may lower it).
+def test_elites_keep_their_fitness_while_the_lifetime_stays_and_stats_are_consistent():
+    """What is promised (ga.py, lifetime.py): the elites pass into the next generation
+    unchanged, so on the same terrains for the same lifetime they score the same and the
+    best fitness cannot fall. Once the lifetime grows an elite may crash later in its
+    longer life, so across a growth nothing is promised (and this run has growths)."""
     trainer = Trainer(replace(SMALL, generations=12, new_terrains_every=0))
     generations = []
     trainer.run([lambda t, g: generations.append(g)])
+    elites = trainer.config.ga.elites
+    steady = 0
+    for before, after in pairwise(generations):
+        kept = elite_indices(before.fitness, elites)
+        np.testing.assert_array_equal(
+            after.genomes[:elites].view(np.uint32), before.genomes[kept].view(np.uint32)
+        )
+        if (before.stats.lifetime, before.terrain_seeds) == (
+            after.stats.lifetime,
+            after.terrain_seeds,
+        ):
+            steady += 1
+            np.testing.assert_array_equal(after.fitness[:elites], before.fitness[kept])
+            assert after.stats.max_fitness >= before.stats.max_fitness
+    lifetimes = [g.stats.lifetime for g in generations]
+    assert len(set(lifetimes)) > 1 and steady >= 5, lifetimes
     maxima = [s.max_fitness for s in trainer.history]
-    assert all(b >= a for a, b in pairwise(maxima))
     for g in generations:
         assert g.stats.max_fitness == g.fitness.max()
         assert g.stats.mean_fitness == pytest.approx(g.fitness.mean())
@@ -63,6 +83,63 @@ def test_efficiency_mode_uses_the_mid_track_finish():
     trainer = Trainer(replace(SMALL, mode="efficiency"))
     assert all(s.track.finish is not None for s in trainer.simulators(0))
     assert all(s.track.finish is None for s in Trainer(SMALL).simulators(0))
+
+
+def _crossing_step(poses: np.ndarray, line: np.ndarray) -> int:
+    """The first step (counted from 1) whose move, from one recorded centre to the next,
+    crosses the segment ``line``; -1 if none does."""
+    (ax, ay), (bx, by) = line[:2], line[2:]
+
+    def side(px, py, qx, qy, rx, ry):
+        return np.sign((qx - px) * (ry - py) - (qy - py) * (rx - px))
+
+    for k, ((x0, y0), (x1, y1)) in enumerate(pairwise(poses.astype(np.float64))):
+        if side(x0, y0, x1, y1, ax, ay) != side(x0, y0, x1, y1, bx, by) and side(
+            ax, ay, bx, by, x0, y0
+        ) != side(ax, ay, bx, by, x1, y1):
+            return k + 1
+    return -1
+
+
+def test_efficiency_mode_scores_a_car_removed_at_the_mid_line_5000_over_its_time():
+    """Mode 2 end to end, through the trainer's own evaluation: a car that reaches the
+    mid-track line is removed there and scores its checkpoints + 5000 / seconds; the time
+    is found here from the same drive on the whole road, where the line does not stop it."""
+    config = TrainConfig.paper(
+        "efficiency",
+        generations=1,
+        terrain=TerrainSettings(seed=0, roads=6, straight_ratio=1.0, candidates=20),
+        ga=GAConfig(population=3),
+        lifetime=LifetimeSettings(initial=30.0, step=0.0),
+    )
+    trainer = Trainer(config)
+    straight = np.zeros(trainer.genomes.shape[1], np.float32)
+    straight[-2] = np.arctanh(0.99)  # full throttle, no steer: down the straight road
+    standing = np.zeros_like(straight)
+    crasher = straight.copy()
+    crasher[-2:] = np.arctanh([0.5, 0.9])
+    trainer.genomes = np.stack([straight, standing, crasher])
+    generation = trainer.step()
+    evaluation = generation.evaluations[0]
+
+    whole_road = trainer.terrain.track()
+    mid = trainer.simulators(0)[0].track.finish
+    assert mid is not None and 0 < mid < len(whole_road.scores) - 1
+    free = Simulator(whole_road).evaluate(straight[None], 30.0, record=Record(poses_every=1))
+    assert free.checkpoints_passed[0] > mid + 1  # unstopped, it drives past the line
+    step = _crossing_step(free.poses[0, : free.pose_lengths[0], :2], whole_road.checkpoints[mid])
+    assert step > 0
+    seconds = step / STEPS_PER_SECOND
+    assert evaluation.alive_time[0] == pytest.approx(seconds)  # removed at the line
+    assert evaluation.checkpoints_passed[0] == mid + 1 and not evaluation.crashed[0]
+    expected = whole_road.scores[: mid + 1].sum() + 5000.0 / seconds
+    assert generation.fitness[0] == pytest.approx(expected, rel=1e-12)
+    # No finish, no bonus: the standing car scores nothing, the crasher its checkpoints - 10.
+    assert not evaluation.crashed[1] and evaluation.checkpoints_passed[1] == 0
+    assert generation.fitness[1] == 0.0
+    assert evaluation.crashed[2] and evaluation.checkpoints_passed[2] <= mid
+    passed = whole_road.scores[: evaluation.checkpoints_passed[2]].sum()
+    assert generation.fitness[2] == pytest.approx(passed - 10.0, rel=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -162,13 +239,18 @@ def test_gacar_train_errors_are_one_line(tmp_path, capsys, args, message):
     assert "Traceback" not in err
 
 
-def test_summary_marks_runs_without_finishers(tmp_path):
-    main(_train_args(tmp_path, "--generations", "1"))
+def test_summary_marks_runs_without_finishers(tmp_path, capsys):
+    # One second of life: at most 4 m from rest at 8 m/s², far short of 5 tiles of road.
+    args = ("--generations", "2", "--lifetime", "1", "--lifetime-step", "0")
+    assert main(_train_args(tmp_path, *args)) == 0
+    run = load_run(tmp_path)
+    assert [g.stats.finished for g in run.generations] == [0, 0]
+    assert all(math.isnan(g.stats.min_finish_time) for g in run.generations)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    if summary["first_completed_generation"] is None:
-        assert summary["min_finish_time"] is None
-    else:
-        assert math.isfinite(summary["min_finish_time"])
+    assert summary["generations"] == 2
+    assert summary["first_completed_generation"] is None
+    assert summary["min_finish_time"] is None
+    assert "no car finished a training road" in capsys.readouterr().out
 
 
 def test_ctrl_c_stops_after_the_current_generation_and_keeps_the_run(tmp_path):
