@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the core: the sensors' rays, one fleet step, whole generations.
+//! Criterion benchmarks of the core: the sensors' rays, one shard step, whole generations.
 //!
 //! The track is a hand-made zig-zag road (Python owns the terrain generator): 20 straight
 //! 60 m pieces joined at right angles, 12 m wide, with a checkpoint every 10 m.
@@ -7,12 +7,13 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use gacar::car::CarConfig;
-use gacar::fleet::{Fleet, Pose, REGATHER_DISTANCE};
 use gacar::geometry::Vec2;
 use gacar::network::genome_size;
-use gacar::population::{Recording, Simulation};
+use gacar::population::{Recording, Simulator};
 use gacar::sensors::SensorConfig;
+use gacar::shard::{Pose, Shard, REGATHER_DISTANCE};
 use gacar::track::{NearRails, Reach, Track};
+use rapier2d::math::Pose2;
 
 /// A staircase road: east 60 m, north 60 m, east, north, … (20 pieces), half-width 6 m.
 fn staircase() -> Track {
@@ -63,8 +64,8 @@ fn random_genomes(n: usize) -> Vec<f32> {
         .collect()
 }
 
-fn simulation() -> Simulation {
-    Simulation::new(
+fn simulation() -> Simulator {
+    Simulator::new(
         Arc::new(staircase()),
         CarConfig::default(),
         SensorConfig::default(),
@@ -75,7 +76,7 @@ fn simulation() -> Simulation {
 
 /// 1000 poses along the staircase's centre line, heading along the road, each with its
 /// near rails gathered up to the margin behind.
-fn road_poses(track: &Track, reach: Reach) -> Vec<(Vec2, f32, NearRails)> {
+fn road_poses(track: &Track, reach: Reach) -> Vec<(Pose2, NearRails)> {
     (0..1000)
         .map(|k| {
             let (piece, t) = (k % 20, ((k * 37) % 60) as f32);
@@ -93,7 +94,7 @@ fn road_poses(track: &Track, reach: Reach) -> Vec<(Vec2, f32, NearRails)> {
             track
                 .rail_map()
                 .gather(position - behind, reach.radius, &mut near);
-            (position, heading + 0.01 * (k % 7) as f32, near)
+            (Pose2::new(position, heading + 0.01 * (k % 7) as f32), near)
         })
         .collect()
 }
@@ -105,21 +106,22 @@ fn bench_rays(c: &mut Criterion) {
     let half = Vec2::new(car.length / 2.0, car.width / 2.0);
     let poses = road_poses(&track, Reach::new(sensors.range, half, REGATHER_DISTANCE));
     let map = track.rail_map();
+    let directions = sensors.directions();
     let mut out = [0.0f32; 5];
     let mut group = c.benchmark_group("5 rays at 1000 poses");
     group.bench_function("whole map (BVH)", |b| {
         let full = map.queries();
         b.iter(|| {
-            for (position, heading, _) in &poses {
-                sensors.read_full(&full, *position, *heading, &mut out);
+            for (pose, _) in &poses {
+                sensors.read_full(&full, pose, &directions, &mut out);
             }
             out
         })
     });
     group.bench_function("near rails", |b| {
         b.iter(|| {
-            for (position, heading, near) in &poses {
-                sensors.read(map, near, *position, *heading, &mut out);
+            for (pose, near) in &poses {
+                sensors.read(map, near, pose, &directions, &mut out);
             }
             out
         })
@@ -141,10 +143,10 @@ fn bench_step(c: &mut Criterion) {
     let actions: Vec<f32> = (0..n)
         .flat_map(|i| [0.6, (i % 7) as f32 / 7.0 - 0.4])
         .collect();
-    c.bench_function("fleet step, 1000 cars", |b| {
+    c.bench_function("shard step, 1000 cars", |b| {
         b.iter_batched_ref(
             || {
-                Fleet::new(
+                Shard::new(
                     Arc::clone(&track),
                     CarConfig::default(),
                     SensorConfig::default(),
@@ -152,7 +154,7 @@ fn bench_step(c: &mut Criterion) {
                     &vec![u32::MAX; n],
                 )
             },
-            |fleet| fleet.step(&actions),
+            |shard| shard.step(&actions),
             BatchSize::LargeInput,
         )
     });

@@ -26,11 +26,11 @@ def test_stepping_moves_cars_and_reports_done():
     for _ in range(10):
         obs, measurements, done = sim.step(actions)
     assert obs[0, 5] > 0 and obs[1, 5] == 0
-    assert measurements["distance"][0] > 0 and measurements["distance"][1] == 0
+    assert measurements.distance[0] > 0 and measurements.distance[1] == 0
     assert not done.any()
     for _ in range(40):
         _, measurements, done = sim.step(actions)
-    assert done.all() and measurements["steps"].tolist() == [50, 50]
+    assert done.all() and measurements.steps.tolist() == [50, 50]
 
 
 def test_actions_are_checked():
@@ -52,10 +52,10 @@ def test_batch_stepping_matches_the_replay_of_the_same_outputs():
     sim = gacar.BatchSim(track, 8, max_time=10.0)
     sim.reset()
     for t in range(run.outputs.shape[1]):
-        actions = np.nan_to_num(run.outputs[:, t], nan=0.0)
+        actions = run.outputs[:, t] / gacar.COMMAND_LEVELS
         _, measurements, _ = sim.step(actions)
     for name in gacar.MEASUREMENTS:
-        np.testing.assert_array_equal(measurements[name], getattr(run, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(measurements, name), getattr(run, name), err_msg=name)
 
 
 def test_partial_reset_and_seeded_start_noise():

@@ -174,7 +174,7 @@ def test_lifetime_rounds_to_whole_steps():
 def test_repeats_and_thread_counts_give_the_same_bits():
     sim = gacar.Simulator(elbow())
     genomes = random_genomes(150, seed=3)
-    record = gacar.Record(poses_every=7, outputs=True, rays=True)
+    record = gacar.Record(pose_every=7, outputs=True, rays=True)
     first = sim.evaluate(genomes, 12.0, threads=1, record=record)
     for threads in (1, 2, 3, None):
         assert_same(first, sim.evaluate(genomes, 12.0, threads=threads, record=record))
@@ -183,10 +183,10 @@ def test_repeats_and_thread_counts_give_the_same_bits():
 def test_a_car_alone_equals_the_same_car_among_a_thousand():
     sim = gacar.Simulator(elbow())
     crowd = random_genomes(1000, seed=5)
-    together = sim.evaluate(crowd, 10.0, record=gacar.Record(poses_every=1))
+    together = sim.evaluate(crowd, 10.0, record=gacar.Record(pose_every=1))
     best = int(np.argmax(together.checkpoint_score))
     for k in (0, best, 999):
-        alone = sim.evaluate(crowd[k : k + 1], 10.0, record=gacar.Record(poses_every=1))
+        alone = sim.evaluate(crowd[k : k + 1], 10.0, record=gacar.Record(pose_every=1))
         for name in (*gacar.MEASUREMENTS, "steps"):
             np.testing.assert_array_equal(getattr(alone, name)[0], getattr(together, name)[k])
         n = alone.pose_lengths[0]
@@ -196,7 +196,7 @@ def test_a_car_alone_equals_the_same_car_among_a_thousand():
 
 def test_drive_reproduces_evaluate_bit_for_bit():
     sim = gacar.Simulator(elbow())
-    record = gacar.Record(poses_every=1, outputs=True, rays=True)
+    record = gacar.Record(pose_every=1, outputs=True, rays=True)
     run = sim.evaluate(random_genomes(60, seed=8), 15.0, record=record)
     np.testing.assert_array_equal(run.output_lengths, run.steps)
     replay = sim.drive(run.outputs, run.output_lengths, record=record)
@@ -206,14 +206,14 @@ def test_drive_reproduces_evaluate_bit_for_bit():
 def test_recorded_rays_are_what_the_car_saw_at_each_pose():
     track = corridor(half_width=6.0)
     run = gacar.Simulator(track).evaluate(
-        constant_driver(0.99, 0.0)[None], 3.0, record=gacar.Record(poses_every=25, rays=True)
+        constant_driver(0.99, 0.0)[None], 3.0, record=gacar.Record(pose_every=25, rays=True)
     )
     assert run.rays.shape == (1, run.poses.shape[1], 5)
     # Driving straight down the middle: 6 m to each side rail all along.
     np.testing.assert_allclose(run.rays[0, :, [0, 4]], 6.0, atol=1e-4)
     batch = gacar.BatchSim(track, 1)
     for pose, rays in zip(run.poses[0], run.rays[0], strict=True):
-        batch._world.reset(starts=pose[None].astype(np.float64), indices=[0])
+        batch._core.reset(starts=pose[None].astype(np.float64), indices=[0])
         np.testing.assert_array_equal(batch.ray_lengths()[0], rays)
     with pytest.raises(ValueError, match="rays are recorded with the poses"):
         gacar.Simulator(track).evaluate(
@@ -226,7 +226,7 @@ def test_recorded_poses_start_at_the_start_and_follow_the_stride():
     run = sim.evaluate(
         np.stack([constant_driver(0.99, 0.0), constant_driver(0.0, 0.0)]),
         max_time=2.0,
-        record=gacar.Record(poses_every=10),
+        record=gacar.Record(pose_every=10),
     )
     np.testing.assert_array_equal(run.poses[:, 0], [[5, 0, 0], [5, 0, 0]])
     # 100 steps, every 10th kept, plus the start: 11 poses; NaN padding past the length.
@@ -251,7 +251,7 @@ def test_recorded_poses_start_at_the_start_and_follow_the_stride():
         (np.zeros((2, 47), np.float32), {"max_time": -3.0}, "max_time must be"),
         (np.zeros((2, 47), np.float32), {"max_time": math.nan}, "max_time must be"),
         (np.zeros((2, 47), np.float32), {"threads": 0}, "threads must be >= 1"),
-        (np.zeros((2, 47), np.float32), {"record": gacar.Record(poses_every=0)}, "pose_every"),
+        (np.zeros((2, 47), np.float32), {"record": gacar.Record(pose_every=0)}, "pose_every"),
     ],
 )
 def test_bad_evaluations_raise_value_error(genomes, kwargs, message):
@@ -262,15 +262,17 @@ def test_bad_evaluations_raise_value_error(genomes, kwargs, message):
 
 def test_bad_replays_raise_value_error():
     sim = gacar.Simulator(corridor())
-    outputs = np.zeros((2, 10, 2), np.float32)
+    outputs = np.zeros((2, 10, 2), np.int8)
     with pytest.raises(ValueError, match="at most the 10 recorded steps"):
         sim.drive(outputs, [10, 11])
     with pytest.raises(ValueError, match="shape"):
         sim.drive(outputs, [10])
-    outputs[1, 3, 0] = np.nan
-    with pytest.raises(ValueError, match="car 1 step 3"):
+    with pytest.raises(ValueError, match="int8 command codes"):
+        sim.drive(outputs.astype(np.float32), [10, 10])
+    outputs[1, 3, 0] = -128
+    with pytest.raises(ValueError, match="car 1 step 3 has -128"):
         sim.drive(outputs, [10, 10])
-    # NaN beyond a car's length is padding, not an error.
+    outputs[1, 3, 0] = -127
     assert sim.drive(outputs, [10, 3]).steps.tolist() == [10, 3]
 
 
@@ -326,9 +328,19 @@ def test_commands_act_in_steps_of_1_over_127():
     np.testing.assert_array_equal(a.distance[0], a.distance[1])
     b = sim.evaluate(constant_driver(0.52, 0.195)[None], 5.0)
     assert b.distance[0] != a.distance[0]
-    run = sim.evaluate(random_genomes(10), 5.0, record=gacar.Record(outputs=True))
-    levels = run.outputs[~np.isnan(run.outputs)] * gacar.COMMAND_LEVELS
-    np.testing.assert_array_equal(levels, np.round(levels))
+    # The recorded outputs are the codes of the commands acted on: 0.51 * 127 = 64.77
+    # rounds to 65, 0.195 * 127 = 24.765 to 25; padding past a car's length is code 0.
+    run = sim.evaluate(
+        np.stack([constant_driver(0.51, 0.195), constant_driver(-1.0 + 1e-6, 0.0)]),
+        5.0,
+        record=gacar.Record(outputs=True),
+    )
+    assert run.outputs.dtype == np.int8
+    first = run.outputs[0, : run.output_lengths[0]]
+    assert (first == [65, 25]).all() and len(first) > 0
+    second = run.outputs[1, : run.output_lengths[1]]
+    assert (second == [-127, 0]).all()
+    assert (run.outputs[1, run.output_lengths[1] :] == 0).all()
 
 
 def test_absurd_sizes_are_value_errors_not_aborts():
@@ -344,8 +356,28 @@ def test_absurd_sizes_are_value_errors_not_aborts():
 
 def test_a_car_given_no_steps_does_not_move():
     sim = gacar.Simulator(corridor())
-    outputs = np.ones((2, 5, 2), np.float32)
-    result = sim.drive(outputs, [0, 5], record=gacar.Record(poses_every=1))
+    outputs = np.full((2, 5, 2), gacar.COMMAND_LEVELS, np.int8)
+    result = sim.drive(outputs, [0, 5], record=gacar.Record(pose_every=1))
     assert result.steps.tolist() == [0, 5]
     assert result.distance[0] == 0.0 and result.distance[1] > 0.0
     assert result.pose_lengths.tolist() == [1, 6]
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda t: gacar.BatchSim(t, True),
+        lambda t: gacar.BatchSim(t, 2).step(np.ones((2, 2), dtype=bool)),
+        lambda t: gacar.BatchSim(t, 2).reset(indices=[False]),
+        lambda t: gacar.Simulator(t, layers=(6, True, 2)),
+        lambda t: gacar.Simulator(t).evaluate(np.zeros((1, 47), np.float32), threads=True),
+        lambda t: gacar.Simulator(t).drive(np.zeros((1, 3, 2), np.int8), [True]),
+        lambda t: gacar.genome_size([6, 5, True]),
+        lambda t: gacar.Track(
+            rails=np.ones((1, 4), bool), checkpoints=[[1, -1, 1, 1]], scores=[1], start=(0, 0, 0)
+        ),
+    ],
+)
+def test_booleans_are_not_numbers(call):
+    with pytest.raises((TypeError, ValueError), match="boolean"):
+        call(corridor())

@@ -17,8 +17,8 @@ def default_track() -> gacar.Track:
 
 
 def test_a_large_batch_steps_like_small_batches():
-    # 200 cars make several fleets stepped in parallel; batches of 50 are stepped in one
-    # fleet on the calling thread. Every car must see and do the same in both.
+    # 200 cars make several shards stepped in parallel; batches of 50 are stepped in one
+    # shard on the calling thread. Every car must see and do the same in both.
     track = default_track()
     big = gacar.BatchSim(track, 200, max_time=8.0)
     smalls = [gacar.BatchSim(track, 50, max_time=8.0) for _ in range(4)]
@@ -32,13 +32,14 @@ def test_a_large_batch_steps_like_small_batches():
         parts = [small.step(step[50 * k : 50 * (k + 1)]) for k, small in enumerate(smalls)]
         np.testing.assert_array_equal(obs, np.concatenate([p[0] for p in parts]))
         np.testing.assert_array_equal(done, np.concatenate([p[2] for p in parts]))
-        for name, values in measurements.items():
-            np.testing.assert_array_equal(values, np.concatenate([p[1][name] for p in parts]))
+        for name in (*gacar.MEASUREMENTS, "steps"):
+            pieces = [getattr(p[1], name) for p in parts]
+            np.testing.assert_array_equal(getattr(measurements, name), np.concatenate(pieces))
     np.testing.assert_array_equal(big.poses(), np.concatenate([s.poses() for s in smalls]))
     np.testing.assert_array_equal(
         big.ray_lengths(), np.concatenate([s.ray_lengths() for s in smalls])
     )
-    assert measurements["crashed"].any() and not measurements["crashed"].all()
+    assert measurements.crashed.any() and not measurements.crashed.all()
 
 
 def test_a_large_batch_replays_an_evaluation():
@@ -49,9 +50,9 @@ def test_a_large_batch_replays_an_evaluation():
     batch = gacar.BatchSim(track, 300, max_time=10.0)
     batch.reset()
     for t in range(run.outputs.shape[1]):
-        _, measurements, _ = batch.step(np.nan_to_num(run.outputs[:, t], nan=0.0))
+        _, measurements, _ = batch.step(run.outputs[:, t] / gacar.COMMAND_LEVELS)
     for name in gacar.MEASUREMENTS:
-        np.testing.assert_array_equal(measurements[name], getattr(run, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(measurements, name), getattr(run, name), err_msg=name)
 
 
 def test_stepping_a_batch_releases_the_gil():

@@ -125,7 +125,7 @@ def test_efficiency_mode_scores_a_car_removed_at_the_mid_line_5000_over_its_time
     whole_road = trainer.terrain.track()
     mid = trainer.simulators(0)[0].track.finish
     assert mid is not None and 0 < mid < len(whole_road.scores) - 1
-    free = Simulator(whole_road).evaluate(straight[None], 30.0, record=Record(poses_every=1))
+    free = Simulator(whole_road).evaluate(straight[None], 30.0, record=Record(pose_every=1))
     assert free.checkpoints_passed[0] > mid + 1  # unstopped, it drives past the line
     step = _crossing_step(free.poses[0, : free.pose_lengths[0], :2], whole_road.checkpoints[mid])
     assert step > 0

@@ -46,7 +46,7 @@ def sample_data(cars: int = 20, pose_every: int = 5, seed: int = 0) -> dict[str,
     sim = gacar.Simulator(track)
     genomes = np.random.default_rng(seed).uniform(-1, 1, (cars, sim.genome_size))
     result = sim.evaluate(
-        genomes.astype(np.float32), 10.0, record=gacar.Record(poses_every=pose_every)
+        genomes.astype(np.float32), 10.0, record=gacar.Record(pose_every=pose_every)
     )
     probe = gacar.BatchSim(track, 1, sensors=sim.sensors)
     probe.reset()
@@ -55,7 +55,7 @@ def sample_data(cars: int = 20, pose_every: int = 5, seed: int = 0) -> dict[str,
         poses = result.poses[k, : result.pose_lengths[k]].astype(np.float64)
         rays = []
         for pose in poses:
-            probe._world.reset(starts=pose[None, :], indices=[0])
+            probe._core.reset(starts=pose[None, :], indices=[0])
             rays.append(probe.ray_lengths()[0].astype(np.float64))
         poses[:, :2] = np.round(poses[:, :2], 3)
         poses[:, 2] = np.round(poses[:, 2], 4)

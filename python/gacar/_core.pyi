@@ -11,8 +11,55 @@ STEPS_PER_SECOND: int
 #: Throttle and steer act in steps of 1 / COMMAND_LEVELS (clamped to [-1, 1]).
 COMMAND_LEVELS: int
 
+#: The per-car measurement names a fitness function sees (``Measurements`` has them and
+#: ``steps``).
+MEASUREMENTS: list[str]
+
 def genome_size(layers: Sequence[int]) -> int:
     """Number of genome values of a network with these layer sizes."""
+
+class Measurements:
+    """Per-car measurements, one array of length P per field, cars in order."""
+
+    @property
+    def checkpoint_score(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def checkpoints_passed(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def crashed(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def alive_time(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def completed(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def finish_time(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def distance(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def displacement(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def average_speed(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def steps(self) -> npt.NDArray[np.int64]: ...
+
+class Evaluation:
+    """One generation's runs (see ``gacar.Evaluation``): measurements, steps simulated and
+    what was recorded (poses and rays NaN-padded, outputs int8 codes 0-padded)."""
+
+    @property
+    def measurements(self) -> Measurements: ...
+    @property
+    def agent_steps(self) -> int: ...
+    @property
+    def poses(self) -> npt.NDArray[np.float32] | None: ...
+    @property
+    def pose_lengths(self) -> npt.NDArray[np.int64] | None: ...
+    @property
+    def rays(self) -> npt.NDArray[np.float32] | None: ...
+    @property
+    def outputs(self) -> npt.NDArray[np.int8] | None: ...
+    @property
+    def output_lengths(self) -> npt.NDArray[np.int64] | None: ...
 
 class Track:
     """Rails ``(S, 4)`` and checkpoint lines ``(C, 4)`` as segments ``(x1, y1, x2, y2)``
@@ -98,16 +145,16 @@ class Simulator:
         pose_every: int | None = None,
         outputs: bool = False,
         rays: bool = False,
-    ) -> dict[str, Any]: ...
+    ) -> Evaluation: ...
     def drive(
         self,
-        outputs: npt.NDArray[np.float32],
+        codes: npt.NDArray[np.int8],
         lengths: Sequence[int],
         threads: int | None = None,
         pose_every: int | None = None,
-        record_outputs: bool = False,
+        outputs: bool = False,
         rays: bool = False,
-    ) -> dict[str, Any]: ...
+    ) -> Evaluation: ...
 
 def evaluate_panel(
     simulators: Sequence[Simulator],
@@ -117,11 +164,11 @@ def evaluate_panel(
     pose_every: int | None = None,
     outputs: bool = False,
     rays: bool = False,
-) -> list[dict[str, Any]]:
+) -> list[Evaluation]:
     """One generation on every simulator's track in one call (see
-    ``gacar.evaluate_panel``); one result dict per simulator, in order."""
+    ``gacar.evaluate_panel``); one result per simulator, in order."""
 
-class BatchWorld:
+class BatchSim:
     """``n`` cars on one track, stepped from outside (see ``gacar.BatchSim``)."""
 
     def __init__(
@@ -142,9 +189,9 @@ class BatchWorld:
         actions: npt.ArrayLike,
         restarts: list[int] | None = None,
         starts: npt.ArrayLike | None = None,
-    ) -> tuple[npt.NDArray[np.float32], dict[str, np.ndarray], npt.NDArray[np.bool_]]: ...
+    ) -> tuple[npt.NDArray[np.float32], Measurements, npt.NDArray[np.bool_]]: ...
     def observe(self) -> npt.NDArray[np.float32]: ...
-    def measurements(self) -> dict[str, np.ndarray]: ...
+    def measurements(self) -> Measurements: ...
     def done(self) -> npt.NDArray[np.bool_]: ...
     def poses(self) -> npt.NDArray[np.float32]: ...
     def ray_lengths(self) -> npt.NDArray[np.float32]: ...

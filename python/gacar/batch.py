@@ -47,7 +47,7 @@ class BatchSim:
                 "start_noise must be (position_sigma, heading_sigma), two finite values >= 0"
                 f", got {start_noise!r}"
             )
-        self._world = _core.BatchWorld(track, n, car, sensors, max_time)
+        self._core = _core.BatchSim(track, n, car, sensors, max_time)
         self._track = track
         self._noise = noise
         self._rng = np.random.default_rng()
@@ -55,7 +55,7 @@ class BatchSim:
     @property
     def n(self) -> int:
         """Number of cars."""
-        return self._world.n
+        return self._core.n
 
     @property
     def track(self) -> _core.Track:
@@ -76,33 +76,33 @@ class BatchSim:
         count = self.n if indices is None else len(indices)
         if starts is None and np.any(self._noise > 0):
             starts = jittered_starts(self._track.start, self._noise, self._rng, count)
-        index_list = None if indices is None else [int(i) for i in indices]
-        return self._world.reset(starts, index_list)
+        index_list = None if indices is None else np.asarray(indices).reshape(-1).tolist()
+        return self._core.reset(starts, index_list)
 
     def step(
         self,
         actions: np.ndarray,
         restarts: Sequence[int] | np.ndarray = (),
         starts: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    ) -> tuple[np.ndarray, _core.Measurements, np.ndarray]:
         """Advances every running car with ``actions (n, 2)`` (throttle, steer in [-1, 1]),
         then puts the stopped cars ``restarts`` back at the start as :meth:`reset` does
         (at ``starts (k, 3)``, or jittered by the start noise), all in one call; returns
         ``(observations, measurements, done)`` after both. Stopped cars not restarted stay
         where they stopped."""
-        restart_list = [int(i) for i in restarts]
+        restart_list = np.asarray(restarts).reshape(-1).tolist()
         if starts is None and restart_list and np.any(self._noise > 0):
             starts = jittered_starts(self._track.start, self._noise, self._rng, len(restart_list))
-        return self._world.step(actions, restart_list, starts)
+        return self._core.step(actions, restart_list, starts)
 
     def observe(self) -> np.ndarray:
         """Observations of all cars, float32 ``(n, inputs)`` in [0, 1]."""
-        return self._world.observe()
+        return self._core.observe()
 
     def poses(self) -> np.ndarray:
         """Poses ``(n, 3)``: x, y (m) and heading (rad)."""
-        return self._world.poses()
+        return self._core.poses()
 
     def ray_lengths(self) -> np.ndarray:
         """Sensor ray lengths in metres ``(n, rays)``."""
-        return self._world.ray_lengths()
+        return self._core.ray_lengths()

@@ -17,37 +17,26 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 
 from gacar import _core
 
-#: Per-car measurement names, as fitness functions see them.
-MEASUREMENTS = (
-    "checkpoint_score",
-    "checkpoints_passed",
-    "crashed",
-    "alive_time",
-    "completed",
-    "finish_time",
-    "distance",
-    "displacement",
-    "average_speed",
-)
+#: Per-car measurement names, as fitness functions see them (the core's list).
+MEASUREMENTS: tuple[str, ...] = tuple(_core.MEASUREMENTS)
 
 
 @dataclass(frozen=True)
 class Record:
     """What to keep of each car's run besides its measurements.
 
-    ``poses_every``: keep ``(x, y, heading)`` at the start, every this many steps and at
+    ``pose_every``: keep ``(x, y, heading)`` at the start, every this many steps and at
     the end. ``rays``: with each pose, keep the sensor ray lengths (m) seen from it.
     ``outputs``: keep every step's ``(throttle, steer)``, from which
     :meth:`Simulator.drive` replays the run.
     """
 
-    poses_every: int | None = None
+    pose_every: int | None = None
     outputs: bool = False
     rays: bool = False
 
@@ -56,9 +45,10 @@ class Record:
 class Evaluation:
     """Per-car results of one generation, each array of length P (cars in genome order).
 
-    ``poses (P, L, 3)`` / ``pose_lengths (P,)``, ``rays (P, L, rays)`` (lengths as the
-    poses') and ``outputs (P, T, 2)`` / ``output_lengths (P,)`` are present when recorded;
-    rows are NaN past their length.
+    ``poses (P, L, 3)`` / ``pose_lengths (P,)`` and ``rays (P, L, rays)`` (lengths as the
+    poses', NaN past them) and ``outputs (P, T, 2)`` / ``output_lengths (P,)`` are present
+    when recorded; the outputs are the int8 codes of the commands the cars acted on,
+    ``round(command * COMMAND_LEVELS)``, 0 past each car's length.
     ``agent_steps`` counts the steps actually simulated (stopped cars excluded).
     """
 
@@ -80,9 +70,12 @@ class Evaluation:
     output_lengths: np.ndarray | None = None
 
     @classmethod
-    def from_core(cls, result: dict[str, Any]) -> Evaluation:
-        """Wraps the dict that the core returns."""
-        return cls(**{f.name: result.get(f.name) for f in fields(cls)})
+    def from_core(cls, result: _core.Evaluation) -> Evaluation:
+        """The core's result, field by field: a field the core no longer has is an
+        ``AttributeError`` here, not a silent ``None``."""
+        measured = {name: getattr(result.measurements, name) for name in (*MEASUREMENTS, "steps")}
+        rest = {f.name: getattr(result, f.name) for f in fields(cls) if f.name not in measured}
+        return cls(**measured, **rest)
 
     def measurements(self) -> dict[str, np.ndarray]:
         """The per-car measurements by name, for fitness functions and the save formats."""
@@ -144,7 +137,7 @@ class Simulator:
         """Drives every genome (float32 ``(P, G)``) for at most ``max_time`` seconds."""
         record = record or Record()
         result = self._core.evaluate(
-            genomes, max_time, threads, record.poses_every, record.outputs, record.rays
+            genomes, max_time, threads, record.pose_every, record.outputs, record.rays
         )
         return Evaluation.from_core(result)
 
@@ -155,13 +148,14 @@ class Simulator:
         threads: int | None = None,
         record: Record | None = None,
     ) -> Evaluation:
-        """Re-drives cars from recorded outputs (float32 ``(P, T, 2)``), car ``i`` for its
-        first ``lengths[i]`` steps, without networks: the paper's replay. Fed what
-        :meth:`evaluate` recorded, it reproduces that evaluation bit for bit."""
+        """Re-drives cars from recorded outputs (the int8 codes ``(P, T, 2)`` of
+        :attr:`Evaluation.outputs`), car ``i`` for its first ``lengths[i]`` steps, without
+        networks: the paper's replay. Fed what :meth:`evaluate` recorded, it reproduces
+        that evaluation bit for bit."""
         record = record or Record()
-        lengths = [int(n) for n in np.asarray(lengths).reshape(-1)]
+        lengths = np.asarray(lengths).reshape(-1).tolist()
         result = self._core.drive(
-            outputs, lengths, threads, record.poses_every, record.outputs, record.rays
+            outputs, lengths, threads, record.pose_every, record.outputs, record.rays
         )
         return Evaluation.from_core(result)
 
@@ -184,7 +178,7 @@ def evaluate_panel(
         genomes,
         max_time,
         threads,
-        record.poses_every,
+        record.pose_every,
         record.outputs,
         record.rays,
     )

@@ -21,10 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from gacar import _core
 from gacar._core import Track
 from gacar.batch import BatchSim
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
-from gacar.simulator import Simulator, evaluate_panel
+from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import Terrain
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
@@ -150,7 +151,7 @@ def test_network(
     simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
     evaluations = evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
     results = tuple(
-        _result(s, len(track.checkpoints), e.measurements())
+        _result(s, len(track.checkpoints), e)
         for s, track, e in zip(seeds, tracks, evaluations, strict=True)
     )
     return TestReport(seed, roads, float(straight_ratio), candidates, float(max_time), results)
@@ -174,7 +175,7 @@ def test_controller(
     )
     batches = [BatchSim(track, 1, max_time=max_time) for track in tracks]
     observations = np.concatenate([b.reset() for b in batches])
-    final: list[dict[str, np.ndarray] | None] = [None] * len(batches)
+    final: list[_core.Measurements | None] = [None] * len(batches)
     driving = list(range(len(batches)))
     while driving:
         actions = np.asarray(controller(observations[driving]), dtype=np.float32)
@@ -204,16 +205,16 @@ test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
 test_controller.__test__ = False  # type: ignore[attr-defined]
 
 
-def _result(seed: int, checkpoints: int, m: dict[str, np.ndarray]) -> TerrainResult:
+def _result(seed: int, checkpoints: int, m: _core.Measurements | Evaluation) -> TerrainResult:
     """One terrain's result from the measurements of its one car."""
-    finish = float(m["finish_time"][0])
+    finish = float(m.finish_time[0])
     return TerrainResult(
         seed=seed,
         checkpoints=checkpoints,
-        checkpoints_passed=int(m["checkpoints_passed"][0]),
-        completed=bool(m["completed"][0]),
-        crashed=bool(m["crashed"][0]),
-        alive_time=float(m["alive_time"][0]),
+        checkpoints_passed=int(m.checkpoints_passed[0]),
+        completed=bool(m.completed[0]),
+        crashed=bool(m.crashed[0]),
+        alive_time=float(m.alive_time[0]),
         finish_time=None if math.isnan(finish) else finish,
     )
 

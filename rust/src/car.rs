@@ -27,14 +27,20 @@ use crate::geometry::Vec2;
 /// is stored exactly in one byte per value, and replaying it gives the same run.
 pub const COMMAND_LEVELS: f32 = 127.0;
 
-/// The command a car acts on for a driver output: clamped to [-1, 1] and rounded to the
-/// nearest step of `1 / COMMAND_LEVELS` (idempotent). NaN (a network whose sums overflowed
-/// to ∞ − ∞) commands 0.
-pub fn command(output: f32) -> f32 {
+/// The code of the command a car acts on for a driver output: the output clamped to
+/// [-1, 1], in steps of `1 / COMMAND_LEVELS`, rounded to the nearest, from -127 to 127.
+/// NaN (a network whose sums overflowed to ∞ − ∞) is code 0.
+pub fn code(output: f32) -> i8 {
     if output.is_nan() {
-        return 0.0;
+        return 0;
     }
-    (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() / COMMAND_LEVELS
+    (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() as i8
+}
+
+/// The command a car acts on for a driver output: [`code`]`(output) / COMMAND_LEVELS`
+/// (idempotent).
+pub fn command(output: f32) -> f32 {
+    code(output) as f32 / COMMAND_LEVELS
 }
 
 /// Physical parameters of a car. Units: metres, seconds, radians.
@@ -244,6 +250,7 @@ mod tests {
         assert_eq!(command(-7.0), -1.0);
         assert_eq!(command(0.003), 0.0);
         assert_eq!(command(f32::NAN), 0.0);
+        assert_eq!((code(1.0), code(-1.0), code(0.5)), (127, -127, 64));
         assert_eq!(command(0.5), 64.0 / 127.0);
         for k in -127..=127 {
             let level = k as f32 / COMMAND_LEVELS;

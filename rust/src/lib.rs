@@ -5,11 +5,11 @@
 
 pub mod car;
 pub mod error;
-pub mod fleet;
 pub mod geometry;
 pub mod network;
 pub mod population;
 pub mod sensors;
+pub mod shard;
 pub mod track;
 
 #[cfg(feature = "python")]

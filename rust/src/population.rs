@@ -5,11 +5,11 @@ use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
-use crate::car::{command, CarConfig};
+use crate::car::{code, CarConfig, COMMAND_LEVELS};
 use crate::error::{InputError, Result};
-use crate::fleet::{Fleet, Measurement, Status};
 use crate::network::{Brains, Mlp, LANES};
 use crate::sensors::SensorConfig;
+use crate::shard::{Measurement, Shard, Status};
 use crate::track::Track;
 
 /// What to keep of each car's run besides its measurement.
@@ -30,9 +30,9 @@ pub struct CarRun {
     pub measurement: Measurement,
     /// Recorded poses, flattened `(x, y, heading)` triples (empty unless asked for).
     pub poses: Vec<f32>,
-    /// Recorded outputs as the commands the car acted on ([`command`]), flattened
-    /// `(throttle, steer)` pairs (empty unless asked for).
-    pub outputs: Vec<f32>,
+    /// Recorded outputs as the codes of the commands the car acted on ([`code`]),
+    /// flattened `(throttle, steer)` pairs (empty unless asked for).
+    pub outputs: Vec<i8>,
     /// Ray lengths at each recorded pose, flattened (empty unless asked for).
     pub rays: Vec<f32>,
 }
@@ -42,8 +42,8 @@ pub struct CarRun {
 enum Drivers<'a> {
     /// Genome rows of a `(P, G)` population, run through the network.
     Networks(&'a [f32]),
-    /// Recorded outputs, `steps` (throttle, steer) pairs per car.
-    Replay { outputs: &'a [f32], steps: usize },
+    /// Recorded outputs, `steps` (throttle, steer) pairs of [`code`]s per car.
+    Replay { codes: &'a [i8], steps: usize },
 }
 
 /// [`Drivers`] as a shard runs them: the networks of its cars, laid out in lanes.
@@ -51,11 +51,11 @@ enum Pilots<'a> {
     /// The shard's networks.
     Networks(Brains),
     /// Recorded outputs, as in [`Drivers::Replay`].
-    Replay { outputs: &'a [f32], steps: usize },
+    Replay { codes: &'a [i8], steps: usize },
 }
 
 /// A track with car, sensor and network settings: evaluates populations on it.
-pub struct Simulation {
+pub struct Simulator {
     track: Arc<Track>,
     car: CarConfig,
     sensors: SensorConfig,
@@ -71,7 +71,7 @@ const SHARDS_PER_THREAD: usize = 4;
 /// Bounds on the cars of one shard.
 const SHARD_CARS: std::ops::RangeInclusive<usize> = 4..=64;
 
-impl Simulation {
+impl Simulator {
     /// Checks the settings against each other: the network must read one input per ray
     /// plus the speed and give two outputs.
     pub fn new(
@@ -168,18 +168,19 @@ impl Simulation {
         Ok(())
     }
 
-    /// Drives cars from recorded outputs (`steps` pairs per car, car `i` using the first
-    /// `lengths[i]` of them) instead of networks: the paper's replay. Fed the outputs an
-    /// evaluation recorded, it reproduces that evaluation bit for bit.
+    /// Drives cars from recorded outputs instead of networks, the paper's replay: `codes`
+    /// holds `steps` (throttle, steer) pairs of command [`code`]s per car, car `i` using
+    /// the first `lengths[i]`. Fed the outputs an evaluation recorded, it reproduces that
+    /// evaluation bit for bit.
     pub fn drive(
         &self,
-        outputs: &[f32],
+        codes: &[i8],
         steps: usize,
         lengths: &[u32],
         threads: Option<usize>,
         recording: Recording,
     ) -> Result<Vec<CarRun>> {
-        if outputs.len() != lengths.len() * steps * 2 {
+        if codes.len() != lengths.len() * steps * 2 {
             return Err(InputError::new(format!(
                 "outputs must have shape (cars, steps, 2) = ({}, {steps}, 2)",
                 lengths.len()
@@ -191,18 +192,17 @@ impl Simulation {
                 lengths[i]
             )));
         }
-        for (car, &n) in lengths.iter().enumerate() {
-            let row = &outputs[car * steps * 2..(car * steps + n as usize) * 2];
-            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-                return Err(InputError::new(format!(
-                    "outputs must be finite within each car's length: car {car} step {} has {}",
-                    j / 2,
-                    row[j]
-                )));
-            }
+        let levels = COMMAND_LEVELS as i8;
+        if let Some(j) = codes.iter().position(|&c| !(-levels..=levels).contains(&c)) {
+            return Err(InputError::new(format!(
+                "outputs must be command codes from -{levels} to {levels}: car {} step {} has {}",
+                j / (2 * steps),
+                j % (2 * steps) / 2,
+                codes[j]
+            )));
         }
         self.run(
-            Drivers::Replay { outputs, steps },
+            Drivers::Replay { codes, steps },
             lengths,
             threads,
             recording,
@@ -220,7 +220,7 @@ impl Simulation {
         Ok(runs.pop().unwrap_or_default())
     }
 
-    /// Runs cars `first .. first + limits.len()` in a fleet of their own.
+    /// Runs cars `first .. first + limits.len()` in a shard of their own.
     fn run_shard(
         &self,
         drivers: Drivers<'_>,
@@ -229,7 +229,7 @@ impl Simulation {
         recording: Recording,
     ) -> Vec<CarRun> {
         let n = limits.len();
-        let mut fleet = Fleet::new(
+        let mut shard = Shard::new(
             Arc::clone(&self.track),
             self.car.clone(),
             self.sensors.clone(),
@@ -241,11 +241,11 @@ impl Simulation {
             Drivers::Networks(genomes) => {
                 Pilots::Networks(self.network.brains(&genomes[first * g..], n))
             }
-            Drivers::Replay { outputs, steps } => Pilots::Replay { outputs, steps },
+            Drivers::Replay { codes, steps } => Pilots::Replay { codes, steps },
         };
         let mut runs: Vec<CarRun> = (0..n)
             .map(|_| CarRun {
-                measurement: fleet.measurement(0),
+                measurement: shard.measurement(0),
                 poses: Vec::new(),
                 outputs: Vec::new(),
                 rays: Vec::new(),
@@ -253,60 +253,62 @@ impl Simulation {
             .collect();
         if recording.pose_every.is_some() {
             for (i, run) in runs.iter_mut().enumerate() {
-                record_pose(run, &fleet, i, recording.rays);
+                record_pose(run, &shard, i, recording.rays);
             }
         }
-        let n_in = fleet.inputs();
+        let n_in = shard.inputs();
         let mut running = Vec::with_capacity(n);
         let mut inputs = vec![0.0f32; n_in];
         let mut actions = vec![0.0f32; n * 2];
         let mut step = 0usize;
         loop {
-            fleet.running(&mut running);
+            shard.running(&mut running);
             if running.is_empty() {
                 break;
             }
             match &mut pilots {
                 Pilots::Networks(brains) => {
                     for &i in &running {
-                        fleet.observe(i, &mut inputs);
+                        shard.observe(i, &mut inputs);
                         brains.set_inputs(i, &inputs);
                     }
                     brains.forward(|block| {
                         (block * LANES..n.min((block + 1) * LANES))
-                            .any(|i| fleet.status(i) == Status::Running)
+                            .any(|i| shard.status(i) == Status::Running)
                     });
                     for &i in &running {
                         actions[2 * i] = brains.output(i, 0);
                         actions[2 * i + 1] = brains.output(i, 1);
                     }
                 }
-                &mut Pilots::Replay { outputs, steps } => {
+                &mut Pilots::Replay { codes, steps } => {
                     for &i in &running {
                         let at = ((first + i) * steps + step) * 2;
-                        actions[2 * i..2 * i + 2].copy_from_slice(&outputs[at..at + 2]);
+                        for k in 0..2 {
+                            actions[2 * i + k] = codes[at + k] as f32 / COMMAND_LEVELS;
+                        }
                     }
                 }
             }
             if recording.outputs {
                 for &i in &running {
-                    let acted = [command(actions[2 * i]), command(actions[2 * i + 1])];
+                    let acted = [code(actions[2 * i]), code(actions[2 * i + 1])];
                     runs[i].outputs.extend_from_slice(&acted);
                 }
             }
-            fleet.step(&actions);
+            shard.step(&actions);
             step += 1;
             if let Some(every) = recording.pose_every {
                 for &i in &running {
-                    let done = fleet.status(i) != Status::Running;
+                    let done = shard.status(i) != Status::Running;
                     if done || step % every as usize == 0 {
-                        record_pose(&mut runs[i], &fleet, i, recording.rays);
+                        record_pose(&mut runs[i], &shard, i, recording.rays);
                     }
                 }
             }
         }
         for (i, run) in runs.iter_mut().enumerate() {
-            run.measurement = fleet.measurement(i);
+            run.measurement = shard.measurement(i);
         }
         runs
     }
@@ -317,9 +319,9 @@ impl Simulation {
 /// keeps every core busy even when the population alone is small. Returns one list of runs
 /// per simulation, in panel order, each in genome order; every simulation must take the
 /// same genome size. The result of each (track, genome) pair is the one
-/// [`Simulation::evaluate`] gives for it alone.
+/// [`Simulator::evaluate`] gives for it alone.
 pub fn evaluate_panel(
-    panel: &[&Simulation],
+    panel: &[&Simulator],
     genomes: &[f32],
     max_steps: u32,
     threads: Option<usize>,
@@ -350,7 +352,7 @@ pub fn evaluate_panel(
 /// shards sized by the total number of cars and the thread count, on one pass over the
 /// pool; results are merged in job order, then shard order, never in completion order.
 fn run_jobs(
-    jobs: &[(&Simulation, Drivers<'_>, &[u32])],
+    jobs: &[(&Simulator, Drivers<'_>, &[u32])],
     threads: Option<usize>,
     recording: Recording,
 ) -> Result<Vec<Vec<CarRun>>> {
@@ -410,13 +412,13 @@ fn run_jobs(
 }
 
 /// Appends car `i`'s pose (and, with `rays`, its ray lengths) to its run.
-fn record_pose(run: &mut CarRun, fleet: &Fleet, i: usize, rays: bool) {
-    let pose = fleet.pose(i);
+fn record_pose(run: &mut CarRun, shard: &Shard, i: usize, rays: bool) {
+    let pose = shard.pose(i);
     run.poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
     if rays {
         let at = run.rays.len();
-        run.rays.resize(at + fleet.inputs() - 1, 0.0);
-        fleet.ray_lengths(i, &mut run.rays[at..]);
+        run.rays.resize(at + shard.inputs() - 1, 0.0);
+        shard.ray_lengths(i, &mut run.rays[at..]);
     }
 }
 
@@ -426,8 +428,8 @@ mod tests {
     use crate::network::genome_size;
     use crate::track::tests::corridor;
 
-    fn simulation() -> Simulation {
-        Simulation::new(
+    fn simulation() -> Simulator {
+        Simulator::new(
             Arc::new(corridor(300.0)),
             CarConfig::default(),
             SensorConfig::default(),
@@ -478,14 +480,17 @@ mod tests {
         };
         let runs = sim.evaluate(&pop, 400, None, rec).unwrap();
         let steps = runs.iter().map(|r| r.outputs.len() / 2).max().unwrap();
-        let mut outputs = vec![0.0f32; runs.len() * steps * 2];
+        let mut codes = vec![0i8; runs.len() * steps * 2];
         let mut lengths = Vec::new();
         for (i, r) in runs.iter().enumerate() {
-            outputs[i * steps * 2..i * steps * 2 + r.outputs.len()].copy_from_slice(&r.outputs);
+            codes[i * steps * 2..i * steps * 2 + r.outputs.len()].copy_from_slice(&r.outputs);
             lengths.push((r.outputs.len() / 2) as u32);
         }
-        let replay = sim.drive(&outputs, steps, &lengths, Some(2), rec).unwrap();
+        let replay = sim.drive(&codes, steps, &lengths, Some(2), rec).unwrap();
         assert!(same(&runs, &replay));
+        codes[3] = -128;
+        let err = sim.drive(&codes, steps, &lengths, None, rec).unwrap_err();
+        assert!(err.0.contains("car 0 step 1 has -128"), "{err}");
     }
 
     #[test]
@@ -500,7 +505,7 @@ mod tests {
             .evaluate(&pop, 10, None, Recording::default())
             .unwrap_err();
         assert!(err.0.contains("genome 1"), "{err}");
-        let bad = Simulation::new(
+        let bad = Simulator::new(
             Arc::new(corridor(100.0)),
             CarConfig::default(),
             SensorConfig::default(),
@@ -511,10 +516,10 @@ mod tests {
     #[test]
     fn a_panel_gives_each_track_what_it_gives_alone() {
         let tracks = [corridor(300.0), corridor(120.0), corridor(60.0)];
-        let sims: Vec<Simulation> = tracks
+        let sims: Vec<Simulator> = tracks
             .into_iter()
             .map(|t| {
-                Simulation::new(
+                Simulator::new(
                     Arc::new(t),
                     CarConfig::default(),
                     SensorConfig::default(),
@@ -523,7 +528,7 @@ mod tests {
                 .unwrap()
             })
             .collect();
-        let panel: Vec<&Simulation> = sims.iter().collect();
+        let panel: Vec<&Simulator> = sims.iter().collect();
         let pop = genomes(30);
         let rec = Recording::default();
         let together = evaluate_panel(&panel, &pop, 600, Some(2), rec).unwrap();

@@ -72,7 +72,7 @@ impl SensorConfig {
         self.angles.len() + 1
     }
 
-    /// The ray directions in the car's frame, unit vectors: computed once per fleet, so
+    /// The ray directions in the car's frame, unit vectors: computed once per shard, so
     /// that a step turns them with the car's rotation instead of taking sines and cosines.
     pub fn directions(&self) -> Vec<Vec2> {
         self.angles

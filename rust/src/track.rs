@@ -5,14 +5,14 @@
 //! reach ([`NearRails`], gathered from the BVH and gathered again once the car has moved
 //! [`Reach::margin`]); its sensors and crash test read those instead of walking the whole
 //! BVH, with the very leaf boxes, shapes and poses the BVH queries use, so that they give
-//! the BVH's answers bit for bit (see `sensors` and `fleet`).
+//! the BVH's answers bit for bit (see `sensors` and `shard`).
 
 use rapier2d::parry::query::DefaultQueryDispatcher;
 use rapier2d::prelude::*;
 
 use crate::error::{require_finite, InputError, Result};
-use crate::fleet::Pose;
 use crate::geometry::Vec2;
+use crate::shard::Pose;
 
 /// Largest coordinate accepted (m): the simulation runs in f32, which is precise to
 /// millimetres out to about this distance from the origin.

@@ -253,29 +253,29 @@ class Episodes:
         self._crashed[indices] = False
 
     def advance(
-        self, measurements: dict[str, np.ndarray], done: np.ndarray
+        self, measurements: _core.Measurements, done: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rewards (float64), terminated and truncated (bool) of the step that led to
         ``measurements`` and ``done``, all ``(n,)``."""
-        score, crashed = measurements["checkpoint_score"], measurements["crashed"]
+        score, crashed = measurements.checkpoint_score, measurements.crashed
         crash_step = crashed & ~self._crashed
         rewards = self._checkpoint_reward * (score - self._score) - self._crash_penalty * crash_step
         # Crossing the finish line ends the episode (the last checkpoint, or the finish
         # checkpoint of a user's track): it is the only way a car stops besides a crash.
-        terminated = crashed | np.isfinite(measurements["finish_time"])
+        terminated = crashed | np.isfinite(measurements.finish_time)
         truncated = done & ~terminated
         self._score = score.copy()
         self._crashed = crashed.copy()
         return rewards, terminated, truncated
 
 
-def step_info(measurements: dict[str, np.ndarray], road: Road) -> dict[str, np.ndarray]:
+def step_info(measurements: _core.Measurements, road: Road) -> dict[str, np.ndarray]:
     """The ``info`` values of every car after a step, arrays ``(n,)`` keyed as
     :data:`START_INFO`."""
-    finish_time = measurements["finish_time"]
+    finish_time = measurements.finish_time
     return {
-        "checkpoint_score": measurements["checkpoint_score"],
-        "progress": measurements["checkpoints_passed"] / road.checkpoint_count,
+        "checkpoint_score": measurements.checkpoint_score,
+        "progress": measurements.checkpoints_passed / road.checkpoint_count,
         "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
     }
 

@@ -64,7 +64,7 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: 
     evaluations = evaluate_panel(simulators, stored.genomes, lifetime)
     for k, evaluation in enumerate(evaluations):
         _check(stored.measurements, k, evaluation, "re-simulating the stored genomes")
-    record = Record(poses_every=pose_every, rays=True)
+    record = Record(pose_every=pose_every, rays=True)
     shown = simulators[terrain].evaluate(stored.genomes, lifetime, record=record)
     _check(stored.measurements, terrain, shown, "re-simulating the stored genomes")
     from_outputs = stored.output_codes is not None

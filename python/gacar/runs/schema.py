@@ -152,17 +152,16 @@ class StoredGeneration:
 
     def padded_outputs(self, terrain: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """The outputs recorded on training terrain ``terrain`` (an index into
-        ``terrain_seeds``) as ``(P, T, 2)`` float32, NaN past each car's length, with the
+        ``terrain_seeds``) as int8 codes ``(P, T, 2)``, 0 past each car's length, with the
         lengths ``(P,)``, as :meth:`gacar.Simulator.drive` takes them."""
-        outputs, lengths = self.outputs, self.output_lengths
-        if outputs is None or lengths is None:
+        codes, lengths = self.output_codes, self.output_lengths
+        if codes is None or lengths is None:
             raise RunFileError("this run did not record outputs (train with --record-outputs)")
         first = int(lengths[:terrain].sum())
         mine = lengths[terrain]
-        outputs = outputs[first : first + int(mine.sum())]
-        padded = np.full((len(mine), int(mine.max(initial=0)), 2), np.nan, np.float32)
+        padded = np.zeros((len(mine), int(mine.max(initial=0)), 2), np.int8)
         mask = np.arange(padded.shape[1])[None, :] < mine[:, None]
-        padded[mask] = outputs
+        padded[mask] = codes[first : first + int(mine.sum())]
         return padded, mine
 
 
@@ -183,8 +182,7 @@ def generation_record(generation: Generation) -> dict[str, Any]:
         for evaluation in generation.evaluations:
             outputs, mine = np.asarray(evaluation.outputs), np.asarray(evaluation.output_lengths)
             mask = np.arange(outputs.shape[1])[None, :] < mine[:, None]
-            # The core records the commands the cars acted on: exact multiples of 1/127.
-            codes.append(np.rint(outputs[mask] * COMMAND_LEVELS).astype(np.int8))
+            codes.append(outputs[mask])
             lengths.append(mine.astype(np.int64))
         record["output_codes"] = np.concatenate(codes)
         record["output_lengths"] = np.stack(lengths)

@@ -2,11 +2,28 @@
 //! the argument, say what was wrong and what is accepted.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::PyBool;
 
-use crate::fleet::Measurement;
+/// A whole number from Python (an `int` or a numpy integer), never a `bool`: booleans are
+/// not numbers anywhere in gacar. A bool gets pyo3's "argument '…':" prefix and this text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Whole(pub i64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Whole {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_instance_of::<PyBool>() {
+            return Err(PyTypeError::new_err(format!(
+                "expected a whole number, got the boolean {}",
+                obj.repr()?
+            )));
+        }
+        obj.extract::<i64>().map(Whole)
+    }
+}
 
 /// Any array-like of numbers as a C-contiguous float64 array with `ndim` dimensions whose
 /// trailing dimensions are `trailing` (a `None` entry accepts any size).
@@ -21,12 +38,14 @@ pub fn float64_array(
         .call_method1("asarray", (value,))
         .and_then(|a| {
             let kind: String = a.getattr("dtype")?.getattr("kind")?.extract()?;
-            if !"biuf".contains(&kind) {
+            if !"iuf".contains(&kind) {
                 return Err(PyValueError::new_err(""));
             }
             np.call_method1("ascontiguousarray", (a, np.getattr("float64")?))
         })
-        .map_err(|_| PyValueError::new_err(format!("{name} must be an array of numbers")))?;
+        .map_err(|_| {
+            PyValueError::new_err(format!("{name} must be an array of numbers (not booleans)"))
+        })?;
     let array = converted
         .cast::<numpy::PyArrayDyn<f64>>()
         .map_err(|_| PyValueError::new_err(format!("{name} must be an array of numbers")))?;
@@ -87,56 +106,25 @@ pub fn float32_view<'py>(
     Ok(view)
 }
 
-/// Per-car measurements as a dict of numpy arrays, one entry per field.
-pub fn measurements_dict<'py>(
+/// Per-car sequences of `width`-wide rows, padded with `fill` into one `(P, T, width)`
+/// array, and their lengths `(P,)`.
+pub fn padded<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
-    measurements: &[Measurement],
-) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let f64s =
-        |f: fn(&Measurement) -> f64| PyArray1::from_vec(py, measurements.iter().map(f).collect());
-    let bools =
-        |f: fn(&Measurement) -> bool| PyArray1::from_vec(py, measurements.iter().map(f).collect());
-    d.set_item("checkpoint_score", f64s(|m| m.checkpoint_score))?;
-    d.set_item(
-        "checkpoints_passed",
-        PyArray1::from_vec(
-            py,
-            measurements
-                .iter()
-                .map(|m| m.checkpoints_passed as i64)
-                .collect(),
-        ),
-    )?;
-    d.set_item("crashed", bools(|m| m.crashed))?;
-    d.set_item("alive_time", f64s(|m| m.alive_time))?;
-    d.set_item("completed", bools(|m| m.completed))?;
-    d.set_item("finish_time", f64s(|m| m.finish_time))?;
-    d.set_item("distance", f64s(|m| m.distance))?;
-    d.set_item("displacement", f64s(|m| m.displacement))?;
-    d.set_item("average_speed", f64s(|m| m.average_speed))?;
-    d.set_item(
-        "steps",
-        PyArray1::from_vec(py, measurements.iter().map(|m| m.steps as i64).collect()),
-    )?;
-    Ok(d)
-}
-
-/// Per-car sequences of `width`-wide rows, padded with NaN into one `(P, T, width)` array,
-/// and their lengths `(P,)`.
-pub fn padded<'py>(
-    py: Python<'py>,
-    rows: &[&[f32]],
+    rows: &[&[T]],
     width: usize,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArray1<i64>>)> {
+    fill: T,
+) -> PyResult<(Py<PyAny>, Py<PyArray1<i64>>)> {
     let lengths: Vec<i64> = rows.iter().map(|r| (r.len() / width) as i64).collect();
     let longest = lengths.iter().copied().max().unwrap_or(0) as usize;
-    let mut flat = vec![f32::NAN; rows.len() * longest * width];
+    let mut flat = vec![fill; rows.len() * longest * width];
     for (i, r) in rows.iter().enumerate() {
         flat[i * longest * width..i * longest * width + r.len()].copy_from_slice(r);
     }
     let array = PyArray1::from_vec(py, flat).reshape([rows.len(), longest, width])?;
-    Ok((array.into_any(), PyArray1::from_vec(py, lengths)))
+    Ok((
+        array.into_any().unbind(),
+        PyArray1::from_vec(py, lengths).unbind(),
+    ))
 }
 
 /// A `(rows, cols)` float32 array from flat data.

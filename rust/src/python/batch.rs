@@ -1,40 +1,40 @@
-//! `BatchWorld`: the step-wise API for external controllers (Gymnasium, hand-written
+//! `BatchSim`: the step-wise API for external controllers (Gymnasium, hand-written
 //! drivers): n cars on one track, stepped together with actions chosen outside.
 //!
-//! The cars are split into fleets of [`FLEET_CARS`]; a call releases the GIL and visits
-//! the fleets on all cores in one pass: each fleet steps its cars, puts back on the road
+//! The cars are split into shards of [`BATCH_SHARD_CARS`]; a call releases the GIL and visits
+//! the shards on all cores in one pass: each shard steps its cars, puts back on the road
 //! the cars asked for, and reads every car's observation, measurement and done flag. A
 //! car's arithmetic never reads another car's state, so the results are those of one
-//! fleet on one thread, bit for bit.
+//! shard on one thread, bit for bit.
 
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use super::arrays::{float64_array, matrix, measurements_dict};
+use super::arrays::{float64_array, matrix, Whole};
 use super::config::{PyCarConfig, PySensorConfig};
+use super::results::PyMeasurements;
 use super::track::PyTrack;
-use crate::fleet::{steps_in, Fleet, Measurement, Pose, Status};
+use crate::shard::{steps_in, Measurement, Pose, Shard, Status};
 
-/// Cars per fleet: a batch of more cars is split into fleets of this many (the last one
-/// smaller), stepped in parallel. Large enough that a fleet's fixed cost per step stays
+/// Cars per shard: a batch of more cars is split into shards of this many (the last one
+/// smaller), stepped in parallel. Large enough that a shard's fixed cost per step stays
 /// small, small enough that a few hundred cars already keep every core busy.
-const FLEET_CARS: usize = 64;
+const BATCH_SHARD_CARS: usize = 64;
 
 /// What `step` returns: observations, measurements, done flags.
 type StepResult<'py> = (
     Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyDict>,
+    Py<PyMeasurements>,
     Bound<'py, PyArray1<bool>>,
 );
 
 /// n cars on one track, driven step by step from outside.
-#[pyclass(name = "BatchWorld", module = "gacar._core")]
-pub struct PyBatchWorld {
-    /// Car `i` is car `i % FLEET_CARS` of fleet `i / FLEET_CARS`.
-    fleets: Vec<Fleet>,
+#[pyclass(name = "BatchSim", module = "gacar._core")]
+pub struct PyBatchSim {
+    /// Car `i` is car `i % BATCH_SHARD_CARS` of shard `i / BATCH_SHARD_CARS`.
+    shards: Vec<Shard>,
     n: usize,
     inputs: usize,
     step_limit: u32,
@@ -48,12 +48,12 @@ struct Outcome {
     done: Vec<bool>,
 }
 
-/// One fleet's part of a pass and of its outcome.
+/// One shard's part of a pass and of its outcome.
 struct Visit<'a> {
-    fleet: &'a mut Fleet,
-    /// Two per car: the fleet is stepped with them; `None`: not stepped.
+    shard: &'a mut Shard,
+    /// Two per car: the shard is stepped with them; `None`: not stepped.
     actions: Option<&'a [f32]>,
-    /// Cars (index in the fleet) put back on the road after the step, at these poses.
+    /// Cars (index in the shard) put back on the road after the step, at these poses.
     restarts: Vec<(usize, Pose)>,
     observations: &'a mut [f32],
     measurements: &'a mut [Measurement],
@@ -63,39 +63,39 @@ struct Visit<'a> {
 impl Visit<'_> {
     fn run(self, step_limit: u32) {
         if let Some(actions) = self.actions {
-            self.fleet.step(actions);
+            self.shard.step(actions);
         }
         for &(i, start) in &self.restarts {
-            self.fleet.place(i, start, step_limit);
+            self.shard.place(i, start, step_limit);
         }
-        let inputs = self.observations.len() / self.fleet.len();
+        let inputs = self.observations.len() / self.shard.len();
         for (i, row) in self.observations.chunks_exact_mut(inputs).enumerate() {
-            self.fleet.observe(i, row);
-            self.measurements[i] = self.fleet.measurement(i);
-            self.done[i] = self.fleet.status(i) != Status::Running;
+            self.shard.observe(i, row);
+            self.measurements[i] = self.shard.measurement(i);
+            self.done[i] = self.shard.status(i) != Status::Running;
         }
     }
 }
 
-/// Every car's `(fleet, car)` in car order.
-fn cars(fleets: &[Fleet]) -> impl Iterator<Item = (&Fleet, usize)> {
-    fleets
+/// Every car's `(shard, car)` in car order.
+fn cars(shards: &[Shard]) -> impl Iterator<Item = (&Shard, usize)> {
+    shards
         .iter()
         .flat_map(|f| (0..f.len()).map(move |i| (f, i)))
 }
 
-impl PyBatchWorld {
+impl PyBatchSim {
     /// The cars `indices` with the poses they restart at: `starts` (`(k, 3)`, one per
     /// index) or the track's start.
     fn placements(
         &self,
-        indices: &[i64],
+        indices: &[Whole],
         starts: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Vec<(usize, Pose)>> {
         let n = self.n;
         let cars: Vec<usize> = indices
             .iter()
-            .map(|&i| {
+            .map(|&Whole(i)| {
                 usize::try_from(i).ok().filter(|&i| i < n).ok_or_else(|| {
                     PyValueError::new_err(format!("indices must be in 0..{n}, got {i}"))
                 })
@@ -120,7 +120,7 @@ impl PyBatchWorld {
         Ok(cars.into_iter().zip(poses).collect())
     }
 
-    /// One pass over the fleets without the GIL: each is stepped with its actions (when
+    /// One pass over the shards without the GIL: each is stepped with its actions (when
     /// given), restarts its cars of `restarts`, and is read.
     fn pass(
         &mut self,
@@ -129,29 +129,30 @@ impl PyBatchWorld {
         restarts: Vec<(usize, Pose)>,
     ) -> Outcome {
         let (n, inputs, step_limit) = (self.n, self.inputs, self.step_limit);
-        let fleets = &mut self.fleets;
+        let shards = &mut self.shards;
         py.detach(move || {
             let mut outcome = Outcome {
                 observations: vec![0.0; n * inputs],
                 measurements: vec![Measurement::default(); n],
                 done: vec![false; n],
             };
-            let mut by_fleet: Vec<Vec<(usize, Pose)>> = vec![Vec::new(); fleets.len()];
+            let mut by_shard: Vec<Vec<(usize, Pose)>> = vec![Vec::new(); shards.len()];
             for (car, pose) in restarts {
-                by_fleet[car / FLEET_CARS].push((car % FLEET_CARS, pose));
+                by_shard[car / BATCH_SHARD_CARS].push((car % BATCH_SHARD_CARS, pose));
             }
-            let visits: Vec<Visit<'_>> = fleets
+            let visits: Vec<Visit<'_>> = shards
                 .iter_mut()
-                .zip(by_fleet)
-                .zip(outcome.observations.chunks_mut(inputs * FLEET_CARS))
-                .zip(outcome.measurements.chunks_mut(FLEET_CARS))
-                .zip(outcome.done.chunks_mut(FLEET_CARS))
+                .zip(by_shard)
+                .zip(outcome.observations.chunks_mut(inputs * BATCH_SHARD_CARS))
+                .zip(outcome.measurements.chunks_mut(BATCH_SHARD_CARS))
+                .zip(outcome.done.chunks_mut(BATCH_SHARD_CARS))
                 .enumerate()
                 .map(
-                    |(k, ((((fleet, restarts), observations), measurements), done))| Visit {
-                        fleet,
+                    |(k, ((((shard, restarts), observations), measurements), done))| Visit {
+                        shard,
                         actions: actions.map(|a| {
-                            &a[2 * FLEET_CARS * k..(2 * FLEET_CARS * (k + 1)).min(a.len())]
+                            &a[2 * BATCH_SHARD_CARS * k
+                                ..(2 * BATCH_SHARD_CARS * (k + 1)).min(a.len())]
                         }),
                         restarts,
                         observations,
@@ -171,16 +172,17 @@ impl PyBatchWorld {
 }
 
 #[pymethods]
-impl PyBatchWorld {
+impl PyBatchSim {
     #[new]
     #[pyo3(signature = (track, n, car=None, sensors=None, max_time=None))]
     fn new(
         track: &Bound<'_, PyTrack>,
-        n: i64,
+        n: Whole,
         car: Option<PyRef<'_, PyCarConfig>>,
         sensors: Option<PyRef<'_, PySensorConfig>>,
         max_time: Option<f64>,
     ) -> PyResult<Self> {
+        let Whole(n) = n;
         if n < 1 {
             return Err(PyValueError::new_err(format!(
                 "n must be >= 1 car, got {n}"
@@ -198,11 +200,11 @@ impl PyBatchWorld {
         let start = track.start_pose();
         let n = n as usize;
         let inputs = sensors.inputs();
-        let fleets = (0..n)
-            .step_by(FLEET_CARS)
+        let shards = (0..n)
+            .step_by(BATCH_SHARD_CARS)
             .map(|first| {
-                let cars = FLEET_CARS.min(n - first);
-                Fleet::new(
+                let cars = BATCH_SHARD_CARS.min(n - first);
+                Shard::new(
                     track.clone(),
                     car.clone(),
                     sensors.clone(),
@@ -212,7 +214,7 @@ impl PyBatchWorld {
             })
             .collect();
         Ok(Self {
-            fleets,
+            shards,
             n,
             inputs,
             step_limit,
@@ -234,9 +236,9 @@ impl PyBatchWorld {
         &mut self,
         py: Python<'py>,
         starts: Option<&Bound<'py, PyAny>>,
-        indices: Option<Vec<i64>>,
+        indices: Option<Vec<Whole>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let indices = indices.unwrap_or_else(|| (0..self.n as i64).collect());
+        let indices = indices.unwrap_or_else(|| (0..self.n as i64).map(Whole).collect());
         let restarts = self.placements(&indices, starts)?;
         let outcome = self.pass(py, None, restarts);
         matrix(py, outcome.observations, self.inputs)
@@ -245,13 +247,13 @@ impl PyBatchWorld {
     /// Steps every running car with `actions` `(n, 2)` (throttle, steer; clamped to
     /// [-1, 1]), then puts the cars in `restarts` back on the road as `reset` does (they
     /// should be stopped: a running car's step is lost), at `starts` or the track's start.
-    /// Returns `(observations (n, inputs), measurements dict, done (n,))` after both.
+    /// Returns `(observations (n, inputs), measurements, done (n,))` after both.
     #[pyo3(signature = (actions, restarts=None, starts=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
-        restarts: Option<Vec<i64>>,
+        restarts: Option<Vec<Whole>>,
         starts: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<StepResult<'py>> {
         let (flat, _) = float64_array("actions", actions, &[Some(self.n), Some(2)])?;
@@ -267,7 +269,7 @@ impl PyBatchWorld {
         let outcome = self.pass(py, Some(&actions), restarts);
         Ok((
             matrix(py, outcome.observations, self.inputs)?,
-            measurements_dict(py, &outcome.measurements)?,
+            Py::new(py, PyMeasurements::new(py, &outcome.measurements))?,
             PyArray1::from_vec(py, outcome.done),
         ))
     }
@@ -279,14 +281,14 @@ impl PyBatchWorld {
     }
 
     /// Every car's measurements so far.
-    fn measurements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m: Vec<Measurement> = cars(&self.fleets).map(|(f, i)| f.measurement(i)).collect();
-        measurements_dict(py, &m)
+    fn measurements(&self, py: Python<'_>) -> PyMeasurements {
+        let m: Vec<Measurement> = cars(&self.shards).map(|(f, i)| f.measurement(i)).collect();
+        PyMeasurements::new(py, &m)
     }
 
     /// Which cars have stopped (crash, finish or time limit) `(n,)`.
     fn done<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        let done: Vec<bool> = cars(&self.fleets)
+        let done: Vec<bool> = cars(&self.shards)
             .map(|(f, i)| f.status(i) != Status::Running)
             .collect();
         PyArray1::from_vec(py, done)
@@ -294,7 +296,7 @@ impl PyBatchWorld {
 
     /// Poses `(n, 3)`: x, y, heading.
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let flat: Vec<f32> = cars(&self.fleets)
+        let flat: Vec<f32> = cars(&self.shards)
             .flat_map(|(f, i)| {
                 let p = f.pose(i);
                 [p.x, p.y, p.heading]
@@ -307,7 +309,7 @@ impl PyBatchWorld {
     fn ray_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let rays = self.inputs - 1;
         let mut out = vec![0.0f32; self.n * rays];
-        for ((f, i), row) in cars(&self.fleets).zip(out.chunks_exact_mut(rays)) {
+        for ((f, i), row) in cars(&self.shards).zip(out.chunks_exact_mut(rays)) {
             f.ray_lengths(i, row);
         }
         matrix(py, out, rays)

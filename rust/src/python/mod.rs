@@ -3,6 +3,7 @@
 mod arrays;
 mod batch;
 mod config;
+mod results;
 mod simulator;
 mod track;
 
@@ -11,12 +12,8 @@ use pyo3::prelude::*;
 
 /// Number of genome values of a network with these layer sizes.
 #[pyfunction]
-fn genome_size(layers: Vec<i64>) -> PyResult<usize> {
-    let sizes: Vec<usize> = layers
-        .iter()
-        .map(|&n| usize::try_from(n).unwrap_or(0))
-        .collect();
-    Ok(crate::network::Mlp::new(&sizes)?.genome_size())
+fn genome_size(layers: Vec<arrays::Whole>) -> PyResult<usize> {
+    Ok(crate::network::Mlp::new(&simulator::layer_sizes(&layers))?.genome_size())
 }
 
 impl From<crate::error::InputError> for PyErr {
@@ -28,7 +25,7 @@ impl From<crate::error::InputError> for PyErr {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("STEPS_PER_SECOND", crate::fleet::STEPS_PER_SECOND)?;
+    m.add("STEPS_PER_SECOND", crate::shard::STEPS_PER_SECOND)?;
     m.add("COMMAND_LEVELS", crate::car::COMMAND_LEVELS as u32)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
@@ -36,6 +33,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<config::PyCarConfig>()?;
     m.add_class::<config::PySensorConfig>()?;
     m.add_class::<simulator::PySimulator>()?;
-    m.add_class::<batch::PyBatchWorld>()?;
+    m.add_class::<batch::PyBatchSim>()?;
+    m.add_class::<results::PyMeasurements>()?;
+    m.add_class::<results::PyEvaluation>()?;
+    m.add("MEASUREMENTS", results::MEASUREMENTS.to_vec())?;
     Ok(())
 }

@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-use super::arrays::float64_array;
+use super::arrays::{float64_array, Whole};
 use crate::track::Track;
 
 fn rows4(flat: Vec<f64>) -> Vec<[f64; 4]> {
@@ -35,14 +35,14 @@ impl PyTrack {
         checkpoints: &Bound<'_, PyAny>,
         scores: &Bound<'_, PyAny>,
         start: &Bound<'_, PyAny>,
-        finish: Option<i64>,
+        finish: Option<Whole>,
     ) -> PyResult<Self> {
         let (rails, _) = float64_array("rails", rails, &[None, Some(4)])?;
         let (lines, _) = float64_array("checkpoints", checkpoints, &[None, Some(4)])?;
         let (scores, _) = float64_array("scores", scores, &[None])?;
         let (start, _) = float64_array("start", start, &[Some(3)])?;
         let finish = finish
-            .map(|f| {
+            .map(|Whole(f)| {
                 usize::try_from(f).map_err(|_| {
                     PyValueError::new_err(format!(
                         "finish must be a checkpoint index >= 0, got {f}"

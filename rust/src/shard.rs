@@ -1,6 +1,6 @@
-//! A fleet: cars driving one track in one rapier world, stepped together.
+//! A shard: cars driving one track in one rapier world, stepped together.
 //!
-//! Each car is a kinematic, velocity-based rapier rigid body. Per step the fleet
+//! Each car is a kinematic, velocity-based rapier rigid body. Per step the shard
 //! turns every running car's (throttle, steer) into velocities with the car model,
 //! integrates the poses with the arithmetic of rapier's physics pipeline (`integrate`,
 //! without the pipeline's per-step fixed cost), then scores checkpoint crossings, tests the
@@ -30,7 +30,7 @@ use crate::geometry::{segments_cross, Vec2};
 use crate::sensors::SensorConfig;
 use crate::track::{NearRails, RailMap, Reach, Track};
 
-/// Simulation steps per second.
+/// Simulator steps per second.
 pub const STEPS_PER_SECOND: u32 = 50;
 /// The fixed time step (s).
 pub const DT: f32 = 1.0 / STEPS_PER_SECOND as f32;
@@ -125,7 +125,7 @@ struct CarState {
 }
 
 /// Cars on one track in one rapier world.
-pub struct Fleet {
+pub struct Shard {
     track: Arc<Track>,
     car: CarConfig,
     sensors: SensorConfig,
@@ -163,8 +163,8 @@ impl Measurement {
     }
 }
 
-impl Fleet {
-    /// A fleet of cars at the given start poses, each allowed `step_limit[i]` steps.
+impl Shard {
+    /// A shard of cars at the given start poses, each allowed `step_limit[i]` steps.
     /// The configurations must have been validated.
     pub fn new(
         track: Arc<Track>,
@@ -179,7 +179,7 @@ impl Fleet {
             dt: DT,
             ..IntegrationParameters::default()
         };
-        let mut fleet = Self {
+        let mut shard = Self {
             track,
             car,
             directions: sensors.directions(),
@@ -192,10 +192,10 @@ impl Fleet {
             params,
         };
         for (start, &limit) in starts.iter().zip(step_limits) {
-            let body = fleet
+            let body = shard
                 .bodies
                 .insert(RigidBodyBuilder::kinematic_velocity_based().build());
-            fleet.cars.push(CarState {
+            shard.cars.push(CarState {
                 body,
                 status: Status::Running,
                 start: Vec2::ZERO,
@@ -207,9 +207,9 @@ impl Fleet {
                 distance: 0.0,
                 near: NearRails::default(),
             });
-            fleet.place(fleet.cars.len() - 1, *start, limit);
+            shard.place(shard.cars.len() - 1, *start, limit);
         }
-        fleet
+        shard
     }
 
     /// Puts car `i` back at `start` with a fresh record and `step_limit` steps to live.
@@ -250,7 +250,7 @@ impl Fleet {
         self.cars.len()
     }
 
-    /// Whether the fleet has no cars.
+    /// Whether the shard has no cars.
     pub fn is_empty(&self) -> bool {
         self.cars.is_empty()
     }
@@ -523,8 +523,8 @@ mod tests {
     use super::*;
     use crate::track::tests::{corridor, ring, staircase, tile_loop};
 
-    fn fleet(track: Track, starts: &[Pose], limit: u32) -> Fleet {
-        Fleet::new(
+    fn shard(track: Track, starts: &[Pose], limit: u32) -> Shard {
+        Shard::new(
             Arc::new(track),
             CarConfig::default(),
             SensorConfig::default(),
@@ -650,7 +650,7 @@ mod tests {
         }
     }
 
-    fn drive(f: &mut Fleet, throttle: f32, steer: f32, steps: usize) {
+    fn drive(f: &mut Shard, throttle: f32, steer: f32, steps: usize) {
         let actions: Vec<f32> = (0..f.len()).flat_map(|_| [throttle, steer]).collect();
         for _ in 0..steps {
             f.step(&actions);
@@ -659,7 +659,7 @@ mod tests {
 
     #[test]
     fn sensors_read_the_corridor_walls() {
-        let f = fleet(corridor(100.0), &[east(50.0)], 10);
+        let f = shard(corridor(100.0), &[east(50.0)], 10);
         let mut rays = [0.0; 5];
         f.ray_lengths(0, &mut rays);
         // Right, right-front, front, left-front, left: walls at y = ±5, the far end beyond
@@ -672,7 +672,7 @@ mod tests {
 
     #[test]
     fn checkpoints_score_in_order_and_the_end_wall_crashes() {
-        let mut f = fleet(corridor(100.0), &[east(5.0)], 50 * 60);
+        let mut f = shard(corridor(100.0), &[east(5.0)], 50 * 60);
         drive(&mut f, 1.0, 0.0, 50 * 60);
         let m = f.measurement(0);
         assert_eq!(f.status(0), Status::Finished, "{m:?}");
@@ -684,7 +684,7 @@ mod tests {
 
     #[test]
     fn a_car_that_turns_into_the_rail_crashes() {
-        let mut f = fleet(corridor(100.0), &[east(5.0)], 50 * 60);
+        let mut f = shard(corridor(100.0), &[east(5.0)], 50 * 60);
         drive(&mut f, 0.5, 1.0, 50 * 10);
         let m = f.measurement(0);
         assert_eq!(f.status(0), Status::Crashed);
@@ -694,7 +694,7 @@ mod tests {
 
     #[test]
     fn a_car_at_rest_times_out() {
-        let mut f = fleet(corridor(100.0), &[east(50.0)], 25);
+        let mut f = shard(corridor(100.0), &[east(50.0)], 25);
         drive(&mut f, 0.0, 0.0, 40);
         let m = f.measurement(0);
         assert_eq!(f.status(0), Status::TimedOut);
@@ -706,7 +706,7 @@ mod tests {
     fn checkpoints_out_of_order_do_not_count() {
         // Starting past checkpoint 0 (x = 10) and driving east: the car crosses lines
         // 1..=8 but never 0, so it scores nothing.
-        let mut f = fleet(corridor(100.0), &[east(15.0)], 50 * 20);
+        let mut f = shard(corridor(100.0), &[east(15.0)], 50 * 20);
         drive(&mut f, 1.0, 0.0, 50 * 20);
         let m = f.measurement(0);
         assert_eq!(m.checkpoints_passed, 0);
@@ -715,8 +715,8 @@ mod tests {
 
     #[test]
     fn a_car_alone_equals_the_same_car_in_a_crowd() {
-        let mut alone = fleet(corridor(200.0), &[east(5.0)], 800);
-        let mut crowd = fleet(corridor(200.0), &vec![east(5.0); 50], 800);
+        let mut alone = shard(corridor(200.0), &[east(5.0)], 800);
+        let mut crowd = shard(corridor(200.0), &vec![east(5.0); 50], 800);
         let steer = |i: usize, t: usize| ((i * 7 + t) % 13) as f32 / 13.0 - 0.5;
         for t in 0..800 {
             alone.step(&[0.8, steer(3, t)]);
@@ -939,7 +939,7 @@ mod tests {
                 heading: 0.0,
             })
             .collect();
-        let mut f = Fleet::new(
+        let mut f = Shard::new(
             Arc::clone(&track),
             CarConfig::default(),
             SensorConfig::default(),
