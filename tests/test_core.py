@@ -373,11 +373,25 @@ def test_a_car_given_no_steps_does_not_move():
         lambda t: gacar.Simulator(t).evaluate(np.zeros((1, 47), np.float32), threads=True),
         lambda t: gacar.Simulator(t).drive(np.zeros((1, 3, 2), np.int8), [True]),
         lambda t: gacar.genome_size([6, 5, True]),
+        lambda t: gacar.BatchSim(t, 2, max_time=True),
+        lambda t: gacar.Simulator(t).evaluate(np.zeros((1, 47), np.float32), True),
+        lambda t: gacar.SensorConfig(range=True),
+        lambda t: gacar.SensorConfig(angles=[0.0, False]),
+        lambda t: gacar.CarConfig(top_speed=True),
         lambda t: gacar.Track(
             rails=np.ones((1, 4), bool), checkpoints=[[1, -1, 1, 1]], scores=[1], start=(0, 0, 0)
         ),
     ],
 )
 def test_booleans_are_not_numbers(call):
+    # A bool is an int to Python: accepted silently it would be a 1-car batch, one thread,
+    # a 1 m sensor range.
     with pytest.raises((TypeError, ValueError), match="boolean"):
         call(corridor())
+
+
+def test_car_settings_are_real_attributes():
+    car = gacar.CarConfig(top_speed=30.0)
+    names = list(car.to_dict())
+    assert len(names) == 10 and set(names) <= set(dir(car))
+    assert car.top_speed == 30.0 and car.length == gacar.CarConfig().length

@@ -1,11 +1,26 @@
 """Type stubs of the Rust extension ``gacar._core`` (kept by hand, see rust/src/python)."""
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Self, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "COMMAND_LEVELS",
+    "MEASUREMENTS",
+    "STEPS_PER_SECOND",
+    "BatchSim",
+    "CarConfig",
+    "Evaluation",
+    "Measurements",
+    "SensorConfig",
+    "Simulator",
+    "Track",
+    "__version__",
+    "evaluate_panel",
+    "genome_size",
+]
 __version__: str
 STEPS_PER_SECOND: int
 #: Throttle and steer act in steps of 1 / COMMAND_LEVELS (clamped to [-1, 1]).
@@ -18,6 +33,7 @@ MEASUREMENTS: list[str]
 def genome_size(layers: Sequence[int]) -> int:
     """Number of genome values of a network with these layer sizes."""
 
+@final
 class Measurements:
     """Per-car measurements, one array of length P per field, cars in order."""
 
@@ -42,6 +58,7 @@ class Measurements:
     @property
     def steps(self) -> npt.NDArray[np.int64]: ...
 
+@final
 class Evaluation:
     """One generation's runs (see ``gacar.Evaluation``): measurements, steps simulated and
     what was recorded (poses and rays NaN-padded, outputs int8 codes 0-padded)."""
@@ -61,21 +78,23 @@ class Evaluation:
     @property
     def output_lengths(self) -> npt.NDArray[np.int64] | None: ...
 
+@final
 class Track:
     """Rails ``(S, 4)`` and checkpoint lines ``(C, 4)`` as segments ``(x1, y1, x2, y2)``
     in metres, checkpoint ``scores (C,)`` in driving order, the ``start`` pose
     ``(x, y, heading)`` (heading in radians counter-clockwise from +x) and the index of the
     ``finish`` checkpoint (None: the last one ends a car's run)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         rails: npt.ArrayLike,
         checkpoints: npt.ArrayLike,
         scores: npt.ArrayLike,
         start: npt.ArrayLike,
         finish: int | None = None,
-    ) -> None: ...
+    ) -> Self: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
     @property
     def rails(self) -> npt.NDArray[np.float64]: ...
     @property
@@ -87,6 +106,7 @@ class Track:
     @property
     def finish(self) -> int | None: ...
 
+@final
 class CarConfig:
     """Arcade car parameters (metres, seconds, radians); keyword arguments override the
     defaults shown."""
@@ -101,32 +121,35 @@ class CarConfig:
     max_steer_angle: float  # 0.6 rad, front wheels at |steer| = 1
     lateral_grip: float  # 12.0 m/s², most sideways acceleration of the tyres
     rolling_resistance: float  # 0.5 m/s²
-    def __init__(self, **values: float) -> None: ...
+    def __new__(cls, **values: float) -> Self: ...
     def to_dict(self) -> dict[str, float]: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, float]]: ...
 
+@final
 class SensorConfig:
     """Ray ``angles`` (radians from the heading, counter-clockwise positive; default
     -90°, -45°, 0°, 45°, 90°, i.e. right to left) and their ``range`` (default 40 m)."""
 
-    def __init__(
-        self, angles: Sequence[float] | None = None, range: float | None = None
-    ) -> None: ...
+    def __new__(cls, angles: Sequence[float] | None = None, range: float | None = None) -> Self: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
     @property
     def angles(self) -> list[float]: ...
     @property
     def range(self) -> float: ...
     def to_dict(self) -> dict[str, Any]: ...
 
+@final
 class Simulator:
     """Evaluates populations of networks on one track (see ``gacar.Simulator``)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         track: Track,
         car: CarConfig | None = None,
         sensors: SensorConfig | None = None,
         layers: Sequence[int] = (6, 5, 2),
-    ) -> None: ...
+    ) -> Self: ...
+    def __getnewargs__(self) -> tuple[Track, CarConfig, SensorConfig, list[int]]: ...
     @property
     def track(self) -> Track: ...
     @property
@@ -168,17 +191,21 @@ def evaluate_panel(
     """One generation on every simulator's track in one call (see
     ``gacar.evaluate_panel``); one result per simulator, in order."""
 
+@final
 class BatchSim:
     """``n`` cars on one track, stepped from outside (see ``gacar.BatchSim``)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         track: Track,
         n: int,
         car: CarConfig | None = None,
         sensors: SensorConfig | None = None,
         max_time: float | None = None,
-    ) -> None: ...
+    ) -> Self: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[Track, int], dict[str, Any]]: ...
+    def __getstate__(self) -> npt.NDArray[np.float64]: ...
+    def __setstate__(self, state: npt.ArrayLike) -> None: ...
     @property
     def n(self) -> int: ...
     def reset(

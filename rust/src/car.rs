@@ -44,6 +44,10 @@ pub fn command(output: f32) -> f32 {
 }
 
 /// Physical parameters of a car. Units: metres, seconds, radians.
+#[cfg_attr(
+    feature = "python",
+    pyo3::pyclass(frozen, eq, get_all, name = "CarConfig", module = "gacar._core")
+)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct CarConfig {
     /// Length of the body box (m).

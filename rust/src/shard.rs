@@ -405,6 +405,112 @@ impl Shard {
     }
 }
 
+/// Values in a car's snapshot ([`Shard::snapshot`]).
+pub const SNAPSHOT_VALUES: usize = 20;
+
+/// The status codes of a snapshot, in [`Status`] order.
+const STATUSES: [Status; 4] = [
+    Status::Running,
+    Status::Crashed,
+    Status::Finished,
+    Status::TimedOut,
+];
+
+impl Shard {
+    /// Everything that decides car `i`'s future, as [`SNAPSHOT_VALUES`] f64 values that
+    /// hold every f32, u32 and f64 of the state exactly: its pose `(x, y, cos, sin)`,
+    /// velocities `(vx, vy, yaw rate)`, rapier's sleep state (seconds still, asleep),
+    /// status code, start `(x, y)`, next checkpoint, checkpoint score, steps, step limit,
+    /// finish step (-1: none), distance, and the centre its near rails were gathered at.
+    pub fn snapshot(&self, i: usize, out: &mut [f64]) {
+        let state = &self.cars[i];
+        let body = &self.bodies[state.body];
+        let (p, v) = (body.position(), body.linvel());
+        let status = STATUSES
+            .iter()
+            .position(|&s| s == state.status)
+            .unwrap_or(0);
+        let centre = state.near.centre();
+        let values = [
+            p.translation.x as f64,
+            p.translation.y as f64,
+            p.rotation.re as f64,
+            p.rotation.im as f64,
+            v.x as f64,
+            v.y as f64,
+            body.angvel() as f64,
+            body.activation().time_since_can_sleep as f64,
+            body.is_sleeping() as u8 as f64,
+            status as f64,
+            state.start.x as f64,
+            state.start.y as f64,
+            state.next_checkpoint as f64,
+            state.checkpoint_score,
+            state.steps as f64,
+            state.step_limit as f64,
+            state.finish_step.map_or(-1.0, |s| s as f64),
+            state.distance,
+            centre.x as f64,
+            centre.y as f64,
+        ];
+        out.copy_from_slice(&values);
+    }
+
+    /// Puts car `i` in the state `values` of a [`Self::snapshot`] (of a car of a shard on
+    /// the same track with the same settings); refuses values no snapshot holds.
+    pub fn restore(&mut self, i: usize, values: &[f64]) -> Result<()> {
+        let whole = |k: usize, top: f64| {
+            let v = values[k];
+            (v.fract() == 0.0 && (0.0..=top).contains(&v)).then_some(v)
+        };
+        let checkpoints = self.track.checkpoints().len() as f64;
+        let fields = (
+            whole(9, 3.0),
+            whole(12, checkpoints),
+            whole(14, u32::MAX as f64),
+            whole(15, u32::MAX as f64),
+            (values[16] == -1.0)
+                .then_some(None)
+                .or(whole(16, u32::MAX as f64).map(Some)),
+            whole(8, 1.0),
+        );
+        let (Some(status), Some(next), Some(steps), Some(limit), Some(finish), Some(asleep)) =
+            fields
+        else {
+            return Err(InputError::new(format!(
+                "a car's state must come from a snapshot of this track, got {values:?}"
+            )));
+        };
+        let f = |k: usize| values[k] as f32;
+        let pose = Pose2::from_parts(
+            Vec2::new(f(0), f(1)),
+            Rotation::from_cos_sin_unchecked(f(2), f(3)),
+        );
+        let state = &mut self.cars[i];
+        let body = &mut self.bodies[state.body];
+        if asleep == 1.0 {
+            body.sleep();
+        } else {
+            body.wake_up(true);
+        }
+        body.activation_mut().time_since_can_sleep = f(7);
+        store(body, pose, Vec2::new(f(4), f(5)), f(6));
+        state.status = STATUSES[status as usize];
+        body.set_enabled(state.status == Status::Running);
+        state.start = Vec2::new(f(10), f(11));
+        state.next_checkpoint = next as usize;
+        state.checkpoint_score = values[13];
+        state.steps = steps as u32;
+        state.step_limit = limit as u32;
+        state.finish_step = finish.map(|s| s as u32);
+        state.distance = values[17];
+        self.track
+            .rail_map()
+            .gather(Vec2::new(f(18), f(19)), self.reach.radius, &mut state.near);
+        Ok(())
+    }
+}
+
 /// Advances a running car's kinematic velocity-based body one step of `params.dt` exactly
 /// as rapier's `PhysicsPipeline::step` does in a world without colliders, joints or other
 /// bodies, bit for bit, without the pipeline's per-step fixed cost:
@@ -470,6 +576,11 @@ fn integrate(body: &mut RigidBody, params: &IntegrationParameters) {
     let angvel = angvel * (1.0 / (1.0 + params.dt * body.angular_damping()));
     let pose = Pose2::from_parts(translation, rotation).prepend_translation(-local_com);
 
+    store(body, pose, linvel, angvel);
+}
+
+/// Stores `pose` and the velocities in `body` with their exact bits, without waking it.
+fn store(body: &mut RigidBody, pose: Pose2, linvel: Vec2, angvel: f32) {
     // rapier's setters skip a value equal to the current one, but equal floats may differ
     // in the sign of a zero: then a NaN first forces the exact bits in.
     let (old_linvel, old_angvel) = (body.linvel(), body.angvel());
@@ -725,6 +836,50 @@ mod tests {
         }
         assert!(alone.measurement(0).same_bits(&crowd.measurement(3)));
         assert_eq!(alone.pose(0), crowd.pose(3));
+    }
+
+    #[test]
+    fn a_restored_snapshot_drives_on_like_the_original() {
+        // Cars that drive, crash, stand still long enough for rapier to put them to sleep
+        // (throttle 0 from rest) and restart: a copy taken mid-run steps on bit for bit.
+        let starts: Vec<Pose> = (0..12).map(|i| east(5.0 + i as f32)).collect();
+        let mut original = shard(staircase(), &starts, 1500);
+        let throttle = |i: usize, t: usize| if i % 4 == 0 && t < 400 { 0.0 } else { 0.7 };
+        let steer = |i: usize, t: usize| ((i * 5 + t / 30) % 7) as f32 / 7.0 - 0.45;
+        let actions = |t: usize| -> Vec<f32> {
+            (0..12)
+                .flat_map(|i| [throttle(i, t), steer(i, t)])
+                .collect()
+        };
+        for t in 0..300 {
+            original.step(&actions(t));
+        }
+        original.place(5, east(9.0), 1500);
+        let mut copy = shard(staircase(), &[east(0.0); 12], 7);
+        let mut values = [0.0; SNAPSHOT_VALUES];
+        for i in 0..12 {
+            original.snapshot(i, &mut values);
+            copy.restore(i, &values).unwrap();
+        }
+        assert!((0..12).any(|i| original.bodies[original.cars[i].body].is_sleeping()));
+        for t in 300..1500 {
+            original.step(&actions(t));
+            copy.step(&actions(t));
+            for i in 0..12 {
+                assert!(
+                    original.measurement(i).same_bits(&copy.measurement(i)),
+                    "car {i} step {t}"
+                );
+                let (a, b) = (original.pose(i), copy.pose(i));
+                assert_eq!(
+                    [a.x, a.y, a.heading].map(f32::to_bits),
+                    [b.x, b.y, b.heading].map(f32::to_bits)
+                );
+            }
+        }
+        assert!((0..12).any(|i| original.status(i) == Status::Crashed));
+        values[9] = 7.0;
+        assert!(copy.restore(0, &values).is_err());
     }
 
     /// A xorshift generator: the equivalence test's poses, the same on every run.

@@ -267,7 +267,6 @@ impl NearRails {
     }
 
     /// Where the set was gathered.
-    #[cfg(test)]
     pub fn centre(&self) -> Vec2 {
         self.centre
     }

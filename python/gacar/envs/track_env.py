@@ -348,3 +348,7 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
     def close(self) -> None:
         """Lets go of the renderer's figure."""
         self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickles everything but the renderer, which is made again on the next render."""
+        return {**self.__dict__, "_renderer": None}

@@ -146,3 +146,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def close_extras(self, **kwargs: Any) -> None:
         """Lets go of the renderer's figure."""
         self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickles everything but the renderer, which is made again on the next render."""
+        return {**self.__dict__, "_renderer": None}

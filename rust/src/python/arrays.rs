@@ -6,6 +6,24 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
 
+/// A real number from Python (an `int`, a `float` or a numpy number), never a `bool`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Real(pub f64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Real {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_instance_of::<PyBool>() {
+            return Err(PyTypeError::new_err(format!(
+                "expected a number, got the boolean {}",
+                obj.repr()?
+            )));
+        }
+        obj.extract::<f64>().map(Real)
+    }
+}
+
 /// A whole number from Python (an `int` or a numpy integer), never a `bool`: booleans are
 /// not numbers anywhere in gacar. A bool gets pyo3's "argument '…':" prefix and this text.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

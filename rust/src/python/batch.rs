@@ -7,16 +7,18 @@
 //! car's arithmetic never reads another car's state, so the results are those of one
 //! shard on one thread, bit for bit.
 
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
 use rayon::prelude::*;
 
-use super::arrays::{float64_array, matrix, Whole};
-use super::config::{PyCarConfig, PySensorConfig};
+use super::arrays::{float64_array, matrix, Real, Whole};
+use super::config::PySensorConfig;
 use super::results::PyMeasurements;
 use super::track::PyTrack;
-use crate::shard::{steps_in, Measurement, Pose, Shard, Status};
+use crate::car::CarConfig;
+use crate::shard::{steps_in, Measurement, Pose, Shard, Status, SNAPSHOT_VALUES};
 
 /// Cars per shard: a batch of more cars is split into shards of this many (the last one
 /// smaller), stepped in parallel. Large enough that a shard's fixed cost per step stays
@@ -39,6 +41,11 @@ pub struct PyBatchSim {
     inputs: usize,
     step_limit: u32,
     start: Pose,
+    /// The settings it was made with, for pickling.
+    track: Py<PyTrack>,
+    car: Py<CarConfig>,
+    sensors: Py<PySensorConfig>,
+    max_time: Option<f64>,
 }
 
 /// Every car's state after a pass, in car order.
@@ -176,28 +183,36 @@ impl PyBatchSim {
     #[new]
     #[pyo3(signature = (track, n, car=None, sensors=None, max_time=None))]
     fn new(
-        track: &Bound<'_, PyTrack>,
+        py: Python<'_>,
+        track: Py<PyTrack>,
         n: Whole,
-        car: Option<PyRef<'_, PyCarConfig>>,
-        sensors: Option<PyRef<'_, PySensorConfig>>,
-        max_time: Option<f64>,
+        car: Option<Py<CarConfig>>,
+        sensors: Option<Py<PySensorConfig>>,
+        max_time: Option<Real>,
     ) -> PyResult<Self> {
+        let max_time = max_time.map(|Real(t)| t);
         let Whole(n) = n;
         if n < 1 {
             return Err(PyValueError::new_err(format!(
                 "n must be >= 1 car, got {n}"
             )));
         }
-        let car = car.map_or_else(Default::default, |c| c.inner.clone());
-        let sensors = sensors.map_or_else(Default::default, |s| s.inner.clone());
-        car.validate()?;
-        sensors.validate()?;
+        let car_config = match car {
+            Some(c) => c,
+            None => Py::new(py, CarConfig::default())?,
+        };
+        let sensor_config = match sensors {
+            Some(s) => s,
+            None => Py::new(py, PySensorConfig::default_config())?,
+        };
+        let car = car_config.get().clone();
+        let sensors = sensor_config.get().inner.clone();
         let step_limit = match max_time {
             None => u32::MAX,
             Some(t) => steps_in(t)?,
         };
-        let track = track.get().inner.clone();
-        let start = track.start_pose();
+        let road = track.get().inner.clone();
+        let start = road.start_pose();
         let n = n as usize;
         let inputs = sensors.inputs();
         let shards = (0..n)
@@ -205,7 +220,7 @@ impl PyBatchSim {
             .map(|first| {
                 let cars = BATCH_SHARD_CARS.min(n - first);
                 Shard::new(
-                    track.clone(),
+                    road.clone(),
                     car.clone(),
                     sensors.clone(),
                     &vec![start; cars],
@@ -219,7 +234,48 @@ impl PyBatchSim {
             inputs,
             step_limit,
             start,
+            track,
+            car: car_config,
+            sensors: sensor_config,
+            max_time,
         })
+    }
+
+    /// Pickle and copy support: the arguments that make a batch of the same settings…
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let args = PyTuple::new(
+            py,
+            [
+                self.track.clone_ref(py).into_any(),
+                self.n.into_pyobject(py)?.into_any().unbind(),
+            ],
+        )?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("car", self.car.clone_ref(py))?;
+        kwargs.set_item("sensors", self.sensors.clone_ref(py))?;
+        kwargs.set_item("max_time", self.max_time)?;
+        Ok((args, kwargs))
+    }
+
+    /// …and every car's state, `(n, SNAPSHOT_VALUES)` float64: a copy steps on exactly
+    /// like the original.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let mut values = vec![0.0; self.n * SNAPSHOT_VALUES];
+        for ((shard, i), row) in cars(&self.shards).zip(values.chunks_exact_mut(SNAPSHOT_VALUES)) {
+            shard.snapshot(i, row);
+        }
+        PyArray1::from_vec(py, values).reshape([self.n, SNAPSHOT_VALUES])
+    }
+
+    fn __setstate__(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (values, _) = float64_array("state", state, &[Some(self.n), Some(SNAPSHOT_VALUES)])?;
+        for (car, row) in values.chunks_exact(SNAPSHOT_VALUES).enumerate() {
+            self.shards[car / BATCH_SHARD_CARS].restore(car % BATCH_SHARD_CARS, row)?;
+        }
+        Ok(())
     }
 
     /// Number of cars.

@@ -1,60 +1,43 @@
-//! `CarConfig` and `SensorConfig`: immutable settings whose defaults live in the core.
+//! `CarConfig` and `SensorConfig`: immutable settings whose defaults live in the core
+//! (`CarConfig` is the core's own struct, its fields Python attributes).
 
-use pyo3::exceptions::{PyAttributeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyTuple};
 
+use super::arrays::Real;
 use crate::car::CarConfig;
 use crate::sensors::SensorConfig;
 
-/// Physical parameters of a car (metres, seconds, radians); see the module docs of the
-/// car model for what each does. `CarConfig(top_speed=30.0)` changes one, keeping the
-/// other defaults.
-#[pyclass(frozen, eq, name = "CarConfig", module = "gacar._core")]
-#[derive(Clone, PartialEq)]
-pub struct PyCarConfig {
-    pub inner: CarConfig,
-}
-
-impl PyCarConfig {
-    /// The documented defaults.
-    pub fn default_config() -> Self {
-        Self {
-            inner: CarConfig::default(),
-        }
-    }
-}
-
 #[pymethods]
-impl PyCarConfig {
+impl CarConfig {
+    /// Physical parameters of a car (metres, seconds, radians); see the car model's module
+    /// docs for what each does. `CarConfig(top_speed=30.0)` changes one, keeping the
+    /// other defaults.
     #[new]
     #[pyo3(signature = (**values))]
-    fn new(values: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let mut inner = CarConfig::default();
+    fn py_new(values: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let mut car = CarConfig::default();
         for (key, value) in values.into_iter().flatten() {
             let name: String = key.extract()?;
+            if value.is_instance_of::<PyBool>() {
+                return Err(PyValueError::new_err(format!(
+                    "car parameter {name} must be a number, not a boolean"
+                )));
+            }
             let number: f32 = value.extract().map_err(|_| {
                 PyValueError::new_err(format!("car parameter {name} must be a number"))
             })?;
-            inner.set(&name, number)?;
+            car.set(&name, number)?;
         }
-        inner.validate()?;
-        Ok(Self { inner })
-    }
-
-    fn __getattr__(&self, name: &str) -> PyResult<f32> {
-        self.inner
-            .fields()
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, v)| *v)
-            .ok_or_else(|| PyAttributeError::new_err(format!("CarConfig has no field {name:?}")))
+        car.validate()?;
+        Ok(car)
     }
 
     /// The parameters as a plain dict (for the save formats).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for (name, value) in self.inner.fields() {
+        for (name, value) in self.fields() {
             d.set_item(name, value)?;
         }
         Ok(d)
@@ -70,7 +53,6 @@ impl PyCarConfig {
 
     fn __repr__(&self) -> String {
         let fields: Vec<String> = self
-            .inner
             .fields()
             .iter()
             .map(|(n, v)| format!("{n}={v}"))
@@ -100,13 +82,13 @@ impl PySensorConfig {
 impl PySensorConfig {
     #[new]
     #[pyo3(signature = (angles=None, range=None))]
-    fn new(angles: Option<Vec<f32>>, range: Option<f32>) -> PyResult<Self> {
+    fn new(angles: Option<Vec<Real>>, range: Option<Real>) -> PyResult<Self> {
         let mut inner = SensorConfig::default();
         if let Some(angles) = angles {
-            inner.angles = angles;
+            inner.angles = angles.iter().map(|&Real(a)| a as f32).collect();
         }
-        if let Some(range) = range {
-            inner.range = range;
+        if let Some(Real(range)) = range {
+            inner.range = range as f32;
         }
         inner.validate()?;
         Ok(Self { inner })

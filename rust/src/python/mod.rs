@@ -30,7 +30,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
     m.add_class::<track::PyTrack>()?;
-    m.add_class::<config::PyCarConfig>()?;
+    m.add_class::<crate::car::CarConfig>()?;
     m.add_class::<config::PySensorConfig>()?;
     m.add_class::<simulator::PySimulator>()?;
     m.add_class::<batch::PyBatchSim>()?;

@@ -4,10 +4,11 @@ use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethod
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::arrays::{float32_view, Whole};
-use super::config::{PyCarConfig, PySensorConfig};
+use super::arrays::{float32_view, Real, Whole};
+use super::config::PySensorConfig;
 use super::results::PyEvaluation;
 use super::track::PyTrack;
+use crate::car::CarConfig;
 use crate::network::Mlp;
 use crate::population::{evaluate_panel as run_panel, Recording, Simulator};
 use crate::shard::steps_in;
@@ -53,24 +54,27 @@ fn recording(pose_every: Option<Whole>, outputs: bool, rays: bool) -> PyResult<R
 pub struct PySimulator {
     sim: Simulator,
     track: Py<PyTrack>,
-    car: Py<PyCarConfig>,
+    car: Py<CarConfig>,
     sensors: Py<PySensorConfig>,
 }
 
 #[pymethods]
 impl PySimulator {
     #[new]
-    #[pyo3(signature = (track, car=None, sensors=None, layers=vec![Whole(6), Whole(5), Whole(2)]))]
+    #[pyo3(
+        signature = (track, car=None, sensors=None, layers=vec![Whole(6), Whole(5), Whole(2)]),
+        text_signature = "(track, car=None, sensors=None, layers=(6, 5, 2))"
+    )]
     fn new(
         py: Python<'_>,
         track: Py<PyTrack>,
-        car: Option<Py<PyCarConfig>>,
+        car: Option<Py<CarConfig>>,
         sensors: Option<Py<PySensorConfig>>,
         layers: Vec<Whole>,
     ) -> PyResult<Self> {
         let car = match car {
             Some(c) => c,
-            None => Py::new(py, PyCarConfig::default_config())?,
+            None => Py::new(py, CarConfig::default())?,
         };
         let sensors = match sensors {
             Some(s) => s,
@@ -78,7 +82,7 @@ impl PySimulator {
         };
         let sim = Simulator::new(
             track.get().inner.clone(),
-            car.get().inner.clone(),
+            car.get().clone(),
             sensors.get().inner.clone(),
             &layer_sizes(&layers),
         )?;
@@ -90,6 +94,19 @@ impl PySimulator {
         })
     }
 
+    /// Pickle and copy support: the arguments that make an equal simulator.
+    fn __getnewargs__(
+        &self,
+        py: Python<'_>,
+    ) -> (Py<PyTrack>, Py<CarConfig>, Py<PySensorConfig>, Vec<usize>) {
+        (
+            self.track.clone_ref(py),
+            self.car.clone_ref(py),
+            self.sensors.clone_ref(py),
+            self.layers(),
+        )
+    }
+
     /// The track.
     #[getter]
     fn track(&self, py: Python<'_>) -> Py<PyTrack> {
@@ -98,7 +115,7 @@ impl PySimulator {
 
     /// The car settings.
     #[getter]
-    fn car(&self, py: Python<'_>) -> Py<PyCarConfig> {
+    fn car(&self, py: Python<'_>) -> Py<CarConfig> {
         self.car.clone_ref(py)
     }
 
@@ -122,20 +139,23 @@ impl PySimulator {
 
     /// Runs a generation: `genomes` float32 `(P, G)`, each car for at most `max_time`
     /// seconds.
-    #[pyo3(signature = (genomes, max_time=15.0, threads=None, pose_every=None, outputs=false, rays=false))]
+    #[pyo3(
+        signature = (genomes, max_time=Real(15.0), threads=None, pose_every=None, outputs=false, rays=false),
+        text_signature = "(self, /, genomes, max_time=15.0, threads=None, pose_every=None, outputs=False, rays=False)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
         genomes: &Bound<'py, PyAny>,
-        max_time: f64,
+        max_time: Real,
         threads: Option<Whole>,
         pose_every: Option<Whole>,
         outputs: bool,
         rays: bool,
     ) -> PyResult<PyEvaluation> {
         let view = genomes_view(genomes, self.sim.network())?;
-        let steps = steps_in(max_time)?;
+        let steps = steps_in(max_time.0)?;
         let threads = thread_count(threads)?;
         let rec = recording(pose_every, outputs, rays)?;
         let data = view.as_slice()?;
@@ -192,13 +212,16 @@ impl PySimulator {
 /// the shards of all tracks together on the thread pool with the GIL released. Returns
 /// one result per simulator, in order, as `Simulator.evaluate` gives it for that track.
 #[pyfunction]
-#[pyo3(signature = (simulators, genomes, max_time=15.0, threads=None, pose_every=None, outputs=false, rays=false))]
+#[pyo3(
+    signature = (simulators, genomes, max_time=Real(15.0), threads=None, pose_every=None, outputs=false, rays=false),
+    text_signature = "(simulators, genomes, max_time=15.0, threads=None, pose_every=None, outputs=False, rays=False)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_panel<'py>(
     py: Python<'py>,
     simulators: Vec<Py<PySimulator>>,
     genomes: &Bound<'py, PyAny>,
-    max_time: f64,
+    max_time: Real,
     threads: Option<Whole>,
     pose_every: Option<Whole>,
     outputs: bool,
@@ -210,7 +233,7 @@ pub fn evaluate_panel<'py>(
         ));
     };
     let view = genomes_view(genomes, first.get().sim.network())?;
-    let steps = steps_in(max_time)?;
+    let steps = steps_in(max_time.0)?;
     let threads = thread_count(threads)?;
     let rec = recording(pose_every, outputs, rays)?;
     let data = view.as_slice()?;
