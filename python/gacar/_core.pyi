@@ -8,6 +8,8 @@ import numpy.typing as npt
 
 __all__ = [
     "COMMAND_LEVELS",
+    "MAX_LAYERS",
+    "MAX_LAYER_SIZE",
     "MEASUREMENTS",
     "STEPS_PER_SECOND",
     "BatchSim",
@@ -20,11 +22,15 @@ __all__ = [
     "__version__",
     "evaluate_panel",
     "genome_size",
+    "steps_in",
 ]
 __version__: str
 STEPS_PER_SECOND: int
 #: Throttle and steer act in steps of 1 / COMMAND_LEVELS (clamped to [-1, 1]).
 COMMAND_LEVELS: int
+#: Most neurons in a layer, and most layers (inputs and outputs included), of a network.
+MAX_LAYER_SIZE: int
+MAX_LAYERS: int
 
 #: The per-car measurement names a fitness function sees (``Measurements`` has them and
 #: ``steps``).
@@ -32,6 +38,10 @@ MEASUREMENTS: list[str]
 
 def genome_size(layers: Sequence[int]) -> int:
     """Number of genome values of a network with these layer sizes."""
+
+def steps_in(seconds: float) -> int:
+    """Whole simulation steps in ``seconds`` (nearest, at least one), as the core counts
+    every ``max_time``."""
 
 @final
 class Measurements:

@@ -20,6 +20,7 @@ from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.roads import MAX_VALIDATION_TERRAINS, TRAINING_SPAN
+from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -53,9 +54,9 @@ class TerrainSettings:
     apply to every training and validation terrain."""
 
     seed: int = 0
-    roads: int = 20
-    straight_ratio: float = 0.4
-    candidates: int = 5000
+    roads: int = DEFAULT_ROADS
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO
+    candidates: int = DEFAULT_CANDIDATES
 
     def __post_init__(self) -> None:
         # Checked here, not when the first terrain is generated, so that a bad value is

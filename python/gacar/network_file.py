@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import genome_size
+from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError
@@ -165,10 +165,13 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
     layers = document.get("layers")
     if (
         not isinstance(layers, list)
-        or len(layers) < 2
-        or not all(is_whole(n) and 1 <= n <= 100_000 for n in layers)
+        or not 2 <= len(layers) <= MAX_LAYERS
+        or not all(is_whole(n) and 1 <= n <= MAX_LAYER_SIZE for n in layers)
     ):
-        raise NetworkFileError(f"{where}: layers must be two or more sizes, got {layers!r}")
+        raise NetworkFileError(
+            f"{where}: layers must be 2 to {MAX_LAYERS} sizes from 1 to {MAX_LAYER_SIZE}, "
+            f"got {layers!r}"
+        )
     if document.get("activation") != "tanh":
         raise NetworkFileError(f"{where}: activation {document.get('activation')!r} unsupported")
     weights, biases = document.get("weights"), document.get("biases")

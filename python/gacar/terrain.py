@@ -67,6 +67,10 @@ LABELS = STRAIGHT_LABELS + TURN_LABELS
 
 #: Narrowest road accepted (m): a car is 2 m wide.
 MIN_ROAD_WIDTH = 1.0
+#: The generator's defaults (the paper's 20-tile roads), which every other default names.
+DEFAULT_ROADS = 20
+DEFAULT_STRAIGHT_RATIO = 0.4
+DEFAULT_CANDIDATES = 5000
 
 #: ``format`` tag of :meth:`Terrain.to_dict`, and the version of that layout.
 DICT_FORMAT = "gacar.terrain"
@@ -382,9 +386,9 @@ def _label(entry_dir: int, exit_dir: int) -> str:
 
 def generate_terrain(
     seed: int = 0,
-    roads: int = 20,
-    straight_ratio: float = 0.4,
-    candidates: int = 5000,
+    roads: int = DEFAULT_ROADS,
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
+    candidates: int = DEFAULT_CANDIDATES,
     tile_size: float = 60.0,
     road_width: float = 12.0,
 ) -> Terrain:

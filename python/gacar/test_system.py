@@ -26,7 +26,7 @@ from gacar._core import Track
 from gacar.batch import BatchSim
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
-from gacar.terrain import Terrain
+from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
@@ -133,9 +133,9 @@ def test_network(
     layers: Sequence[int],
     terrains: int = TERRAINS,
     seed: int = 0,
-    roads: int = 20,
-    straight_ratio: float = 0.4,
-    candidates: int = 5000,
+    roads: int = DEFAULT_ROADS,
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
+    candidates: int = DEFAULT_CANDIDATES,
     max_time: float = MAX_TIME,
     threads: int | None = None,
 ) -> TestReport:
@@ -161,9 +161,9 @@ def test_controller(
     controller: Controller,
     terrains: int = TERRAINS,
     seed: int = 0,
-    roads: int = 20,
-    straight_ratio: float = 0.4,
-    candidates: int = 5000,
+    roads: int = DEFAULT_ROADS,
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
+    candidates: int = DEFAULT_CANDIDATES,
     max_time: float = MAX_TIME,
     threads: int | None = None,
 ) -> TestReport:

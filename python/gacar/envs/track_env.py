@@ -44,7 +44,13 @@ from gacar.batch import BatchSim, jittered_starts
 from gacar.checks import is_finite, is_whole
 from gacar.envs.render import TopDownRenderer
 from gacar.fitness import CRASH_PENALTY
-from gacar.terrain import Terrain, generate_terrain
+from gacar.terrain import (
+    DEFAULT_CANDIDATES,
+    DEFAULT_ROADS,
+    DEFAULT_STRAIGHT_RATIO,
+    Terrain,
+    generate_terrain,
+)
 
 #: How many seeds a per-episode terrain tries before giving up (a seed fails when none of
 #: its candidate roads is free of overlaps: with the defaults, practically never).
@@ -102,9 +108,9 @@ class EnvSettings:
     """
 
     terrain: int | Terrain | _core.Track | None = 0
-    roads: int = 20
-    straight_ratio: float = 0.4
-    candidates: int = 5000
+    roads: int = DEFAULT_ROADS
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO
+    candidates: int = DEFAULT_CANDIDATES
     max_time: float | None = 90.0
     checkpoint_reward: float = 1.0
     crash_penalty: float = CRASH_PENALTY

@@ -16,6 +16,13 @@ fn genome_size(layers: Vec<arrays::Whole>) -> PyResult<usize> {
     Ok(crate::network::Mlp::new(&simulator::layer_sizes(&layers))?.genome_size())
 }
 
+/// Whole simulation steps in `seconds` (rounded to the nearest, at least one): how the
+/// core turns every `max_time` into steps.
+#[pyfunction]
+fn steps_in(seconds: arrays::Real) -> PyResult<u32> {
+    Ok(crate::shard::steps_in(seconds.0)?)
+}
+
 impl From<crate::error::InputError> for PyErr {
     fn from(e: crate::error::InputError) -> Self {
         PyValueError::new_err(e.0)
@@ -27,7 +34,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("STEPS_PER_SECOND", crate::shard::STEPS_PER_SECOND)?;
     m.add("COMMAND_LEVELS", crate::car::COMMAND_LEVELS as u32)?;
+    m.add("MAX_LAYER_SIZE", crate::network::MAX_LAYER_SIZE)?;
+    m.add("MAX_LAYERS", crate::network::MAX_LAYERS)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
+    m.add_function(wrap_pyfunction!(steps_in, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
     m.add_class::<track::PyTrack>()?;
     m.add_class::<crate::car::CarConfig>()?;
