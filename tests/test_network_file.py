@@ -53,7 +53,7 @@ def test_a_loaded_network_drives_like_the_original(tmp_path):
         (lambda d: {**d, "format": "other"}, "not a gacar network file"),
         (lambda d: {**d, "version": 2}, "newer than this gacar reads"),
         (lambda d: {**d, "layers": [6, 4, 2]}, "must have shape"),
-        (lambda d: {**d, "layers": [6]}, "layers must be two or more"),
+        (lambda d: {**d, "layers": [6]}, "layers must be 2 to"),
         (lambda d: {**d, "activation": "relu"}, "unsupported"),
         (lambda d: {**d, "biases": d["biases"][:1]}, "2 layers of weights expected"),
         (lambda d: {**d, "weights": [[["x"] * 6] * 5, d["weights"][1]]}, "must be JSON numbers"),
