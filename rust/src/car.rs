@@ -1,4 +1,5 @@
-//! The arcade car model: throttle and steer in [-1, 1] become the body's velocities.
+//! The car model, a kinematic bicycle: throttle and steer in [-1, 1] become the body's
+//! velocities.
 //!
 //! Commands are clamped to [-1, 1] and rounded to steps of 1/127 ([`command`]).
 //!
@@ -12,11 +13,14 @@
 //!   `engine_accel * v|v| / top_speed²` (so full throttle levels off at `top_speed`) and a
 //!   rolling resistance `rolling_resistance` that never reverses the motion; reversing is
 //!   capped at `reverse_speed`;
-//! * sideways speed is pulled towards zero by the tyres by at most `lateral_grip * dt`
-//!   (a car that turned too fast slides);
 //! * the yaw rate follows the bicycle model `v tan(steer * max_steer_angle) / wheelbase`,
 //!   positive steer turning right (clockwise), capped so that the centripetal acceleration
-//!   `|v * yaw rate|` never exceeds `lateral_grip` (understeer at speed).
+//!   `|v * yaw rate|` never exceeds `lateral_grip`: the grip caps the curvature, and a fast
+//!   car understeers rather than slides;
+//! * sideways speed is pulled towards zero by the tyres by at most `lateral_grip * dt`.
+//!   With the cap above, a turn adds at most that much sideways speed per step, so the
+//!   tyres take it all back and the car never slides (the term only matters for a start
+//!   pose given with a sideways velocity, which gacar never does).
 
 use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
