@@ -1,4 +1,4 @@
-//! gacar's simulation core: cars on a rapier2d track, ray sensors, batched MLP drivers.
+//! gacar's simulation core: cars on a rapier2d track, ray sensors, batched MLP and graph (NEAT) drivers.
 //!
 //! Free of Python so that `cargo test` and `cargo bench` run without it; the bindings in
 //! `python/` (feature `python`) are a thin layer over this crate.
@@ -6,6 +6,7 @@
 pub mod car;
 pub mod error;
 pub mod geometry;
+pub mod graph;
 pub mod network;
 pub mod population;
 pub mod sensors;

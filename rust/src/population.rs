@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::car::{code, CarConfig, COMMAND_LEVELS};
 use crate::error::{InputError, Result};
+use crate::graph::Graphs;
 use crate::network::{Brains, Mlp, LANES};
 use crate::sensors::SensorConfig;
 use crate::shard::{Measurement, Shard, Status};
@@ -37,11 +38,22 @@ pub struct CarRun {
     pub rays: Vec<f32>,
 }
 
+/// A population of networks, one car each: what [`evaluate_panel`] drives.
+#[derive(Clone, Copy, Debug)]
+pub enum Population<'a> {
+    /// Genome rows of a `(P, G)` population of the simulator's MLP.
+    Genomes(&'a [f32]),
+    /// Graph networks (NEAT's), one per car.
+    Graphs(&'a Graphs),
+}
+
 /// How the cars of a shard choose their actions.
 #[derive(Clone, Copy)]
 enum Drivers<'a> {
     /// Genome rows of a `(P, G)` population, run through the network.
     Networks(&'a [f32]),
+    /// Graph networks, car `i` running graph `i`.
+    Graphs(&'a Graphs),
     /// Recorded outputs, `steps` (throttle, steer) pairs of [`code`]s per car.
     Replay { codes: &'a [i8], steps: usize },
 }
@@ -50,6 +62,9 @@ enum Drivers<'a> {
 enum Pilots<'a> {
     /// The shard's networks.
     Networks(Brains),
+    /// The population's graphs, the shard's cars from graph `first` on, with scratch
+    /// slots.
+    Graphs { graphs: &'a Graphs, slots: Vec<f32> },
     /// Recorded outputs, as in [`Drivers::Replay`].
     Replay { codes: &'a [i8], steps: usize },
 }
@@ -148,6 +163,37 @@ impl Simulator {
         self.run(Drivers::Networks(genomes), &limits, threads, recording)
     }
 
+    /// Runs every graph of `graphs` (car `i` driven by graph `i`) for at most `max_steps`
+    /// steps, on `threads` threads (`None`: all cores), exactly as [`Self::evaluate`]
+    /// runs genomes.
+    pub fn evaluate_graphs(
+        &self,
+        graphs: &Graphs,
+        max_steps: u32,
+        threads: Option<usize>,
+        recording: Recording,
+    ) -> Result<Vec<CarRun>> {
+        self.check_graphs(graphs)?;
+        let limits = vec![max_steps; graphs.len()];
+        self.run(Drivers::Graphs(graphs), &limits, threads, recording)
+    }
+
+    /// Refuses graphs that do not read one input per ray plus the speed and give two
+    /// outputs.
+    fn check_graphs(&self, graphs: &Graphs) -> Result<()> {
+        if graphs.inputs() != self.sensors.inputs() || graphs.outputs() != 2 {
+            return Err(InputError::new(format!(
+                "graphs must have {} inputs ({} rays + speed) and 2 outputs (throttle, steer), \
+                 got {} and {}",
+                self.sensors.inputs(),
+                self.sensors.angles.len(),
+                graphs.inputs(),
+                graphs.outputs()
+            )));
+        }
+        Ok(())
+    }
+
     /// Refuses genomes that are not whole rows of finite values for this network.
     fn check_genomes(&self, genomes: &[f32]) -> Result<()> {
         let g = self.network.genome_size();
@@ -241,6 +287,10 @@ impl Simulator {
             Drivers::Networks(genomes) => {
                 Pilots::Networks(self.network.brains(&genomes[first * g..], n))
             }
+            Drivers::Graphs(graphs) => Pilots::Graphs {
+                graphs,
+                slots: Vec::new(),
+            },
             Drivers::Replay { codes, steps } => Pilots::Replay { codes, steps },
         };
         let mut runs: Vec<CarRun> = (0..n)
@@ -281,6 +331,12 @@ impl Simulator {
                         actions[2 * i + 1] = brains.output(i, 1);
                     }
                 }
+                Pilots::Graphs { graphs, slots } => {
+                    for &i in &running {
+                        shard.observe(i, &mut inputs);
+                        graphs.run(first + i, &inputs, slots, &mut actions[2 * i..2 * i + 2]);
+                    }
+                }
                 &mut Pilots::Replay { codes, steps } => {
                     for &i in &running {
                         let at = ((first + i) * steps + step) * 2;
@@ -314,15 +370,16 @@ impl Simulator {
     }
 }
 
-/// Evaluates one population on every simulation of `panel` (one track each) in one pass
-/// over the thread pool: the shards of all tracks are run together, so a panel of K tracks
-/// keeps every core busy even when the population alone is small. Returns one list of runs
-/// per simulation, in panel order, each in genome order; every simulation must take the
-/// same genome size. The result of each (track, genome) pair is the one
-/// [`Simulator::evaluate`] gives for it alone.
+/// Evaluates one population (genomes or graphs) on every simulation of `panel` (one track
+/// each) in one pass over the thread pool: the shards of all tracks are run together, so
+/// a panel of K tracks keeps every core busy even when the population alone is small.
+/// Returns one list of runs per simulation, in panel order, each in population order;
+/// every simulation must take the population (for genomes: the same layers). The result
+/// of each (track, network) pair is the one [`Simulator::evaluate`] (or
+/// [`Simulator::evaluate_graphs`]) gives for it alone.
 pub fn evaluate_panel(
     panel: &[&Simulator],
-    genomes: &[f32],
+    population: Population<'_>,
     max_steps: u32,
     threads: Option<usize>,
     recording: Recording,
@@ -330,20 +387,32 @@ pub fn evaluate_panel(
     let Some(first) = panel.first() else {
         return Err(InputError::new("a panel needs at least one track"));
     };
-    for sim in panel {
-        if sim.network.layers() != first.network.layers() {
-            return Err(InputError::new(format!(
-                "every simulation of a panel must have the same layers, got {:?} and {:?}",
-                first.network.layers(),
-                sim.network.layers()
-            )));
+    let (drivers, cars) = match population {
+        Population::Genomes(genomes) => {
+            for sim in panel {
+                if sim.network.layers() != first.network.layers() {
+                    return Err(InputError::new(format!(
+                        "every simulation of a panel must have the same layers, got {:?} and {:?}",
+                        first.network.layers(),
+                        sim.network.layers()
+                    )));
+                }
+            }
+            first.check_genomes(genomes)?;
+            let cars = genomes.len() / first.network.genome_size();
+            (Drivers::Networks(genomes), cars)
         }
-    }
-    first.check_genomes(genomes)?;
-    let limits = vec![max_steps; genomes.len() / first.network.genome_size()];
+        Population::Graphs(graphs) => {
+            for sim in panel {
+                sim.check_graphs(graphs)?;
+            }
+            (Drivers::Graphs(graphs), graphs.len())
+        }
+    };
+    let limits = vec![max_steps; cars];
     let jobs: Vec<_> = panel
         .iter()
-        .map(|&sim| (sim, Drivers::Networks(genomes), limits.as_slice()))
+        .map(|&sim| (sim, drivers, limits.as_slice()))
         .collect();
     run_jobs(&jobs, threads, recording)
 }
@@ -469,6 +538,53 @@ mod tests {
         assert!(same(&one, &three));
     }
 
+    /// `n` graphs of 6 inputs, one tanh hidden node and 2 outputs, all different.
+    fn graphs(n: usize) -> Graphs {
+        use crate::graph::{GraphSpec, NodeSpec};
+        let node = |activation: &str, bias: f64, links: Vec<(i64, f64)>| NodeSpec {
+            activation: activation.into(),
+            aggregation: "sum".into(),
+            bias,
+            response: 1.0,
+            links,
+        };
+        let specs: Vec<GraphSpec> = (0..n)
+            .map(|g| {
+                let w = |k: usize| (((g * 31 + k * 17) % 41) as f64 / 20.0) - 1.0;
+                GraphSpec {
+                    nodes: vec![
+                        node("relu", w(0), (0..6).map(|k| (k as i64, w(k + 1))).collect()),
+                        node("sigmoid", w(7), vec![(6, w(8)), (5, w(9))]),
+                        node("tanh", w(10), vec![(0, w(11)), (4, w(12)), (6, w(13))]),
+                    ],
+                    outputs: vec![7, 8],
+                }
+            })
+            .collect();
+        Graphs::new(6, 2, &specs).unwrap()
+    }
+
+    #[test]
+    fn graph_results_do_not_depend_on_threads_nor_the_panel() {
+        let sim = simulation();
+        let pop = graphs(70);
+        let rec = Recording {
+            pose_every: Some(5),
+            outputs: true,
+            rays: false,
+        };
+        let one = sim.evaluate_graphs(&pop, 500, Some(1), rec).unwrap();
+        let three = sim.evaluate_graphs(&pop, 500, Some(3), rec).unwrap();
+        assert!(same(&one, &three));
+        let panel = evaluate_panel(&[&sim], Population::Graphs(&pop), 500, Some(2), rec).unwrap();
+        assert!(same(&panel[0], &one));
+        // The graphs differ, and so do the runs.
+        assert!(one.iter().any(|r| r.outputs != one[0].outputs));
+        let wrong = Graphs::new(5, 2, &[]).unwrap();
+        let err = sim.evaluate_graphs(&wrong, 10, None, rec).unwrap_err();
+        assert!(err.0.contains("6 inputs"), "{err}");
+    }
+
     #[test]
     fn replaying_outputs_reproduces_the_run() {
         let sim = simulation();
@@ -531,8 +647,9 @@ mod tests {
         let panel: Vec<&Simulator> = sims.iter().collect();
         let pop = genomes(30);
         let rec = Recording::default();
-        let together = evaluate_panel(&panel, &pop, 600, Some(2), rec).unwrap();
-        let serial = evaluate_panel(&panel, &pop, 600, Some(1), rec).unwrap();
+        let together =
+            evaluate_panel(&panel, Population::Genomes(&pop), 600, Some(2), rec).unwrap();
+        let serial = evaluate_panel(&panel, Population::Genomes(&pop), 600, Some(1), rec).unwrap();
         assert_eq!(together.len(), 3);
         for (k, sim) in sims.iter().enumerate() {
             let alone = sim.evaluate(&pop, 600, Some(1), rec).unwrap();
@@ -541,6 +658,6 @@ mod tests {
         }
         // The corridors differ in length, so the tracks really give different runs.
         assert!(!same(&together[0], &together[2]));
-        assert!(evaluate_panel(&[], &pop, 600, None, rec).is_err());
+        assert!(evaluate_panel(&[], Population::Genomes(&pop), 600, None, rec).is_err());
     }
 }

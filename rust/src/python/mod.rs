@@ -43,6 +43,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<crate::car::CarConfig>()?;
     m.add_class::<config::PySensorConfig>()?;
     m.add_class::<simulator::PySimulator>()?;
+    m.add_class::<simulator::PyGraphs>()?;
     m.add_class::<batch::PyBatchSim>()?;
     m.add_class::<results::PyMeasurements>()?;
     m.add_class::<results::PyEvaluation>()?;

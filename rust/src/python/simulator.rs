@@ -9,8 +9,9 @@ use super::config::PySensorConfig;
 use super::results::PyEvaluation;
 use super::track::PyTrack;
 use crate::car::CarConfig;
+use crate::graph::{GraphSpec, Graphs, NodeSpec};
 use crate::network::Mlp;
-use crate::population::{evaluate_panel as run_panel, Recording, Simulator};
+use crate::population::{evaluate_panel as run_panel, Population, Recording, Simulator};
 use crate::shard::steps_in;
 
 /// `None` (all cores) or a thread count >= 1.
@@ -137,8 +138,8 @@ impl PySimulator {
         self.sim.network().genome_size()
     }
 
-    /// Runs a generation: `genomes` float32 `(P, G)`, each car for at most `max_time`
-    /// seconds.
+    /// Runs a generation: `genomes` float32 `(P, G)` (or `Graphs`, one per car), each car
+    /// for at most `max_time` seconds.
     #[pyo3(
         signature = (genomes, max_time=Real(15.0), threads=None, pose_every=None, outputs=false, rays=false),
         text_signature = "(self, /, genomes, max_time=15.0, threads=None, pose_every=None, outputs=False, rays=False)"
@@ -154,12 +155,17 @@ impl PySimulator {
         outputs: bool,
         rays: bool,
     ) -> PyResult<PyEvaluation> {
-        let view = genomes_view(genomes, self.sim.network())?;
         let steps = steps_in(max_time.0)?;
         let threads = thread_count(threads)?;
         let rec = recording(pose_every, outputs, rays)?;
-        let data = view.as_slice()?;
-        let runs = py.detach(|| self.sim.evaluate(data, steps, threads, rec))?;
+        let runs = if let Ok(graphs) = genomes.cast::<PyGraphs>() {
+            let graphs = &graphs.get().inner;
+            py.detach(|| self.sim.evaluate_graphs(graphs, steps, threads, rec))?
+        } else {
+            let view = genomes_view(genomes, self.sim.network())?;
+            let data = view.as_slice()?;
+            py.detach(|| self.sim.evaluate(data, steps, threads, rec))?
+        };
         PyEvaluation::new(py, &runs, rec, self.sim.sensors().angles.len())
     }
 
@@ -211,6 +217,7 @@ impl PySimulator {
 /// Runs one generation on every simulator of `simulators` (one track each) in one call,
 /// the shards of all tracks together on the thread pool with the GIL released. Returns
 /// one result per simulator, in order, as `Simulator.evaluate` gives it for that track.
+/// `genomes` is float32 `(P, G)` or `Graphs`.
 #[pyfunction]
 #[pyo3(
     signature = (simulators, genomes, max_time=Real(15.0), threads=None, pose_every=None, outputs=false, rays=false),
@@ -232,13 +239,18 @@ pub fn evaluate_panel<'py>(
             "simulators must hold at least one Simulator",
         ));
     };
-    let view = genomes_view(genomes, first.get().sim.network())?;
     let steps = steps_in(max_time.0)?;
     let threads = thread_count(threads)?;
     let rec = recording(pose_every, outputs, rays)?;
-    let data = view.as_slice()?;
     let panel: Vec<&Simulator> = simulators.iter().map(|s| &s.get().sim).collect();
-    let runs = py.detach(|| run_panel(&panel, data, steps, threads, rec))?;
+    let runs = if let Ok(graphs) = genomes.cast::<PyGraphs>() {
+        let population = Population::Graphs(&graphs.get().inner);
+        py.detach(|| run_panel(&panel, population, steps, threads, rec))?
+    } else {
+        let view = genomes_view(genomes, first.get().sim.network())?;
+        let population = Population::Genomes(view.as_slice()?);
+        py.detach(|| run_panel(&panel, population, steps, threads, rec))?
+    };
     runs.iter()
         .zip(&panel)
         .map(|(runs, sim)| PyEvaluation::new(py, runs, rec, sim.sensors().angles.len()))
@@ -260,4 +272,106 @@ fn genomes_view<'py>(
         )));
     }
     Ok(view)
+}
+
+/// A node as Python hands it over: `(activation, aggregation, bias, response, links)`,
+/// each link `(slot, weight)`.
+type NodeTuple = (String, String, Real, Real, Vec<(Whole, Real)>);
+
+/// Graph networks (NEAT's feed-forward networks), one per car, compiled to node lists
+/// (see `gacar.strategies.neat_graph`): slots `0 .. inputs` are the inputs, slot
+/// `inputs + k` node `k`'s value.
+#[pyclass(frozen, name = "Graphs", module = "gacar._core")]
+pub struct PyGraphs {
+    inner: Graphs,
+}
+
+#[pymethods]
+impl PyGraphs {
+    /// Checks and stores `graphs`, each `(nodes, output_slots)`, the nodes in evaluation
+    /// order as `(activation, aggregation, bias, response, [(slot, weight), ...])`.
+    #[new]
+    #[pyo3(signature = (graphs, inputs=Whole(6), outputs=Whole(2)))]
+    fn new(
+        graphs: Vec<(Vec<NodeTuple>, Vec<Whole>)>,
+        inputs: Whole,
+        outputs: Whole,
+    ) -> PyResult<Self> {
+        let specs: Vec<GraphSpec> = graphs
+            .into_iter()
+            .map(|(nodes, outputs)| GraphSpec {
+                nodes: nodes
+                    .into_iter()
+                    .map(
+                        |(activation, aggregation, bias, response, links)| NodeSpec {
+                            activation,
+                            aggregation,
+                            bias: bias.0,
+                            response: response.0,
+                            links: links.into_iter().map(|(s, w)| (s.0, w.0)).collect(),
+                        },
+                    )
+                    .collect(),
+                outputs: outputs.into_iter().map(|Whole(s)| s).collect(),
+            })
+            .collect();
+        let count = |Whole(n): Whole| usize::try_from(n).unwrap_or(0);
+        Ok(Self {
+            inner: Graphs::new(count(inputs), count(outputs), &specs)?,
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Inputs of every graph.
+    #[getter]
+    fn inputs(&self) -> usize {
+        self.inner.inputs()
+    }
+
+    /// Outputs of every graph.
+    #[getter]
+    fn outputs(&self) -> usize {
+        self.inner.outputs()
+    }
+
+    /// Nodes of each graph, inputs excluded.
+    #[getter]
+    fn nodes(&self) -> Vec<usize> {
+        (0..self.inner.len())
+            .map(|g| self.inner.nodes_of(g))
+            .collect()
+    }
+
+    /// Links of each graph.
+    #[getter]
+    fn links(&self) -> Vec<usize> {
+        (0..self.inner.len())
+            .map(|g| self.inner.links_of(g))
+            .collect()
+    }
+
+    /// Every graph on every row of `inputs` (float32 `(N, inputs)`), without a car:
+    /// float32 `(len, N, outputs)`.
+    fn activate<'py>(
+        &self,
+        py: Python<'py>,
+        inputs: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f32>>> {
+        let view = float32_view("inputs", inputs, 2)?;
+        let (rows, width) = (view.shape()[0], view.shape()[1]);
+        if width != self.inner.inputs() {
+            return Err(PyValueError::new_err(format!(
+                "inputs must have shape (N, {}), got {:?}",
+                self.inner.inputs(),
+                view.shape()
+            )));
+        }
+        let data = view.as_slice()?;
+        let out = py.detach(|| self.inner.activate(data))?;
+        let shape = [self.inner.len(), rows, self.inner.outputs()];
+        numpy::PyArray1::from_vec(py, out).reshape(shape)
+    }
 }
