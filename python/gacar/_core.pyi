@@ -15,6 +15,7 @@ __all__ = [
     "BatchSim",
     "CarConfig",
     "Evaluation",
+    "Graphs",
     "Measurements",
     "SensorConfig",
     "Simulator",
@@ -148,6 +149,37 @@ class SensorConfig:
     def range(self) -> float: ...
     def to_dict(self) -> dict[str, Any]: ...
 
+#: A node as ``Graphs`` takes it: activation and aggregation names (neat-python's),
+#: bias, response, and links ``(slot, weight)``.
+_Node = tuple[str, str, float, float, Sequence[tuple[int, float]]]
+
+@final
+class Graphs:
+    """Graph networks (NEAT's feed-forward networks), one per car, as node lists in
+    evaluation order (see ``gacar.strategies.neat_graph``): slots ``0 .. inputs`` hold the
+    inputs, slot ``inputs + k`` node ``k``'s value, ``activation(bias + response * sum of
+    weight * slot)``. Activations identity, tanh, sigmoid, relu (neat-python's), aggregation
+    sum; a node reads only earlier slots, so no cycle."""
+
+    def __new__(
+        cls,
+        graphs: Sequence[tuple[Sequence[_Node], Sequence[int]]],
+        inputs: int = 6,
+        outputs: int = 2,
+    ) -> Self: ...
+    def __len__(self) -> int: ...
+    @property
+    def inputs(self) -> int: ...
+    @property
+    def outputs(self) -> int: ...
+    @property
+    def nodes(self) -> list[int]: ...
+    @property
+    def links(self) -> list[int]: ...
+    def activate(self, inputs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """Every graph on every row of ``inputs`` ``(N, inputs)``, without a car:
+        ``(len, N, outputs)``."""
+
 @final
 class Simulator:
     """Evaluates populations of networks on one track (see ``gacar.Simulator``)."""
@@ -172,7 +204,7 @@ class Simulator:
     def genome_size(self) -> int: ...
     def evaluate(
         self,
-        genomes: npt.NDArray[np.float32],
+        genomes: npt.NDArray[np.float32] | Graphs,
         max_time: float = 15.0,
         threads: int | None = None,
         pose_every: int | None = None,
@@ -191,7 +223,7 @@ class Simulator:
 
 def evaluate_panel(
     simulators: Sequence[Simulator],
-    genomes: npt.NDArray[np.float32],
+    genomes: npt.NDArray[np.float32] | Graphs,
     max_time: float = 15.0,
     threads: int | None = None,
     pose_every: int | None = None,

@@ -4,7 +4,9 @@ A genome is one float32 vector holding every layer of a tanh multilayer perceptr
 turn, ``[W1 (row-major, out x in), b1, W2, b2, ...]``: layers ``(6, 5, 2)`` take
 ``5*6 + 5 + 2*5 + 2 = 47`` values. The six inputs are the five ray distances over the
 sensor range (right to left) and the speed over the car's top speed; output 0 is the
-throttle, output 1 the steer (+ = forward / right).
+throttle, output 1 the steer (+ = forward / right). Networks of any feed-forward
+topology (NEAT's) are driven as :class:`Graphs` instead, one graph per car, wherever a
+genome array is taken.
 
 Time advances in fixed steps of 1/50 s. A car stops at its first contact with a rail
 (crash), when it crosses the finish checkpoint (the track's ``finish``, or the last
@@ -21,6 +23,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gacar import _core
+
+#: A population of graph networks, one per car (NEAT's feed-forward networks compiled to
+#: node lists, see :mod:`gacar.strategies.neat_graph`): the core's class itself.
+Graphs = _core.Graphs
 
 #: Per-car measurement names, as fitness functions see them (the core's list).
 MEASUREMENTS: tuple[str, ...] = tuple(_core.MEASUREMENTS)
@@ -129,12 +135,13 @@ class Simulator:
 
     def evaluate(
         self,
-        genomes: np.ndarray,
+        genomes: np.ndarray | Graphs,
         max_time: float = 15.0,
         threads: int | None = None,
         record: Record | None = None,
     ) -> Evaluation:
-        """Drives every genome (float32 ``(P, G)``) for at most ``max_time`` seconds."""
+        """Drives every genome (float32 ``(P, G)``, or every graph of :class:`Graphs`) for
+        at most ``max_time`` seconds."""
         record = record or Record()
         result = self._core.evaluate(
             genomes, max_time, threads, record.pose_every, record.outputs, record.rays
@@ -162,16 +169,17 @@ class Simulator:
 
 def evaluate_panel(
     simulators: Sequence[Simulator],
-    genomes: np.ndarray,
+    genomes: np.ndarray | Graphs,
     max_time: float = 15.0,
     threads: int | None = None,
     record: Record | None = None,
 ) -> list[Evaluation]:
-    """Drives every genome (float32 ``(P, G)``) on the track of every simulator, in one
-    call into the core: the shards of all tracks run together on all cores, so a panel of
-    K terrains costs one generation's worth of overhead, not K. Returns one
-    :class:`Evaluation` per simulator, in order; each equals what that simulator's
-    :meth:`Simulator.evaluate` gives, bit for bit. The simulators must share the layers."""
+    """Drives every genome (float32 ``(P, G)``, or every graph of :class:`Graphs`) on the
+    track of every simulator, in one call into the core: the shards of all tracks run
+    together on all cores, so a panel of K terrains costs one generation's worth of
+    overhead, not K. Returns one :class:`Evaluation` per simulator, in order; each equals
+    what that simulator's :meth:`Simulator.evaluate` gives, bit for bit. The simulators
+    must share the layers (or, for graphs, the sensors)."""
     record = record or Record()
     results = _core.evaluate_panel(
         [s._core for s in simulators],

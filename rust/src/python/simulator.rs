@@ -291,7 +291,10 @@ impl PyGraphs {
     /// Checks and stores `graphs`, each `(nodes, output_slots)`, the nodes in evaluation
     /// order as `(activation, aggregation, bias, response, [(slot, weight), ...])`.
     #[new]
-    #[pyo3(signature = (graphs, inputs=Whole(6), outputs=Whole(2)))]
+    #[pyo3(
+        signature = (graphs, inputs=Whole(6), outputs=Whole(2)),
+        text_signature = "(graphs, inputs=6, outputs=2)"
+    )]
     fn new(
         graphs: Vec<(Vec<NodeTuple>, Vec<Whole>)>,
         inputs: Whole,

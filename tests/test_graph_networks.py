@@ -1,0 +1,198 @@
+"""The core's graph networks against neat-python's own FeedForwardNetwork, and on the road.
+
+Tolerance: the core computes in float32 what neat-python computes in float64; over the
+evolved genomes below (weights and biases up to ±30, hidden nodes, four activations) the
+outputs agree within ``TOLERANCE`` absolute on every input row.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tracks import corridor
+
+neat = pytest.importorskip("neat")
+
+import gacar  # noqa: E402
+from gacar import _core  # noqa: E402
+from gacar.simulator import Graphs, Simulator, evaluate_panel  # noqa: E402
+from gacar.strategies.neat_graph import compile_genome, compile_population  # noqa: E402
+
+#: Largest absolute difference allowed between the core's float32 outputs and
+#: neat-python's float64 ones: the worst measured here is 3.3e-6; the bound, 1/400 of a
+#: command step (1/127), leaves room for other genomes.
+TOLERANCE = 2e-5
+
+DEFAULT_INI = Path(gacar.__file__).parent / "strategies" / "neat_default.ini"
+
+
+def neat_config(tmp_path: Path, **overrides: str) -> neat.Config:
+    """The shipped config with some keys replaced."""
+    lines = []
+    for line in DEFAULT_INI.read_text().splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {overrides[key]}" if key in overrides else line)
+    path = tmp_path / "neat.ini"
+    path.write_text("\n".join(lines))
+    return neat.Config(
+        neat.DefaultGenome,
+        neat.DefaultReproduction,
+        neat.DefaultSpeciesSet,
+        neat.DefaultStagnation,
+        str(path),
+    )
+
+
+@pytest.fixture
+def evolved(tmp_path: Path) -> tuple[list, neat.Config]:
+    """Genomes of a few generations of NEAT under random fitness: grown hidden nodes,
+    mixed activations, disabled links."""
+    config = neat_config(
+        tmp_path,
+        activation_options="tanh sigmoid relu identity",
+        activation_mutate_rate="0.3",
+        response_mutate_rate="0.5",
+        response_mutate_power="0.5",
+        node_add_prob="0.6",
+        conn_add_prob="0.6",
+        enabled_mutate_rate="0.1",
+    )
+    population = neat.Population(config, seed=7)
+    rng = random.Random(3)
+
+    def fitness(genomes, _config):
+        for _, g in genomes:
+            g.fitness = rng.random()
+
+    population.run(fitness, 8)
+    genomes = list(population.population.values())
+    assert max(len(g.nodes) for g in genomes) > 3, "no hidden node grew"
+    return genomes, config
+
+
+def inputs(rows: int, seed: int = 0) -> np.ndarray:
+    """Sensor-like rows: 5 rays over range in [0, 1], speed over top speed in [-0.2, 1]."""
+    rng = np.random.default_rng(seed)
+    x = rng.random((rows, 6), dtype=np.float32)
+    x[:, 5] = x[:, 5] * 1.2 - 0.2
+    return x
+
+
+def test_outputs_match_neat_python(evolved):
+    genomes, config = evolved
+    rows = inputs(2000)
+    graphs = compile_population(genomes, config)
+    core = graphs.activate(rows)
+    assert core.shape == (len(genomes), len(rows), 2)
+    worst = 0.0
+    for g, genome in enumerate(genomes):
+        net = neat.nn.FeedForwardNetwork.create(genome, config)
+        expected = np.array([net.activate(row.tolist()) for row in rows.astype(np.float64)])
+        worst = max(worst, float(np.abs(core[g] - expected).max()))
+    print(f"worst difference from neat-python: {worst:.2e}")
+    assert worst <= TOLERANCE, worst
+    # The comparison has something to compare: the outputs vary.
+    assert core.std() > 0.1
+    assert set(graphs.nodes) != {2}
+
+
+def test_cycles_and_unsupported_functions_are_refused(evolved):
+    genomes, config = evolved
+    genome = max(genomes, key=lambda g: len(g.nodes))
+    hidden = next(k for k in genome.nodes if k not in config.genome_config.output_keys)
+    cyclic = neat.DefaultGenome(genome.key)
+    cyclic.nodes = dict(genome.nodes)
+    cyclic.connections = dict(genome.connections)
+    gene = config.genome_config.connection_gene_type((0, hidden), 0)
+    gene.weight, gene.enabled = 1.0, True
+    cyclic.connections[(0, hidden)] = gene
+    gene = config.genome_config.connection_gene_type((hidden, 0), 0)
+    gene.weight, gene.enabled = 1.0, True
+    cyclic.connections[(hidden, 0)] = gene
+    with pytest.raises(ValueError, match="has a cycle"):
+        compile_genome(cyclic, config)
+    nodes, outputs = compile_genome(genome, config)
+    nodes[0] = ("sin", *nodes[0][1:])
+    with pytest.raises(ValueError, match=r"activation \"sin\" is not supported"):
+        Graphs([(nodes, outputs)])
+
+
+@pytest.mark.parametrize(
+    ("graph", "message"),
+    [
+        (([("tanh", "sum", float("nan"), 1.0, [])], [6, 6]), "bias must be a finite"),
+        (([("tanh", "sum", 0.0, 1.0, [(7, 1.0)])], [6, 6]), "feed-forward"),
+        (([("tanh", "sum", 0.0, 1.0, [(-1, 1.0)])], [6, 6]), "slot -1"),
+        (([("tanh", "max", 0.0, 1.0, [])], [6, 6]), 'aggregation "max"'),
+        (([("tanh", "sum", 0.0, 1.0, [])], [6, 9]), "output slot 9"),
+        (([("tanh", "sum", 0.0, 1.0, [(0, float("inf"))])], [6, 6]), "link 0 weight"),
+    ],
+)
+def test_bad_graphs_are_value_errors(graph, message):
+    with pytest.raises(ValueError, match=message):
+        Graphs([graph])
+
+
+def mlp_as_graph(genome: np.ndarray) -> tuple[list, list[int]]:
+    """The 6-5-2 MLP of ``genome`` as a graph: neat-python's ``tanh`` is tanh(2.5 z), so
+    each node takes response 0.4 and bias / 2.5 to compute tanh(bias + w . x)."""
+    w1, b1 = genome[:30].reshape(5, 6), genome[30:35]
+    w2, b2 = genome[35:45].reshape(2, 5), genome[45:47]
+    hidden = [
+        ("tanh", "sum", float(b1[j]) / 2.5, 0.4, [(i, float(w1[j, i])) for i in range(6)])
+        for j in range(5)
+    ]
+    out = [
+        ("tanh", "sum", float(b2[k]) / 2.5, 0.4, [(6 + j, float(w2[k, j])) for j in range(5)])
+        for k in range(2)
+    ]
+    return hidden + out, [11, 12]
+
+
+def mlp(genome: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The MLP of ``genome`` in float64."""
+    h = np.tanh(rows @ genome[:30].reshape(5, 6).T + genome[30:35])
+    return np.tanh(h @ genome[35:45].reshape(2, 5).T + genome[45:47])
+
+
+def test_a_graph_drives_like_the_mlp_it_copies():
+    rng = np.random.default_rng(5)
+    genomes = rng.normal(0, 1, (40, 47)).astype(np.float32)
+    graphs = Graphs([mlp_as_graph(g) for g in genomes])
+    rows = inputs(500, seed=1)
+    for g, genome in enumerate(genomes):
+        expected = mlp(genome.astype(np.float64), rows.astype(np.float64))
+        assert np.abs(graphs.activate(rows)[g] - expected).max() <= TOLERANCE
+    sim = Simulator(corridor(300.0))
+    as_mlp = sim.evaluate(genomes, 10.0)
+    as_graph = sim.evaluate(graphs, 10.0)
+    # float32 rounding differs, so a command code may flip and a run drift; most cars
+    # must still end where their MLP ends.
+    same = as_mlp.checkpoints_passed == as_graph.checkpoints_passed
+    assert same.mean() >= 0.9, (as_mlp.checkpoints_passed, as_graph.checkpoints_passed)
+    assert len(set(as_graph.checkpoints_passed.tolist())) > 1
+
+
+def test_graph_evaluation_is_deterministic_across_threads(evolved):
+    genomes, config = evolved
+    graphs = compile_population(genomes, config)
+    sim = Simulator(corridor(200.0))
+    record = gacar.Record(pose_every=10, outputs=True)
+    one = sim.evaluate(graphs, 8.0, threads=1, record=record)
+    two = sim.evaluate(graphs, 8.0, threads=2, record=record)
+    assert len(one) == len(genomes)
+    panel = evaluate_panel([sim], graphs, 8.0, threads=2, record=record)[0]
+    for b in (two, panel):
+        for name in ("alive_time", "distance", "poses", "outputs"):
+            assert np.array_equal(getattr(one, name), getattr(b, name), equal_nan=True), name
+    assert one.agent_steps > 0
+
+
+def test_graphs_must_fit_the_sensors():
+    graph = ([("tanh", "sum", 0.0, 1.0, [(0, 1.0)])], [5, 5])
+    sim = Simulator(corridor(100.0))
+    with pytest.raises(ValueError, match="6 inputs"):
+        sim.evaluate(_core.Graphs([graph], inputs=5), 1.0)
