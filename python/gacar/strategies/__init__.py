@@ -1,0 +1,58 @@
+"""Search strategies behind one ask/tell seam, so that the trainer can drive any of them.
+
+A strategy proposes a generation (:meth:`Strategy.ask`), hears its fitness
+(:meth:`Strategy.tell`) and can be saved and restored between generations as plain data
+(:meth:`Strategy.state`, ``from_state``): dicts, lists, strings, numbers and numpy
+arrays, which a run file stores as MessagePack, never a pickle. A strategy restored from
+its state asks exactly what the original would have asked.
+
+The implementations wrap existing libraries, imported only when used:
+:class:`gacar.strategies.cmaes.CMAES` (the ``cma`` package, over the fixed network's
+weights) and :class:`gacar.strategies.neat.NEAT` (neat-python, growing graph networks).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+
+from gacar import _core
+
+#: What a strategy asks to be driven: genome rows float32 ``(P, G)`` of the fixed MLP,
+#: or graph networks, one per car. Both go to ``Simulator.evaluate`` as they are.
+Population = np.ndarray | _core.Graphs
+
+S = TypeVar("S", bound="Strategy")
+
+
+class Strategy(Protocol):
+    """The ask/tell seam every search strategy offers."""
+
+    def ask(self) -> Population:
+        """This generation's population; the same one until :meth:`tell`."""
+        ...
+
+    def tell(self, fitness: np.ndarray) -> None:
+        """The fitness of every member of the last :meth:`ask`, in its order (higher is
+        better); moves on to the next generation."""
+        ...
+
+    def state(self) -> dict[str, Any]:
+        """Everything needed to go on, as plain data, taken between generations."""
+        ...
+
+    @classmethod
+    def from_state(cls: type[S], state: dict[str, Any]) -> S:
+        """The strategy ``state`` was taken from, as it was."""
+        ...
+
+
+def check_fitness(fitness: Any, size: int) -> np.ndarray:
+    """``fitness`` as ``size`` finite float64 values, or a ``ValueError`` saying why not."""
+    values = np.asarray(fitness, dtype=np.float64).reshape(-1)
+    if values.shape != (size,):
+        raise ValueError(f"fitness must have one value per member ({size}), got {values.size}")
+    if not np.isfinite(values).all():
+        raise ValueError("fitness must be finite")
+    return values
