@@ -1,0 +1,288 @@
+"""NEAT (neat-python) growing graph networks: its genomes, speciation and reproduction.
+
+neat-python does the evolution (``neat.Population`` and its parts, configured by an INI
+file, :data:`DEFAULT_CONFIG` by default); this class gives it the ask/tell seam of
+:class:`gacar.strategies.Strategy`. Each generation's genomes are compiled for the core
+(:mod:`gacar.strategies.neat_graph`), which drives them all in Rust. neat-python draws
+from Python's global ``random``; the strategy keeps a generator state of its own and
+swaps it in around every call into neat-python, so that other users of ``random`` do not
+change its course. Its state is plain data: the config text, every genome's nodes and
+connections (keys, weights, enabled flags, innovation numbers), species, counters,
+innovation records and the random state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import random
+import re
+import tempfile
+from collections.abc import Iterator
+from configparser import ConfigParser
+from configparser import Error as ConfigParserError
+from itertools import count
+from pathlib import Path
+from typing import Any
+
+import neat
+import numpy as np
+
+from gacar import _core
+from gacar.strategies import check_fitness
+from gacar.strategies.neat_graph import compile_population
+
+#: The shipped configuration: 75 cars, 6 inputs, 2 outputs, feed-forward, tanh.
+DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
+
+#: What the cars need of a config: key, section, value.
+REQUIRED = (("num_inputs", "DefaultGenome", 6), ("num_outputs", "DefaultGenome", 2))
+
+
+class NeatConfigError(ValueError):
+    """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
+    key."""
+
+
+def _key_of(message: str, parser: ConfigParser) -> str | None:
+    """The ``[section] key`` whose value neat-python's ``message`` complains about."""
+    quoted = re.findall(r"'([^']*)'", message)
+    for section in parser.sections():
+        for key, value in parser.items(section):
+            if key in quoted or value.strip() in quoted:
+                return f"[{section}] {key}"
+    return None
+
+
+def load_config(text: str, where: str = "NEAT config") -> neat.Config:
+    """neat-python's config from INI ``text``; errors become one :class:`NeatConfigError`
+    line naming the key (``where`` says which file)."""
+    parser = ConfigParser()
+    try:
+        parser.read_string(text)
+    except ConfigParserError as exc:
+        raise NeatConfigError(f"{where}: {' '.join(str(exc).split())}") from None
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "neat.ini"
+        path.write_text(text)
+        try:
+            config = neat.Config(
+                neat.DefaultGenome,
+                neat.DefaultReproduction,
+                neat.DefaultSpeciesSet,
+                neat.DefaultStagnation,
+                str(path),
+            )
+        except Exception as exc:  # neat-python raises plain Exceptions of many kinds
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            key = _key_of(str(exc), parser)
+            named = f"{key}: " if key and key.split()[-1] not in message else ""
+            raise NeatConfigError(f"{where}: {named}{message}") from None
+    genome = config.genome_config
+    for key, section, wanted in REQUIRED:
+        if getattr(genome, key) != wanted:
+            raise NeatConfigError(
+                f"{where}: [{section}] {key} must be {wanted} for the cars, "
+                f"got {getattr(genome, key)}"
+            )
+    if not genome.feed_forward:
+        raise NeatConfigError(f"{where}: [DefaultGenome] feed_forward must be true for the core")
+    return config
+
+
+def _peek(owner: Any, name: str) -> int:
+    """The next value of the ``itertools.count`` at ``owner.name``, left to give it."""
+    value = next(getattr(owner, name))
+    setattr(owner, name, count(value))
+    return value
+
+
+def _gene_state(gene: Any) -> dict[str, Any]:
+    state = dict(vars(gene))
+    if isinstance(state["key"], tuple):
+        state["key"] = list(state["key"])
+    return state
+
+
+def _genome_state(genome: Any) -> dict[str, Any]:
+    return {
+        "key": genome.key,
+        "fitness": genome.fitness,
+        "nodes": [_gene_state(g) for g in genome.nodes.values()],
+        "connections": [_gene_state(g) for g in genome.connections.values()],
+    }
+
+
+def _gene(kind: type, state: dict[str, Any]) -> Any:
+    gene = kind.__new__(kind)
+    vars(gene).update(state)
+    if isinstance(gene.key, list):
+        gene.key = tuple(gene.key)
+    return gene
+
+
+def _genome(config: neat.Config, state: dict[str, Any]) -> Any:
+    genome_config = config.genome_config
+    genome = config.genome_type(state["key"])
+    genome.fitness = state["fitness"]
+    for node in state["nodes"]:
+        gene = _gene(genome_config.node_gene_type, node)
+        genome.nodes[gene.key] = gene
+    for connection in state["connections"]:
+        gene = _gene(genome_config.connection_gene_type, connection)
+        genome.connections[gene.key] = gene
+    return genome
+
+
+class NEAT:
+    """NEAT under the INI ``config`` text (default :data:`DEFAULT_CONFIG`'s), its draws
+    fixed by ``seed``."""
+
+    def __init__(self, config: str | None = None, seed: int = 0) -> None:
+        self._text = DEFAULT_CONFIG.read_text() if config is None else config
+        self._config = load_config(self._text)
+        self._random = random.Random(seed).getstate()
+        with self._draws():
+            self._population = neat.Population(self._config)
+        self._asked: _core.Graphs | None = None
+
+    @classmethod
+    def from_file(cls, path: str | Path, seed: int = 0) -> NEAT:
+        """NEAT under the config file at ``path``."""
+        path = Path(path)
+        try:
+            return cls(path.read_text(), seed)
+        except NeatConfigError as exc:
+            raise NeatConfigError(str(exc).replace("NEAT config", str(path), 1)) from None
+
+    @contextlib.contextmanager
+    def _draws(self) -> Iterator[None]:
+        """Python's ``random`` holding this strategy's state while neat-python draws."""
+        outside = random.getstate()
+        random.setstate(self._random)
+        try:
+            yield
+        finally:
+            self._random = random.getstate()
+            random.setstate(outside)
+
+    @property
+    def config(self) -> neat.Config:
+        """neat-python's config."""
+        return self._config
+
+    @property
+    def generation(self) -> int:
+        """Generations told so far."""
+        return self._population.generation
+
+    def genomes(self) -> list[Any]:
+        """This generation's neat-python genomes, in the order :meth:`ask` drives them."""
+        return list(self._population.population.values())
+
+    def ask(self) -> _core.Graphs:
+        """This generation's networks, compiled for the core."""
+        if self._asked is None:
+            self._asked = compile_population(self.genomes(), self._config)
+        return self._asked
+
+    def tell(self, fitness: np.ndarray) -> None:
+        """Fitness of the asked genomes, in order (higher is better): neat-python then
+        reproduces and speciates, one generation of ``Population.run``."""
+        if self._asked is None:
+            raise RuntimeError("tell comes after ask")
+        genomes = self.genomes()
+        values = check_fitness(fitness, len(genomes))
+
+        def assign(pairs: list[tuple[int, Any]], _config: neat.Config) -> None:
+            for (_, genome), value in zip(pairs, values, strict=True):
+                genome.fitness = float(value)
+
+        with self._draws():
+            self._population.run(assign, 1)
+        self._asked = None
+
+    def state(self) -> dict[str, Any]:
+        """Config text, genomes, species, counters, innovations and random state, as plain
+        data, taken between generations."""
+        if self._asked is not None:
+            raise RuntimeError("state is taken between generations: tell the asked genomes first")
+        pop = self._population
+        species = pop.species
+        reproduction = pop.reproduction
+        tracker = reproduction.innovation_tracker
+        version, words, gauss = self._random
+        best = pop.best_genome
+        node_indexer = self._config.genome_config.node_indexer
+        return {
+            "strategy": "neat",
+            "config": self._text,
+            "generation": pop.generation,
+            "genomes": [_genome_state(g) for g in pop.population.values()],
+            "best": None if best is None else _genome_state(best),
+            "species": [
+                {
+                    "key": s.key,
+                    "created": s.created,
+                    "last_improved": s.last_improved,
+                    "representative": _genome_state(s.representative),
+                    "members": list(s.members),
+                    "fitness": s.fitness,
+                    "adjusted_fitness": s.adjusted_fitness,
+                    "fitness_history": list(s.fitness_history),
+                }
+                for s in species.species.values()
+            ],
+            "genome_to_species": [[g, s] for g, s in species.genome_to_species.items()],
+            "next_species": _peek(species, "indexer"),
+            "next_genome": _peek(reproduction, "genome_indexer"),
+            "next_node": None
+            if node_indexer is None
+            else _peek(self._config.genome_config, "node_indexer"),
+            "ancestors": [[g, list(p)] for g, p in reproduction.ancestors.items()],
+            "innovations": {
+                "counter": tracker.global_counter,
+                "generation": [[*k, v] for k, v in tracker.generation_innovations.items()],
+            },
+            "random": {"version": version, "words": list(words), "gauss": gauss},
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> NEAT:
+        """The strategy ``state`` came from: neat-python's objects rebuilt from its
+        config, then filled with the saved genomes, species and counters."""
+        if state.get("strategy") != "neat":
+            raise ValueError(f"not a NEAT state: strategy {state.get('strategy')!r}")
+        strategy = cls(state["config"])
+        config = strategy._config
+        pop = strategy._population
+        pop.population = {g["key"]: _genome(config, g) for g in state["genomes"]}
+        pop.generation = state["generation"]
+        pop.best_genome = None if state["best"] is None else _genome(config, state["best"])
+        species = pop.species
+        species.species = {}
+        for saved in state["species"]:
+            s = neat.species.Species(saved["key"], saved["created"])
+            s.last_improved = saved["last_improved"]
+            s.representative = _genome(config, saved["representative"])
+            s.members = {k: pop.population[k] for k in saved["members"]}
+            s.fitness = saved["fitness"]
+            s.adjusted_fitness = saved["adjusted_fitness"]
+            s.fitness_history = list(saved["fitness_history"])
+            species.species[s.key] = s
+        species.genome_to_species = {g: s for g, s in state["genome_to_species"]}
+        species.indexer = count(state["next_species"])
+        reproduction = pop.reproduction
+        reproduction.genome_indexer = count(state["next_genome"])
+        reproduction.ancestors = {g: tuple(p) for g, p in state["ancestors"]}
+        genome_config = config.genome_config
+        genome_config.node_indexer = (
+            None if state["next_node"] is None else count(state["next_node"])
+        )
+        tracker = reproduction.innovation_tracker
+        tracker.global_counter = state["innovations"]["counter"]
+        tracker.generation_innovations = {
+            tuple(row[:-1]): row[-1] for row in state["innovations"]["generation"]
+        }
+        saved = state["random"]
+        strategy._random = (saved["version"], tuple(saved["words"]), saved["gauss"])
+        return strategy
