@@ -38,6 +38,11 @@ DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 REQUIRED = (("num_inputs", "DefaultGenome", 6), ("num_outputs", "DefaultGenome", 2))
 
 
+#: The activations and aggregations the core computes (neat-python's definitions).
+ACTIVATIONS = ("identity", "tanh", "sigmoid", "relu")
+AGGREGATIONS = ("sum",)
+
+
 class NeatConfigError(ValueError):
     """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
     key."""
@@ -86,6 +91,14 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
             )
     if not genome.feed_forward:
         raise NeatConfigError(f"{where}: [DefaultGenome] feed_forward must be true for the core")
+    for key, supported in (("activation", ACTIVATIONS), ("aggregation", AGGREGATIONS)):
+        named = [*getattr(genome, f"{key}_options"), getattr(genome, f"{key}_default")]
+        unknown = [name for name in named if name not in supported and name != "random"]
+        if unknown:
+            raise NeatConfigError(
+                f"{where}: [DefaultGenome] {key}_options: {', '.join(unknown)} not supported "
+                f"by the core (supported: {', '.join(supported)})"
+            )
     return config
 
 
