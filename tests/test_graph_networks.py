@@ -19,7 +19,11 @@ neat = pytest.importorskip("neat")
 import gacar  # noqa: E402
 from gacar import _core  # noqa: E402
 from gacar.simulator import Graphs, Simulator, evaluate_panel  # noqa: E402
-from gacar.strategies.neat_graph import compile_genome, compile_population  # noqa: E402
+from gacar.strategies.neat_graph import (  # noqa: E402
+    compile_genome,
+    compile_population,
+    mlp_as_graph,
+)
 
 #: Largest absolute difference allowed between the core's float32 outputs and
 #: neat-python's float64 ones: the worst measured here is 3.3e-6; the bound, 1/400 of a
@@ -134,22 +138,6 @@ def test_cycles_and_unsupported_functions_are_refused(evolved):
 def test_bad_graphs_are_value_errors(graph, message):
     with pytest.raises(ValueError, match=message):
         Graphs([graph])
-
-
-def mlp_as_graph(genome: np.ndarray) -> tuple[list, list[int]]:
-    """The 6-5-2 MLP of ``genome`` as a graph: neat-python's ``tanh`` is tanh(2.5 z), so
-    each node takes response 0.4 and bias / 2.5 to compute tanh(bias + w . x)."""
-    w1, b1 = genome[:30].reshape(5, 6), genome[30:35]
-    w2, b2 = genome[35:45].reshape(2, 5), genome[45:47]
-    hidden = [
-        ("tanh", "sum", float(b1[j]) / 2.5, 0.4, [(i, float(w1[j, i])) for i in range(6)])
-        for j in range(5)
-    ]
-    out = [
-        ("tanh", "sum", float(b2[k]) / 2.5, 0.4, [(6 + j, float(w2[k, j])) for j in range(5)])
-        for k in range(2)
-    ]
-    return hidden + out, [11, 12]
 
 
 def mlp(genome: np.ndarray, rows: np.ndarray) -> np.ndarray:

@@ -9,9 +9,11 @@ computes, in float32. Slots ``0 .. inputs`` hold the inputs (neat-python's input
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
 from neat.nn import FeedForwardNetwork
 
 from gacar import _core
@@ -88,3 +90,27 @@ def compile_population(genomes: Iterable[Any], config: Any) -> _core.Graphs:
         len(genome_config.input_keys),
         len(genome_config.output_keys),
     )
+
+
+def mlp_as_graph(genome: np.ndarray, layers: tuple[int, ...] = (6, 5, 2)) -> Graph:
+    """The tanh MLP of ``genome`` (the core's layout, ``[W1, b1, W2, b2, ...]``) as a
+    graph computing the same, up to float32 rounding: neat-python's ``tanh`` is
+    tanh(2.5 z), so each node takes response 0.4 and bias / 2.5. For seeding NEAT from
+    a trained network, and for comparing the two drivers like for like."""
+    genome = np.asarray(genome, dtype=np.float64).reshape(-1)
+    size = _core.genome_size(list(layers))
+    if genome.shape != (size,):
+        raise ValueError(f"genome must have {size} values for layers {layers}, got {genome.size}")
+    nodes: list[Node] = []
+    sources = list(range(layers[0]))
+    offset = 0
+    for n_in, n_out in itertools.pairwise(layers):
+        weights = genome[offset : offset + n_out * n_in].reshape(n_out, n_in)
+        biases = genome[offset + n_out * n_in : offset + n_out * (n_in + 1)]
+        offset += n_out * (n_in + 1)
+        first = layers[0] + len(nodes)
+        for j in range(n_out):
+            links = [(slot, float(w)) for slot, w in zip(sources, weights[j], strict=True)]
+            nodes.append(("tanh", "sum", float(biases[j]) / 2.5, 0.4, links))
+        sources = list(range(first, first + n_out))
+    return nodes, sources
