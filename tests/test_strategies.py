@@ -132,6 +132,19 @@ def test_a_restored_state_asks_what_the_original_asks(make):
     assert is_plain(state), state
     restored = type(original).from_state(stored(state))
     assert run(restored, GENERATIONS) == run(original, GENERATIONS)
+    assert same(stored(restored.state()), stored(original.state()))
+
+
+def same(a: Any, b: Any) -> bool:
+    """Whether plain ``a`` and ``b`` hold the same data, arrays bit for bit."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b or (a != a and b != b)  # NaN is NaN
 
 
 def test_state_is_taken_between_generations(make):
@@ -177,6 +190,7 @@ def test_neat_grows_networks_and_keeps_species():
         ("num_inputs              = 6", "num_inputs = 5", "num_inputs must be 6"),
         ("activation_options      = tanh", "activation_options = tanh sin", "sin not supported"),
         ("feed_forward            = true", "feed_forward = false", "feed_forward"),
+        ("no_fitness_termination = true", "no_fitness_termination = false", "decides when"),
     ],
 )
 def test_a_bad_neat_config_is_one_line_naming_the_key(tmp_path, old, new, message):

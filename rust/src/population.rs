@@ -62,8 +62,8 @@ enum Drivers<'a> {
 enum Pilots<'a> {
     /// The shard's networks.
     Networks(Brains),
-    /// The population's graphs, the shard's cars from graph `first` on, with scratch
-    /// slots.
+    /// The whole population's graphs (the shard's car `i` runs graph `first + i`), with
+    /// scratch slots.
     Graphs { graphs: &'a Graphs, slots: Vec<f32> },
     /// Recorded outputs, as in [`Drivers::Replay`].
     Replay { codes: &'a [i8], steps: usize },

@@ -150,12 +150,13 @@ class CMAES:
         for name, attributes in state["parts"].items():
             part = _part(strategy._es, name)
             for key, value in attributes.items():
+                value = _copy(value)
                 fresh = getattr(part, key, None)
-                if isinstance(fresh, tuple):
+                if isinstance(fresh, tuple):  # stored as a list
                     value = tuple(value)
                 elif isinstance(fresh, np.ndarray) and not isinstance(value, np.ndarray):
                     value = np.asarray(value, dtype=fresh.dtype)
-                setattr(part, key, _copy(value) if not isinstance(value, tuple) else value)
+                setattr(part, key, value)
         # The wall-clock timer ``cma`` starts at its first ask (it steers nothing).
         strategy._es.timer = cma_utils.ElapsedWCTime()
         random_state = dict(state["random"])

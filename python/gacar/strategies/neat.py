@@ -89,6 +89,11 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
                 f"{where}: [{section}] {key} must be {wanted} for the cars, "
                 f"got {getattr(genome, key)}"
             )
+    if not config.no_fitness_termination:
+        raise NeatConfigError(
+            f"{where}: [NEAT] no_fitness_termination must be true: the trainer decides when "
+            "to stop, a generation always follows a tell"
+        )
     if not genome.feed_forward:
         raise NeatConfigError(f"{where}: [DefaultGenome] feed_forward must be true for the core")
     for key, supported in (("activation", ACTIVATIONS), ("aggregation", AGGREGATIONS)):
@@ -146,9 +151,19 @@ def _genome(config: neat.Config, state: dict[str, Any]) -> Any:
     return genome
 
 
+def _representative(config: neat.Config, population: dict[int, Any], saved: dict) -> Any:
+    """A species' representative: the population's own genome when it is one of them (as
+    neat-python picks it after speciating), else a genome of its own."""
+    member = population.get(saved["key"])
+    if member is not None and _genome_state(member) == saved:
+        return member
+    return _genome(config, saved)
+
+
 class NEAT:
     """NEAT under the INI ``config`` text (default :data:`DEFAULT_CONFIG`'s), its draws
-    fixed by ``seed``."""
+    fixed by ``seed`` (a ``seed`` key in the config's [NEAT] section, neat-python's own,
+    reseeds them when the population is made)."""
 
     def __init__(self, config: str | None = None, seed: int = 0) -> None:
         self._text = DEFAULT_CONFIG.read_text() if config is None else config
@@ -276,7 +291,7 @@ class NEAT:
         for saved in state["species"]:
             s = neat.species.Species(saved["key"], saved["created"])
             s.last_improved = saved["last_improved"]
-            s.representative = _genome(config, saved["representative"])
+            s.representative = _representative(config, pop.population, saved["representative"])
             s.members = {k: pop.population[k] for k in saved["members"]}
             s.fitness = saved["fitness"]
             s.adjusted_fitness = saved["adjusted_fitness"]
