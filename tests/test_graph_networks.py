@@ -184,3 +184,15 @@ def test_graphs_must_fit_the_sensors():
     sim = Simulator(corridor(100.0))
     with pytest.raises(ValueError, match="6 inputs"):
         sim.evaluate(_core.Graphs([graph], inputs=5), 1.0)
+
+
+def test_unbounded_outputs_are_clamped_and_nan_is_no_command():
+    # Identity outputs: throttle 1e30 (full), steer inf - inf = NaN (no steer).
+    huge = ("identity", "sum", 3e38, 1.0, [(0, 0.0)])
+    nodes = [huge, ("identity", "sum", -3e38, 1.0, [(0, 0.0)])]
+    nodes.append(("identity", "sum", 0.0, 1.0, [(6, 10.0), (7, 10.0)]))
+    graphs = Graphs([([*nodes, ("identity", "sum", 1e30, 1.0, [])], [9, 8])])
+    assert np.isnan(graphs.activate(inputs(1))[0, 0, 1])
+    result = Simulator(corridor(300.0)).evaluate(graphs, 3.0, record=gacar.Record(outputs=True))
+    assert result.outputs is not None
+    assert (result.outputs[0, : result.output_lengths[0]] == [127, 0]).all()
