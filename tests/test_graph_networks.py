@@ -196,3 +196,31 @@ def test_unbounded_outputs_are_clamped_and_nan_is_no_command():
     result = Simulator(corridor(300.0)).evaluate(graphs, 3.0, record=gacar.Record(outputs=True))
     assert result.outputs is not None
     assert (result.outputs[0, : result.output_lengths[0]] == [127, 0]).all()
+
+
+def f32(x: float) -> float:
+    """``x`` as the core keeps it."""
+    return float(np.float32(x))
+
+
+def test_graphs_give_back_their_form_and_subsets(evolved):
+    genomes, config = evolved
+    graphs = compile_population(genomes, config)
+    rows = inputs(50)
+    outputs = graphs.activate(rows)
+    again = Graphs([graphs.graph(i) for i in range(len(graphs))])
+    assert again.activate(rows).tobytes() == outputs.tobytes()
+    nodes, slots = compile_genome(genomes[3], config)
+    stored = [
+        (act, agg, f32(bias), f32(response), [(i, f32(w)) for i, w in links])
+        for act, agg, bias, response, links in nodes
+    ]
+    assert graphs.graph(3) == (stored, slots)
+    picked = graphs.select([4, 1, 4])
+    assert picked.nodes == [graphs.nodes[i] for i in (4, 1, 4)]
+    assert picked.activate(rows).tobytes() == outputs[[4, 1, 4]].tobytes()
+    for bad in (len(graphs), -1):
+        with pytest.raises(ValueError, match=f"graph index {bad} is out of range"):
+            graphs.select([bad])
+        with pytest.raises(ValueError, match="out of range"):
+            graphs.graph(bad)

@@ -176,6 +176,13 @@ class Graphs:
     def nodes(self) -> list[int]: ...
     @property
     def links(self) -> list[int]: ...
+    def graph(
+        self, index: int
+    ) -> tuple[list[tuple[str, str, float, float, list[tuple[int, float]]]], list[int]]:
+        """Graph ``index`` in the form ``Graphs`` takes (numbers exact): what a run file
+        stores to drive it again without neat-python."""
+    def select(self, indices: Sequence[int]) -> Graphs:
+        """The graphs at ``indices``, in that order (repeats allowed)."""
     def activate(self, inputs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         """Every graph on every row of ``inputs`` ``(N, inputs)``, without a car:
         ``(len, N, outputs)``."""

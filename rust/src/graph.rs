@@ -43,6 +43,16 @@ impl Activation {
         }
     }
 
+    /// neat-python's name of the activation.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Identity => "identity",
+            Self::Tanh => "tanh",
+            Self::Sigmoid => "sigmoid",
+            Self::Relu => "relu",
+        }
+    }
+
     /// The activation of `z`.
     pub fn apply(self, z: f32) -> f32 {
         match self {
@@ -247,6 +257,43 @@ impl Graphs {
         nodes.iter().map(|n| (n.end - n.start) as usize).sum()
     }
 
+    /// Graph `g` in the form [`Self::new`] takes (its numbers exactly: float32 widened).
+    pub fn spec(&self, g: usize) -> GraphSpec {
+        let nodes = &self.nodes[self.node_starts[g]..self.node_starts[g + 1]];
+        GraphSpec {
+            nodes: nodes
+                .iter()
+                .map(|n| NodeSpec {
+                    activation: n.activation.name().into(),
+                    aggregation: "sum".into(),
+                    bias: n.bias.into(),
+                    response: n.response.into(),
+                    links: self.links[n.start as usize..n.end as usize]
+                        .iter()
+                        .map(|l| (l.slot.into(), l.weight.into()))
+                        .collect(),
+                })
+                .collect(),
+            outputs: self.output_slots[g * self.outputs..(g + 1) * self.outputs]
+                .iter()
+                .map(|&s| s.into())
+                .collect(),
+        }
+    }
+
+    /// The graphs at `indices`, in that order (repeats allowed): a generation's best, or
+    /// the candidates a validation drives.
+    pub fn select(&self, indices: &[usize]) -> Result<Self> {
+        if let Some(&i) = indices.iter().find(|&&i| i >= self.len()) {
+            return Err(InputError::new(format!(
+                "graph index {i} is out of range for {} graphs",
+                self.len()
+            )));
+        }
+        let specs: Vec<GraphSpec> = indices.iter().map(|&i| self.spec(i)).collect();
+        Self::new(self.inputs, self.outputs, &specs)
+    }
+
     /// Runs graph `g` on `inputs` (`self.inputs()` values), writing its outputs to
     /// `outputs`; `slots` is scratch space, reused from call to call.
     pub fn run(&self, g: usize, inputs: &[f32], slots: &mut Vec<f32>, outputs: &mut [f32]) {
@@ -355,6 +402,26 @@ mod tests {
         assert!(err.contains("output slot 3"), "{err}");
         let err = bad(vec![node("tanh", 0.0, &[])], vec![2, 2]);
         assert!(err.contains("names 2 outputs"), "{err}");
+    }
+
+    #[test]
+    fn selected_graphs_are_the_same_bits() {
+        let graph = |bias: f64| GraphSpec {
+            nodes: vec![node("sigmoid", bias, &[(0, 0.1), (1, -0.3)])],
+            outputs: vec![2, 0],
+        };
+        let graphs = Graphs::new(2, 2, &[graph(0.1), graph(-0.7), graph(1.3)]).unwrap();
+        let picked = graphs.select(&[2, 0, 2]).unwrap();
+        let rows = [0.25, 0.5, -1.0, 3.0];
+        let (all, some) = (
+            graphs.activate(&rows).unwrap(),
+            picked.activate(&rows).unwrap(),
+        );
+        assert_eq!(&some[..4], &all[8..]);
+        assert_eq!(&some[4..8], &all[..4]);
+        assert_eq!(&some[8..], &all[8..]);
+        assert_eq!(picked.spec(1).nodes[0].bias, 0.1f32 as f64);
+        assert!(graphs.select(&[3]).unwrap_err().0.contains("index 3"));
     }
 
     #[test]

@@ -277,6 +277,8 @@ fn genomes_view<'py>(
 /// A node as Python hands it over: `(activation, aggregation, bias, response, links)`,
 /// each link `(slot, weight)`.
 type NodeTuple = (String, String, Real, Real, Vec<(Whole, Real)>);
+/// A node as Python gets it back, in the same form.
+type NodeOut = (String, String, f64, f64, Vec<(i64, f64)>);
 
 /// Graph networks (NEAT's feed-forward networks), one per car, compiled to node lists
 /// (see `gacar.strategies.neat_graph`): slots `0 .. inputs` are the inputs, slot
@@ -284,6 +286,21 @@ type NodeTuple = (String, String, Real, Real, Vec<(Whole, Real)>);
 #[pyclass(frozen, name = "Graphs", module = "gacar._core")]
 pub struct PyGraphs {
     inner: Graphs,
+}
+
+impl PyGraphs {
+    /// `index` as a graph index, or a `ValueError` naming it.
+    fn index(&self, Whole(index): Whole) -> PyResult<usize> {
+        usize::try_from(index)
+            .ok()
+            .filter(|&g| g < self.inner.len())
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "graph index {index} is out of range for {} graphs",
+                    self.inner.len()
+                ))
+            })
+    }
 }
 
 #[pymethods]
@@ -354,6 +371,30 @@ impl PyGraphs {
         (0..self.inner.len())
             .map(|g| self.inner.links_of(g))
             .collect()
+    }
+
+    /// Graph `index` in the form `Graphs` takes, `(nodes, output_slots)`: what a run
+    /// file stores to drive it again without neat-python.
+    fn graph(&self, index: Whole) -> PyResult<(Vec<NodeOut>, Vec<i64>)> {
+        let g = self.index(index)?;
+        let spec = self.inner.spec(g);
+        let nodes = spec
+            .nodes
+            .into_iter()
+            .map(|n| (n.activation, n.aggregation, n.bias, n.response, n.links))
+            .collect();
+        Ok((nodes, spec.outputs))
+    }
+
+    /// The graphs at `indices`, in that order (repeats allowed).
+    fn select(&self, indices: Vec<Whole>) -> PyResult<Self> {
+        let picked: Vec<usize> = indices
+            .into_iter()
+            .map(|i| self.index(i))
+            .collect::<PyResult<_>>()?;
+        Ok(Self {
+            inner: self.inner.select(&picked)?,
+        })
     }
 
     /// Every graph on every row of `inputs` (float32 `(N, inputs)`), without a car:
