@@ -138,6 +138,8 @@ def test_cycles_and_unsupported_functions_are_refused(evolved):
 def test_bad_graphs_are_value_errors(graph, message):
     with pytest.raises(ValueError, match=message):
         Graphs([graph])
+    with pytest.raises(ValueError, match="got -1 and 2"):
+        Graphs([graph], inputs=-1)
 
 
 def mlp(genome: np.ndarray, rows: np.ndarray) -> np.ndarray:

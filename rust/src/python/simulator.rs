@@ -335,9 +335,14 @@ impl PyGraphs {
                 outputs: outputs.into_iter().map(|Whole(s)| s).collect(),
             })
             .collect();
-        let count = |Whole(n): Whole| usize::try_from(n).unwrap_or(0);
+        let (Ok(n_in), Ok(n_out)) = (usize::try_from(inputs.0), usize::try_from(outputs.0)) else {
+            return Err(PyValueError::new_err(format!(
+                "graphs need at least 1 input and 1 output, got {} and {}",
+                inputs.0, outputs.0
+            )));
+        };
         Ok(Self {
-            inner: Graphs::new(count(inputs), count(outputs), &specs)?,
+            inner: Graphs::new(n_in, n_out, &specs)?,
         })
     }
 
