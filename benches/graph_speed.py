@@ -4,8 +4,8 @@ Three populations of 75 cars on the default 20-tile terrain: random 6-5-2 MLP ge
 U(-1, 1); the same networks as graphs (``mlp_as_graph``: 7 nodes, 40 links each, so the
 cars drive the same roads and the difference is the network's cost); and NEAT's first
 generation under the shipped config (6-2 direct, 12 links). Prints the median rate of
-several repeats of one ``Simulator.evaluate`` call each, and each graph rate's ratio to
-the MLP's (the target: graphs within 2x of the MLP).
+several repeats of one ``Simulator.evaluate`` call each (the populations taking turns),
+and the MLP's rate over each one's (the target: graphs within 2x of the MLP).
 
     python benches/graph_speed.py [--repeats 5] [--horizon 30] [--threads N]
 """
@@ -28,18 +28,25 @@ from gacar.terrain import generate_terrain
 
 def measure(
     sim: gacar.Simulator,
-    population: np.ndarray | Graphs,
+    populations: dict[str, np.ndarray | Graphs],
     horizon: float,
     threads: int | None,
     repeats: int,
-) -> tuple[float, int]:
-    """Median agent-steps per second and the agent-steps of one call."""
-    rates = []
+) -> dict[str, tuple[float, int]]:
+    """Median agent-steps per second and the agent-steps of one call, per population; the
+    populations take turns (after one warm-up call each), so that a machine whose speed
+    drifts slows them alike."""
+    rates: dict[str, list[float]] = {name: [] for name in populations}
+    steps = {
+        name: sim.evaluate(p, horizon, threads=threads).agent_steps
+        for name, p in populations.items()
+    }
     for _ in range(repeats):
-        started = time.perf_counter()
-        result = sim.evaluate(population, horizon, threads=threads)
-        rates.append(result.agent_steps / (time.perf_counter() - started))
-    return statistics.median(rates), result.agent_steps
+        for name, population in populations.items():
+            started = time.perf_counter()
+            result = sim.evaluate(population, horizon, threads=threads)
+            rates[name].append(result.agent_steps / (time.perf_counter() - started))
+    return {name: (statistics.median(rates[name]), steps[name]) for name in populations}
 
 
 def main() -> None:
@@ -62,10 +69,10 @@ def main() -> None:
     )
     print("| population | links per car | agent-steps per call | agent-steps/s | MLP / this |")
     print("| --- | ---: | ---: | ---: | ---: |")
-    baseline = None
+    measured = measure(sim, populations, args.horizon, threads, args.repeats)
+    baseline = measured["MLP 6-5-2"][0]
     for name, population in populations.items():
-        rate, steps = measure(sim, population, args.horizon, threads, args.repeats)
-        baseline = baseline or rate
+        rate, steps = measured[name]
         links = 40 if isinstance(population, np.ndarray) else np.mean(population.links)
         print(f"| {name} | {links:g} | {steps:,} | {rate:,.0f} | {baseline / rate:.2f} |")
 
