@@ -17,7 +17,7 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from gacar.batch import BatchSim
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
+
+if TYPE_CHECKING:
+    from gacar.evaluators import Evaluator
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
@@ -138,10 +141,12 @@ def test_network(
     candidates: int = DEFAULT_CANDIDATES,
     max_time: float = MAX_TIME,
     threads: int | None = None,
+    evaluator: Evaluator | None = None,
 ) -> TestReport:
     """Drives ``genome`` (float32, laid out as :mod:`gacar.simulator` says) on
     ``terrains`` fresh terrains of ``roads`` tiles and reports how it did; ``threads``
-    (default: all cores) only changes the speed."""
+    (default: all cores) and ``evaluator`` (default: this machine, see
+    :mod:`gacar.evaluators`) only change the speed."""
     genome = np.asarray(genome)
     if genome.dtype != np.float32 or genome.ndim != 1:
         raise ValueError(f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}")
@@ -149,7 +154,11 @@ def test_network(
         terrains, seed, roads, straight_ratio, candidates, max_time, threads
     )
     simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
-    evaluations = evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
+    evaluations = (
+        evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
+        if evaluator is None
+        else evaluator.evaluate(simulators, genome[None, :], max_time)
+    )
     results = tuple(
         _result(s, len(track.checkpoints), e)
         for s, track, e in zip(seeds, tracks, evaluations, strict=True)

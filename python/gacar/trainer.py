@@ -26,10 +26,11 @@ import numpy as np
 from gacar._core import genome_size
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
+from gacar.evaluators import Evaluator, LocalEvaluator
 from gacar.lifetime import LifetimeSchedule
 from gacar.roads import seeded_terrain, training_seed_range, training_seeds, validation_seeds
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
-from gacar.simulator import Evaluation, Record, Simulator, evaluate_panel
+from gacar.simulator import Evaluation, Record, Simulator
 from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore, Validator, best_of
@@ -50,10 +51,18 @@ class Trainer:
     (the fittest car when the run has no validation terrains), the earliest of ties.
     """
 
-    def __init__(self, config: TrainConfig, terrain: Terrain | None = None) -> None:
+    def __init__(
+        self,
+        config: TrainConfig,
+        terrain: Terrain | None = None,
+        evaluator: Evaluator | None = None,
+    ) -> None:
         """A fresh run of ``config``; ``terrain`` replaces the first training terrain
-        (only for a run on one fixed terrain: the road of your own)."""
+        (only for a run on one fixed terrain: the road of your own); ``evaluator`` drives
+        the generations (default: this machine, ``config.threads``; see
+        :mod:`gacar.evaluators`), which changes the speed, never a result."""
         self.config = config
+        self.evaluator = evaluator
         if terrain is not None and (config.terrains != 1 or config.new_terrains_every != 0):
             raise ValueError("a terrain of your own needs terrains=1 and new_terrains_every=0")
         self._given = terrain
@@ -84,7 +93,13 @@ class Trainer:
         training = training_seed_range(config.terrain.seed)
         seeds = validation_seeds(config.terrain.seed, config.validation_terrains, training)
         terrains = [self._terrain(seed) for seed in seeds]
-        return Validator(terrains, config.layers, VALIDATION_TIME, config.threads)
+        return Validator(
+            terrains, config.layers, VALIDATION_TIME, config.threads, lambda: self._evaluator
+        )
+
+    @property
+    def _evaluator(self) -> Evaluator:
+        return self.evaluator or LocalEvaluator(self.config.threads)
 
     def panel_seeds(self, generation: int) -> list[int]:
         """The seeds of the terrains generation ``generation`` trains on."""
@@ -117,12 +132,8 @@ class Trainer:
         seeds = self.panel_seeds(self.generation)
         started = time.perf_counter()
         record = Record(outputs=True) if self.config.record_outputs else None
-        evaluations = evaluate_panel(
-            self.simulators(self.generation),
-            self.genomes,
-            lifetime,
-            threads=self.config.threads,
-            record=record,
+        evaluations = self._evaluator.evaluate(
+            self.simulators(self.generation), self.genomes, lifetime, record
         )
         per_terrain = np.stack([self.fitness(e.measurements()) for e in evaluations])
         fitness = (
@@ -170,15 +181,17 @@ class Trainer:
         self.generation += 1
 
     @classmethod
-    def resume(cls, run: Run, generations: int | None = None) -> Trainer:
+    def resume(
+        cls, run: Run, generations: int | None = None, evaluator: Evaluator | None = None
+    ) -> Trainer:
         """The trainer of a saved run, positioned after its last stored generation, so
         that going on gives what the uninterrupted run would have; ``generations``
-        replaces the configured total."""
+        replaces the configured total (``evaluator`` as for a new run)."""
         config = run.config
         if generations is not None:
             config = replace(config, generations=generations)
         one_road = config.terrains == 1 and config.new_terrains_every == 0
-        trainer = cls(config, run.terrain if one_road else None)
+        trainer = cls(config, run.terrain if one_road else None, evaluator)
         if trainer.terrain != run.terrain:
             raise GacarError(
                 f"{run.path}: this gacar generates another first training terrain than the "

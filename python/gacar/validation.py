@@ -15,14 +15,18 @@ run is the same bit for bit with or without it, apart from which network it expo
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gacar.checks import is_real, is_whole
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import Terrain
+
+if TYPE_CHECKING:
+    from gacar.evaluators import Evaluator
 
 
 @dataclass(frozen=True)
@@ -88,8 +92,12 @@ class Validator:
         layers: tuple[int, ...],
         max_time: float,
         threads: int | None = None,
+        evaluator: Callable[[], Evaluator] | None = None,
     ) -> None:
+        """``evaluator`` gives the evaluator each call drives on (default: this machine
+        with ``threads``)."""
         self.terrains = tuple(terrains)
+        self.evaluator = evaluator
         self.max_time = max_time
         self.threads = threads
         self._simulators = [Simulator(t.track(), layers=layers) for t in self.terrains]
@@ -106,7 +114,11 @@ class Validator:
         scored: dict[bytes, tuple[float, float, float]] = {}
         if new:
             batch = np.stack([rows[k] for k in new])
-            evaluations = evaluate_panel(self._simulators, batch, self.max_time, self.threads)
+            evaluations = (
+                self.evaluator().evaluate(self._simulators, batch, self.max_time)
+                if self.evaluator is not None
+                else evaluate_panel(self._simulators, batch, self.max_time, self.threads)
+            )
             for j, k in enumerate(new):
                 scored[rows[k].tobytes()] = self._summary(evaluations, j)
         seen = {**self._seen, **scored}

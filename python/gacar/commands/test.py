@@ -18,6 +18,7 @@ import numpy as np
 
 from gacar import test_system
 from gacar.commands import add_road_options
+from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
 from gacar.runs.load import load_run
 
@@ -46,6 +47,7 @@ def register(subparsers: Any) -> None:
         help=f"time limit per terrain (default: {test_system.MAX_TIME:g})",
     )
     add("--threads", type=int, help="terrains driven at once (default: all cores)")
+    add_backend_options(parser)
     add(
         "--baseline",
         action=argparse.BooleanOptionalAction,
@@ -81,7 +83,12 @@ def _run(args: argparse.Namespace) -> int:
         "max_time": args.max_time,
         "threads": args.threads,
     }
-    report = test_system.test_network(genome, layers, **settings)
+    evaluator = evaluator_from_args(args)
+    try:
+        report = test_system.test_network(genome, layers, **settings, evaluator=evaluator)
+    finally:
+        if evaluator is not None:
+            evaluator.close()
     baseline = (
         test_system.test_controller(test_system.hand_written_driver, **settings)
         if args.baseline

@@ -16,6 +16,7 @@ from typing import Any
 from gacar.commands import add_road_options
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
+from gacar.evaluators import Evaluator, add_backend_options, evaluator_from_args
 from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
@@ -143,6 +144,7 @@ def register(subparsers: Any) -> None:
         help="store every output of every car at every step (replay from outputs)",
     )
     add("--threads", type=int, help="simulation threads (default: all cores)")
+    add_backend_options(parser)
     add("--out", type=Path, help="output folder (default: runs/<time>)")
     add(
         "--resume",
@@ -195,9 +197,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     )
 
 
-def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
+def _trainer(
+    args: argparse.Namespace, evaluator: Evaluator | None = None
+) -> tuple[Trainer, RunRecorder, Path]:
     if args.resume is None:
-        trainer = Trainer(config_from_args(args))
+        trainer = Trainer(config_from_args(args), evaluator=evaluator)
         out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
         if (out / RUN_FILE).exists():
             raise GacarError(f"{out} already holds a run; use --resume {out} to continue it")
@@ -207,7 +211,7 @@ def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
         names = ", ".join("--" + k.replace("_", "-") for k in clashes)
         raise GacarError(f"--resume continues a run with its saved settings; drop {names}")
     run = load_run(args.resume)
-    trainer = Trainer.resume(run, args.generations)
+    trainer = Trainer.resume(run, args.generations, evaluator)
     # Threads belong to this machine, not to the run: never taken from the file.
     trainer.config = replace(trainer.config, threads=args.threads)
     return trainer, RunRecorder(trainer, run.path, resume=True), run.path.parent
@@ -215,14 +219,19 @@ def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
 
 def _run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
-    trainer, recorder, out = _trainer(args)
-    bar = None if args.quiet else _ProgressBar(trainer)
+    evaluator = evaluator_from_args(args)  # before the run file: a dead cluster leaves it be
     try:
-        complete = trainer.run([recorder] + ([bar] if bar else []))
+        trainer, recorder, out = _trainer(args, evaluator)
+        bar = None if args.quiet else _ProgressBar(trainer)
+        try:
+            complete = trainer.run([recorder] + ([bar] if bar else []))
+        finally:
+            recorder.close()
+            if bar:
+                bar.close()
     finally:
-        recorder.close()
-        if bar:
-            bar.close()
+        if evaluator is not None:
+            evaluator.close()
     summary = write_run(trainer, out, time.perf_counter() - started)
     first = summary["first_completed_generation"]
     validation = summary["best_validation"]

@@ -1,0 +1,75 @@
+"""The evaluator seam without Ray: chunked evaluations merge to one call's bits, the
+tiles cover every drive once, and ``--backend ray`` without Ray is one line, exit 2."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+import gacar
+from gacar.cli import main
+from gacar.evaluators import LocalEvaluator, concatenate, make_evaluator, tiles
+from gacar.simulator import Evaluation, Record, Simulator, evaluate_panel
+
+
+def assert_same(a: Evaluation, b: Evaluation) -> None:
+    for f in fields(Evaluation):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if x is None or y is None:
+            assert x is None and y is None, f.name
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=f.name, strict=True)
+
+
+def test_chunks_concatenate_to_one_calls_bits_recordings_included():
+    sims = [Simulator(gacar.generate_terrain(seed=s, roads=5).track()) for s in (1, 2)]
+    genomes = np.random.default_rng(0).uniform(-1, 1, (23, sims[0].genome_size))
+    genomes = genomes.astype(np.float32)
+    record = Record(pose_every=7, outputs=True, rays=True)
+    whole = evaluate_panel(sims, genomes, 6.0, record=record)
+    for bounds in ([0, 23], [0, 1, 23], [0, 5, 6, 17, 23]):
+        parts = [
+            evaluate_panel(sims, genomes[a:b], 6.0, record=record)
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+        ]
+        for t, expected in enumerate(whole):
+            assert_same(concatenate([p[t] for p in parts]), expected)
+    assert_same(LocalEvaluator(1).evaluate(sims, genomes, 6.0, record)[1], whole[1])
+
+
+@pytest.mark.parametrize(
+    ("cars", "tracks", "target", "min_work"),
+    [(1, 1, 8, 32), (75, 1, 8, 32), (75, 3, 8, 1), (1, 1000, 8, 32), (5000, 4, 16, 64)],
+)
+def test_tiles_cover_every_drive_once(cars, tracks, target, min_work):
+    car_ranges, track_ranges = tiles(cars, tracks, target, min_work)
+    assert len(car_ranges) * len(track_ranges) <= max(target, 1)
+    for ranges, n in ((car_ranges, cars), (track_ranges, tracks)):
+        assert ranges[0][0] == 0 and ranges[-1][1] == n
+        assert all(a < b for a, b in ranges)
+        assert all(b == c for (_, b), (c, _) in zip(ranges[:-1], ranges[1:], strict=True))
+
+
+def test_backend_ray_without_ray_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    args = ["train", "--quiet", "--generations", "1", "--population", "4", "--roads", "5"]
+    assert main([*args, "--candidates", "10", "--out", str(tmp_path / "local")]) == 0
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    capsys.readouterr()
+    for argv in (
+        [*args, "--out", str(tmp_path / "run"), "--backend", "ray"],
+        ["test", str(tmp_path / "local"), "--terrains", "2", "--backend", "ray"],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and 'pip install "gacar[ray]"' in err[0], err
+    assert not (tmp_path / "run").exists()
+
+
+def test_bad_backend_options_are_refused():
+    with pytest.raises(gacar.GacarError, match="--ray-address needs --backend ray"):
+        make_evaluator("local", "127.0.0.1:1")
+    with pytest.raises(gacar.GacarError, match="backend must be one of"):
+        make_evaluator("spark")
