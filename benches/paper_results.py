@@ -74,14 +74,15 @@ def main() -> None:
     try:
         import ray
     except ImportError:
-        print('--backend ray needs Ray, which is not installed: pip install "gacar[ray]"',
-              file=sys.stderr)
+        print(
+            '--backend ray needs Ray, which is not installed: pip install "gacar[ray]"',
+            file=sys.stderr,
+        )
         sys.exit(2)
     try:
         ray.init(address=args.ray_address, include_dashboard=False, log_to_driver=False)
     except Exception as exc:
-        print(f"cannot start or reach the Ray cluster: {str(exc).splitlines()[0]}",
-              file=sys.stderr)
+        print(f"cannot start or reach the Ray cluster: {str(exc).splitlines()[0]}", file=sys.stderr)
         sys.exit(2)
     remote = ray.remote(train).options(num_cpus=args.cpus_per_run, max_retries=3)
     futures = [

@@ -3,6 +3,7 @@ tiles cover every drive once, and ``--backend ray`` without Ray is one line, exi
 
 from __future__ import annotations
 
+import itertools
 import sys
 from dataclasses import fields
 
@@ -33,7 +34,7 @@ def test_chunks_concatenate_to_one_calls_bits_recordings_included():
     for bounds in ([0, 23], [0, 1, 23], [0, 5, 6, 17, 23]):
         parts = [
             evaluate_panel(sims, genomes[a:b], 6.0, record=record)
-            for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+            for a, b in itertools.pairwise(bounds)
         ]
         for t, expected in enumerate(whole):
             assert_same(concatenate([p[t] for p in parts]), expected)
@@ -50,7 +51,7 @@ def test_tiles_cover_every_drive_once(cars, tracks, target, min_work):
     for ranges, n in ((car_ranges, cars), (track_ranges, tracks)):
         assert ranges[0][0] == 0 and ranges[-1][1] == n
         assert all(a < b for a, b in ranges)
-        assert all(b == c for (_, b), (c, _) in zip(ranges[:-1], ranges[1:], strict=True))
+        assert all(b == c for (_, b), (c, _) in itertools.pairwise(ranges))
 
 
 def test_backend_ray_without_ray_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):

@@ -14,14 +14,14 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from test_evaluators import assert_same  # noqa: E402
+
 import gacar  # noqa: E402
 from gacar.cli import main  # noqa: E402
 from gacar.evaluators import RayEvaluator, drive_tile  # noqa: E402
 from gacar.runs.load import load_run  # noqa: E402
 from gacar.simulator import Record, Simulator, evaluate_panel  # noqa: E402
 from gacar.test_system import test_network  # noqa: E402
-
-from test_evaluators import assert_same  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -123,9 +123,9 @@ def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path):
     before = (run / "run.msgpack").read_bytes()
     dead = ["--backend", "ray", "--ray-address", "127.0.0.1:9"]
     env = {**os.environ, "RAY_gcs_rpc_server_connect_timeout_s": "2"}
-    for argv, folder in (
-        ([*TRAIN, "--generations", "1", "--out", str(tmp_path / "new"), *dead], "new"),
-        (["train", "--quiet", "--resume", str(run), "--generations", "2", *dead], "run"),
+    for argv in (
+        [*TRAIN, "--generations", "1", "--out", str(tmp_path / "new"), *dead],
+        ["train", "--quiet", "--resume", str(run), "--generations", "2", *dead],
     ):
         done = subprocess.run(
             [sys.executable, "-m", "gacar.cli", *argv],

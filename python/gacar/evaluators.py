@@ -21,6 +21,7 @@ never a result.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import fields
@@ -123,7 +124,7 @@ def tiles(cars: int, tracks: int, target: int, min_work: int) -> tuple[list, lis
 
 def _ranges(n: int, parts: int) -> list[tuple[int, int]]:
     bounds = np.linspace(0, n, parts + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
 #: A tile's work: ``(simulators, genomes, max_time, threads, record) -> evaluations``.
@@ -201,8 +202,9 @@ class RayEvaluator:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
             except Exception as exc:  # Ray raises several kinds; all mean "not reachable"
                 where = address or "a local Ray"
-                raise GacarError(f"cannot start or reach the Ray cluster at {where}: "
-                                 f"{_first_line(exc)}") from None
+                raise GacarError(
+                    f"cannot start or reach the Ray cluster at {where}: {_first_line(exc)}"
+                ) from None
             self._owns = True
         self._ray = ray
         self._work = ray.put(work)
