@@ -22,7 +22,6 @@ never a result.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any, Protocol
@@ -118,7 +117,7 @@ def tiles(cars: int, tracks: int, target: int, min_work: int) -> tuple[list, lis
     battery: one car, thousands of terrains), then cars."""
     wanted = max(1, min(target, (cars * tracks) // max(1, min_work)))
     groups = min(tracks, wanted)
-    chunks = min(cars, max(1, math.ceil(wanted / groups)))
+    chunks = min(cars, max(1, wanted // groups))
     return _ranges(cars, chunks), _ranges(tracks, groups)
 
 
