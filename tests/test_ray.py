@@ -19,6 +19,7 @@ from test_evaluators import assert_same  # noqa: E402
 import gacar  # noqa: E402
 from gacar.cli import main  # noqa: E402
 from gacar.evaluators import RayEvaluator, drive_tile  # noqa: E402
+from gacar.network_file import load_network  # noqa: E402
 from gacar.runs.load import load_run  # noqa: E402
 from gacar.simulator import Record, Simulator, evaluate_panel  # noqa: E402
 from gacar.test_system import test_network  # noqa: E402
@@ -54,10 +55,11 @@ def test_a_worker_that_dies_is_retried_and_gives_the_same_bits(local_ray, tmp_pa
     open(flag, "w").close()
 
     def dies_once(*args):  # pickled by value: a closure over the flag's path
-        if os.path.exists(flag):
-            os.remove(flag)
-            os._exit(1)  # the worker process dies mid-task
-        return drive_tile(*args)
+        try:
+            os.remove(flag)  # only one task (of tiles running at once) can remove it
+        except FileNotFoundError:
+            return drive_tile(*args)
+        os._exit(1)  # the worker process dies mid-task
 
     sims, genomes = _panel_and_genomes()
     expected = evaluate_panel(sims, genomes, 6.0)
@@ -101,9 +103,9 @@ def test_training_on_ray_writes_the_local_run_file_records(local_ray, tmp_path, 
                  "--backend", "ray"]) == 0  # fmt: skip
     local, on_ray = load_run(tmp_path / "local"), load_run(tmp_path / "ray")
     _assert_same_records(_stored(local), _stored(on_ray))
-    assert (tmp_path / "local" / "best_network.json").read_text() == (
-        tmp_path / "ray" / "best_network.json"
-    ).read_text()
+    exported = [load_network(tmp_path / name / "best_network.json") for name in ("local", "ray")]
+    np.testing.assert_array_equal(exported[0].genome, exported[1].genome, strict=True)
+    assert {**exported[0].meta, "run": ""} == {**exported[1].meta, "run": ""}
     capsys.readouterr()
 
 
@@ -122,14 +124,13 @@ def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path):
     assert main([*TRAIN, "--generations", "1", "--out", str(run)]) == 0
     before = (run / "run.msgpack").read_bytes()
     dead = ["--backend", "ray", "--ray-address", "127.0.0.1:9"]
-    env = {**os.environ, "RAY_gcs_rpc_server_connect_timeout_s": "2"}
     for argv in (
         [*TRAIN, "--generations", "1", "--out", str(tmp_path / "new"), *dead],
         ["train", "--quiet", "--resume", str(run), "--generations", "2", *dead],
     ):
         done = subprocess.run(
             [sys.executable, "-m", "gacar.cli", *argv],
-            capture_output=True, text=True, timeout=120, env=env,
+            capture_output=True, text=True, timeout=60,
         )  # fmt: skip
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()

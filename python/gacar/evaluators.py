@@ -22,6 +22,7 @@ never a result.
 from __future__ import annotations
 
 import itertools
+import socket
 from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any, Protocol
@@ -197,6 +198,7 @@ class RayEvaluator:
         self.min_work = min_work
         self._owns = False
         if not ray.is_initialized():
+            _check_reachable(address)
             try:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
             except Exception as exc:  # Ray raises several kinds; all mean "not reachable"
@@ -265,6 +267,20 @@ class RayEvaluator:
         if self._owns and self._ray.is_initialized():
             self._ray.shutdown()
         self._owns = False
+
+
+def _check_reachable(address: str | None, timeout: float = 5.0) -> None:
+    """A :class:`GacarError` when ``host:port`` (or ``ray://host:port``) takes no TCP
+    connection within ``timeout`` seconds: Ray itself would wait for a long time."""
+    if address is None or address == "auto" or ":" not in address:
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except (OSError, ValueError) as exc:
+        raise GacarError(
+            f"cannot start or reach the Ray cluster at {address}: {_first_line(exc)}"
+        ) from None
 
 
 def _chunk(genomes: np.ndarray | Graphs, a: int, b: int) -> Any:
