@@ -138,3 +138,33 @@ def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path):
         assert "Traceback" not in done.stderr
     assert not (tmp_path / "new").exists()
     assert (run / "run.msgpack").read_bytes() == before
+
+
+def test_a_cluster_that_fails_a_generation_stops_the_run_keeping_what_finished(
+    local_ray, tmp_path, capsys, monkeypatch
+):
+    from gacar.commands import train as train_command
+
+    run, whole = tmp_path / "run", tmp_path / "whole"
+    assert main([*TRAIN, "--generations", "3", "--out", str(whole)]) == 0
+    assert main([*TRAIN, "--generations", "2", "--out", str(run)]) == 0
+    capsys.readouterr()
+
+    def always_dies(*args):
+        os._exit(1)
+
+    monkeypatch.setattr(
+        train_command,
+        "evaluator_from_args",
+        lambda args: RayEvaluator(max_retries=0, work=always_dies),
+    )
+    resume = ["train", "--quiet", "--resume", str(run), "--generations", "3"]
+    assert main([*resume, "--backend", "ray"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "the Ray cluster failed a batch" in lines[0], lines
+    assert "2 finished generations" in lines[0] and "--resume" in lines[0]
+    assert len(load_run(run).generations) == 2
+    monkeypatch.undo()
+    assert main(resume) == 0  # resumed locally: the uninterrupted run's records
+    _assert_same_records(_stored(load_run(whole)), _stored(load_run(run)))
+    capsys.readouterr()

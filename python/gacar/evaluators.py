@@ -39,6 +39,10 @@ BACKENDS = ("local", "ray")
 RAY_MISSING = '--backend ray needs Ray, which is not installed: pip install "gacar[ray]"'
 
 
+class EvaluatorError(GacarError):
+    """An evaluator that cannot drive a batch (a cluster that failed it for good)."""
+
+
 class Evaluator(Protocol):
     """Drives a batch of genomes on one or more tracks."""
 
@@ -257,7 +261,7 @@ class RayEvaluator:
         try:
             results = [self._ray.get(row) for row in futures]
         except self._ray.exceptions.RayError as exc:
-            raise GacarError(f"the Ray cluster failed a generation: {_first_line(exc)}") from None
+            raise EvaluatorError(f"the Ray cluster failed a batch: {_first_line(exc)}") from None
         merged: list[Evaluation] = []
         for row in results:  # one row per track group, one column per car chunk
             merged += [concatenate([chunk[t] for chunk in row]) for t in range(len(row[0]))]

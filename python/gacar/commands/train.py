@@ -16,7 +16,12 @@ from typing import Any
 from gacar.commands import add_road_options
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
-from gacar.evaluators import Evaluator, add_backend_options, evaluator_from_args
+from gacar.evaluators import (
+    Evaluator,
+    EvaluatorError,
+    add_backend_options,
+    evaluator_from_args,
+)
 from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
@@ -225,6 +230,11 @@ def _run(args: argparse.Namespace) -> int:
         bar = None if args.quiet else _ProgressBar(trainer)
         try:
             complete = trainer.run([recorder] + ([bar] if bar else []))
+        except EvaluatorError as exc:  # a cluster lost: what finished is in the run file
+            raise GacarError(
+                f"{exc}; {len(trainer.history)} finished generations are in {recorder.path}, "
+                f"--resume {out} continues"
+            ) from None
         finally:
             recorder.close()
             if bar:
