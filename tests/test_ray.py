@@ -21,7 +21,7 @@ from gacar.cli import main  # noqa: E402
 from gacar.evaluators import RayEvaluator, drive_tile  # noqa: E402
 from gacar.network_file import load_network  # noqa: E402
 from gacar.runs.load import load_run  # noqa: E402
-from gacar.simulator import Record, Simulator, evaluate_panel  # noqa: E402
+from gacar.simulator import Graphs, Record, Simulator, evaluate_panel  # noqa: E402
 from gacar.test_system import test_network  # noqa: E402
 
 
@@ -48,6 +48,17 @@ def test_a_ray_batch_is_the_local_batch_bit_for_bit(local_ray):
         assert len(got) == len(expected)
         for g, e in zip(got, expected, strict=True):
             assert_same(g, e)
+
+
+def test_graph_populations_cross_to_ray_as_their_node_lists(local_ray):
+    from gacar.strategies.neat_graph import mlp_as_graph
+
+    sims, genomes = _panel_and_genomes(12)
+    graphs = Graphs([mlp_as_graph(g) for g in genomes])
+    expected = evaluate_panel(sims, graphs, 6.0, record=Record(outputs=True))
+    got = RayEvaluator(min_work=1).evaluate(sims, graphs, 6.0, Record(outputs=True))
+    for g, e in zip(got, expected, strict=True):
+        assert_same(g, e)
 
 
 def test_a_worker_that_dies_is_retried_and_gives_the_same_bits(local_ray, tmp_path):
