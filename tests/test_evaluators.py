@@ -74,3 +74,19 @@ def test_bad_backend_options_are_refused():
         make_evaluator("local", "127.0.0.1:1")
     with pytest.raises(gacar.GacarError, match="backend must be one of"):
         make_evaluator("spark")
+
+
+def test_a_cluster_without_live_workers_is_an_error_not_a_wait_for_ever():
+    from gacar.evaluators import EvaluatorError, RayEvaluator
+
+    class NoWorkers:  # what Ray answers once every worker node is gone
+        def wait(self, pending, num_returns, timeout):
+            return [], pending
+
+        def nodes(self):
+            return [{"Alive": False, "Resources": {"CPU": 2.0}}, {"Alive": True, "Resources": {}}]
+
+    evaluator = object.__new__(RayEvaluator)
+    evaluator._ray = NoWorkers()
+    with pytest.raises(EvaluatorError, match="no live worker node left"):
+        evaluator._wait(["a task"], poll=0.0)

@@ -259,6 +259,7 @@ class RayEvaluator:
             for track_range in track_ranges
         ]
         try:
+            self._wait([f for row in futures for f in row])
             results = [self._ray.get(row) for row in futures]
         except self._ray.exceptions.RayError as exc:
             raise EvaluatorError(f"the Ray cluster failed a batch: {_first_line(exc)}") from None
@@ -266,6 +267,17 @@ class RayEvaluator:
         for row in results:  # one row per track group, one column per car chunk
             merged += [concatenate([chunk[t] for chunk in row]) for t in range(len(row[0]))]
         return merged
+
+    def _wait(self, pending: list, poll: float = 10.0) -> None:
+        """Waits for every task; a cluster left without a live node with CPUs (tasks
+        that could never run) is an :class:`EvaluatorError`, not a wait for ever."""
+        while pending:
+            _, pending = self._ray.wait(pending, num_returns=len(pending), timeout=poll)
+            if pending and not any(
+                node.get("Alive") and node.get("Resources", {}).get("CPU", 0) > 0
+                for node in self._ray.nodes()
+            ):
+                raise EvaluatorError("the Ray cluster failed a batch: no live worker node left")
 
     def close(self) -> None:
         if self._owns and self._ray.is_initialized():
