@@ -172,7 +172,8 @@ def test_a_run_on_several_terrains_drives_fresh_roads_better_than_one_on_one():
         ({"validation_candidates": 76}, "validation_candidates"),
         ({"panel_fitness": "median"}, "panel_fitness"),
         ({"terrains": 2.5}, "terrains"),
-        ({"seed": 2**64}, "seed"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 2**4096}, "seed"),
     ],
 )
 def test_bad_panel_settings_are_value_errors_naming_the_field(change, field):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pickle
+import struct
+import zlib
 from dataclasses import replace
 
 import msgpack
@@ -16,12 +18,14 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.runs.codec import (
+    MAGIC,
     VERSION,
     RunFileError,
     RunFileWarning,
     RunWriter,
     decode_array,
     encode_array,
+    frame,
     pack,
     scan,
 )
@@ -68,13 +72,26 @@ def test_the_run_file_holds_every_generation(saved):
         assert best.stats.max_fitness == max(s.max_fitness for s in trainer.history)
 
 
+def _payloads(raw: bytes) -> list[bytes]:
+    """The MessagePack payload of every frame of a run file, read as the README says."""
+    assert raw[:8] == MAGIC
+    payloads, offset = [], 8
+    while offset < len(raw):
+        length, crc, check = struct.unpack_from("<III", raw, offset)
+        assert zlib.crc32(raw[offset : offset + 8]) == check
+        payload = raw[offset + 12 : offset + 12 + length]
+        assert zlib.crc32(payload) == crc
+        payloads.append(payload)
+        offset += 12 + length
+    return payloads
+
+
 def test_arrays_are_stored_as_binary_not_lists(saved):
     folder, _ = saved
-    raw = (folder / "run.msgpack").read_bytes()
-    unpacker = msgpack.Unpacker(raw=False)
-    unpacker.feed(raw)
-    next(unpacker)  # header
-    record = next(unpacker)
+    payloads = _payloads((folder / "run.msgpack").read_bytes())
+    assert len(payloads) == 1 + 8
+    assert msgpack.unpackb(payloads[0])["format"] == "gacar-run"
+    record = msgpack.unpackb(payloads[1], strict_map_key=False)
     assert isinstance(record["genomes"], msgpack.ExtType)
     assert isinstance(record["measurements"]["distance"], msgpack.ExtType)
 
@@ -145,17 +162,29 @@ def test_recorded_outputs_replay_the_stored_generation(saved):
             np.testing.assert_array_equal(getattr(rerun, name), stored.measurements[name][k])
 
 
+def _framed(header: dict) -> bytes:
+    return MAGIC + frame(pack(header))
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [
         (b"", "empty or cut before its header"),
+        (MAGIC[:5], "empty or cut before its header"),
+        (MAGIC + frame(b"\x80")[:10], "empty or cut before its header"),
         (b"hello, world", "not a gacar run file"),
+        (_framed({"format": "gacar-run", "version": 99, "config": {}, "terrain": {}}), "newer"),
         (pack({"format": "gacar-run", "version": 99, "config": {}, "terrain": {}}), "newer"),
+        (_framed({"format": "other"}), "not a gacar run file"),
         (pack({"format": "other"}), "not a gacar run file"),
         (pickle.dumps({"format": "gacar-run"}), "not a gacar run file|damaged"),
         (
-            pack({"format": "gacar-run", "version": VERSION, "config": {}, "terrain": {}}),
+            _framed({"format": "gacar-run", "version": VERSION, "config": {}, "terrain": {}}),
             "bad header",
+        ),
+        (
+            pack({"format": "gacar-run", "version": VERSION, "config": {}, "terrain": {}}),
+            "without checksums",
         ),
         *(
             (
@@ -174,17 +203,19 @@ def test_foreign_and_newer_files_are_refused(tmp_path, content, message):
 
 def test_absurd_declared_sizes_are_refused_without_allocating(tmp_path, saved):
     folder, _ = saved
-    header = (folder / "run.msgpack").read_bytes()
-    unpacker = msgpack.Unpacker(raw=False)
-    unpacker.feed(header)
-    next(unpacker)
-    head = header[: unpacker.tell()]
+    head = MAGIC + frame(_payloads((folder / "run.msgpack").read_bytes())[0])
     # A list claiming 4 billion items is refused at once.
-    (tmp_path / "run.msgpack").write_bytes(head + b"\xdd\xff\xff\xff\xff")
+    (tmp_path / "run.msgpack").write_bytes(head + frame(b"\xdd\xff\xff\xff\xff"))
     with pytest.raises(RunFileError, match="exceeds max_array_len"):
         load_run(tmp_path)
-    # Bytes claiming 4 GiB with nothing behind them read as a cut file, allocating nothing.
-    (tmp_path / "run.msgpack").write_bytes(head + b"\xc6\xff\xff\xff\xff")
+    # So is a frame claiming 4 GiB, whether or not anything is behind it...
+    big = struct.pack("<II", 2**32 - 1, 0)
+    (tmp_path / "run.msgpack").write_bytes(head + big + struct.pack("<I", zlib.crc32(big)))
+    with pytest.raises(RunFileError, match="declares 4294967295 bytes"):
+        load_run(tmp_path)
+    # ...while one within the limits with nothing behind it is a cut file, allocating nothing.
+    cut = struct.pack("<II", 100_000_000, 0)
+    (tmp_path / "run.msgpack").write_bytes(head + cut + struct.pack("<I", zlib.crc32(cut)))
     with pytest.warns(RunFileWarning, match="recovered 0 complete generations"):
         assert load_run(tmp_path).generations == []
 
@@ -194,7 +225,7 @@ def test_arrays_of_object_dtype_are_never_stored_or_loaded(tmp_path):
         encode_array(np.array([{"x": 1}], dtype=object))
     bad = msgpack.ExtType(1, msgpack.packb(["|O", [1], b"\x00" * 8]))
     record = {"format": "gacar-run", "version": 1, "config": {"a": bad}, "terrain": {}}
-    (tmp_path / "run.msgpack").write_bytes(msgpack.packb(record))
+    (tmp_path / "run.msgpack").write_bytes(MAGIC + frame(msgpack.packb(record)))
     with pytest.raises(RunFileError, match="unsupported dtype"):
         load_run(tmp_path)
 

@@ -14,7 +14,7 @@ from gacar.cli import main
 from gacar.commands.test import network_to_test
 from gacar.network_file import load_network
 from gacar.roads import test_seeds as terrain_seeds
-from gacar.runs.codec import pack, scan
+from gacar.runs.codec import MAGIC, frame, pack, scan
 from gacar.test_system import TerrainResult, TestReport
 
 LAYERS = (6, 5, 2)
@@ -154,7 +154,7 @@ def _bad_sources(folder: Path, run_folder: Path) -> dict[str, Path]:
     network = json.loads((run_folder / "best_network.json").read_text())
     header_only = folder / "empty" / "run.msgpack"
     header_only.parent.mkdir()
-    header_only.write_bytes(pack(scan(run_folder / "run.msgpack").header))
+    header_only.write_bytes(MAGIC + frame(pack(scan(run_folder / "run.msgpack").header)))
     files = {
         "garbage.json": b"not json at all",
         "other.json": json.dumps({"format": "something else"}).encode(),

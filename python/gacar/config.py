@@ -19,7 +19,7 @@ from gacar.checks import is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
-from gacar.roads import MAX_VALIDATION_TERRAINS
+from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -53,6 +53,9 @@ class TerrainSettings:
     roads: int = 20
     straight_ratio: float = 0.4
     candidates: int = 5000
+
+    def __post_init__(self) -> None:
+        check_seed("terrain seed", self.seed)
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,7 @@ class TrainConfig:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         _whole("generations", self.generations, low=1)
-        _whole("seed", self.seed, low=0, high=2**64 - 1)
+        check_seed("seed", self.seed)
         _whole("terrains", self.terrains, low=1, high=MAX_TERRAINS)
         _whole("new_terrains_every", self.new_terrains_every, low=0)
         if self.panel_fitness not in PANEL_FITNESS:
@@ -135,6 +138,8 @@ class TrainConfig:
                 f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
             )
         self.fitness_function()
+        last = self.generations - 1  # every training seed of the run must be a 64-bit one
+        training_seeds(self.terrain.seed, self.terrains, self.new_terrains_every, last)
 
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
@@ -160,9 +165,11 @@ class TrainConfig:
         return MODES[self.mode][1]
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON / MessagePack types."""
+        """Plain JSON / MessagePack types; a seed of 2⁶⁴ or more is its decimal digits."""
         data = asdict(self)
         data["layers"] = list(self.layers)
+        data["seed"] = stored_seed(self.seed)
+        data["terrain"]["seed"] = stored_seed(self.terrain.seed)
         return data
 
     @classmethod
@@ -176,6 +183,10 @@ class TrainConfig:
             if f.name not in data:
                 raise ValueError(f"train config lacks {f.name!r}")
             value = data[f.name]
+            if f.name == "seed":
+                value = read_seed("seed", value)
+            elif f.name == "terrain" and isinstance(value, dict) and "seed" in value:
+                value = {**value, "seed": read_seed("terrain seed", value["seed"])}
             if f.name in parts:
                 value = _part(parts[f.name], f.name, value)
             elif f.name == "layers":

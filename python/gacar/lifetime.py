@@ -18,6 +18,8 @@ The rules, applied by :meth:`LifetimeSchedule.update` after each generation:
 - A generation in which a car completed the track **freezes** the lifetime for good, even
   if that same generation would have made it grow. Best and counter are still kept up to
   date, so the record stays true to the run.
+- No lifetime, initial, grown or maximum, is ever longer than :data:`MAX_LIFETIME` (an
+  hour of driving), so that every generation ends.
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ from typing import Any
 
 from gacar.checks import is_finite, is_whole
 
-__all__ = ["LifetimeSchedule"]
+__all__ = ["MAX_LIFETIME", "LifetimeSchedule"]
+
+#: Longest lifetime of any generation, in seconds.
+MAX_LIFETIME = 3600.0
 
 _STATE_KEYS = ("growths", "stale_generations", "best", "frozen")
 _SETTING_KEYS = ("initial", "step", "patience", "maximum")
@@ -59,22 +64,36 @@ class LifetimeSchedule:
     frozen: bool = field(default=False, init=False)
 
     def __post_init__(self) -> None:
-        if _finite("initial", self.initial) <= 0:
-            raise ValueError(f"initial must be greater than 0, got {self.initial!r}")
-        if _finite("step", self.step) < 0:
-            raise ValueError(f"step must be at least 0, got {self.step!r}")
+        if not 0 < _finite("initial", self.initial) <= MAX_LIFETIME:
+            raise ValueError(
+                f"initial must be greater than 0 and at most {MAX_LIFETIME:g} s, got "
+                f"{self.initial!r}"
+            )
+        if not 0 <= _finite("step", self.step) <= MAX_LIFETIME:
+            raise ValueError(
+                f"step must be at least 0 and at most {MAX_LIFETIME:g} s, got {self.step!r}"
+            )
         if not is_whole(self.patience):
             raise ValueError(f"patience must be an integer, got {self.patience!r}")
         if self.patience < 1:
             raise ValueError(f"patience must be at least 1, got {self.patience}")
-        if self.maximum is not None and _finite("maximum", self.maximum) < self.initial:
-            raise ValueError(f"maximum must be at least initial={self.initial}, got {self.maximum}")
+        if self.maximum is not None and not (
+            self.initial <= _finite("maximum", self.maximum) <= MAX_LIFETIME
+        ):
+            raise ValueError(
+                f"maximum must be at least initial={self.initial} and at most "
+                f"{MAX_LIFETIME:g} s, got {self.maximum}"
+            )
 
     @property
     def lifetime(self) -> float:
         """Seconds the cars of the coming generation may drive."""
         grown = self.initial + self.growths * self.step
-        return grown if self.maximum is None else min(grown, self.maximum)
+        return min(grown, self._cap)
+
+    @property
+    def _cap(self) -> float:
+        return MAX_LIFETIME if self.maximum is None else self.maximum
 
     def update(self, max_fitness: float, completed: bool) -> float:
         """Record a finished generation and return the lifetime for the next one.
@@ -98,7 +117,7 @@ class LifetimeSchedule:
         return self.lifetime
 
     def _can_grow(self) -> bool:
-        return self.step > 0 and (self.maximum is None or self.lifetime < self.maximum)
+        return self.step > 0 and self.lifetime < self._cap
 
     def to_dict(self) -> dict[str, Any]:
         """Settings and state as plain values (JSON and MessagePack ready)."""

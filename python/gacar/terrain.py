@@ -67,6 +67,12 @@ LABELS = STRAIGHT_LABELS + TURN_LABELS
 
 #: Narrowest road accepted (m): a car is 2 m wide.
 MIN_ROAD_WIDTH = 1.0
+#: Largest tile accepted (m); the default is 60 m.
+MAX_TILE_SIZE = 10_000.0
+#: Most road tiles, and most tiles laid out by one candidate search (roads x candidates:
+#: 20 times the default search, about 100 MB), so that every search ends soon.
+MAX_ROADS = 1000
+MAX_SEARCH_TILES = 2_000_000
 
 #: ``format`` tag of :meth:`Terrain.to_dict`, and the version of that layout.
 DICT_FORMAT = "gacar.terrain"
@@ -281,8 +287,11 @@ def _tile_from_dict(item: object, index: int) -> Tile:
 
 def _check_sizes(tile_size: object, road_width: object) -> None:
     """Tile size and road width must be positive, finite, and the road narrower than a tile."""
-    if not (is_real(tile_size) and math.isfinite(tile_size) and tile_size > 0):
-        raise ValueError(f"tile_size must be a positive number of metres, got {tile_size!r}")
+    if not (is_real(tile_size) and math.isfinite(tile_size) and 0 < tile_size <= MAX_TILE_SIZE):
+        raise ValueError(
+            f"tile_size must be a positive number of metres, at most {MAX_TILE_SIZE:g}, got "
+            f"{tile_size!r}"
+        )
     if not (is_real(road_width) and MIN_ROAD_WIDTH <= road_width < tile_size):
         raise ValueError(
             f"road_width must be a number in [{MIN_ROAD_WIDTH}, tile_size={tile_size}) metres, "
@@ -294,6 +303,8 @@ def _check_road(tiles: object) -> None:
     """A non-empty tuple of tiles, each connected to the previous, no cell used twice."""
     if not (isinstance(tiles, tuple) and tiles and all(isinstance(t, Tile) for t in tiles)):
         raise ValueError("tiles must be a non-empty tuple of Tile")
+    if len(tiles) > MAX_ROADS:
+        raise ValueError(f"a road has at most {MAX_ROADS} tiles, got {len(tiles)}")
     for i in range(1, len(tiles)):
         if not connects(tiles[i - 1], tiles[i]):
             raise ValueError(
@@ -307,18 +318,23 @@ def _check_road(tiles: object) -> None:
         raise ValueError("tile cells must be shifted so that the bounding box starts at (0, 0)")
 
 
-def _check_generation_args(
+def check_generation_args(
     seed: object, roads: object, straight_ratio: object, candidates: object
 ) -> None:
     """ValueError naming the argument and its accepted range for any bad search setting."""
     if not (is_whole(seed) and seed >= 0):
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if not (is_whole(roads) and roads >= 1):
-        raise ValueError(f"roads must be an integer >= 1, got {roads!r}")
+    if not (is_whole(roads) and 1 <= roads <= MAX_ROADS):
+        raise ValueError(f"roads must be an integer >= 1 and <= {MAX_ROADS}, got {roads!r}")
     if not (is_real(straight_ratio) and 0.0 <= straight_ratio <= 1.0):
         raise ValueError(f"straight_ratio must be a number in [0, 1], got {straight_ratio!r}")
     if not (is_whole(candidates) and candidates >= 1):
         raise ValueError(f"candidates must be an integer >= 1, got {candidates!r}")
+    if roads * candidates > MAX_SEARCH_TILES:
+        raise ValueError(
+            f"roads x candidates must be at most {MAX_SEARCH_TILES:,} tiles, got "
+            f"{roads} x {candidates}"
+        )
 
 
 def straight_count(roads: int, straight_ratio: float) -> int:
@@ -394,7 +410,7 @@ def generate_terrain(
     (then more candidates or fewer roads help).
     """
     began = time.perf_counter()
-    _check_generation_args(seed, roads, straight_ratio, candidates)
+    check_generation_args(seed, roads, straight_ratio, candidates)
     _check_sizes(tile_size, road_width)
     rng = np.random.default_rng(seed)
     layout = _lay_out(rng, candidates, roads, straight_count(roads, straight_ratio))

@@ -5,7 +5,8 @@ into the core (:func:`gacar.simulator.evaluate_panel`); a car's fitness is the m
 minimum) of its fitness on each terrain. Then the fittest few drive the held-out
 validation terrains (:mod:`gacar.validation`), which decides the network the run exports.
 
-One ``numpy.random.Generator`` seeded with ``config.seed`` drives the whole run (the
+One ``numpy.random.Generator`` seeded with ``config.seed`` (:func:`gacar.roads.seed64`
+of it, which is the seed itself below 2⁶⁴) drives the whole run (the
 first population, then every gene pool draw, crossover and mutation), the terrains come
 from seeds fixed by the config (:mod:`gacar.roads`), and the core is deterministic
 whatever the thread count, so a config fixes a run bit for bit.
@@ -27,7 +28,13 @@ from gacar._core import genome_size
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.lifetime import LifetimeSchedule
-from gacar.roads import seeded_terrain, training_seed_range, training_seeds, validation_seeds
+from gacar.roads import (
+    seed64,
+    seeded_terrain,
+    training_seed_range,
+    training_seeds,
+    validation_seeds,
+)
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
 from gacar.simulator import Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
@@ -61,7 +68,7 @@ class Trainer:
         self.terrain = self._terrain(config.terrain.seed)
         self.fitness = config.fitness_function()
         self.schedule = config.lifetime.schedule()
-        self.rng = np.random.default_rng(config.seed)
+        self.rng = np.random.default_rng(seed64(config.seed))
         self.genomes = config.ga.random_population(self.rng, genome_size(config.layers))
         self.validator = self._validator()
         self.generation = 0

@@ -16,7 +16,8 @@ from typing import Any
 from gacar.commands import add_road_options
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
-from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
+from gacar.runs.codec import RunExistsError, RunWriter, holds_run
+from gacar.runs.folder import RUN_FILE, RunRecorder, run_file, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
 from gacar.trainer import Trainer
@@ -196,21 +197,35 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 
 def _trainer(args: argparse.Namespace) -> tuple[Trainer, RunRecorder, Path]:
+    """The trainer and the recorder of the run, which holds the run file's lock: nothing
+    is written before every setting has been checked and the first generation can start."""
     if args.resume is None:
-        trainer = Trainer(config_from_args(args))
+        config = config_from_args(args)
         out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-        if (out / RUN_FILE).exists():
-            raise GacarError(f"{out} already holds a run; use --resume {out} to continue it")
-        return trainer, RunRecorder(trainer, out / RUN_FILE), out
+        taken = GacarError(f"{out} already holds a run; use --resume {out} to continue it")
+        if holds_run(out / RUN_FILE):
+            raise taken
+        trainer = Trainer(config)
+        try:
+            return trainer, RunRecorder(trainer, out / RUN_FILE), out
+        except RunExistsError:
+            raise taken from None
     clashes = [k for k in _NEW_RUN if getattr(args, k) is not None]
     if clashes:
         names = ", ".join("--" + k.replace("_", "-") for k in clashes)
         raise GacarError(f"--resume continues a run with its saved settings; drop {names}")
-    run = load_run(args.resume)
-    trainer = Trainer.resume(run, args.generations)
-    # Threads belong to this machine, not to the run: never taken from the file.
-    trainer.config = replace(trainer.config, threads=args.threads)
-    return trainer, RunRecorder(trainer, run.path, resume=True), run.path.parent
+    # The lock first: the run read is the run continued, and a second writer stops here.
+    writer = RunWriter.locking(run_file(args.resume))
+    try:
+        run = load_run(writer.path)
+        trainer = Trainer.resume(run, args.generations)
+        # Threads belong to this machine, not to the run: never taken from the file.
+        trainer.config = replace(trainer.config, threads=args.threads)
+        writer.continue_at(run.end)
+    except BaseException:
+        writer.close()
+        raise
+    return trainer, RunRecorder(trainer, run.path, writer=writer), run.path.parent
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -219,6 +234,9 @@ def _run(args: argparse.Namespace) -> int:
     bar = None if args.quiet else _ProgressBar(trainer)
     try:
         complete = trainer.run([recorder] + ([bar] if bar else []))
+    except BaseException:
+        recorder.discard()  # a new run that failed before its first generation: no file
+        raise
     finally:
         recorder.close()
         if bar:

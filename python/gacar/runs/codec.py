@@ -1,17 +1,28 @@
-"""Run files' bytes: a MessagePack stream of one header record and one record per
-generation, each appended and flushed as its generation ends, so that a killed run keeps
-every finished generation.
+"""Run files' bytes: an 8-byte signature, then one checksummed frame per record (the
+header, then one per generation), each appended and flushed as its generation ends, so
+that a killed run keeps every finished generation.
+
+A frame is a 12-byte frame header, ``length``, ``crc`` and ``check`` (unsigned 32-bit,
+little-endian), then ``length`` bytes of MessagePack: ``crc`` is the CRC-32 (zlib's, the
+IEEE 802.3 polynomial) of those bytes and ``check`` the CRC-32 of the 8 bytes before it,
+so that a damaged length is told from a file cut short. Any damage to a frame is an error
+naming its record; only the last frame may be incomplete (a run killed mid-write).
 
 Arrays are MessagePack extension objects holding their dtype, shape and raw little-endian
-bytes (int8 arrays delta-coded and zlib-compressed); only plain numeric dtypes are
-accepted back, sizes are bounded before any memory is given to them, and nothing in a
-file is ever executed. What the records hold: the README and :mod:`gacar.runs.schema`.
+bytes (int8 arrays delta-coded and zlib-compressed, kept compressed until they are used);
+only plain numeric dtypes are accepted back, every declared size is checked against a
+memory budget before any memory is given to it, compressed arrays are inflated a bounded
+piece at a time and never past their declared size, and nothing in a file is ever
+executed. The writer holds an advisory lock (``fcntl.flock``) on its file for as long as
+it writes; readers never lock. What the records hold: the README and
+:mod:`gacar.runs.schema`.
 """
 
 from __future__ import annotations
 
-import io
 import math
+import os
+import struct
 import warnings
 import zlib
 from collections.abc import Iterator
@@ -27,6 +38,11 @@ from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: runs are written without a lock
+    fcntl = None  # type: ignore[assignment]
+
 FORMAT = "gacar-run"
 VERSION = 3
 #: Version 1 (gacar 0.1) stored one terrain's measurements per generation; version 2
@@ -39,22 +55,32 @@ TOO_OLD = (
     f"(its runs would not replay here); this gacar reads version {VERSION}: train the run "
     "again, or read it with the gacar that wrote it"
 )
+#: First bytes of every run file (0x89 and CR LF catch 7-bit and text-mode copies).
+MAGIC = b"\x89GACAR\r\n"
+#: A frame header: payload length, CRC-32 of the payload, CRC-32 of the 8 bytes before.
+_FRAME = struct.Struct("<III")
+FRAME_BYTES = _FRAME.size
 ARRAY_EXT = 1
 #: Extension type of int8 arrays: delta-coded along the first axis, then zlib-compressed.
 CODES_EXT = 2
 #: dtypes an array in a run file may have.
 DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|i1", "|u1", "|b1"})
-#: Largest single record accepted (a generation of 75 cars is about 20 kB, about 100 kB
-#: with recorded outputs): larger declared sizes are refused before any memory is given
-#: to them, and so are compressed arrays that would expand past it.
-MAX_RECORD_BYTES = 512 * 1024 * 1024
-#: Most array bytes one file may decode to, all records together: sixteen times a
+#: Most dimensions an array may have.
+MAX_NDIM = 8
+#: Largest record accepted, both as MessagePack bytes and as the arrays it decodes to (a
+#: generation of 75 cars is about 20 kB, about 100 kB with recorded outputs, which
+#: decode to about 0.5 MB): larger declared sizes are refused before any memory is given
+#: to them.
+MAX_RECORD_BYTES = 256 * 1024 * 1024
+#: Most array bytes one file may declare, all records together: sixteen times a
 #: 600-generation run with every output recorded (about 170 MB decoded), so that a small
-#: file of highly compressed arrays cannot take all memory.
+#: file of highly compressed arrays is refused before it is inflated.
 MAX_FILE_ARRAY_BYTES = 4 * 1024**3
 #: Longest string and largest list or map accepted in a record.
 MAX_TEXT = 1024 * 1024
 MAX_ITEMS = 1_000_000
+#: Bytes inflated at a time.
+_INFLATE_CHUNK = 1 << 20
 
 
 class RunFileError(GacarError):
@@ -63,6 +89,40 @@ class RunFileError(GacarError):
 
 class RunFileWarning(GacarWarning):
     """A run file was cut short; the complete generations before the cut were loaded."""
+
+
+class RunExistsError(RunFileError):
+    """A new run was to be written where a run file already is."""
+
+
+class RunLockedError(RunFileError):
+    """Another writer holds the run file's lock."""
+
+
+@dataclass(frozen=True, eq=False)
+class PackedCodes:
+    """An int8 array as a run file holds it, delta-coded and zlib-compressed, with its
+    declared shape; :meth:`inflate` gives the array (checked to expand to exactly its
+    shape), and writing it again gives the same bytes."""
+
+    shape: tuple[int, ...]
+    data: bytes
+    #: The MessagePack extension's bytes, as read.
+    payload: bytes
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the inflated array takes."""
+        return math.prod(self.shape)
+
+    def inflate(self) -> np.ndarray:
+        """The int8 array; a stream that does not expand to its shape raises
+        :class:`RunFileError`."""
+        flat = _inflate(self.data, self.nbytes)
+        codes = flat.reshape(self.shape)
+        if len(codes) > 1:
+            np.cumsum(codes, axis=0, dtype=np.uint8, out=codes)  # in place: no copy
+        return codes.view(np.int8)
 
 
 def encode_array(array: np.ndarray) -> msgpack.ExtType:
@@ -87,15 +147,22 @@ def encode_array(array: np.ndarray) -> msgpack.ExtType:
 def decode_array(code: int, payload: bytes, limit: int = MAX_RECORD_BYTES) -> np.ndarray:
     """The array an :func:`encode_array` extension holds, at most ``limit`` bytes;
     anything else is refused."""
+    value = _decode_ext(code, payload, limit)
+    return value.inflate() if isinstance(value, PackedCodes) else value
+
+
+def _decode_ext(code: int, payload: bytes, limit: int) -> np.ndarray | PackedCodes:
+    """An extension's array (compressed ones left packed), its declared size checked
+    against ``limit`` before anything is allocated."""
     if code not in (ARRAY_EXT, CODES_EXT):
         raise RunFileError(f"unknown MessagePack extension type {code}")
     try:
-        dtype, shape, raw = msgpack.unpackb(payload)
+        dtype, shape, raw = msgpack.unpackb(payload, max_array_len=MAX_NDIM + 3)
     except (ValueError, TypeError, msgpack.UnpackException) as exc:
         raise RunFileError(f"damaged array ({exc})") from None
     if dtype not in DTYPES or not isinstance(raw, bytes) or not isinstance(shape, list):
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
-    if not all(is_whole(n) and n >= 0 for n in shape):
+    if len(shape) > MAX_NDIM or not all(is_whole(n) and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
     expected = math.prod(shape) * np.dtype(dtype).itemsize
     if expected > limit:
@@ -103,39 +170,54 @@ def decode_array(code: int, payload: bytes, limit: int = MAX_RECORD_BYTES) -> np
     if code == CODES_EXT:
         if dtype != "|i1":
             raise RunFileError(f"compressed array of dtype {dtype} and shape {shape} refused")
-        raw = _inflate(raw, expected)
+        return PackedCodes(tuple(shape), raw, payload)
     if expected != len(raw):
         raise RunFileError(f"array of shape {shape} and dtype {dtype} holds {len(raw)} bytes")
-    array = np.frombuffer(raw, dtype=dtype).reshape(shape)
-    if code == CODES_EXT and len(array) > 1:
-        return np.cumsum(array.view(np.uint8), axis=0, dtype=np.uint8).view(np.int8)
-    return array.copy()
+    return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
 
 
-def _inflate(data: bytes, size: int) -> bytes:
-    """zlib data that must expand to exactly ``size`` bytes (and is never let expand
-    further, whatever it claims)."""
+def _inflate(data: bytes, size: int) -> np.ndarray:
+    """zlib data that must expand to exactly ``size`` bytes, inflated into one array a
+    bounded piece at a time (and never let expand further, whatever it claims)."""
+    out = np.empty(size, np.uint8)
     inflater = zlib.decompressobj()
+    done, pending = 0, data
     try:
-        raw = inflater.decompress(data, size + 1)
+        while not inflater.eof:
+            piece = inflater.decompress(pending, min(_INFLATE_CHUNK, size - done + 1))
+            if len(piece) > size - done:
+                raise RunFileError(f"compressed array does not expand to its {size} bytes")
+            out[done : done + len(piece)] = np.frombuffer(piece, np.uint8)
+            done += len(piece)
+            if not piece and len(inflater.unconsumed_tail) == len(pending):
+                break  # no progress: the stream is cut short
+            pending = inflater.unconsumed_tail
     except zlib.error as exc:
         raise RunFileError(f"damaged compressed array ({exc})") from None
-    if len(raw) != size or inflater.unconsumed_tail or not inflater.eof:
+    if done != size or not inflater.eof or inflater.unused_data or inflater.unconsumed_tail:
         raise RunFileError(f"compressed array does not expand to its {size} bytes")
-    return raw
+    return out
 
 
 def _default(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return encode_array(value)
+    if isinstance(value, PackedCodes):
+        return msgpack.ExtType(CODES_EXT, value.payload)
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"cannot store {type(value).__name__} in a run file")
 
 
 def pack(record: dict[str, Any]) -> bytes:
-    """One record as MessagePack bytes."""
+    """One record as MessagePack bytes (the payload of its frame)."""
     return msgpack.packb(record, default=_default, use_bin_type=True)
+
+
+def frame(payload: bytes) -> bytes:
+    """A record's frame: the frame header, then the record's MessagePack bytes."""
+    head = struct.pack("<II", len(payload), zlib.crc32(payload))
+    return head + struct.pack("<I", zlib.crc32(head)) + payload
 
 
 def header_record(config: dict[str, Any], terrain: dict[str, Any], created: str) -> dict:
@@ -151,28 +233,62 @@ def header_record(config: dict[str, Any], terrain: dict[str, Any], created: str)
 
 
 class RunWriter:
-    """Appends records to a run file, flushing each one so that a killed run keeps it."""
+    """Appends records to a run file, flushing each one so that a killed run keeps it,
+    and holding the file's lock until :meth:`close`: a second writer is refused with
+    :class:`RunLockedError`."""
 
     def __init__(self, path: str | Path, header: dict[str, Any] | None = None) -> None:
-        """Starts a new file with ``header``, or (``header=None``) continues an existing
-        one after its last complete record, dropping a torn tail."""
+        """Starts a new file with ``header`` (a file already there is a
+        :class:`RunExistsError`, unless it is what a start that failed before its header
+        was complete left), or (``header=None``) continues an existing one after its last
+        complete record, dropping a torn tail."""
         self.path = Path(path)
+        #: Generation records this writer appended.
+        self.appended = 0
+        self._new = header is not None
         if header is None:
-            end = scan(self.path).end
-            self._file: IO[bytes] = open(self.path, "r+b")  # noqa: SIM115 - closed in close()
-            self._file.truncate(end)
-            self._file.seek(end)
+            self._file = _open_locked(self.path)
+            try:
+                self.continue_at(frames_end(self._file, str(self.path)))
+            except BaseException:
+                self._file.close()
+                raise
         else:
-            self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
-            self.append(header)
+            # Packed before the file is made, so that a header that cannot be stored
+            # leaves no file behind.
+            self._file = _create_locked(self.path, MAGIC + _framed(pack(header), self.path))
+
+    @classmethod
+    def locking(cls, path: str | Path) -> RunWriter:
+        """The writer of an existing run file, holding its lock but not yet placed:
+        read the file, then :meth:`continue_at` the end of its last complete record."""
+        writer = cls.__new__(cls)
+        writer.path = Path(path)
+        writer.appended = 0
+        writer._new = False
+        writer._file = _open_locked(writer.path)
+        return writer
+
+    def continue_at(self, end: int) -> None:
+        """Drops everything from byte ``end`` on (a torn last record) and appends there."""
+        self._file.truncate(end)
+        self._file.seek(end)
 
     def append(self, record: dict[str, Any]) -> None:
         """Writes one record and flushes it to the operating system."""
-        self._file.write(pack(record))
+        self._file.write(_framed(pack(record), self.path))
         self._file.flush()
+        self.appended += 1
+
+    def discard(self) -> None:
+        """Removes a new file that holds no generation yet (a run that failed before
+        its first one), then closes it; otherwise just closes."""
+        if self._new and self.appended == 0 and not self._file.closed:
+            self.path.unlink(missing_ok=True)
+        self.close()
 
     def close(self) -> None:
-        """Closes the file."""
+        """Closes the file, releasing its lock (again: nothing)."""
         self._file.close()
 
     def __enter__(self) -> RunWriter:
@@ -180,6 +296,101 @@ class RunWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _framed(payload: bytes, path: Path) -> bytes:
+    if len(payload) > MAX_RECORD_BYTES:
+        raise RunFileError(
+            f"{path}: a record of {len(payload)} bytes is larger than a run file holds "
+            f"({MAX_RECORD_BYTES})"
+        )
+    return frame(payload)
+
+
+def _lock(file: IO[bytes], path: Path) -> None:
+    """Takes the file's advisory lock without waiting; a filesystem without locks is
+    written without one."""
+    if fcntl is None:  # pragma: no cover
+        return
+    try:
+        fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise RunLockedError(
+            f"{path} is being written by another gacar (it holds the file's lock); a run "
+            "file takes one writer at a time"
+        ) from None
+    except OSError:  # pragma: no cover - no lock support (some network filesystems)
+        return
+
+
+def _open_locked(path: Path) -> IO[bytes]:
+    try:
+        file = open(path, "r+b")  # noqa: SIM115 - the writer closes it
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: no such run file") from None
+    try:
+        _lock(file, path)
+    except BaseException:
+        file.close()
+        raise
+    return file
+
+
+def _create_locked(path: Path, first: bytes) -> IO[bytes]:
+    """A new run file holding ``first``, locked; a leftover of a start that failed before
+    its header was complete (nothing, or a header cut short) is taken over."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666)
+    except FileExistsError:
+        fd = os.open(path, os.O_RDWR)
+    file = os.fdopen(fd, "r+b")
+    try:
+        _lock(file, path)
+    except BaseException:
+        file.close()  # never unlinked: the file is another writer's now
+        raise
+    try:
+        if not _is_leftover(file):
+            raise RunExistsError(f"{path} already holds a run")
+        file.truncate(0)
+        file.write(first)
+        file.flush()
+    except RunExistsError:
+        file.close()
+        raise
+    except BaseException:
+        path.unlink(missing_ok=True)
+        file.close()
+        raise
+    return file
+
+
+def holds_run(path: str | Path) -> bool:
+    """Whether ``path`` is a file that a new run may not replace: anything but nothing,
+    or what a start that failed before its header was complete left."""
+    try:
+        with open(path, "rb") as file:
+            return not _is_leftover(file)
+    except FileNotFoundError:
+        return False
+
+
+def _is_leftover(file: IO[bytes]) -> bool:
+    """Whether the file holds no complete header: empty, or cut inside its signature or
+    its header's frame."""
+    size = os.fstat(file.fileno()).st_size
+    file.seek(0)
+    start = file.read(len(MAGIC) + FRAME_BYTES)
+    if size < len(MAGIC):
+        return MAGIC.startswith(start)
+    if not start.startswith(MAGIC):
+        return False
+    if size < len(MAGIC) + FRAME_BYTES:
+        return True
+    length, _, check = _FRAME.unpack(start[len(MAGIC) :])
+    if zlib.crc32(start[len(MAGIC) : len(MAGIC) + 8]) != check:
+        return False
+    return len(MAGIC) + FRAME_BYTES + length > size
 
 
 @dataclass
@@ -193,61 +404,101 @@ class Scan:
     truncated: bool = False
 
 
-def scan(path: str | Path) -> Scan:
-    """Reads every complete record of a run file (``load_run`` checks what they hold)."""
+def scan(path: str | Path, *, inflate: bool = True) -> Scan:
+    """Reads every complete record of a run file, checking every checksum and every
+    declared size (``load_run`` checks what the records hold); compressed arrays are
+    inflated, or with ``inflate=False`` left as :class:`PackedCodes`."""
     path = Path(path)
     with open(path, "rb") as f:
-        return _scan_stream(f, str(path))
+        result = _scan_stream(f, str(path))
+    if inflate:
+        result.records = [inflated(record, str(path)) for record in result.records]
+    return result
 
 
-def _records(stream: IO[bytes], where: str) -> Iterator[tuple[Any, int, bool]]:
-    """Yields (record, end offset, cut) until the stream ends or a record is torn."""
-    budget = _ArrayBudget()
-    unpacker = msgpack.Unpacker(
-        stream,
-        ext_hook=budget.decode,
-        raw=False,
-        strict_map_key=True,
-        max_buffer_size=MAX_RECORD_BYTES,
-        max_bin_len=MAX_RECORD_BYTES,
-        max_ext_len=MAX_RECORD_BYTES,
-        max_str_len=MAX_TEXT,
-        max_array_len=MAX_ITEMS,
-        max_map_len=MAX_ITEMS,
-        use_list=True,
-    )
-    end = 0
-    while True:
+def inflated(value: Any, where: str) -> Any:
+    """``value`` (a record, or anything in one) with every :class:`PackedCodes` in it
+    inflated, in new dicts and lists where it holds any (``value`` is left as it is)."""
+    if isinstance(value, PackedCodes):
         try:
-            record = unpacker.unpack()
-        except msgpack.OutOfData:
-            if end != _stream_size(stream):
-                yield None, end, True
-            return
-        except msgpack.BufferFull:
-            raise RunFileError(
-                f"{where}: a record declares more than {MAX_RECORD_BYTES} bytes"
-            ) from None
+            return value.inflate()
         except RunFileError as exc:
             raise RunFileError(f"{where}: {exc}") from None
-        except (ValueError, TypeError, msgpack.UnpackException) as exc:
-            raise RunFileError(f"{where}: damaged record ({exc})") from None
-        end = unpacker.tell()
-        budget.next_record()
-        yield record, end, False
+    if isinstance(value, dict):
+        return {key: inflated(item, where) for key, item in value.items()}
+    if isinstance(value, list):
+        return [inflated(item, where) for item in value]
+    return value
+
+
+def frames_end(file: IO[bytes], where: str) -> int:
+    """The byte offset where the last complete record of an open run file ends, every
+    frame's checksum checked but no record decoded."""
+    size = os.fstat(file.fileno()).st_size
+    file.seek(0)
+    _check_magic(file.read(len(MAGIC)), file, where)
+    end = len(MAGIC)
+    for index, payload, _ in _frames(file, size, where):
+        if payload is None:
+            if index == 0:
+                raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
+            break
+        end += FRAME_BYTES + len(payload)
+    return end
+
+
+def _what(index: int) -> str:
+    return "the header" if index == 0 else f"generation {index - 1}"
+
+
+def _frames(file: IO[bytes], size: int, where: str) -> Iterator[tuple[int, bytes | None, int]]:
+    """Yields (record index, checked payload, end offset) for each frame after the
+    signature, then (index, None, offset) once if the last frame is cut short."""
+    offset = file.tell()
+    index = 0
+    while offset < size:
+        if size - offset < FRAME_BYTES:
+            yield index, None, offset
+            return
+        head = file.read(FRAME_BYTES)
+        length, crc, check = _FRAME.unpack(head)
+        if zlib.crc32(head[:8]) != check:
+            raise RunFileError(
+                f"{where}: the frame of {_what(index)} (at byte {offset}) fails its checksum; "
+                "the file is damaged"
+            )
+        if length > MAX_RECORD_BYTES:
+            raise RunFileError(
+                f"{where}: {_what(index)} declares {length} bytes, more than a record holds "
+                f"({MAX_RECORD_BYTES})"
+            )
+        if offset + FRAME_BYTES + length > size:
+            yield index, None, offset
+            return
+        payload = file.read(length)
+        if len(payload) != length:  # pragma: no cover - the file shrank while read
+            yield index, None, offset
+            return
+        if zlib.crc32(payload) != crc:
+            raise RunFileError(
+                f"{where}: {_what(index)} fails its checksum (CRC-32); the file is damaged"
+            )
+        offset += FRAME_BYTES + length
+        yield index, payload, offset
+        index += 1
 
 
 class _ArrayBudget:
-    """Decodes arrays while counting their bytes: past the per-record or per-file limit,
-    loading stops with an error instead of taking more memory."""
+    """Counts the bytes the arrays of a file declare: past the per-record or per-file
+    limit, loading stops with an error before any memory is given to them."""
 
     def __init__(self) -> None:
         self.file_left = MAX_FILE_ARRAY_BYTES
         self.record_left = MAX_RECORD_BYTES
 
-    def decode(self, code: int, payload: bytes) -> np.ndarray:
+    def decode(self, code: int, payload: bytes) -> np.ndarray | PackedCodes:
         limit = min(self.file_left, self.record_left)
-        array = decode_array(code, payload, limit)
+        array = _decode_ext(code, payload, limit)
         self.file_left -= array.nbytes
         self.record_left -= array.nbytes
         return array
@@ -256,32 +507,85 @@ class _ArrayBudget:
         self.record_left = MAX_RECORD_BYTES
 
 
-def _stream_size(stream: IO[bytes]) -> int:
-    position = stream.tell()
-    size = stream.seek(0, io.SEEK_END)
-    stream.seek(position)
-    return size
+def _unpack(payload: bytes, budget: _ArrayBudget, where: str, index: int) -> Any:
+    try:
+        return msgpack.unpackb(
+            payload,
+            ext_hook=budget.decode,
+            raw=False,
+            strict_map_key=True,
+            max_bin_len=MAX_RECORD_BYTES,
+            max_ext_len=MAX_RECORD_BYTES,
+            max_str_len=MAX_TEXT,
+            max_array_len=MAX_ITEMS,
+            max_map_len=MAX_ITEMS,
+            use_list=True,
+        )
+    except RunFileError as exc:
+        raise RunFileError(f"{where}: {_what(index)}: {exc}") from None
+    except (ValueError, TypeError, msgpack.UnpackException) as exc:
+        raise RunFileError(f"{where}: {_what(index)} is damaged ({exc})") from None
+    finally:
+        budget.next_record()
+
+
+def _check_magic(start: bytes, file: IO[bytes], where: str) -> None:
+    """Refuses a file that does not start with the run-file signature, saying what it
+    seems to be."""
+    if start == MAGIC:
+        return
+    if MAGIC.startswith(start):
+        raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
+    file.seek(0)
+    legacy = _legacy_header(file.read(MAX_TEXT))
+    if legacy is not None:
+        check_header(legacy, where)  # older or newer: says so
+        raise RunFileError(
+            f"{where}: a run file without checksums (from a development version of gacar "
+            f"0.3?), not a version {VERSION} run file: train the run again"
+        )
+    raise RunFileError(f"{where}: not a gacar run file (it does not start with {MAGIC!r})")
+
+
+def _legacy_header(start: bytes) -> dict | None:
+    """The header of a run file of gacar 0.2 or older (a plain MessagePack stream),
+    when ``start`` begins with one."""
+    unpacker = msgpack.Unpacker(
+        raw=False, max_buffer_size=len(start) + 1, max_ext_len=0, max_bin_len=MAX_TEXT
+    )
+    unpacker.feed(start)
+    try:
+        header = unpacker.unpack()
+    except Exception:  # anything undecodable is simply not a legacy header
+        return None
+    ok = isinstance(header, dict) and header.get("format") == FORMAT
+    return header if ok else None
 
 
 def _scan_stream(stream: IO[bytes], where: str) -> Scan:
-    records = _records(stream, where)
-    first = next(records, None)
-    if first is None or first[2]:
-        raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
-    header, end, _ = first
-    check_header(header, where)
-    result = Scan(header, end=end)
-    for record, end, cut in records:
-        if cut:
+    size = os.fstat(stream.fileno()).st_size
+    _check_magic(stream.read(len(MAGIC)), stream, where)
+    budget = _ArrayBudget()
+    result: Scan | None = None
+    for index, payload, end in _frames(stream, size, where):
+        if payload is None:
+            if result is None:
+                break
             result.truncated = True
-            break
-        if not isinstance(record, dict) or record.get("generation") != len(result.records):
+            return result
+        record = _unpack(payload, budget, where, index)
+        if result is None:
+            check_header(record, where)
+            result = Scan(record, end=end)
+            continue
+        if not isinstance(record, dict) or record.get("generation") != index - 1:
             raise RunFileError(
-                f"{where}: record {len(result.records) + 1} is not generation "
-                f"{len(result.records)}; the file is damaged"
+                f"{where}: record {index + 1} is not generation {index - 1}; the file is damaged"
             )
         result.records.append(record)
         result.end = end
+    if result is None:
+        raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
     return result
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from gacar.charts import Progress, draw_charts
 from gacar.network_file import save_network
+from gacar.roads import stored_seed
 from gacar.runs.codec import RunWriter, header_record
 from gacar.runs.schema import Generation, GenerationStats, generation_record
 
@@ -34,11 +35,16 @@ def run_file(path: str | Path) -> Path:
 class RunRecorder:
     """A trainer callback that appends each generation to the run file at ``path``; a new
     run writes the header first, a resumed one continues the file after its last complete
-    record."""
+    record (or where ``writer``, the file's writer already holding its lock, is placed).
+    The file stays locked against other writers until :meth:`close`."""
 
-    def __init__(self, trainer: Trainer, path: Path, resume: bool = False) -> None:
+    def __init__(
+        self, trainer: Trainer, path: Path, resume: bool = False, writer: RunWriter | None = None
+    ) -> None:
         self.path = Path(path)
-        if resume:
+        if writer is not None:
+            self._writer = writer
+        elif resume:
             self._writer = RunWriter(self.path)
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -56,6 +62,11 @@ class RunRecorder:
         """Closes the file."""
         self._writer.close()
 
+    def discard(self) -> None:
+        """Closes the file, removing it if it is a new run's that holds no generation (a
+        run that failed before its first one leaves nothing behind)."""
+        self._writer.discard()
+
 
 def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
     """The run at a glance."""
@@ -64,8 +75,8 @@ def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
     first = next((s.generation for s in history if s.finished > 0), None)
     return {
         "mode": trainer.config.mode,
-        "seed": trainer.config.seed,
-        "terrain_seed": trainer.config.terrain.seed,
+        "seed": stored_seed(trainer.config.seed),
+        "terrain_seed": stored_seed(trainer.config.terrain.seed),
         "generations": len(history),
         "first_completed_generation": first,
         "final_lifetime": history[-1].lifetime if history else None,

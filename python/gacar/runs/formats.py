@@ -2,10 +2,13 @@
 generations of a run written as a MessagePack and as a JSON run file, read back, timed
 and sized.
 
-Each write or read is timed whole with the garbage collector off, as ``timeit`` does; a
-point is the median of up to ``repeats`` tries, fewer once it has taken
-:data:`REPEAT_BUDGET` seconds. Files are read right after they are written, from the
-operating system's cache: this compares encoding and decoding, not the disk.
+The run is read and checked by :func:`~gacar.runs.load.load_run`, as every command reads
+it; the generations compared are held decoded in memory, at most
+:data:`MAX_COMPARED_BYTES` of arrays. Each write or read is timed whole with the garbage
+collector off, as ``timeit`` does; a point is the median of up to ``repeats`` tries,
+fewer once it has taken :data:`REPEAT_BUDGET` seconds. Files are read right after they
+are written, from the operating system's cache: this compares encoding and decoding,
+not the disk.
 """
 
 from __future__ import annotations
@@ -19,9 +22,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from gacar.figures import png
-from gacar.runs.codec import RunFileError, RunWriter, scan
-from gacar.runs.json_form import read_run_json, scan_run, write_run_json
+from gacar.runs.codec import PackedCodes, RunFileError, RunWriter, inflated, scan
+from gacar.runs.json_form import read_run_json, write_run_json
+from gacar.runs.load import load_run
 
 T = TypeVar("T")
 
@@ -30,6 +36,9 @@ JSON = "JSON"
 FORMATS = (MESSAGEPACK, JSON)
 #: Seconds after which a point is not repeated further.
 REPEAT_BUDGET = 2.0
+#: Most array bytes the compared generations may decode to (a 600-generation run with
+#: every output recorded is about 170 MB).
+MAX_COMPARED_BYTES = 1024**3
 #: Chart file names by measured quantity.
 CHARTS = {
     "read_seconds": "formats_read_time.png",
@@ -71,8 +80,16 @@ def compare_formats(
         isinstance(generations, bool) or not isinstance(generations, int) or generations < 1
     ):
         raise ValueError(f"generations must be a whole number >= 1, got {generations!r}")
-    run = scan_run(run_path)
+    run = load_run(run_path)
+    where = str(run.path)
     records = run.records[:generations]
+    size = sum(_array_bytes(record) for record in records)
+    if size > MAX_COMPARED_BYTES:
+        raise RunFileError(
+            f"{where}: its first {len(records)} generations decode to {size:,} bytes of arrays, "
+            f"more than formats compares ({MAX_COMPARED_BYTES:,}); use --generations"
+        )
+    records = [inflated(record, where) for record in records]
     measurements = []
     with tempfile.TemporaryDirectory(prefix="gacar-formats-") as scratch:
         for n in generation_counts(len(records), step):
@@ -81,6 +98,15 @@ def compare_formats(
                 path = Path(scratch) / f"run-{n}.{_SUFFIXES[name]}"
                 measurements.append(_measure(name, path, run.header, part, repeats))
     return measurements
+
+
+def _array_bytes(value: Any) -> int:
+    """Bytes the arrays in ``value`` take decoded."""
+    if isinstance(value, dict):
+        return sum(_array_bytes(v) for v in value.values())
+    if isinstance(value, list):
+        return sum(_array_bytes(v) for v in value)
+    return value.nbytes if isinstance(value, np.ndarray | PackedCodes) else 0
 
 
 def _measure(

@@ -1,30 +1,50 @@
 """Loading a saved run: ``load_run(path)`` reads a run file (or a run folder's) into a
 :class:`Run`; a file cut short by a killed run loads every complete generation and warns
-how many it recovered."""
+how many it recovered.
+
+Loading is one validation pass over everything the file declares, before anything is
+computed from it: every checksum, every size against the memory budget
+(:mod:`gacar.runs.codec`), the header's config and terrain within the bounds the trainer
+and the terrain generator themselves keep to, then each generation against the config
+(:func:`gacar.runs.schema.stored_generation`), its lifetime and lifetime schedule state
+replayed from the stats of the generations before it.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gacar.checks import is_finite, is_real, is_whole
 from gacar.config import TrainConfig
-from gacar.roads import seeded_terrain
+from gacar.geometry import min_arc_segments
+from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.folder import run_file
 from gacar.runs.schema import StoredGeneration, stored_generation
-from gacar.terrain import Terrain
+from gacar.terrain import Terrain, check_generation_args
+
+#: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
+ARC_SEGMENTS = 8
+#: What a header holds.
+HEADER_KEYS = frozenset({"format", "version", "gacar_version", "config", "terrain", "created"})
 
 
 @dataclass(frozen=True)
 class Run:
-    """A saved run: its header, config, terrain and stored generations."""
+    """A saved run: its header, config, terrain and stored generations; ``records`` are
+    the generation records as read (checked, compressed arrays left packed) and ``end``
+    the byte offset where the last complete one ends."""
 
     path: Path
     header: dict[str, Any]
     config: TrainConfig
     terrain: Terrain
     generations: list[StoredGeneration]
+    records: list[dict[str, Any]] = field(default_factory=list, repr=False, compare=False)
+    end: int = field(default=0, repr=False, compare=False)
 
     def generation(self, which: int | str) -> StoredGeneration:
         """Generation ``which`` (an index, or ``"best"``: the one the run exported its
@@ -43,7 +63,7 @@ class Run:
     def training_terrain(self, seed: int) -> Terrain:
         """The training terrain of ``seed``: the header's own terrain for the first one,
         generated from the config's terrain settings for the others."""
-        if seed == self.config.terrain.seed:
+        if seed == seed64(self.config.terrain.seed):
             return self.terrain
         t = self.config.terrain
         return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
@@ -54,14 +74,81 @@ def load_run(path: str | Path) -> Run:
     path = run_file(path)
     where = str(path)
     try:
-        result = scan(path)
+        result = scan(path, inflate=False)
     except FileNotFoundError:
         raise RunFileError(f"{where}: no such run file") from None
-    try:
-        config = TrainConfig.from_dict(result.header["config"])
-        terrain = Terrain.from_dict(result.header["terrain"])
-    except (ValueError, TypeError) as exc:
-        raise RunFileError(f"{where}: bad header ({exc})") from None
-    generations = [stored_generation(r, config, where) for r in result.records]
+    except IsADirectoryError:
+        raise RunFileError(f"{where}: a folder, not a run file") from None
+    config, terrain, generations = check_run(result.header, result.records, where)
     warn_if_truncated(result, where)
-    return Run(path, result.header, config, terrain, generations)
+    return Run(path, result.header, config, terrain, generations, result.records, result.end)
+
+
+def check_run(
+    header: dict[str, Any], records: list[dict[str, Any]], where: str
+) -> tuple[TrainConfig, Terrain, list[StoredGeneration]]:
+    """The config, terrain and generations of a run's header and records (as
+    :func:`~gacar.runs.codec.scan` reads them), all checked; anything that could not
+    have been written by gacar raises :class:`RunFileError` naming ``where``."""
+    config, terrain = read_header(header, where)
+    schedule = config.lifetime.schedule()
+    return config, terrain, [stored_generation(r, config, where, schedule) for r in records]
+
+
+def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrain]:
+    """The config and first training terrain of a run header, every value checked
+    against what the trainer and the terrain generator could have written."""
+    if set(header) != HEADER_KEYS:
+        raise RunFileError(
+            f"{where}: bad header (it holds {', '.join(sorted(map(str, header)))}, not "
+            f"{', '.join(sorted(HEADER_KEYS))})"
+        )
+    for key in ("gacar_version", "created"):
+        if not isinstance(header[key], str):
+            raise RunFileError(f"{where}: bad header ({key} must be a string)")
+    try:
+        config = TrainConfig.from_dict(header["config"])
+        road = config.terrain
+        check_generation_args(seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
+        terrain = Terrain.from_dict(header["terrain"])
+        _check_terrain(terrain, config)
+    except (ValueError, TypeError, AttributeError, OverflowError, RecursionError) as exc:
+        raise RunFileError(f"{where}: bad header ({exc})") from None
+    return config, terrain
+
+
+def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
+    """The header's terrain must be drivable as a run drives it and its search stats
+    plausible; a run that generates its terrains must hold the one its config gives."""
+    least = min_arc_segments(terrain.tile_size, terrain.road_width)
+    if least > ARC_SEGMENTS:
+        raise ValueError(
+            f"a road {terrain.road_width:g} m wide on {terrain.tile_size:g} m tiles needs "
+            f"{least} chords per turn, runs drive {ARC_SEGMENTS}"
+        )
+    stats = terrain.stats
+    counts = (stats.candidates, stats.free_candidates, stats.overlaps)
+    if not (
+        is_whole(stats.seed)
+        and 0 <= stats.seed < SEED_LIMIT
+        and all(is_whole(n) and n >= 0 for n in counts)
+        and stats.candidates >= 1
+        and stats.free_candidates <= stats.candidates
+        and is_real(stats.straight_ratio)
+        and 0 <= stats.straight_ratio <= 1
+        and is_finite(stats.distance)
+        and stats.distance >= 0
+        and is_finite(stats.seconds)
+        and stats.seconds >= 0
+    ):
+        raise ValueError(f"implausible terrain search stats {stats}")
+    road = config.terrain
+    if config.terrains == 1 and config.new_terrains_every == 0:
+        return  # a run on one road may drive a terrain of its own
+    generated = (seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
+    found = (stats.seed, len(terrain.tiles), stats.straight_ratio, stats.candidates)
+    if found != generated or math.isnan(stats.straight_ratio):
+        raise ValueError(
+            "the first training terrain is not one its config's terrain settings generate "
+            f"(seed, roads, straight share, candidates {found}, not {generated})"
+        )
