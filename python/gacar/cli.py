@@ -55,8 +55,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", GacarWarning)
             code = int(args.run(args) or 0)
-    except (GacarError, ValueError, OSError, RecursionError) as exc:
+    except (GacarError, ValueError, OSError, RecursionError, OverflowError) as exc:
         print(f"gacar {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"gacar {args.command}: error: out of memory", file=sys.stderr)
         return 2
     finally:
         for warning in caught:

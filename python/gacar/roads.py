@@ -33,6 +33,8 @@ from gacar.terrain import Terrain, generate_terrain
 
 #: Default number of fresh terrains of ``gacar test``.
 TEST_TERRAINS = 100
+#: Most terrains one test drives.
+MAX_TEST_TERRAINS = 1_000_000
 #: Largest number of validation terrains a run may use.
 MAX_VALIDATION_TERRAINS = 1000
 #: Spawn key of the validation stream, distinct from the test system's (none).
@@ -118,6 +120,8 @@ def test_seeds(seed: int, terrains: int) -> list[int]:
     test are those of a smaller one with the same seed."""
     check_seed("seed", seed)
     _check_count("terrains", terrains, low=1)
+    if terrains > MAX_TEST_TERRAINS:
+        raise ValueError(f"terrains must be at most {MAX_TEST_TERRAINS:,}, got {terrains}")
     state = np.random.SeedSequence(seed).generate_state(terrains, dtype=np.uint64)
     return [int(s) for s in state]
 

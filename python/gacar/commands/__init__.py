@@ -6,6 +6,22 @@ import argparse
 
 from gacar.config import TerrainSettings
 
+#: Most simulation threads a command takes (each core call starts its own).
+MAX_THREADS = 256
+
+
+def threads_argument(text: str) -> int:
+    """``--threads``: a whole number from 1 to :data:`MAX_THREADS`."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= MAX_THREADS:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number from 1 to {MAX_THREADS}, got {text[:40]!r}"
+        )
+    return value
+
 
 def add_road_options(parser: argparse.ArgumentParser, with_defaults: bool = True) -> None:
     """``--roads``, ``--straight`` and ``--candidates``, the terrain generator's settings,

@@ -10,6 +10,9 @@ from typing import Any
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
 
+#: Largest --pose-every (a pose every hour of driving).
+MAX_POSE_EVERY = 180_000
+
 
 def _generation(text: str) -> int | str:
     if text == "best":
@@ -65,8 +68,8 @@ def register(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.pose_every < 1:
-        raise ValueError(f"--pose-every must be >= 1, got {args.pose_every}")
+    if not 1 <= args.pose_every <= MAX_POSE_EVERY:
+        raise ValueError(f"--pose-every must be from 1 to {MAX_POSE_EVERY}, got {args.pose_every}")
     run = load_run(args.run_path)
     replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
     n = replay.stored.stats.generation

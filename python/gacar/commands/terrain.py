@@ -7,6 +7,7 @@ from collections import Counter
 from typing import Any
 
 from gacar.commands import add_road_options
+from gacar.roads import SEED_LIMIT, check_seed, seed64
 from gacar.terrain import Terrain, generate_terrain
 
 
@@ -28,13 +29,16 @@ def register(subparsers: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     """Generate the terrain, print its stats, write the PNG if asked."""
+    seed = check_seed("--seed", args.seed)
     terrain = generate_terrain(
-        seed=args.seed,
+        seed=seed64(seed),
         roads=args.roads,
         straight_ratio=args.straight,
         candidates=args.candidates,
     )
     print(describe(terrain))
+    if seed >= SEED_LIMIT:
+        print(f"seed:       {seed} stands for the 64-bit seed {terrain.stats.seed}")
     if args.png:
         from gacar.terrain_plot import save_terrain_png
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from gacar import test_system
-from gacar.commands import add_road_options
+from gacar.commands import add_road_options, threads_argument
 from gacar.network_file import load_network
 from gacar.runs.load import load_run
 
@@ -45,7 +45,7 @@ def register(subparsers: Any) -> None:
         metavar="SECONDS",
         help=f"time limit per terrain (default: {test_system.MAX_TIME:g})",
     )
-    add("--threads", type=int, help="terrains driven at once (default: all cores)")
+    add("--threads", type=threads_argument, help="terrains driven at once (default: all cores)")
     add(
         "--baseline",
         action=argparse.BooleanOptionalAction,

@@ -13,7 +13,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from gacar.commands import add_road_options
+from gacar.commands import add_road_options, threads_argument
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
@@ -143,7 +143,7 @@ def register(subparsers: Any) -> None:
         default=None,
         help="store every output of every car at every step (replay from outputs)",
     )
-    add("--threads", type=int, help="simulation threads (default: all cores)")
+    add("--threads", type=threads_argument, help="simulation threads (default: all cores)")
     add("--out", type=Path, help="output folder (default: runs/<time>)")
     add(
         "--resume",

@@ -206,12 +206,38 @@ def _default(value: Any) -> Any:
         return msgpack.ExtType(CODES_EXT, value.payload)
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, int):  # MessagePack's integers stop at 64 bits
+        raise _TooBig
     raise TypeError(f"cannot store {type(value).__name__} in a run file")
 
 
+class _TooBig(ValueError):
+    pass
+
+
 def pack(record: dict[str, Any]) -> bytes:
-    """One record as MessagePack bytes (the payload of its frame)."""
-    return msgpack.packb(record, default=_default, use_bin_type=True)
+    """One record as MessagePack bytes (the payload of its frame); a whole number that
+    does not fit in 64 bits is a ValueError naming where it is."""
+    try:
+        return msgpack.packb(record, default=_default, use_bin_type=True)
+    except _TooBig:
+        raise ValueError(
+            f"a run file holds whole numbers from -2**63 to 2**64 - 1: {_big_int(record)} "
+            "is not one"
+        ) from None
+
+
+def _big_int(value: Any, path: str = "") -> str | None:
+    """Where in ``value`` the first integer too large for MessagePack is."""
+    if isinstance(value, dict):
+        found = (_big_int(v, f"{path}.{k}" if path else str(k)) for k, v in value.items())
+        return next((f for f in found if f), None)
+    if isinstance(value, list | tuple):
+        found = (_big_int(v, f"{path}[{i}]") for i, v in enumerate(value))
+        return next((f for f in found if f), None)
+    if isinstance(value, int) and not -(2**63) <= value < 2**64:
+        return path or "the record"
+    return None
 
 
 def frame(payload: bytes) -> bytes:

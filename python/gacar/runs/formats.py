@@ -6,7 +6,7 @@ The run is read and checked by :func:`~gacar.runs.load.load_run`, as every comma
 it; the generations compared are held decoded in memory, at most
 :data:`MAX_COMPARED_BYTES` of arrays. Each write or read is timed whole with the garbage
 collector off, as ``timeit`` does; a point is the median of up to ``repeats`` tries,
-fewer once it has taken :data:`REPEAT_BUDGET` seconds. Files are read right after they
+fewer once it has taken :data:`REPEAT_BUDGET` seconds of wall time. Files are read right after they
 are written, from the operating system's cache: this compares encoding and decoding,
 not the disk.
 """
@@ -117,7 +117,8 @@ def _measure(
     writes: list[float] = []
     reads: list[float] = []
     size = 0
-    while len(writes) < repeats and sum(writes) + sum(reads) < REPEAT_BUDGET:
+    began = time.perf_counter()  # the budget counts the garbage collections between tries
+    while len(writes) < repeats and time.perf_counter() - began < REPEAT_BUDGET:
         path.unlink(missing_ok=True)
         writes.append(_timed(lambda: write(path, header, records))[0])
         size = path.stat().st_size

@@ -255,7 +255,7 @@ def stored_generation(
     what = f"{where}: generation {n}"
     try:
         return _stored_generation(record, config, what, where, schedule)
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
         raise RunFileError(f"{what} is damaged ({exc!r})") from None
 
 
@@ -462,7 +462,7 @@ def _check_rng_state(state: object, what: str) -> None:
     """Refuses a GA generator state that numpy's PCG64 would not take."""
     try:
         np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
-    except (KeyError, TypeError, ValueError, AttributeError):
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
         raise RunFileError(f"{what}: bad random generator state") from None
 
 
