@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gacar.config import TerrainSettings
-
-#: Most simulation threads a command takes (each core call starts its own).
-MAX_THREADS = 256
+from gacar.runs.load import MAX_THREADS  # most simulation threads a command takes
 
 
 def threads_argument(text: str) -> int:

@@ -49,7 +49,8 @@ class RunRecorder:
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             header = header_record(
-                trainer.config.to_dict(),
+                # Threads belong to the machine, not to the run: never stored.
+                {**trainer.config.to_dict(), "threads": None},
                 trainer.terrain.to_dict(),
                 datetime.now(timezone.utc).isoformat(timespec="seconds"),
             )

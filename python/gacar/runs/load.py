@@ -12,7 +12,6 @@ replayed from the stats of the generations before it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,8 @@ from gacar.terrain import Terrain, check_generation_args
 
 #: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
 ARC_SEGMENTS = 8
+#: Most threads a run file may name (files gacar writes name none).
+MAX_THREADS = 256
 #: What a header holds.
 HEADER_KEYS = frozenset({"format", "version", "gacar_version", "config", "terrain", "created"})
 
@@ -108,6 +109,8 @@ def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrai
             raise RunFileError(f"{where}: bad header ({key} must be a string)")
     try:
         config = TrainConfig.from_dict(header["config"])
+        if config.threads is not None and config.threads > MAX_THREADS:
+            raise ValueError(f"threads must be 1 to {MAX_THREADS}, got {config.threads}")
         road = config.terrain
         check_generation_args(seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
         terrain = Terrain.from_dict(header["terrain"])
@@ -147,7 +150,7 @@ def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
         return  # a run on one road may drive a terrain of its own
     generated = (seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
     found = (stats.seed, len(terrain.tiles), stats.straight_ratio, stats.candidates)
-    if found != generated or math.isnan(stats.straight_ratio):
+    if found != generated or stats.overlaps != 0 or stats.free_candidates < 1:
         raise ValueError(
             "the first training terrain is not one its config's terrain settings generate "
             f"(seed, roads, straight share, candidates {found}, not {generated})"

@@ -18,6 +18,7 @@ from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
 from gacar.roads import training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, Evaluation
+from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore
 
 #: The dtype of each measurement, as the simulator gives them.
@@ -419,6 +420,17 @@ def _check_stats(
             f"{what}: a validation score is there exactly when the run has validation terrains"
         )
     if validation is not None:
+        terrains = config.validation_terrains
+        completed = validation.completed * terrains
+        if (
+            abs(completed - round(completed)) > 1e-9
+            or math.isnan(validation.finish_time) != (round(completed) == 0)
+            or validation.finish_time > VALIDATION_TIME
+        ):
+            raise RunFileError(
+                f"{what}: a validation score of {validation.completed!r} of {terrains} terrains "
+                f"completed in {validation.finish_time!r} s (at most {VALIDATION_TIME:g} s each)"
+            )
         order = np.argsort(-fitness, kind="stable")[: config.validation_candidates]
         if validation.index not in order or validation.fitness != float(fitness[validation.index]):
             raise RunFileError(
@@ -459,11 +471,40 @@ _FRESH = {"growths": 0, "stale_generations": 0, "best": None, "frozen": False}
 
 
 def _check_rng_state(state: object, what: str) -> None:
-    """Refuses a GA generator state that numpy's PCG64 would not take."""
-    try:
-        np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
-    except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
-        raise RunFileError(f"{what}: bad random generator state") from None
+    """Refuses a GA generator state other than one :func:`portable_state` writes of a
+    PCG64 generator."""
+    ok = (
+        isinstance(state, dict)
+        and set(state) == {"bit_generator", "state", "has_uint32", "uinteger"}
+        and state["bit_generator"] == "PCG64"
+        and isinstance(state["state"], dict)
+        and set(state["state"]) == {"state", "inc"}
+        and all(_is_u128(v) for v in state["state"].values())
+        and int(state["state"]["inc"]) % 2 == 1
+        and type(state["has_uint32"]) is int
+        and state["has_uint32"] in (0, 1)
+        and type(state["uinteger"]) is int
+        and 0 <= state["uinteger"] < 2**32
+    )
+    if ok:
+        try:
+            np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
+            ok = False
+    if not ok:
+        raise RunFileError(f"{what}: bad random generator state")
+
+
+def _is_u128(value: object) -> bool:
+    """The decimal digits of a number below 2**128, as :func:`portable_state` writes it."""
+    return (
+        isinstance(value, str)
+        and 0 < len(value) <= 39
+        and value.isascii()
+        and value.isdigit()
+        and (value == "0" or value[0] != "0")
+        and int(value) < 2**128
+    )
 
 
 def _array(record: dict, key: str, dtype: type, shape: tuple[int, ...], what: str) -> np.ndarray:
