@@ -34,7 +34,6 @@ import msgpack
 import numpy as np
 
 from gacar._core import __version__
-from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
 
@@ -65,6 +64,7 @@ ARRAY_EXT = 1
 CODES_EXT = 2
 #: dtypes an array in a run file may have.
 DTYPES = frozenset({"<f4", "<f8", "<i8", "<i4", "|i1", "|u1", "|b1"})
+_ITEMSIZE = {name: np.dtype(name).itemsize for name in DTYPES}
 #: Most dimensions an array may have.
 MAX_NDIM = 8
 #: Largest record accepted, both as MessagePack bytes and as the arrays it decodes to (a
@@ -162,9 +162,9 @@ def _decode_ext(code: int, payload: bytes, limit: int) -> np.ndarray | PackedCod
         raise RunFileError(f"damaged array ({exc})") from None
     if dtype not in DTYPES or not isinstance(raw, bytes) or not isinstance(shape, list):
         raise RunFileError(f"array of unsupported dtype {dtype!r}")
-    if len(shape) > MAX_NDIM or not all(is_whole(n) and n >= 0 for n in shape):
+    if len(shape) > MAX_NDIM or not all(type(n) is int and n >= 0 for n in shape):
         raise RunFileError(f"array with a bad shape {shape!r}")
-    expected = math.prod(shape) * np.dtype(dtype).itemsize
+    expected = math.prod(shape) * _ITEMSIZE[dtype]
     if expected > limit:
         raise RunFileError(f"array of shape {shape} exceeds the {limit} bytes left to load")
     if code == CODES_EXT:

@@ -6,7 +6,7 @@ Loading is one validation pass over everything the file declares, before anythin
 computed from it: every checksum, every size against the memory budget
 (:mod:`gacar.runs.codec`), the header's config and terrain within the bounds the trainer
 and the terrain generator themselves keep to, then each generation against the config
-(:func:`gacar.runs.schema.stored_generation`), its lifetime and lifetime schedule state
+(:func:`gacar.runs.schema.stored_generations`), its lifetime and lifetime schedule state
 replayed from the stats of the generations before it.
 """
 
@@ -22,7 +22,7 @@ from gacar.geometry import min_arc_segments
 from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.folder import run_file
-from gacar.runs.schema import StoredGeneration, stored_generation
+from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.terrain import Terrain, check_generation_args
 
 #: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
@@ -93,7 +93,7 @@ def check_run(
     have been written by gacar raises :class:`RunFileError` naming ``where``."""
     config, terrain = read_header(header, where)
     schedule = config.lifetime.schedule()
-    return config, terrain, [stored_generation(r, config, where, schedule) for r in records]
+    return config, terrain, stored_generations(records, config, where, schedule)
 
 
 def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrain]:

@@ -90,21 +90,21 @@ class GenerationStats:
         if not isinstance(data, dict):
             raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
         values = {}
-        for f in fields(cls):
-            if f.name not in data:
-                raise ValueError(f"generation stats lack {f.name!r}")
-            value = data[f.name]
-            if f.name == "validation":
+        for name, kind in _STATS_FIELDS:
+            if name not in data:
+                raise ValueError(f"generation stats lack {name!r}")
+            value = data[name]
+            if name == "validation":
                 if value is not None:
                     value = ValidationScore.from_dict(value, population)
-            elif f.type == "int":
-                if not is_whole(value) or value < 0:
-                    raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
+            elif kind == "int":
+                if not (type(value) is int or is_whole(value)) or value < 0:
+                    raise ValueError(f"generation stats: {name} must be a count, got {value!r}")
             elif value is None:
                 value = math.nan
-            elif not is_real(value):
-                raise ValueError(f"generation stats: {f.name} must be a number, got {value!r}")
-            values[f.name] = value
+            elif not (type(value) is float or is_real(value)):
+                raise ValueError(f"generation stats: {name} must be a number, got {value!r}")
+            values[name] = value
         if set(data) - set(values):
             raise ValueError(
                 f"generation stats have unknown keys {sorted(set(data) - set(values))}"
@@ -117,6 +117,10 @@ class GenerationStats:
                 f"got {values['best_index']}"
             )
         return cls(**values)
+
+
+#: (name, type) of every field of the stats, in order.
+_STATS_FIELDS = tuple((f.name, f.type) for f in fields(GenerationStats))
 
 
 @dataclass(frozen=True)
@@ -252,12 +256,32 @@ def stored_generation(
     state after the previous one): the record's lifetime must be the one it gives, and
     its stored schedule state the one updating it with the record's stats gives (the
     schedule is updated in place). None skips those checks."""
-    n = record.get("generation") if isinstance(record, dict) else None
-    what = f"{where}: generation {n}"
-    try:
-        return _stored_generation(record, config, what, where, schedule)
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
-        raise RunFileError(f"{what} is damaged ({exc!r})") from None
+    return stored_generations([record], config, where, schedule)[0]
+
+
+def stored_generations(
+    records: list[dict[str, Any]],
+    config: TrainConfig,
+    where: str,
+    schedule: LifetimeSchedule | None = None,
+) -> list[StoredGeneration]:
+    """:func:`stored_generation` of every record of a run, in order, the schedule
+    followed from one to the next; the stats of all of them are checked against their
+    arrays at once."""
+    generations = []
+    for record in records:
+        n = record.get("generation") if isinstance(record, dict) else None
+        what = f"{where}: generation {n}"
+        try:
+            generations.append(_stored_generation(record, config, what, where, schedule))
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+            raise RunFileError(f"{what} is damaged ({exc!r})") from None
+    if generations:
+        try:
+            _check_stats(generations, config, where)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise RunFileError(f"{where}: damaged generation stats ({exc!r})") from None
+    return generations
 
 
 def _stored_generation(
@@ -268,14 +292,11 @@ def _stored_generation(
     schedule: LifetimeSchedule | None,
 ) -> StoredGeneration:
     population, terrains = config.ga.population, config.terrains
-    expected = {"generation", "stats", "genomes", "fitness", "terrain_seeds"}
-    expected |= {"measurements", "rng_state", "lifetime"}
-    outputs = {"output_codes", "output_lengths"}
     keys = set(record)
-    if not expected <= keys or keys - expected - outputs:
+    if not keys >= _RECORD_KEYS or keys - _RECORD_KEYS - _OUTPUT_KEYS:
         raise RunFileError(
-            f"{what}: a record holds {', '.join(sorted(expected))} and the recorded outputs, "
-            f"got {', '.join(sorted(map(str, keys)))}"
+            f"{what}: a record holds {', '.join(sorted(_RECORD_KEYS))} and the recorded "
+            f"outputs, got {', '.join(sorted(map(str, keys)))}"
         )
     stats = GenerationStats.from_dict(record["stats"], population)
     if stats.generation != record["generation"]:
@@ -292,14 +313,14 @@ def _stored_generation(
     genomes = record["genomes"]
     if (
         not isinstance(genomes, np.ndarray)
-        or genomes.dtype != np.float32
+        or genomes.dtype != _FLOAT32
         or genomes.shape != (population, genes)
         or not np.isfinite(genomes).all()
     ):
         raise RunFileError(
             f"{what}: genomes must be {population} rows of finite float32, {genes} per row"
         )
-    fitness = _array(record, "fitness", np.float64, (population,), what)
+    fitness = _array(record, "fitness", _FLOAT64, (population,), what)
     if not np.isfinite(fitness).all():
         raise RunFileError(f"{what}: fitness must be finite")
     seeds = record["terrain_seeds"]
@@ -311,7 +332,7 @@ def _stored_generation(
         raise RunFileError(f"{what}: terrain_seeds are not the ones its config trains on")
     panel = (terrains, population)
     measurements = record["measurements"]
-    if not isinstance(measurements, dict) or set(measurements) != set(MEASUREMENTS):
+    if not isinstance(measurements, dict) or set(measurements) != _MEASUREMENT_NAMES:
         raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
     for name, values in measurements.items():
         if (
@@ -323,7 +344,12 @@ def _stored_generation(
                 f"{what}: measurement {name} must be a {MEASUREMENT_DTYPES[name]} array of "
                 f"shape {panel}"
             )
-    _check_stats(stats, fitness, measurements, config, lifetime_steps, what)
+    most = terrains * population * lifetime_steps
+    if stats.agent_steps > most:
+        raise RunFileError(f"{what}: {stats.agent_steps} agent steps, more than {most}")
+    if not math.isfinite(stats.seconds) or stats.seconds < 0:
+        raise RunFileError(f"{what}: bad evaluation time {stats.seconds!r}")
+    _check_validation(stats.validation, config, what)
     _check_rng_state(record["rng_state"], what)
     lifetime = _check_lifetime(record["lifetime"], stats, config, schedule, what)
     codes, lengths = record.get("output_codes"), record.get("output_lengths")
@@ -333,7 +359,7 @@ def _stored_generation(
             "another neither"
         )
     if lengths is not None:
-        lengths = _array(record, "output_lengths", np.int64, panel, what)
+        lengths = _array(record, "output_lengths", _INT64, panel, what)
         rows = int(lengths.sum())
         if (
             lengths.min(initial=1) < 1
@@ -349,7 +375,7 @@ def _stored_generation(
             if codes.shape != shape:  # checked before anything is inflated
                 raise RunFileError(f"{what}: output codes of shape {codes.shape}, not {shape}")
         else:
-            codes = _array(record, "output_codes", np.int8, shape, what)
+            codes = _array(record, "output_codes", _INT8, shape, what)
             if codes.size and int(codes.min()) < -COMMAND_LEVELS:
                 raise RunFileError(f"{what}: output codes go past +-{COMMAND_LEVELS}")
     return StoredGeneration(
@@ -366,76 +392,81 @@ def _stored_generation(
     )
 
 
-def _check_stats(
-    stats: GenerationStats,
-    fitness: np.ndarray,
-    measurements: dict[str, np.ndarray],
-    config: TrainConfig,
-    lifetime_steps: int,
-    what: str,
-) -> None:
-    """Refuses stats that are not the ones the trainer computes from these arrays."""
-    best = int(np.argmax(fitness))
-    low, high = float(fitness.min()), float(fitness.max())
-    finish = measurements["finish_time"]
-    finished = np.isfinite(finish)
-    expected = {
-        "best_index": best,
-        "max_fitness": float(fitness[best]),
-        "completed": int(measurements["completed"].sum()),
-        "crashed": int(measurements["crashed"].sum()),
-        "finished": int(finished.sum()),
-        "max_checkpoints": int(measurements["checkpoints_passed"].max()),
-    }
-    for name, value in expected.items():
-        if getattr(stats, name) != value:
-            raise RunFileError(
-                f"{what}: stats say {name} {getattr(stats, name)!r}, its arrays {value!r}"
-            )
-    minimum = float(finish[finished].min()) if finished.any() else math.nan
-    same = (
-        math.isnan(stats.min_finish_time)
-        if math.isnan(minimum)
-        else minimum == stats.min_finish_time
-    )
-    if not same:
-        raise RunFileError(
-            f"{what}: stats say min_finish_time {stats.min_finish_time!r}, its arrays {minimum!r}"
-        )
-    # Sums may round differently elsewhere: these two are checked to a tolerance.
-    tolerance = 1e-9 * (1.0 + max(abs(low), abs(high)))
-    for name, value in (("mean_fitness", fitness.mean()), ("median_fitness", np.median(fitness))):
-        if not abs(getattr(stats, name) - float(value)) <= tolerance:
-            raise RunFileError(
-                f"{what}: stats say {name} {getattr(stats, name)!r}, its fitness {float(value)!r}"
-            )
-    most = config.terrains * config.ga.population * lifetime_steps
-    if stats.agent_steps > most:
-        raise RunFileError(f"{what}: {stats.agent_steps} agent steps, more than {most}")
-    if not math.isfinite(stats.seconds) or stats.seconds < 0:
-        raise RunFileError(f"{what}: bad evaluation time {stats.seconds!r}")
-    validation = stats.validation
+def _check_validation(validation: ValidationScore | None, config: TrainConfig, what: str) -> None:
+    """Refuses a validation score the run's validation could not have given."""
     if (validation is None) != (config.validation_terrains == 0):
         raise RunFileError(
             f"{what}: a validation score is there exactly when the run has validation terrains"
         )
-    if validation is not None:
-        terrains = config.validation_terrains
-        completed = validation.completed * terrains
-        if (
-            abs(completed - round(completed)) > 1e-9
-            or math.isnan(validation.finish_time) != (round(completed) == 0)
-            or validation.finish_time > VALIDATION_TIME
-        ):
+    if validation is None:
+        return
+    terrains = config.validation_terrains
+    completed = validation.completed * terrains
+    if (
+        abs(completed - round(completed)) > 1e-9
+        or math.isnan(validation.finish_time) != (round(completed) == 0)
+        or validation.finish_time > VALIDATION_TIME
+    ):
+        raise RunFileError(
+            f"{what}: a validation score of {validation.completed!r} of {terrains} terrains "
+            f"completed in {validation.finish_time!r} s (at most {VALIDATION_TIME:g} s each)"
+        )
+
+
+def _check_stats(generations: list[StoredGeneration], config: TrainConfig, where: str) -> None:
+    """Refuses stats that are not the ones the trainer computes from the arrays they go
+    with, every generation at once."""
+    fitness = np.stack([g.fitness for g in generations])  # (N, P)
+    panels = {name: np.stack([g.measurements[name] for g in generations]) for name in (
+        "completed", "crashed", "finish_time", "checkpoints_passed")}  # fmt: skip
+    finish = panels["finish_time"]
+    done = np.isfinite(finish)
+    rows = np.arange(len(generations))
+    best = fitness.argmax(axis=1)
+    ranked = np.sort(fitness, axis=1)
+    population = fitness.shape[1]
+    median = (ranked[:, (population - 1) // 2] + ranked[:, population // 2]) / 2
+    expected = {
+        "best_index": best,
+        "max_fitness": fitness[rows, best],
+        "completed": np.count_nonzero(panels["completed"], axis=(1, 2)),
+        "crashed": np.count_nonzero(panels["crashed"], axis=(1, 2)),
+        "finished": np.count_nonzero(done, axis=(1, 2)),
+        "max_checkpoints": panels["checkpoints_passed"].max(axis=(1, 2)),
+        "min_finish_time": np.where(done, finish, np.inf).min(axis=(1, 2)),
+    }
+    tolerance = 1e-9 * (1.0 + np.maximum(np.abs(ranked[:, 0]), np.abs(ranked[:, -1])))
+    near = {"mean_fitness": fitness.sum(axis=1) / population, "median_fitness": median}
+    for name, values in (*expected.items(), *near.items()):
+        stored = np.array([getattr(g.stats, name) for g in generations], dtype=values.dtype)
+        infinite = np.isinf(stored) if name == "min_finish_time" else False
+        if name == "min_finish_time":
+            stored = np.where(np.isnan(stored), np.inf, stored)  # NaN: none finished
+        wrong = stored != values if name in expected else ~(np.abs(stored - values) <= tolerance)
+        wrong |= infinite
+        if wrong.any():
+            k = int(np.argmax(wrong))
             raise RunFileError(
-                f"{what}: a validation score of {validation.completed!r} of {terrains} terrains "
-                f"completed in {validation.finish_time!r} s (at most {VALIDATION_TIME:g} s each)"
+                f"{where}: generation {generations[k].stats.generation}: stats say {name} "
+                f"{getattr(generations[k].stats, name)!r}, its arrays {values[k].item()!r}"
             )
-        order = np.argsort(-fitness, kind="stable")[: config.validation_candidates]
-        if validation.index not in order or validation.fitness != float(fitness[validation.index]):
+    scored = [(k, g.stats.validation) for k, g in enumerate(generations) if g.stats.validation]
+    if scored:
+        index = np.array([v.index for _, v in scored])
+        mine = fitness[[k for k, _ in scored]]
+        chosen = mine[np.arange(len(scored)), index]
+        # The stable order of the trainer's argsort(-fitness): fitter first, ties by index.
+        ahead = np.count_nonzero(mine > chosen[:, None], axis=1) + np.count_nonzero(
+            (mine == chosen[:, None]) & (np.arange(population) < index[:, None]), axis=1
+        )
+        told = np.array([v.fitness for _, v in scored])
+        wrong = (ahead >= config.validation_candidates) | (told != chosen)
+        if wrong.any():
+            k, score = scored[int(np.argmax(wrong))]
             raise RunFileError(
-                f"{what}: validation car {validation.index} is not one of its "
-                f"{config.validation_candidates} fittest cars, with their fitness"
+                f"{where}: generation {generations[k].stats.generation}: validation car "
+                f"{score.index} is not one of its {config.validation_candidates} fittest "
+                "cars, with their fitness"
             )
 
 
@@ -451,18 +482,23 @@ def _check_lifetime(
     reached with these stats."""
     if not isinstance(state, dict):
         raise RunFileError(f"{what}: the lifetime schedule state must be a mapping")
+    if schedule is not None:
+        schedule.update(stats.max_fitness, stats.finished > 0)
+        expected = schedule.to_dict()
+        same = set(state) == set(expected) and all(
+            type(state[k]) is type(v) and state[k] == v for k, v in expected.items()
+        )
+        if not same:
+            raise RunFileError(
+                f"{what}: the lifetime schedule state is not the one its stats lead to"
+            )
+        return dict(state)
     try:
         stored = LifetimeSchedule.from_dict(state)
     except (TypeError, ValueError) as exc:
         raise RunFileError(f"{what}: bad lifetime schedule state ({exc})") from None
     if config.lifetime.schedule().to_dict() != {**stored.to_dict(), **_FRESH}:
         raise RunFileError(f"{what}: the lifetime schedule's settings are not its config's")
-    if schedule is not None:
-        schedule.update(stats.max_fitness, stats.finished > 0)
-        if stored.to_dict() != schedule.to_dict():
-            raise RunFileError(
-                f"{what}: the lifetime schedule state is not the one its stats lead to"
-            )
     return dict(state)
 
 
@@ -488,11 +524,15 @@ def _check_rng_state(state: object, what: str) -> None:
     )
     if ok:
         try:
-            np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
+            _PROBE.state = numpy_state(state)  # type: ignore[arg-type]
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
             ok = False
     if not ok:
         raise RunFileError(f"{what}: bad random generator state")
+
+
+#: A generator states are tried on (its own state is never used).
+_PROBE = np.random.PCG64(0)
 
 
 def _is_u128(value: object) -> bool:
@@ -507,10 +547,22 @@ def _is_u128(value: object) -> bool:
     )
 
 
-def _array(record: dict, key: str, dtype: type, shape: tuple[int, ...], what: str) -> np.ndarray:
+_FLOAT32, _FLOAT64, _INT64, _INT8 = map(np.dtype, ("<f4", "<f8", "<i8", "|i1"))
+_MEASUREMENT_NAMES = frozenset(MEASUREMENTS)
+#: What every generation record holds, and what a run that records its outputs adds.
+_RECORD_KEYS = frozenset(
+    {"generation", "stats", "genomes", "fitness", "terrain_seeds"}
+    | {"measurements", "rng_state", "lifetime"}
+)
+_OUTPUT_KEYS = frozenset({"output_codes", "output_lengths"})
+
+
+def _array(
+    record: dict, key: str, dtype: np.dtype, shape: tuple[int, ...], what: str
+) -> np.ndarray:
     value = record[key]
     if not isinstance(value, np.ndarray) or value.dtype != dtype or value.shape != shape:
-        raise RunFileError(f"{what}: {key} must be a {np.dtype(dtype)} array of shape {shape}")
+        raise RunFileError(f"{what}: {key} must be a {dtype} array of shape {shape}")
     return value
 
 
