@@ -560,8 +560,10 @@ def _check_magic(start: bytes, file: IO[bytes], where: str) -> None:
     seems to be."""
     if start == MAGIC:
         return
-    if MAGIC.startswith(start):
-        raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
+    if len(start) < len(MAGIC):
+        if MAGIC.startswith(start):
+            raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
+        raise RunFileError(f"{where}: not a gacar run file (it does not start with {MAGIC!r})")
     file.seek(0)
     legacy = _legacy_header(file.read(MAX_TEXT))
     if legacy is not None:
@@ -570,6 +572,9 @@ def _check_magic(start: bytes, file: IO[bytes], where: str) -> None:
             f"{where}: a run file without checksums (from a development version of gacar "
             f"0.3?), not a version {VERSION} run file: train the run again"
         )
+    flipped = sum((a ^ b).bit_count() for a, b in zip(start, MAGIC, strict=True))
+    if flipped <= 2:
+        raise RunFileError(f"{where}: the run-file signature at its start is damaged")
     raise RunFileError(f"{where}: not a gacar run file (it does not start with {MAGIC!r})")
 
 
