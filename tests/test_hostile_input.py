@@ -495,6 +495,10 @@ def test_a_run_file_takes_one_writer_and_readers_never_wait(original, tmp_path):
 # --- the CLI, in fresh subprocesses -----------------------------------------------------
 
 
+#: Measuring a child's peak memory needs ``os.wait4`` (not on Windows).
+needs_wait4 = pytest.mark.skipif(not hasattr(os, "wait4"), reason="no os.wait4 here")
+
+
 @dataclass
 class Outcome:
     code: int
@@ -537,6 +541,7 @@ def cli(*args: Any, cwd: Path | None = None) -> Outcome:
         )  # fmt: skip
 
 
+@needs_wait4
 def test_the_cli_refuses_every_attack_in_one_line(original, raw, tmp_path, bomb):
     header, records = original.header, original.records
     cases: list[tuple[str, Path, list[str]]] = []
@@ -557,6 +562,15 @@ def test_the_cli_refuses_every_attack_in_one_line(original, raw, tmp_path, bomb)
     _write(folder("growths") / "run.msgpack", header, [
         *records[:-1], _set(records[-1], ("lifetime", "growths"), 10**6)])  # fmt: skip
     _write(folder("bomb") / "run.msgpack", header, [{**records[0], "output_codes": bomb}])
+    _write(folder("bombs") / "run.msgpack", header, [{**r, "output_codes": bomb} for r in records])
+    _write(folder("header bomb") / "run.msgpack", {**header, "terrain": bomb}, records)
+    last = records[-1]
+    lying = msgpack.ExtType(  # declared as the real codes, expands to 64 MB
+        CODES_EXT, msgpack.packb(["|i1", list(last["output_codes"].shape), _zeros_stream(64 << 20)])
+    )
+    _write(
+        folder("lying") / "run.msgpack", header, [*records[:-1], {**last, "output_codes": lying}]
+    )
     resume = ["train", "--quiet", "--resume"]
     plot = ["plot", "--out", str(tmp_path / "charts")]
     test = ["test", "--terrains", "1", "--no-baseline"]
@@ -564,6 +578,11 @@ def test_the_cli_refuses_every_attack_in_one_line(original, raw, tmp_path, bomb)
     cases += [(c[0], tmp_path / "tile", c) for c in (["replay"], resume, test, plot)]
     cases += [("train", tmp_path / "best", resume), ("train", tmp_path / "growths", resume)]
     cases += [(c[0], tmp_path / "bomb", c) for c in (["formats"], test, ["replay"])]
+    cases += [
+        ("formats", tmp_path / "bombs", ["formats"]),
+        ("test", tmp_path / "header bomb", test),
+    ]
+    cases += [("replay", tmp_path / "lying", ["replay", "--generation", str(len(records) - 1)])]
     for command, source, args in cases:
         outcome = cli(*args[:1], source, *args[1:]) if args[0] != "train" else cli(*args, source)
         line = outcome.one_error_line(command)
@@ -573,6 +592,7 @@ def test_the_cli_refuses_every_attack_in_one_line(original, raw, tmp_path, bomb)
     assert (tmp_path / "flip" / "run.msgpack").read_bytes() == bytes(flipped)
 
 
+@needs_wait4
 def test_concurrent_writers_get_one_line_and_readers_do_not_wait(tmp_path):
     out = tmp_path / "run"
     argv = ["train", "--quiet", "--generations", "100000", *SMALL, "--out", str(out)]
@@ -601,6 +621,7 @@ def test_concurrent_writers_get_one_line_and_readers_do_not_wait(tmp_path):
     assert len(load_run(out).generations) == done + 1
 
 
+@needs_wait4
 def test_a_huge_seed_trains_and_a_bad_one_is_one_line(tmp_path):
     ok = cli("train", "--quiet", "--generations", "1", *SMALL, "--seed", "99999999999999999999",
              "--out", tmp_path / "huge")  # fmt: skip

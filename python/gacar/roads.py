@@ -25,6 +25,8 @@ store such a seed as given, as a decimal string (:func:`stored_seed`).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from gacar.checks import is_whole
@@ -61,8 +63,11 @@ def seed64(seed: int) -> int:
     """The unsigned 64-bit seed ``seed`` stands for: itself below 2⁶⁴, else 64 bits of
     the entropy of ``numpy.random.SeedSequence(seed)``."""
     seed = check_seed("seed", seed)
-    if seed < SEED_LIMIT:
-        return seed
+    return seed if seed < SEED_LIMIT else _entropy64(seed)
+
+
+@lru_cache(maxsize=64)
+def _entropy64(seed: int) -> int:
     return int(np.random.SeedSequence(seed).generate_state(1, dtype=np.uint64)[0])
 
 
