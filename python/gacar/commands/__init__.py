@@ -5,6 +5,20 @@ from __future__ import annotations
 import argparse
 
 from gacar.config import TerrainSettings
+from gacar.runs.load import MAX_THREADS  # most simulation threads a command takes
+
+
+def threads_argument(text: str) -> int:
+    """``--threads``: a whole number from 1 to :data:`MAX_THREADS`."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= MAX_THREADS:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number from 1 to {MAX_THREADS}, got {text[:40]!r}"
+        )
+    return value
 
 
 def add_road_options(parser: argparse.ArgumentParser, with_defaults: bool = True) -> None:

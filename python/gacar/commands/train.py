@@ -13,7 +13,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from gacar.commands import add_road_options
+from gacar.commands import add_road_options, threads_argument
 from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import (
@@ -22,7 +22,8 @@ from gacar.evaluators import (
     add_backend_options,
     evaluator_from_args,
 )
-from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
+from gacar.runs.codec import RunExistsError, RunWriter, holds_run
+from gacar.runs.folder import RUN_FILE, RunRecorder, run_file, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
 from gacar.trainer import Trainer
@@ -148,7 +149,7 @@ def register(subparsers: Any) -> None:
         default=None,
         help="store every output of every car at every step (replay from outputs)",
     )
-    add("--threads", type=int, help="simulation threads (default: all cores)")
+    add("--threads", type=threads_argument, help="simulation threads (default: all cores)")
     add_backend_options(parser)
     add("--out", type=Path, help="output folder (default: runs/<time>)")
     add(
@@ -205,21 +206,35 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 def _trainer(
     args: argparse.Namespace, evaluator: Evaluator | None = None
 ) -> tuple[Trainer, RunRecorder, Path]:
+    """The trainer and the recorder of the run, which holds the run file's lock: nothing
+    is written before every setting has been checked and the first generation can start."""
     if args.resume is None:
-        trainer = Trainer(config_from_args(args), evaluator=evaluator)
+        config = config_from_args(args)
         out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-        if (out / RUN_FILE).exists():
-            raise GacarError(f"{out} already holds a run; use --resume {out} to continue it")
-        return trainer, RunRecorder(trainer, out / RUN_FILE), out
+        taken = GacarError(f"{out} already holds a run; use --resume {out} to continue it")
+        if holds_run(out / RUN_FILE):
+            raise taken
+        trainer = Trainer(config, evaluator=evaluator)
+        try:
+            return trainer, RunRecorder(trainer, out / RUN_FILE), out
+        except RunExistsError:
+            raise taken from None
     clashes = [k for k in _NEW_RUN if getattr(args, k) is not None]
     if clashes:
         names = ", ".join("--" + k.replace("_", "-") for k in clashes)
         raise GacarError(f"--resume continues a run with its saved settings; drop {names}")
-    run = load_run(args.resume)
-    trainer = Trainer.resume(run, args.generations, evaluator)
-    # Threads belong to this machine, not to the run: never taken from the file.
-    trainer.config = replace(trainer.config, threads=args.threads)
-    return trainer, RunRecorder(trainer, run.path, resume=True), run.path.parent
+    # The lock first: the run read is the run continued, and a second writer stops here.
+    writer = RunWriter.locking(run_file(args.resume))
+    try:
+        run = load_run(writer.path)
+        trainer = Trainer.resume(run, args.generations, evaluator)
+        # Threads belong to this machine, not to the run: never taken from the file.
+        trainer.config = replace(trainer.config, threads=args.threads)
+        writer.continue_at(run.end)
+    except BaseException:
+        writer.close()
+        raise
+    return trainer, RunRecorder(trainer, run.path, writer=writer), run.path.parent
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -231,10 +246,14 @@ def _run(args: argparse.Namespace) -> int:
         try:
             complete = trainer.run([recorder] + ([bar] if bar else []))
         except EvaluatorError as exc:  # a cluster lost: what finished is in the run file
+            recorder.discard()
             raise GacarError(
                 f"{exc}; {len(trainer.history)} finished generations are in {recorder.path}, "
                 f"--resume {out} continues"
             ) from None
+        except BaseException:
+            recorder.discard()  # a new run that failed before its first generation: no file
+            raise
         finally:
             recorder.close()
             if bar:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -13,10 +14,25 @@ import numpy as np
 from gacar._core import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size
 from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
+from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
 from gacar.roads import training_seeds
-from gacar.runs.codec import RunFileError
+from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, Evaluation
+from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore
+
+#: The dtype of each measurement, as the simulator gives them.
+MEASUREMENT_DTYPES = {
+    "checkpoint_score": np.dtype("<f8"),
+    "checkpoints_passed": np.dtype("<i8"),
+    "crashed": np.dtype("|b1"),
+    "alive_time": np.dtype("<f8"),
+    "completed": np.dtype("|b1"),
+    "finish_time": np.dtype("<f8"),
+    "distance": np.dtype("<f8"),
+    "displacement": np.dtype("<f8"),
+    "average_speed": np.dtype("<f8"),
+}
 
 
 @dataclass(frozen=True)
@@ -74,21 +90,21 @@ class GenerationStats:
         if not isinstance(data, dict):
             raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
         values = {}
-        for f in fields(cls):
-            if f.name not in data:
-                raise ValueError(f"generation stats lack {f.name!r}")
-            value = data[f.name]
-            if f.name == "validation":
+        for name, kind in _STATS_FIELDS:
+            if name not in data:
+                raise ValueError(f"generation stats lack {name!r}")
+            value = data[name]
+            if name == "validation":
                 if value is not None:
                     value = ValidationScore.from_dict(value, population)
-            elif f.type == "int":
-                if not is_whole(value) or value < 0:
-                    raise ValueError(f"generation stats: {f.name} must be a count, got {value!r}")
+            elif kind == "int":
+                if not (type(value) is int or is_whole(value)) or value < 0:
+                    raise ValueError(f"generation stats: {name} must be a count, got {value!r}")
             elif value is None:
                 value = math.nan
-            elif not is_real(value):
-                raise ValueError(f"generation stats: {f.name} must be a number, got {value!r}")
-            values[f.name] = value
+            elif not (type(value) is float or is_real(value)):
+                raise ValueError(f"generation stats: {name} must be a number, got {value!r}")
+            values[name] = value
         if set(data) - set(values):
             raise ValueError(
                 f"generation stats have unknown keys {sorted(set(data) - set(values))}"
@@ -101,6 +117,10 @@ class GenerationStats:
                 f"got {values['best_index']}"
             )
         return cls(**values)
+
+
+#: (name, type) of every field of the stats, in order.
+_STATS_FIELDS = tuple((f.name, f.type) for f in fields(GenerationStats))
 
 
 @dataclass(frozen=True)
@@ -129,7 +149,11 @@ class Generation:
 class StoredGeneration:
     """One generation as a run file keeps it: ``terrain_seeds`` are its training
     terrains in panel order, and every measurement is a ``(terrains, P)`` array; the
-    recorded outputs (when the run kept them) have ``output_lengths (terrains, P)``."""
+    recorded outputs (when the run kept them) have ``output_lengths (terrains, P)``.
+
+    The recorded outputs stay compressed, as the file holds them, until
+    :attr:`output_codes` is first read; a compressed stream that does not give what its
+    record declares raises :class:`RunFileError` then."""
 
     stats: GenerationStats
     genomes: np.ndarray
@@ -138,17 +162,38 @@ class StoredGeneration:
     measurements: dict[str, np.ndarray]
     rng_state: dict
     lifetime_state: dict
-    output_codes: np.ndarray | None = None
     output_lengths: np.ndarray | None = None
+    #: The recorded outputs as stored (see :attr:`output_codes`).
+    packed_codes: PackedCodes | np.ndarray | None = field(default=None, repr=False)
+    #: Where the generation was read from, for error messages.
+    source: str = field(default="", repr=False, compare=False)
+
+    @cached_property
+    def output_codes(self) -> np.ndarray | None:
+        """Every step's (throttle, steer) of every car on every terrain as int8 command
+        codes (multiples of 1/127), ``(sum of output_lengths, 2)``; None when the run did
+        not record outputs."""
+        codes = self.packed_codes
+        if not isinstance(codes, PackedCodes):
+            return codes
+        what = f"{self.source}: generation {self.stats.generation}: output codes"
+        try:
+            array = codes.inflate()
+        except RunFileError as exc:
+            raise RunFileError(f"{what}: {exc}") from None
+        if array.size and int(array.min()) < -COMMAND_LEVELS:
+            raise RunFileError(f"{what} go past +-{COMMAND_LEVELS}")
+        return array
 
     @property
     def outputs(self) -> np.ndarray | None:
         """Every step's (throttle, steer) of every car on every terrain, concatenated
         terrain after terrain and car after car, ``(sum of output_lengths, 2)`` float32:
         the commands the cars acted on."""
-        if self.output_codes is None:
+        codes = self.output_codes
+        if codes is None:
             return None
-        return self.output_codes.astype(np.float32) / np.float32(COMMAND_LEVELS)
+        return _commands(codes)
 
     def padded_outputs(self, terrain: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """The outputs recorded on training terrain ``terrain`` (an index into
@@ -163,6 +208,11 @@ class StoredGeneration:
         mask = np.arange(padded.shape[1])[None, :] < mine[:, None]
         padded[mask] = codes[first : first + int(mine.sum())]
         return padded, mine
+
+
+def _commands(codes: np.ndarray) -> np.ndarray:
+    """Command codes as the float32 commands the cars acted on."""
+    return codes.astype(np.float32) / np.float32(COMMAND_LEVELS)
 
 
 def generation_record(generation: Generation) -> dict[str, Any]:
@@ -189,80 +239,328 @@ def generation_record(generation: Generation) -> dict[str, Any]:
     return record
 
 
-def stored_generation(record: dict[str, Any], config: TrainConfig, where: str) -> StoredGeneration:
-    """The generation a run file record holds, checked against its run's ``config``; a
-    damaged record raises :class:`RunFileError` naming ``where``."""
-    n = record.get("generation")
-    what = f"{where}: generation {n}"
-    population = config.ga.population
-    try:
-        stats = GenerationStats.from_dict(record["stats"], population)
-        if stats.generation != n:
-            raise RunFileError(f"{what}: its stats say generation {stats.generation}")
-        lifetime_steps = round(stats.lifetime * STEPS_PER_SECOND)
-        genomes = _array(record, "genomes", np.float32, 2, what)
-        if genomes.shape[1] != genome_size(config.layers) or not np.isfinite(genomes).all():
-            raise RunFileError(
-                f"{what}: genomes must be finite, {genome_size(config.layers)} per row"
-            )
-        _check_rng_state(record["rng_state"], what)
-        fitness = _array(record, "fitness", np.float64, 1, what)
-        seeds = record["terrain_seeds"]
-        if not isinstance(seeds, list) or len(seeds) != config.terrains:
-            raise RunFileError(f"{what}: terrain_seeds must list its {config.terrains} terrains")
-        if seeds != training_seeds(
-            config.terrain.seed, config.terrains, config.new_terrains_every, stats.generation
-        ):
-            raise RunFileError(f"{what}: terrain_seeds are not the ones its config trains on")
-        panel = (config.terrains, population)
-        measurements = record["measurements"]
-        if not isinstance(measurements, dict) or set(measurements) != set(MEASUREMENTS):
-            raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
-        for name, values in measurements.items():
-            if not isinstance(values, np.ndarray) or values.shape != panel:
-                raise RunFileError(f"{what}: measurement {name} must have shape {panel}")
-        codes = record.get("output_codes")
-        lengths = record.get("output_lengths")
-        if codes is not None:
-            codes = _array(record, "output_codes", np.int8, 2, what)
-            lengths = _array(record, "output_lengths", np.int64, 2, what)
-            if (
-                lengths.shape != panel
-                or lengths.min(initial=1) < 1
-                or lengths.max(initial=1) > lifetime_steps
-                or codes.shape != (lengths.sum(), 2)
-                or np.abs(codes.astype(np.int16)).max(initial=0) > COMMAND_LEVELS
-            ):
-                raise RunFileError(f"{what}: output codes do not match their lengths")
-        if genomes.shape[0] != population or fitness.shape != (population,):
-            raise RunFileError(f"{what}: expected {population} genomes and fitness values")
-        return StoredGeneration(
-            stats,
-            genomes,
-            fitness,
-            tuple(seeds),
-            measurements,
-            dict(record["rng_state"]),
-            dict(record["lifetime"]),
-            codes,
-            lengths,
+def stored_generation(
+    record: dict[str, Any],
+    config: TrainConfig,
+    where: str,
+    schedule: LifetimeSchedule | None = None,
+) -> StoredGeneration:
+    """The generation a run file record holds, checked against its run's ``config``
+    (shapes, dtypes, seeds, car indices, the stats against the arrays they were computed
+    from) before anything is computed from it; a damaged record raises
+    :class:`RunFileError` naming ``where`` and the generation.
+
+    ``schedule`` is the run's lifetime schedule as it stood before this generation (its
+    state after the previous one): the record's lifetime must be the one it gives, and
+    its stored schedule state the one updating it with the record's stats gives (the
+    schedule is updated in place). None skips those checks."""
+    return stored_generations([record], config, where, schedule)[0]
+
+
+def stored_generations(
+    records: list[dict[str, Any]],
+    config: TrainConfig,
+    where: str,
+    schedule: LifetimeSchedule | None = None,
+) -> list[StoredGeneration]:
+    """:func:`stored_generation` of every record of a run, in order, the schedule
+    followed from one to the next; the stats of all of them are checked against their
+    arrays at once."""
+    generations = []
+    for record in records:
+        n = record.get("generation") if isinstance(record, dict) else None
+        what = f"{where}: generation {n}"
+        try:
+            generations.append(_stored_generation(record, config, what, where, schedule))
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+            raise RunFileError(f"{what} is damaged ({exc!r})") from None
+    if generations:
+        try:
+            _check_stats(generations, config, where)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise RunFileError(f"{where}: damaged generation stats ({exc!r})") from None
+    return generations
+
+
+def _stored_generation(
+    record: dict[str, Any],
+    config: TrainConfig,
+    what: str,
+    where: str,
+    schedule: LifetimeSchedule | None,
+) -> StoredGeneration:
+    population, terrains = config.ga.population, config.terrains
+    keys = set(record)
+    if not keys >= _RECORD_KEYS or keys - _RECORD_KEYS - _OUTPUT_KEYS:
+        raise RunFileError(
+            f"{what}: a record holds {', '.join(sorted(_RECORD_KEYS))} and the recorded "
+            f"outputs, got {', '.join(sorted(map(str, keys)))}"
         )
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise RunFileError(f"{what} is damaged ({exc!r})") from None
+    stats = GenerationStats.from_dict(record["stats"], population)
+    if stats.generation != record["generation"]:
+        raise RunFileError(f"{what}: its stats say generation {stats.generation}")
+    if stats.lifetime > MAX_LIFETIME:
+        raise RunFileError(f"{what}: lifetime {stats.lifetime!r} s is over {MAX_LIFETIME:g} s")
+    if schedule is not None and stats.lifetime != schedule.lifetime:
+        raise RunFileError(
+            f"{what}: lifetime {stats.lifetime!r} s is not the {schedule.lifetime!r} s its "
+            "lifetime schedule gives"
+        )
+    lifetime_steps = round(stats.lifetime * STEPS_PER_SECOND)
+    genes = genome_size(config.layers)
+    genomes = record["genomes"]
+    if (
+        not isinstance(genomes, np.ndarray)
+        or genomes.dtype != _FLOAT32
+        or genomes.shape != (population, genes)
+        or not np.isfinite(genomes).all()
+    ):
+        raise RunFileError(
+            f"{what}: genomes must be {population} rows of finite float32, {genes} per row"
+        )
+    fitness = _array(record, "fitness", _FLOAT64, (population,), what)
+    if not np.isfinite(fitness).all():
+        raise RunFileError(f"{what}: fitness must be finite")
+    seeds = record["terrain_seeds"]
+    if not isinstance(seeds, list) or len(seeds) != terrains:
+        raise RunFileError(f"{what}: terrain_seeds must list its {terrains} terrains")
+    if seeds != training_seeds(
+        config.terrain.seed, terrains, config.new_terrains_every, stats.generation
+    ):
+        raise RunFileError(f"{what}: terrain_seeds are not the ones its config trains on")
+    panel = (terrains, population)
+    measurements = record["measurements"]
+    if not isinstance(measurements, dict) or set(measurements) != _MEASUREMENT_NAMES:
+        raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
+    for name, values in measurements.items():
+        if (
+            not isinstance(values, np.ndarray)
+            or values.shape != panel
+            or values.dtype != MEASUREMENT_DTYPES[name]
+        ):
+            raise RunFileError(
+                f"{what}: measurement {name} must be a {MEASUREMENT_DTYPES[name]} array of "
+                f"shape {panel}"
+            )
+    most = terrains * population * lifetime_steps
+    if stats.agent_steps > most:
+        raise RunFileError(f"{what}: {stats.agent_steps} agent steps, more than {most}")
+    if not math.isfinite(stats.seconds) or stats.seconds < 0:
+        raise RunFileError(f"{what}: bad evaluation time {stats.seconds!r}")
+    _check_validation(stats.validation, config, what)
+    _check_rng_state(record["rng_state"], what)
+    lifetime = _check_lifetime(record["lifetime"], stats, config, schedule, what)
+    codes, lengths = record.get("output_codes"), record.get("output_lengths")
+    if (codes is None) != (lengths is None) or (codes is not None) != config.record_outputs:
+        raise RunFileError(
+            f"{what}: a run that records its outputs has output_codes and output_lengths, "
+            "another neither"
+        )
+    if lengths is not None:
+        lengths = _array(record, "output_lengths", _INT64, panel, what)
+        rows = int(lengths.sum())
+        if (
+            lengths.min(initial=1) < 1
+            or lengths.max(initial=1) > lifetime_steps
+            or rows != stats.agent_steps
+        ):
+            raise RunFileError(
+                f"{what}: output codes do not match their lengths (1 to {lifetime_steps} "
+                f"steps each, {stats.agent_steps} in all)"
+            )
+        shape = (rows, 2)
+        if isinstance(codes, PackedCodes):
+            if codes.shape != shape:  # checked before anything is inflated
+                raise RunFileError(f"{what}: output codes of shape {codes.shape}, not {shape}")
+        else:
+            codes = _array(record, "output_codes", _INT8, shape, what)
+            if codes.size and int(codes.min()) < -COMMAND_LEVELS:
+                raise RunFileError(f"{what}: output codes go past +-{COMMAND_LEVELS}")
+    return StoredGeneration(
+        stats,
+        genomes,
+        fitness,
+        tuple(seeds),
+        measurements,
+        dict(record["rng_state"]),
+        lifetime,
+        lengths,
+        codes,
+        where,
+    )
+
+
+def _check_validation(validation: ValidationScore | None, config: TrainConfig, what: str) -> None:
+    """Refuses a validation score the run's validation could not have given."""
+    if (validation is None) != (config.validation_terrains == 0):
+        raise RunFileError(
+            f"{what}: a validation score is there exactly when the run has validation terrains"
+        )
+    if validation is None:
+        return
+    terrains = config.validation_terrains
+    completed = validation.completed * terrains
+    if (
+        abs(completed - round(completed)) > 1e-9
+        or math.isnan(validation.finish_time) != (round(completed) == 0)
+        or validation.finish_time > VALIDATION_TIME
+    ):
+        raise RunFileError(
+            f"{what}: a validation score of {validation.completed!r} of {terrains} terrains "
+            f"completed in {validation.finish_time!r} s (at most {VALIDATION_TIME:g} s each)"
+        )
+
+
+def _check_stats(generations: list[StoredGeneration], config: TrainConfig, where: str) -> None:
+    """Refuses stats that are not the ones the trainer computes from the arrays they go
+    with, every generation at once."""
+    fitness = np.stack([g.fitness for g in generations])  # (N, P)
+    panels = {name: np.stack([g.measurements[name] for g in generations]) for name in (
+        "completed", "crashed", "finish_time", "checkpoints_passed")}  # fmt: skip
+    finish = panels["finish_time"]
+    done = np.isfinite(finish)
+    rows = np.arange(len(generations))
+    best = fitness.argmax(axis=1)
+    ranked = np.sort(fitness, axis=1)
+    population = fitness.shape[1]
+    median = (ranked[:, (population - 1) // 2] + ranked[:, population // 2]) / 2
+    expected = {
+        "best_index": best,
+        "max_fitness": fitness[rows, best],
+        "completed": np.count_nonzero(panels["completed"], axis=(1, 2)),
+        "crashed": np.count_nonzero(panels["crashed"], axis=(1, 2)),
+        "finished": np.count_nonzero(done, axis=(1, 2)),
+        "max_checkpoints": panels["checkpoints_passed"].max(axis=(1, 2)),
+        "min_finish_time": np.where(done, finish, np.inf).min(axis=(1, 2)),
+    }
+    tolerance = 1e-9 * (1.0 + np.maximum(np.abs(ranked[:, 0]), np.abs(ranked[:, -1])))
+    near = {"mean_fitness": fitness.sum(axis=1) / population, "median_fitness": median}
+    for name, values in (*expected.items(), *near.items()):
+        stored = np.array([getattr(g.stats, name) for g in generations], dtype=values.dtype)
+        infinite = np.isinf(stored) if name == "min_finish_time" else False
+        if name == "min_finish_time":
+            stored = np.where(np.isnan(stored), np.inf, stored)  # NaN: none finished
+        wrong = stored != values if name in expected else ~(np.abs(stored - values) <= tolerance)
+        wrong |= infinite
+        if wrong.any():
+            k = int(np.argmax(wrong))
+            raise RunFileError(
+                f"{where}: generation {generations[k].stats.generation}: stats say {name} "
+                f"{getattr(generations[k].stats, name)!r}, its arrays {values[k].item()!r}"
+            )
+    scored = [(k, g.stats.validation) for k, g in enumerate(generations) if g.stats.validation]
+    if scored:
+        index = np.array([v.index for _, v in scored])
+        mine = fitness[[k for k, _ in scored]]
+        chosen = mine[np.arange(len(scored)), index]
+        # The stable order of the trainer's argsort(-fitness): fitter first, ties by index.
+        ahead = np.count_nonzero(mine > chosen[:, None], axis=1) + np.count_nonzero(
+            (mine == chosen[:, None]) & (np.arange(population) < index[:, None]), axis=1
+        )
+        told = np.array([v.fitness for _, v in scored])
+        wrong = (ahead >= config.validation_candidates) | (told != chosen)
+        if wrong.any():
+            k, score = scored[int(np.argmax(wrong))]
+            raise RunFileError(
+                f"{where}: generation {generations[k].stats.generation}: validation car "
+                f"{score.index} is not one of its {config.validation_candidates} fittest "
+                "cars, with their fitness"
+            )
+
+
+def _check_lifetime(
+    state: Any,
+    stats: GenerationStats,
+    config: TrainConfig,
+    schedule: LifetimeSchedule | None,
+    what: str,
+) -> dict:
+    """The record's lifetime schedule state, which must be a schedule of the config's
+    settings and (given the schedule before this generation) the state the trainer
+    reached with these stats."""
+    if not isinstance(state, dict):
+        raise RunFileError(f"{what}: the lifetime schedule state must be a mapping")
+    if schedule is not None:
+        schedule.update(stats.max_fitness, stats.finished > 0)
+        expected = schedule.to_dict()
+        same = set(state) == set(expected) and all(
+            type(state[k]) is type(v) and state[k] == v for k, v in expected.items()
+        )
+        if not same:
+            raise RunFileError(
+                f"{what}: the lifetime schedule state is not the one its stats lead to"
+            )
+        return dict(state)
+    try:
+        stored = LifetimeSchedule.from_dict(state)
+    except (TypeError, ValueError) as exc:
+        raise RunFileError(f"{what}: bad lifetime schedule state ({exc})") from None
+    if config.lifetime.schedule().to_dict() != {**stored.to_dict(), **_FRESH}:
+        raise RunFileError(f"{what}: the lifetime schedule's settings are not its config's")
+    return dict(state)
+
+
+#: The state of a schedule that has seen no generation.
+_FRESH = {"growths": 0, "stale_generations": 0, "best": None, "frozen": False}
 
 
 def _check_rng_state(state: object, what: str) -> None:
-    """Refuses a GA generator state that numpy's PCG64 would not take."""
-    try:
-        np.random.PCG64().state = numpy_state(state)  # type: ignore[arg-type]
-    except (KeyError, TypeError, ValueError, AttributeError):
-        raise RunFileError(f"{what}: bad random generator state") from None
+    """Refuses a GA generator state other than one :func:`portable_state` writes of a
+    PCG64 generator."""
+    ok = (
+        isinstance(state, dict)
+        and set(state) == {"bit_generator", "state", "has_uint32", "uinteger"}
+        and state["bit_generator"] == "PCG64"
+        and isinstance(state["state"], dict)
+        and set(state["state"]) == {"state", "inc"}
+        and all(_is_u128(v) for v in state["state"].values())
+        and int(state["state"]["inc"]) % 2 == 1
+        and type(state["has_uint32"]) is int
+        and state["has_uint32"] in (0, 1)
+        and type(state["uinteger"]) is int
+        and 0 <= state["uinteger"] < 2**32
+    )
+    if ok:
+        try:
+            _PROBE.state = numpy_state(state)  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
+            ok = False
+    if not ok:
+        raise RunFileError(f"{what}: bad random generator state")
 
 
-def _array(record: dict, key: str, dtype: type, ndim: int, what: str) -> np.ndarray:
+#: A generator states are tried on (its own state is never used).
+_PROBE = np.random.PCG64(0)
+
+
+def _is_u128(value: object) -> bool:
+    """The decimal digits of a number below 2**128, as :func:`portable_state` writes it."""
+    return (
+        isinstance(value, str)
+        and 0 < len(value) <= 39
+        and value.isascii()
+        and value.isdigit()
+        and (value == "0" or value[0] != "0")
+        and int(value) < 2**128
+    )
+
+
+_FLOAT32, _FLOAT64, _INT64, _INT8 = map(np.dtype, ("<f4", "<f8", "<i8", "|i1"))
+_MEASUREMENT_NAMES = frozenset(MEASUREMENTS)
+#: What every generation record holds, and what a run that records its outputs adds.
+_RECORD_KEYS = frozenset(
+    {"generation", "stats", "genomes", "fitness", "terrain_seeds"}
+    | {"measurements", "rng_state", "lifetime"}
+)
+_OUTPUT_KEYS = frozenset({"output_codes", "output_lengths"})
+
+
+def _array(
+    record: dict, key: str, dtype: np.dtype, shape: tuple[int, ...], what: str
+) -> np.ndarray:
     value = record[key]
-    if not isinstance(value, np.ndarray) or value.dtype != dtype or value.ndim != ndim:
-        raise RunFileError(f"{what}: {key} must be a {ndim}-D {np.dtype(dtype)} array")
+    if not isinstance(value, np.ndarray) or value.dtype != dtype or value.shape != shape:
+        raise RunFileError(f"{what}: {key} must be a {dtype} array of shape {shape}")
     return value
 
 
