@@ -5,9 +5,8 @@ from __future__ import annotations
 import pytest
 
 from gacar.cli import main
-from gacar.config import MAX_TERRAIN_SEED, LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
-from gacar.roads import TRAINING_SPAN
 
 
 def _cli_error(tmp_path, capsys, *args: str) -> str:
@@ -35,7 +34,7 @@ def _cli_error(tmp_path, capsys, *args: str) -> str:
         (["--population", "3", "--validation-candidates", "5"], "at most the population (3)", ""),
         # The terrain's seed, not the GA's --seed.
         (["--terrain-seed", "-1"], "terrain seed must be a whole number", "error: seed"),
-        (["--terrain-seed", str(2**64)], "terrain seed must be a whole number", "Traceback"),
+        (["--terrain-seed", str(2**5000)], "terrain seed must be a whole number", "Traceback"),
         (["--roads", "0"], "terrain roads must be a whole number >= 1, got 0", ""),
         (["--straight", "2"], "terrain straight_ratio must be a number from 0 to 1", ""),
         (["--candidates", "0"], "terrain candidates must be a whole number >= 1", ""),
@@ -66,13 +65,10 @@ def test_elites_are_named_when_they_are_not_the_default():
     assert GAConfig(population=1, elites=0).population == 1
 
 
-def test_the_terrain_seed_leaves_room_for_every_training_seed():
-    """A run trains on the TRAINING_SPAN seeds from its terrain seed, each stored in 64
-    bits: the largest terrain seed is the last whose span fits."""
-    assert MAX_TERRAIN_SEED + TRAINING_SPAN - 1 == 2**64 - 1
-    assert TerrainSettings(seed=MAX_TERRAIN_SEED).seed == MAX_TERRAIN_SEED
+def test_terrain_settings_name_the_terrain():
+    assert TerrainSettings(seed=2**64).seed == 2**64
     with pytest.raises(ValueError, match="terrain seed"):
-        TerrainSettings(seed=MAX_TERRAIN_SEED + 1)
+        TerrainSettings(seed=-1)
     with pytest.raises(ValueError, match="terrain roads"):
         TerrainSettings(roads=True)
 

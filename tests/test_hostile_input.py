@@ -517,13 +517,40 @@ class Outcome:
         return lines[0]
 
 
+#: Runs ``gacar.cli`` and at exit writes the process's own peak resident memory (VmHWM,
+#: KiB) to the file ``GACAR_TEST_PEAK`` names: a forked child's ``ru_maxrss`` also counts
+#: the pages of the test process it was forked from, hundreds of MB late in a session.
+_PEAK_WRAPPER = """
+import atexit, os, sys
+
+def _peak():
+    with open("/proc/self/status") as status:
+        kib = next(int(line.split()[1]) for line in status if line.startswith("VmHWM:"))
+    with open(os.environ["GACAR_TEST_PEAK"], "w") as out:
+        out.write(str(kib))
+
+if os.path.exists("/proc/self/status"):
+    atexit.register(_peak)
+from gacar.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def cli(*args: Any, cwd: Path | None = None) -> Outcome:
-    """Runs ``gacar ARGS`` in a fresh interpreter; its own peak memory from ``wait4``."""
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+    """Runs ``gacar ARGS`` in a fresh interpreter; its own peak memory (VmHWM where Linux
+    gives it, else ``wait4``'s)."""
+    with (
+        tempfile.TemporaryFile() as out,
+        tempfile.TemporaryFile() as err,
+        tempfile.TemporaryDirectory() as scratch,
+    ):
+        peak_file = Path(scratch) / "peak"
+        env = {**os.environ, "GACAR_TEST_PEAK": str(peak_file)}
         began = time.monotonic()
         child = subprocess.Popen(
-            [sys.executable, "-m", "gacar.cli", *map(str, args)], stdout=out, stderr=err, cwd=cwd
-        )
+            [sys.executable, "-c", _PEAK_WRAPPER, *map(str, args)],
+            stdout=out, stderr=err, cwd=cwd, env=env,
+        )  # fmt: skip
         timer = threading.Timer(3 * MAX_SECONDS, child.kill)
         timer.start()
         try:
@@ -535,9 +562,9 @@ def cli(*args: Any, cwd: Path | None = None) -> Outcome:
         out.seek(0)
         err.seek(0)
         scale = 1 if sys.platform == "darwin" else 1024  # ru_maxrss: bytes there, KiB here
+        peak = int(peak_file.read_text()) * 1024 if peak_file.exists() else usage.ru_maxrss * scale
         return Outcome(
-            child.returncode, out.read().decode(), err.read().decode(), seconds,
-            usage.ru_maxrss * scale,
+            child.returncode, out.read().decode(), err.read().decode(), seconds, peak
         )  # fmt: skip
 
 

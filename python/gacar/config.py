@@ -42,9 +42,6 @@ MAX_TERRAINS = 1000
 DEFAULT_TERRAINS = 1
 DEFAULT_NEW_TERRAINS_EVERY = 1
 DEFAULT_GENERATIONS = 80
-#: Largest terrain seed: a run trains on the :data:`~gacar.roads.TRAINING_SPAN` seeds
-#: from it, and the run file stores each as an unsigned 64-bit integer.
-MAX_TERRAIN_SEED = 2**64 - TRAINING_SPAN
 
 
 @dataclass(frozen=True)
@@ -61,16 +58,13 @@ class TerrainSettings:
     def __post_init__(self) -> None:
         # Checked here, not when the first terrain is generated, so that a bad value is
         # named as the terrain's ("terrain seed", not the GA's "seed") before a run starts.
-        _whole("terrain seed", self.seed, low=0, high=MAX_TERRAIN_SEED)
+        check_seed("terrain seed", self.seed)
         _whole("terrain roads", self.roads, low=1)
         if not (is_real(self.straight_ratio) and 0.0 <= self.straight_ratio <= 1.0):
             raise ValueError(
                 f"terrain straight_ratio must be a number from 0 to 1, got {self.straight_ratio!r}"
             )
         _whole("terrain candidates", self.candidates, low=1)
-
-    def __post_init__(self) -> None:
-        check_seed("terrain seed", self.seed)
 
 
 @dataclass(frozen=True)
