@@ -11,7 +11,8 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use super::arrays::{float64_array, matrix, Real, Whole};
 use super::config::PySensorConfig;
@@ -82,6 +83,36 @@ impl Visit<'_> {
             self.done[i] = self.shard.status(i) != Status::Running;
         }
     }
+}
+
+/// Runs `work` on every item, the calling thread taking items beside `threads - 1` tasks
+/// of the rayon pool, all from one counter. A step of the vector env is short (a fraction
+/// of a millisecond) and comes after Python work during which the pool's threads fall
+/// asleep: the caller starts at once instead of waiting for them to wake, and they join in
+/// as they do. Which thread runs an item never changes its result.
+fn share<T: Send>(items: Vec<T>, work: impl Fn(T) + Sync) {
+    let helpers = rayon::current_num_threads()
+        .saturating_sub(1)
+        .min(items.len().saturating_sub(1));
+    let slots: Vec<Mutex<Option<T>>> = items.into_iter().map(|v| Mutex::new(Some(v))).collect();
+    let next = AtomicUsize::new(0);
+    let drain = || {
+        while let Some(slot) = slots.get(next.fetch_add(1, Ordering::Relaxed)) {
+            let item = slot
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner())
+                .take();
+            if let Some(item) = item {
+                work(item);
+            }
+        }
+    };
+    rayon::in_place_scope(|scope| {
+        for _ in 0..helpers {
+            scope.spawn(|_| drain());
+        }
+        drain();
+    });
 }
 
 /// Every car's `(shard, car)` in car order.
@@ -168,11 +199,7 @@ impl PyBatchSim {
                     },
                 )
                 .collect();
-            if visits.len() == 1 {
-                visits.into_iter().for_each(|v| v.run(step_limit));
-            } else {
-                visits.into_par_iter().for_each(|v| v.run(step_limit));
-            }
+            share(visits, |v| v.run(step_limit));
             outcome
         })
     }
