@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size
+from gacar._core import COMMAND_LEVELS, genome_size, steps_in
 from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
@@ -306,7 +306,7 @@ def _stored_generation(
             f"{what}: lifetime {stats.lifetime!r} s is not the {schedule.lifetime!r} s its "
             "lifetime schedule gives"
         )
-    lifetime_steps = round(stats.lifetime * STEPS_PER_SECOND)
+    lifetime_steps = steps_in(stats.lifetime)
     genes = genome_size(config.layers)
     genomes = record["genomes"]
     if (
