@@ -86,10 +86,8 @@ class BatchSim:
         starts: np.ndarray | None = None,
     ) -> tuple[np.ndarray, _core.Measurements, np.ndarray]:
         """Advances every running car with ``actions (n, 2)`` (throttle, steer in [-1, 1]),
-        then puts the stopped cars ``restarts`` back at the start as :meth:`reset` does
-        (at ``starts (k, 3)``, or jittered by the start noise), all in one call; returns
-        ``(observations, measurements, done)`` after both. Stopped cars not restarted stay
-        where they stopped."""
+        then restarts the stopped cars ``restarts`` as :meth:`reset` does, in one call; returns
+        ``(observations, measurements, done)``. Other stopped cars stay where they stopped."""
         restart_list = np.asarray(restarts).reshape(-1).tolist()
         if starts is None and restart_list and np.any(self._noise > 0):
             starts = jittered_starts(self._track.start, self._noise, self._rng, len(restart_list))

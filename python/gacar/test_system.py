@@ -21,8 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gacar import _core
-from gacar._core import Track
+from gacar._core import Measurements, Track
 from gacar.batch import BatchSim
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
@@ -184,7 +183,7 @@ def test_controller(
     )
     batches = [BatchSim(track, 1, max_time=max_time) for track in tracks]
     observations = np.concatenate([b.reset() for b in batches])
-    final: list[_core.Measurements | None] = [None] * len(batches)
+    final: list[Measurements | None] = [None] * len(batches)
     driving = list(range(len(batches)))
     while driving:
         actions = np.asarray(controller(observations[driving]), dtype=np.float32)
@@ -214,7 +213,7 @@ test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
 test_controller.__test__ = False  # type: ignore[attr-defined]
 
 
-def _result(seed: int, checkpoints: int, m: _core.Measurements | Evaluation) -> TerrainResult:
+def _result(seed: int, checkpoints: int, m: Measurements | Evaluation) -> TerrainResult:
     """One terrain's result from the measurements of its one car."""
     finish = float(m.finish_time[0])
     return TerrainResult(
