@@ -11,6 +11,7 @@ RESULTS.md has the measurements behind these defaults.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
@@ -124,8 +125,18 @@ class TrainConfig:
     validation_candidates: int = 3
     ga: GAConfig = field(default_factory=GAConfig)
     lifetime: LifetimeSettings = field(default_factory=LifetimeSettings)
+    strategy: str = "ga"
+    cmaes_sigma: float = 0.5
 
     def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ValueError(
+                f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
+            )
+        if not is_real(self.cmaes_sigma) or not 0 < self.cmaes_sigma < math.inf:
+            raise ValueError(f"cmaes_sigma must be a positive number, got {self.cmaes_sigma!r}")
+        if self.strategy == "cmaes" and self.ga.population < 2:
+            raise ValueError(f"CMA-ES needs a population of at least 2, got {self.ga.population}")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         _whole("generations", self.generations, low=1)
@@ -190,6 +201,11 @@ class TrainConfig:
         data["layers"] = list(self.layers)
         data["seed"] = stored_seed(self.seed)
         data["terrain"]["seed"] = stored_seed(self.terrain.seed)
+        for name, default in _LATER_DEFAULTS.items():
+            # Settings added after run files existed are written only when changed, so a
+            # run with their defaults keeps the header it always had.
+            if data[name] == default:
+                del data[name]
         return data
 
     @classmethod
@@ -200,6 +216,8 @@ class TrainConfig:
         parts = {"terrain": TerrainSettings, "ga": GAConfig, "lifetime": LifetimeSettings}
         values: dict[str, Any] = {}
         for f in fields(cls):
+            if f.name not in data and f.name in _LATER_DEFAULTS:
+                continue
             if f.name not in data:
                 raise ValueError(f"train config lacks {f.name!r}")
             value = data[f.name]
@@ -216,6 +234,14 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"train config has unknown keys: {', '.join(sorted(unknown))}")
         return cls(**values)
+
+
+#: The search strategies a run can train with (:mod:`gacar.strategies`): the paper's GA,
+#: CMA-ES over the same network's weights.
+STRATEGIES = ("ga", "cmaes")
+
+#: Fields a run header holds only when they differ from these defaults.
+_LATER_DEFAULTS: dict[str, Any] = {"strategy": "ga", "cmaes_sigma": 0.5}
 
 
 def _part(kind: type, name: str, value: Any) -> Any:

@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gacar._core import genome_size
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, LocalEvaluator
@@ -38,6 +37,8 @@ from gacar.roads import (
 )
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
 from gacar.simulator import Evaluation, Record, Simulator
+from gacar.strategies import Strategy
+from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore, Validator, best_of
@@ -78,7 +79,9 @@ class Trainer:
         self.fitness = config.fitness_function()
         self.schedule = config.lifetime.schedule()
         self.rng = np.random.default_rng(seed64(config.seed))
-        self.genomes = config.ga.random_population(self.rng, genome_size(config.layers))
+        self.strategy = self._strategy()
+        self.genomes = self.strategy.ask()
+        self._strategy_state: dict | None = None
         self.validator = self._validator()
         self.generation = 0
         self.history: list[GenerationStats] = []
@@ -86,6 +89,22 @@ class Trainer:
         self.best_fitness = -math.inf
         self.best_generation = -1
         self._best_rank: tuple | None = None
+
+    def _strategy(self) -> Strategy:
+        """The strategy the config names, seeded from the run's seed: the paper's GA
+        draws from the trainer's generator (so a GA run is what it always was), CMA-ES
+        from a generator of its own."""
+        config = self.config
+        if config.strategy == "cmaes":
+            from gacar.strategies.cmaes import CMAES
+
+            return CMAES(
+                tuple(config.layers),
+                config.ga.population,
+                config.cmaes_sigma,
+                seed64(config.seed),
+            )
+        return PaperGA(config.ga, tuple(config.layers), self.rng)
 
     def _terrain(self, seed: int) -> Terrain:
         if self._given is not None:
@@ -152,18 +171,19 @@ class Trainer:
         seconds = time.perf_counter() - started
         stats = _stats(self.generation, lifetime, fitness, evaluations, validation, seconds)
         self.schedule.update(stats.max_fitness, stats.finished > 0)
-        generation = Generation(
+        genomes, rng_state = self.genomes, portable_state(self.rng)
+        self._record(stats, genomes)
+        self._breed(fitness)
+        return Generation(
             stats,
-            self.genomes,
+            genomes,
             fitness,
             tuple(seeds),
             tuple(evaluations),
-            rng_state=portable_state(self.rng),
+            rng_state=rng_state,
             lifetime_state=self.schedule.to_dict(),
+            strategy_state=self._strategy_state,
         )
-        self._record(stats, self.genomes)
-        self._breed(fitness)
-        return generation
 
     def _validate(self, fitness: np.ndarray) -> ValidationScore | None:
         """The best of the generation's fittest cars on the validation terrains."""
@@ -183,8 +203,13 @@ class Trainer:
         self.history.append(stats)
 
     def _breed(self, fitness: np.ndarray) -> None:
-        """Replaces the current genomes by the next generation's."""
-        self.genomes, _ = self.config.ga.next_generation(self.genomes, fitness, self.rng)
+        """Tells the strategy the fitness and asks it for the next generation; a strategy
+        other than the paper's GA (whose state is the trainer's generator and the
+        genomes, which every record holds) leaves its state in between for the record."""
+        self.strategy.tell(fitness)
+        if self.config.strategy != "ga":
+            self._strategy_state = self.strategy.state()
+        self.genomes = self.strategy.ask()
         self.generation += 1
 
     @classmethod
@@ -211,9 +236,21 @@ class Trainer:
         last = run.generations[-1]
         trainer.schedule = LifetimeSchedule.from_dict(last.lifetime_state)
         trainer.rng.bit_generator.state = numpy_state(last.rng_state)
-        trainer.genomes = last.genomes
         trainer.generation = last.stats.generation
-        trainer._breed(last.fitness)
+        if config.strategy == "ga":
+            assert isinstance(trainer.strategy, PaperGA)
+            trainer.strategy.genomes = last.genomes
+            trainer._breed(last.fitness)
+            return trainer
+        if last.strategy_state is None:
+            raise GacarError(
+                f"{run.path}: generation {last.stats.generation} holds no {config.strategy} "
+                "state to resume from"
+            )
+        trainer.strategy = type(trainer.strategy).from_state(last.strategy_state)
+        trainer._strategy_state = last.strategy_state
+        trainer.genomes = trainer.strategy.ask()
+        trainer.generation += 1
         return trainer
 
     def run(self, callbacks: Sequence[Callback] = ()) -> bool:

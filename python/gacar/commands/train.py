@@ -14,7 +14,14 @@ from pathlib import Path
 from typing import Any
 
 from gacar.commands import add_road_options, threads_argument
-from gacar.config import MODES, PANEL_FITNESS, LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.config import (
+    MODES,
+    PANEL_FITNESS,
+    STRATEGIES,
+    LifetimeSettings,
+    TerrainSettings,
+    TrainConfig,
+)
 from gacar.errors import GacarError
 from gacar.evaluators import (
     Evaluator,
@@ -33,6 +40,8 @@ _NEW_RUN = (
     "paper",
     "mode",
     "population",
+    "strategy",
+    "cmaes_sigma",
     "seed",
     "terrain_seed",
     "roads",
@@ -88,6 +97,12 @@ def register(subparsers: Any) -> None:
         help=f"generations in all (default: {default.generations}; --paper: {paper.generations})",
     )
     add("--population", type=int, help="cars per generation (default: 75)")
+    add(
+        "--strategy",
+        choices=STRATEGIES,
+        help="search strategy: the paper's GA, or CMA-ES over the same network (default: ga)",
+    )
+    add("--cmaes-sigma", type=float, help="CMA-ES initial step size (default: 0.5)")
     add("--seed", type=int, help="GA seed (default: 0)")
     add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
     add_road_options(parser, with_defaults=False)
@@ -177,6 +192,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         mode=given(args.mode, base.mode),
         generations=given(args.generations, base.generations),
         seed=given(args.seed, base.seed),
+        strategy=given(args.strategy, base.strategy),
+        cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
         fitness=args.fitness,
         threads=args.threads,
         record_outputs=bool(args.record_outputs),

@@ -137,6 +137,9 @@ class Generation:
     evaluations: tuple[Evaluation, ...]
     rng_state: dict
     lifetime_state: dict
+    #: The search strategy's state after it heard this generation's fitness (None for
+    #: the paper's GA, whose state is the generator's and the genomes).
+    strategy_state: dict | None = None
 
     def measurements(self) -> dict[str, np.ndarray]:
         """Every measurement as a ``(terrains, P)`` array, terrains in panel order."""
@@ -167,6 +170,8 @@ class StoredGeneration:
     packed_codes: PackedCodes | np.ndarray | None = field(default=None, repr=False)
     #: Where the generation was read from, for error messages.
     source: str = field(default="", repr=False, compare=False)
+    #: The search strategy's state after this generation (see :class:`Generation`).
+    strategy_state: dict | None = field(default=None, repr=False)
 
     @cached_property
     def output_codes(self) -> np.ndarray | None:
@@ -227,6 +232,8 @@ def generation_record(generation: Generation) -> dict[str, Any]:
         "rng_state": generation.rng_state,
         "lifetime": generation.lifetime_state,
     }
+    if generation.strategy_state is not None:
+        record["strategy_state"] = generation.strategy_state
     if generation.evaluations[0].outputs is not None:
         codes, lengths = [], []
         for evaluation in generation.evaluations:
@@ -291,7 +298,7 @@ def _stored_generation(
 ) -> StoredGeneration:
     population, terrains = config.ga.population, config.terrains
     keys = set(record)
-    if not keys >= _RECORD_KEYS or keys - _RECORD_KEYS - _OUTPUT_KEYS:
+    if not keys >= _RECORD_KEYS or keys - _RECORD_KEYS - _OUTPUT_KEYS - {"strategy_state"}:
         raise RunFileError(
             f"{what}: a record holds {', '.join(sorted(_RECORD_KEYS))} and the recorded "
             f"outputs, got {', '.join(sorted(map(str, keys)))}"
@@ -387,7 +394,20 @@ def _stored_generation(
         lengths,
         codes,
         where,
+        _strategy_state(record.get("strategy_state"), config, what),
     )
+
+
+def _strategy_state(state: object, config: TrainConfig, what: str) -> dict | None:
+    """A record's strategy state: none for the paper's GA, a mapping naming the run's
+    strategy for any other."""
+    if config.strategy == "ga":
+        if state is not None:
+            raise RunFileError(f"{what}: a GA run's record holds no strategy_state")
+        return None
+    if not isinstance(state, dict) or state.get("strategy") != config.strategy:
+        raise RunFileError(f"{what}: strategy_state must be the {config.strategy} state")
+    return state
 
 
 def _check_validation(validation: ValidationScore | None, config: TrainConfig, what: str) -> None:

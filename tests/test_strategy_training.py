@@ -1,0 +1,125 @@
+"""Training under each search strategy (``TrainConfig.strategy``): the paper's GA as it
+always was, CMA-ES through the same loop, run files and ``--resume`` bit for bit."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gacar.cli import main
+from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
+from gacar.network_file import load_network
+from gacar.runs.folder import RunRecorder
+from gacar.runs.load import load_run
+from gacar.strategies.paper_ga import PaperGA
+from gacar.trainer import Trainer, train
+
+SMALL = TrainConfig(
+    generations=5,
+    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
+    ga=GAConfig(population=12),
+    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
+    validation_terrains=2,
+)
+CMAES = replace(SMALL, strategy="cmaes")
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"strategy": "pso"}, "strategy must be one of ga, cmaes, got 'pso'"),
+        ({"cmaes_sigma": 0.0}, "cmaes_sigma must be a positive number"),
+        ({"cmaes_sigma": float("nan")}, "cmaes_sigma must be a positive number"),
+        ({"strategy": "cmaes", "ga": GAConfig(population=1, elites=0)}, "at least 2"),
+    ],
+)
+def test_bad_strategy_settings_are_refused(changes, message):
+    with pytest.raises(ValueError, match=message):
+        replace(SMALL, **changes)
+
+
+def test_a_ga_config_dict_is_what_it_was_and_others_name_their_strategy():
+    data = SMALL.to_dict()
+    assert "strategy" not in data and "cmaes_sigma" not in data  # old headers unchanged
+    assert TrainConfig.from_dict(data) == SMALL
+    data = replace(CMAES, cmaes_sigma=0.3).to_dict()
+    assert data["strategy"] == "cmaes" and data["cmaes_sigma"] == 0.3
+    assert TrainConfig.from_dict(data) == replace(CMAES, cmaes_sigma=0.3)
+
+
+def test_the_paper_ga_strategy_is_the_ga_bit_for_bit():
+    config = SMALL.ga
+    rng = np.random.default_rng(7)
+    strategy = PaperGA(config, (6, 5, 2), np.random.default_rng(7))
+    genomes = config.random_population(rng, 47)
+    for round_ in range(3):
+        np.testing.assert_array_equal(strategy.ask(), genomes)
+        fitness = np.arange(len(genomes), dtype=np.float64) * (round_ + 1) % 5
+        genomes, _ = config.next_generation(genomes, fitness, rng)
+        saved = PaperGA.from_state(strategy.state())
+        strategy.tell(fitness)
+        saved.tell(fitness)
+        np.testing.assert_array_equal(saved.ask(), strategy.ask())
+
+
+def test_cmaes_trains_through_the_same_loop_and_differs_from_the_ga():
+    ga, cmaes = train(SMALL), train(CMAES)
+    assert len(cmaes.history) == SMALL.generations
+    assert cmaes.genomes.shape == ga.genomes.shape and cmaes.genomes.dtype == np.float32
+    assert not np.array_equal(cmaes.genomes, ga.genomes)
+    again = train(replace(CMAES, threads=1))
+    assert again.history == cmaes.history  # seeded: the threads change nothing
+    np.testing.assert_array_equal(again.best_genome, cmaes.best_genome)
+    assert all(s.validation is not None for s in cmaes.history)
+
+
+def _record(config: TrainConfig, file) -> Trainer:
+    trainer = Trainer(config)
+    recorder = RunRecorder(trainer, file)
+    trainer.run([recorder])
+    recorder.close()
+    return trainer
+
+
+@pytest.mark.parametrize("config", [SMALL, CMAES], ids=["ga", "cmaes"])
+def test_resume_gives_the_uninterrupted_run_record_for_record(tmp_path, config):
+    _record(config, tmp_path / "whole.msgpack")
+    _record(replace(config, generations=2), tmp_path / "cut.msgpack")
+    resumed = Trainer.resume(load_run(tmp_path / "cut.msgpack"), generations=config.generations)
+    recorder = RunRecorder(resumed, tmp_path / "cut.msgpack", resume=True)
+    resumed.run([recorder])
+    recorder.close()
+    whole, cut = load_run(tmp_path / "whole.msgpack"), load_run(tmp_path / "cut.msgpack")
+    assert len(cut.generations) == config.generations
+    for a, b in zip(whole.generations, cut.generations, strict=True):
+        assert a.stats.max_fitness == b.stats.max_fitness
+        assert a.stats.validation == b.stats.validation
+        np.testing.assert_array_equal(a.genomes, b.genomes)
+        np.testing.assert_array_equal(a.fitness, b.fitness)
+        assert (a.strategy_state is None) == (config.strategy == "ga")
+    if config.strategy == "cmaes":
+        last_a, last_b = whole.generations[-1], cut.generations[-1]
+        np.testing.assert_array_equal(
+            last_a.strategy_state["parts"][""]["mean"], last_b.strategy_state["parts"][""]["mean"]
+        )
+
+
+def test_gacar_train_strategy_cmaes_exports_its_best_network(tmp_path, capsys):
+    args = ["train", "--quiet", "--generations", "3", "--population", "10", "--roads", "5",
+            "--candidates", "100", "--terrain-seed", "1", "--strategy", "cmaes",
+            "--cmaes-sigma", "0.4", "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    run = load_run(tmp_path)
+    assert run.config.strategy == "cmaes" and run.config.cmaes_sigma == 0.4
+    best = run.generation("best")
+    network = load_network(tmp_path / "best_network.json")
+    np.testing.assert_array_equal(network.genome, best.genomes[best.stats.best_car])
+    assert main(["train", "--quiet", "--resume", str(tmp_path), "--generations", "4"]) == 0
+    assert len(load_run(tmp_path).generations) == 4
+    with pytest.raises(SystemExit) as exit_:
+        main([*args[:-1], str(tmp_path / "x"), "--strategy", "pso"])
+    assert exit_.value.code == 2
+    assert "invalid choice: 'pso'" in capsys.readouterr().err
