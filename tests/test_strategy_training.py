@@ -123,3 +123,27 @@ def test_gacar_train_strategy_cmaes_exports_its_best_network(tmp_path, capsys):
         main([*args[:-1], str(tmp_path / "x"), "--strategy", "pso"])
     assert exit_.value.code == 2
     assert "invalid choice: 'pso'" in capsys.readouterr().err
+
+
+def test_a_cmaes_run_goes_through_json_and_back_and_still_resumes(tmp_path):
+    from gacar.runs.json_form import json_to_msgpack, msgpack_to_json
+
+    _record(replace(CMAES, generations=2), tmp_path / "run.msgpack")
+    assert msgpack_to_json(tmp_path / "run.msgpack", tmp_path / "run.json") == 2
+    assert json_to_msgpack(tmp_path / "run.json", tmp_path / "back.msgpack") == 2
+    a = Trainer.resume(load_run(tmp_path / "run.msgpack"), generations=4)
+    b = Trainer.resume(load_run(tmp_path / "back.msgpack"), generations=4)
+    a.run()
+    b.run()
+    assert a.history[2:] == b.history[2:]
+    np.testing.assert_array_equal(a.genomes, b.genomes)
+
+
+def test_portable_states_hold_no_number_json_lacks_and_come_back_as_they_were():
+    from gacar.strategies import portable, restored
+
+    state = {"a": [1.0, float("inf"), (float("-inf"), 2)], "b": {"c": float("nan")}, "d": "x"}
+    text = __import__("json").dumps(portable(state), allow_nan=False)
+    back = restored(__import__("json").loads(text))
+    assert back["a"][:2] == [1.0, float("inf")] and back["a"][2] == [float("-inf"), 2]
+    assert np.isnan(back["b"]["c"]) and back["d"] == "x"

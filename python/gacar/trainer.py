@@ -37,7 +37,7 @@ from gacar.roads import (
 )
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
 from gacar.simulator import Evaluation, Record, Simulator
-from gacar.strategies import Strategy
+from gacar.strategies import Strategy, portable, restored
 from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
@@ -208,7 +208,7 @@ class Trainer:
         genomes, which every record holds) leaves its state in between for the record."""
         self.strategy.tell(fitness)
         if self.config.strategy != "ga":
-            self._strategy_state = self.strategy.state()
+            self._strategy_state = portable(self.strategy.state())
         self.genomes = self.strategy.ask()
         self.generation += 1
 
@@ -247,7 +247,7 @@ class Trainer:
                 f"{run.path}: generation {last.stats.generation} holds no {config.strategy} "
                 "state to resume from"
             )
-        trainer.strategy = type(trainer.strategy).from_state(last.strategy_state)
+        trainer.strategy = type(trainer.strategy).from_state(restored(last.strategy_state))
         trainer._strategy_state = last.strategy_state
         trainer.genomes = trainer.strategy.ask()
         trainer.generation += 1

@@ -56,3 +56,32 @@ def check_fitness(fitness: Any, size: int) -> np.ndarray:
     if not np.isfinite(values).all():
         raise ValueError("fitness must be finite")
     return values
+
+
+#: The key of the one-key mapping that stands for a NaN or infinite float in a
+#: :func:`portable` state (JSON holds no such number).
+FLOAT_KEY = "__float__"
+
+
+def portable(state: Any) -> Any:
+    """``state`` with every NaN or infinite Python float as ``{FLOAT_KEY: "nan" | "inf" |
+    "-inf"}``, so that the JSON form of a run file holds it too (arrays keep their own
+    encoding); :func:`restored` undoes it."""
+    if isinstance(state, float) and not np.isfinite(state):
+        return {FLOAT_KEY: repr(state)}
+    if isinstance(state, dict):
+        return {k: portable(v) for k, v in state.items()}
+    if isinstance(state, list | tuple):
+        return [portable(v) for v in state]
+    return state
+
+
+def restored(state: Any) -> Any:
+    """Inverse of :func:`portable`."""
+    if isinstance(state, dict):
+        if set(state) == {FLOAT_KEY} and state[FLOAT_KEY] in ("nan", "inf", "-inf"):
+            return float(state[FLOAT_KEY])
+        return {k: restored(v) for k, v in state.items()}
+    if isinstance(state, list):
+        return [restored(v) for v in state]
+    return state
