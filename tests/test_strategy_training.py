@@ -147,3 +147,13 @@ def test_portable_states_hold_no_number_json_lacks_and_come_back_as_they_were():
     back = restored(__import__("json").loads(text))
     assert back["a"][:2] == [1.0, float("inf")] and back["a"][2] == [float("-inf"), 2]
     assert np.isnan(back["b"]["c"]) and back["d"] == "x"
+
+
+def test_a_damaged_cmaes_state_is_one_error_on_resume(tmp_path):
+    from gacar.errors import GacarError
+
+    _record(replace(CMAES, generations=2), tmp_path / "run.msgpack")
+    run = load_run(tmp_path / "run.msgpack")
+    del run.generations[-1].strategy_state["parts"]
+    with pytest.raises(GacarError, match="generation 1's cmaes state is damaged"):
+        Trainer.resume(run, generations=3)

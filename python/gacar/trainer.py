@@ -10,6 +10,13 @@ of it, which is the seed itself below 2⁶⁴) drives the whole run (the
 first population, then every gene pool draw, crossover and mutation), the terrains come
 from seeds fixed by the config (:mod:`gacar.roads`), and the core is deterministic
 whatever the thread count, so a config fixes a run bit for bit.
+
+The search itself is a :class:`gacar.strategies.Strategy` named by
+``config.strategy``: the trainer asks it for a generation, evaluates it and tells it the
+fitness. The paper's GA (:class:`gacar.strategies.paper_ga.PaperGA`, the default) draws
+from the run's generator as above; CMA-ES (:class:`gacar.strategies.cmaes.CMAES`) has a
+generator of its own seeded with the run's seed, and each generation's record keeps its
+state after it heard the fitness (``strategy_state``), which ``--resume`` restarts from.
 """
 
 from __future__ import annotations
@@ -247,7 +254,13 @@ class Trainer:
                 f"{run.path}: generation {last.stats.generation} holds no {config.strategy} "
                 "state to resume from"
             )
-        trainer.strategy = type(trainer.strategy).from_state(restored(last.strategy_state))
+        try:
+            trainer.strategy = type(trainer.strategy).from_state(restored(last.strategy_state))
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise GacarError(
+                f"{run.path}: generation {last.stats.generation}'s {config.strategy} state "
+                f"is damaged ({exc!r})"
+            ) from None
         trainer._strategy_state = last.strategy_state
         trainer.genomes = trainer.strategy.ask()
         trainer.generation += 1
