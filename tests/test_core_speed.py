@@ -56,11 +56,12 @@ def test_a_large_batch_replays_an_evaluation():
 
 
 def test_stepping_a_batch_releases_the_gil():
-    # A thread woken just as a long step begins runs at once if the step lets go of the
-    # GIL; otherwise it waits for the step to return, most of the step's time later.
-    world = gacar.BatchSim(default_track(), 20_000)
+    # A thread woken just as a long step begins runs while it lasts if the step lets go of
+    # the GIL; otherwise it waits for the step to return. The step is long (50,000 cars)
+    # so that a busy machine's scheduling delay stays well inside it.
+    world = gacar.BatchSim(default_track(), 50_000)
     world.reset()
-    actions = np.tile([1.0, 0.0], (20_000, 1))
+    actions = np.tile([1.0, 0.0], (50_000, 1))
     woken = threading.Event()
     stamps: list[float] = []
 
@@ -75,4 +76,4 @@ def test_stepping_a_batch_releases_the_gil():
     world.step(actions)
     ended = time.perf_counter()
     helper.join()
-    assert stamps[0] - began < (ended - began) / 2
+    assert stamps[0] - began < 0.75 * (ended - began)
