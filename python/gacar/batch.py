@@ -74,10 +74,8 @@ class BatchSim:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         count = self.n if indices is None else len(indices)
-        if starts is None and np.any(self._noise > 0):
-            starts = jittered_starts(self._track.start, self._noise, self._rng, count)
         index_list = None if indices is None else np.asarray(indices).reshape(-1).tolist()
-        return self._core.reset(starts, index_list)
+        return self._core.reset(self._starts(starts, count), index_list)
 
     def step(
         self,
@@ -89,9 +87,14 @@ class BatchSim:
         then restarts the stopped cars ``restarts`` as :meth:`reset` does, in one call; returns
         ``(observations, measurements, done)``. Other stopped cars stay where they stopped."""
         restart_list = np.asarray(restarts).reshape(-1).tolist()
-        if starts is None and restart_list and np.any(self._noise > 0):
-            starts = jittered_starts(self._track.start, self._noise, self._rng, len(restart_list))
-        return self._core.step(actions, restart_list, starts)
+        return self._core.step(actions, restart_list, self._starts(starts, len(restart_list)))
+
+    def _starts(self, starts: np.ndarray | None, count: int) -> np.ndarray | None:
+        """``starts``, or ``count`` start poses jittered by the start noise (``None``, the
+        track's start, without noise or cars)."""
+        if starts is None and count and np.any(self._noise > 0):
+            return jittered_starts(self._track.start, self._noise, self._rng, count)
+        return starts
 
     def observe(self) -> np.ndarray:
         """Observations of all cars, float32 ``(n, inputs)`` in [0, 1]."""

@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use super::arrays::{float64_array, matrix, Real, Whole};
-use super::config::PySensorConfig;
+use super::config::{settings_or_defaults, PySensorConfig};
 use super::results::PyMeasurements;
 use super::track::PyTrack;
 use crate::car::CarConfig;
@@ -224,14 +224,7 @@ impl PyBatchSim {
                 "n must be >= 1 car, got {n}"
             )));
         }
-        let car_config = match car {
-            Some(c) => c,
-            None => Py::new(py, CarConfig::default())?,
-        };
-        let sensor_config = match sensors {
-            Some(s) => s,
-            None => Py::new(py, PySensorConfig::default_config())?,
-        };
+        let (car_config, sensor_config) = settings_or_defaults(py, car, sensors)?;
         let car = car_config.get().clone();
         let sensors = sensor_config.get().inner.clone();
         let step_limit = match max_time {

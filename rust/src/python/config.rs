@@ -69,13 +69,26 @@ pub struct PySensorConfig {
     pub inner: SensorConfig,
 }
 
-impl PySensorConfig {
-    /// The documented defaults.
-    pub fn default_config() -> Self {
-        Self {
-            inner: SensorConfig::default(),
-        }
-    }
+/// The car and sensor settings a constructor was given, the defaults for those it was not.
+pub fn settings_or_defaults(
+    py: Python<'_>,
+    car: Option<Py<CarConfig>>,
+    sensors: Option<Py<PySensorConfig>>,
+) -> PyResult<(Py<CarConfig>, Py<PySensorConfig>)> {
+    let car = match car {
+        Some(c) => c,
+        None => Py::new(py, CarConfig::default())?,
+    };
+    let sensors = match sensors {
+        Some(s) => s,
+        None => Py::new(
+            py,
+            PySensorConfig {
+                inner: SensorConfig::default(),
+            },
+        )?,
+    };
+    Ok((car, sensors))
 }
 
 #[pymethods]

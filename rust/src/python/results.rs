@@ -50,15 +50,9 @@ pub struct PyMeasurements {
 impl PyMeasurements {
     /// The arrays of `measurements`.
     pub fn new(py: Python<'_>, measurements: &[Measurement]) -> Self {
-        let f64s = |f: fn(&Measurement) -> f64| {
-            PyArray1::from_vec(py, measurements.iter().map(f).collect()).unbind()
-        };
-        let bools = |f: fn(&Measurement) -> bool| {
-            PyArray1::from_vec(py, measurements.iter().map(f).collect()).unbind()
-        };
-        let ints = |f: fn(&Measurement) -> i64| {
-            PyArray1::from_vec(py, measurements.iter().map(f).collect()).unbind()
-        };
+        let f64s = |f: fn(&Measurement) -> f64| column(py, measurements, f);
+        let bools = |f: fn(&Measurement) -> bool| column(py, measurements, f);
+        let ints = |f: fn(&Measurement) -> i64| column(py, measurements, f);
         Self {
             checkpoint_score: f64s(|m| m.checkpoint_score),
             checkpoints_passed: ints(|m| m.checkpoints_passed as i64),
@@ -72,6 +66,15 @@ impl PyMeasurements {
             steps: ints(|m| m.steps as i64),
         }
     }
+}
+
+/// One measurement of every car as a numpy array.
+fn column<T: numpy::Element>(
+    py: Python<'_>,
+    measurements: &[Measurement],
+    field: fn(&Measurement) -> T,
+) -> Py<PyArray1<T>> {
+    PyArray1::from_vec(py, measurements.iter().map(field).collect()).unbind()
 }
 
 /// One generation's runs: the measurements, the steps simulated, and what was recorded.

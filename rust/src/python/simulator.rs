@@ -5,7 +5,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::arrays::{float32_view, Real, Whole};
-use super::config::PySensorConfig;
+use super::config::{settings_or_defaults, PySensorConfig};
 use super::results::PyEvaluation;
 use super::track::PyTrack;
 use crate::car::CarConfig;
@@ -73,14 +73,7 @@ impl PySimulator {
         sensors: Option<Py<PySensorConfig>>,
         layers: Vec<Whole>,
     ) -> PyResult<Self> {
-        let car = match car {
-            Some(c) => c,
-            None => Py::new(py, CarConfig::default())?,
-        };
-        let sensors = match sensors {
-            Some(s) => s,
-            None => Py::new(py, PySensorConfig::default_config())?,
-        };
+        let (car, sensors) = settings_or_defaults(py, car, sensors)?;
         let sim = Simulator::new(
             track.get().inner.clone(),
             car.get().clone(),
