@@ -30,7 +30,7 @@ CMAES = replace(SMALL, strategy="cmaes")
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"strategy": "pso"}, "strategy must be one of ga, cmaes, got 'pso'"),
+        ({"strategy": "pso"}, "strategy must be one of ga, cmaes, neat, got 'pso'"),
         ({"cmaes_sigma": 0.0}, "cmaes_sigma must be a positive number"),
         ({"cmaes_sigma": float("nan")}, "cmaes_sigma must be a positive number"),
         ({"strategy": "cmaes", "ga": GAConfig(population=1, elites=0)}, "at least 2"),

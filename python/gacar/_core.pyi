@@ -7,6 +7,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "ACTIVATIONS",
     "COMMAND_LEVELS",
     "MAX_LAYERS",
     "MAX_LAYER_SIZE",
@@ -36,6 +37,8 @@ MAX_LAYERS: int
 #: The per-car measurement names a fitness function sees (``Measurements`` has them and
 #: ``steps``).
 MEASUREMENTS: list[str]
+#: The node activations ``Graphs`` computes, by neat-python's names.
+ACTIVATIONS: list[str]
 
 def genome_size(layers: Sequence[int]) -> int:
     """Number of genome values of a network with these layer sizes."""
@@ -168,6 +171,13 @@ class Graphs:
         outputs: int = 2,
     ) -> Self: ...
     def __len__(self) -> int: ...
+    def __getnewargs__(
+        self,
+    ) -> tuple[
+        list[tuple[list[tuple[str, str, float, float, list[tuple[int, float]]]], list[int]]],
+        int,
+        int,
+    ]: ...
     @property
     def inputs(self) -> int: ...
     @property

@@ -1,6 +1,7 @@
 """The paper's training charts (``fitness.png``, Fig. 9; ``lifetime.png``, Fig. 10b;
-``finish_time.png``, Fig. 13) and ``validation.png``, drawn from a run's
-:class:`Progress`; the README says what each shows."""
+``finish_time.png``, Fig. 13), ``validation.png`` and, for NEAT runs,
+``network_size.png``, drawn from a run's :class:`Progress`; the README says what each
+shows."""
 
 from __future__ import annotations
 
@@ -26,6 +27,12 @@ class Progress:
     min_finish_time: np.ndarray
     validation_completed: np.ndarray
     validation_finish_time: np.ndarray
+    #: Nodes and links of each generation's exported car's graph network and their
+    #: population means (:func:`gacar.networks.size_row`; NaN for fixed networks).
+    best_nodes: np.ndarray
+    best_links: np.ndarray
+    mean_nodes: np.ndarray
+    mean_links: np.ndarray
 
 
 def fitness_chart(run: Progress, path: Path, title: str) -> None:
@@ -114,6 +121,28 @@ def validation_chart(run: Progress, path: Path, title: str) -> bool:
     return True
 
 
+def network_size_chart(run: Progress, path: Path, title: str) -> bool:
+    """Nodes and links of the graph networks over the run (the generation's exported
+    car, and the population mean dashed); returns False (and draws nothing) for a run of
+    fixed networks."""
+    grown = np.isfinite(run.best_nodes)
+    if not grown.any():
+        return False
+    x = run.generation[grown]
+    with png(path, **SIZE) as figure:
+        ax = figure.add_subplot()
+        ax.plot(x, run.best_nodes[grown], color="tab:blue", label="nodes, best car")
+        ax.plot(x, run.mean_nodes[grown], color="tab:blue", ls="--", label="nodes, mean")
+        ax.set(xlabel="generation", ylabel="nodes (hidden and outputs)", title=title)
+        twin = ax.twinx()
+        twin.plot(x, run.best_links[grown], color="tab:red", label="links, best car")
+        twin.plot(x, run.mean_links[grown], color="tab:red", ls="--", label="links, mean")
+        twin.set_ylabel("enabled links the network evaluates")
+        legend(ax, twin, loc="upper left")
+        ax.grid(alpha=0.3)
+    return True
+
+
 def draw_charts(run: Progress, folder: Path, label: str) -> list[Path]:
     """Draws every chart that has data into ``folder``; returns the files written."""
     folder = Path(folder)
@@ -126,4 +155,7 @@ def draw_charts(run: Progress, folder: Path, label: str) -> list[Path]:
     validation = folder / "validation.png"
     if validation_chart(run, validation, f"{label}: training fitness and validation"):
         written.append(validation)
+    sizes = folder / "network_size.png"
+    if network_size_chart(run, sizes, f"{label}: network size"):
+        written.append(sizes)
     return written

@@ -20,7 +20,9 @@ from gacar.checks import is_real, is_whole
 from gacar.fitness import Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
+from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
+from gacar.strategies import strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
@@ -114,7 +116,7 @@ class TrainConfig:
     generations: int = DEFAULT_GENERATIONS
     seed: int = 0
     fitness: str | None = None
-    layers: tuple[int, ...] = (6, 5, 2)
+    layers: tuple[int, ...] = DEFAULT_LAYERS
     threads: int | None = None
     record_outputs: bool = False
     terrain: TerrainSettings = field(default_factory=TerrainSettings)
@@ -127,12 +129,14 @@ class TrainConfig:
     lifetime: LifetimeSettings = field(default_factory=LifetimeSettings)
     strategy: str = "ga"
     cmaes_sigma: float = 0.5
+    neat_config: str | None = None
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
             raise ValueError(
                 f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
             )
+        self._check_neat()
         if not is_real(self.cmaes_sigma) or not 0 < self.cmaes_sigma < math.inf:
             raise ValueError(f"cmaes_sigma must be a positive number, got {self.cmaes_sigma!r}")
         if self.strategy == "cmaes" and self.ga.population < 2:
@@ -171,6 +175,23 @@ class TrainConfig:
         self.fitness_function()
         last = self.generations - 1  # every training seed of the run must be a 64-bit one
         training_seeds(self.terrain.seed, self.terrains, self.new_terrains_every, last)
+
+    def _check_neat(self) -> None:
+        """A NEAT run's config text must be one neat-python and the cars can use, with
+        its ``pop_size`` the run's population; other runs hold none."""
+        if self.strategy != "neat":
+            if self.neat_config is not None:
+                raise ValueError(f"neat_config is for strategy 'neat', not {self.strategy!r}")
+            return
+        if self.neat_config is not None and not isinstance(self.neat_config, str):
+            raise ValueError(
+                f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
+            )
+        size = strategy_class("neat").config_of(self.neat_config).pop_size
+        if self.ga.population != size:
+            raise ValueError(
+                f"population ({self.ga.population}) must be the NEAT config's pop_size ({size})"
+            )
 
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
@@ -237,11 +258,11 @@ class TrainConfig:
 
 
 #: The search strategies a run can train with (:mod:`gacar.strategies`): the paper's GA,
-#: CMA-ES over the same network's weights.
-STRATEGIES = ("ga", "cmaes")
+#: CMA-ES over the same network's weights, NEAT growing graph networks.
+STRATEGIES = ("ga", "cmaes", "neat")
 
 #: Fields a run header holds only when they differ from these defaults.
-_LATER_DEFAULTS: dict[str, Any] = {"strategy": "ga", "cmaes_sigma": 0.5}
+_LATER_DEFAULTS: dict[str, Any] = {"strategy": "ga", "cmaes_sigma": 0.5, "neat_config": None}
 
 
 def _part(kind: type, name: str, value: Any) -> Any:

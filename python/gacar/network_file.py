@@ -13,6 +13,14 @@ rounded to the nearest float32 and must be finite and of magnitude at most float
 largest (about 3.4e38): NaN, infinities and larger numbers (such as a 401-digit integer)
 are refused, named the same way.
 
+**Graph networks** (NEAT's, :mod:`gacar.networks`): instead of ``layers``,
+``activation``, ``weights`` and ``biases`` the file holds ``graph``: ``{"inputs": 6,
+"outputs": [slot, slot], "nodes": [{"activation", "aggregation", "bias", "response",
+"links": [[slot, weight], ...]}, ...]}``, nodes in evaluation order (slots ``0..5`` the
+sensors, slot ``6 + k`` node ``k``), numbers checked as above, the graph checked by the
+core (a link to a later node, a cycle, is refused). Its ``sha256`` is
+:func:`gacar.networks.graph_digest`.
+
 **Digest.** ``sha256`` is the lowercase hex SHA-256 of the network's canonical bytes: the
 layer sizes as little-endian uint32, then the genome as little-endian IEEE-754 float32, in
 the genome's order (:mod:`gacar.simulator`: per layer its weights row-major, then its
@@ -44,10 +52,17 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, genome_size
+from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, Graphs, genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError
+from gacar.networks import (
+    COMMAND_OUTPUTS,
+    MAX_GRAPH_ITEMS,
+    SENSOR_INPUTS,
+    graph_digest,
+    graph_document,
+)
 
 FORMAT = "gacar-network"
 VERSION = 1
@@ -69,18 +84,27 @@ class NetworkFileError(GacarError):
 
 @dataclass(frozen=True)
 class Network:
-    """A loaded network: its genome (float32), layer sizes, activation and metadata."""
+    """A loaded network: its genome (float32) and layer sizes, or for a graph network the
+    ``Graphs`` of one (layers ``()``, activation ``"graph"``: each node names its own),
+    and the metadata."""
 
-    genome: np.ndarray
+    genome: np.ndarray | Graphs
     layers: tuple[int, ...]
     activation: str = "tanh"
     meta: dict[str, Any] = field(default_factory=dict)
 
 
 def save_network(
-    path: str | Path, genome: np.ndarray, layers: tuple[int, ...], meta: dict | None = None
+    path: str | Path,
+    genome: np.ndarray | Graphs,
+    layers: tuple[int, ...],
+    meta: dict | None = None,
 ) -> None:
-    """Writes ``genome`` (laid out as :mod:`gacar.simulator` describes) as JSON."""
+    """Writes ``genome`` (laid out as :mod:`gacar.simulator` describes, or a ``Graphs``
+    of one graph network, which ignores ``layers``) as JSON."""
+    if isinstance(genome, Graphs):
+        _write(path, {"graph": graph_document(genome), DIGEST: graph_digest(genome)}, meta)
+        return
     genome = np.asarray(genome)
     if genome.dtype != np.float32 or genome.shape != (genome_size(layers),):
         raise ValueError(
@@ -98,16 +122,18 @@ def save_network(
         offset += n_out
         weights.append(w.astype(np.float64).tolist())
         biases.append(b.astype(np.float64).tolist())
-    document = {
-        "format": FORMAT,
-        "version": VERSION,
+    network = {
         "layers": [int(n) for n in layers],
         "activation": "tanh",
         "weights": weights,
         "biases": biases,
         DIGEST: network_digest(genome, layers),
-        "meta": meta or {},
     }
+    _write(path, network, meta)
+
+
+def _write(path: str | Path, network: dict[str, Any], meta: dict | None) -> None:
+    document = {"format": FORMAT, "version": VERSION, **network, "meta": meta or {}}
     Path(path).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
 
 
@@ -162,6 +188,12 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
         where=where,
         what="network file",
     )
+    meta = document.get("meta", {})
+    if not isinstance(meta, dict):
+        raise NetworkFileError(f"{where}: meta must be a mapping")
+    if "graph" in document:
+        graph = _graph(document, where)
+        return Network(graph, (), "graph", meta)
     layers = document.get("layers")
     if (
         not isinstance(layers, list)
@@ -185,17 +217,78 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
         w_arr = _numbers(w, (n_out, n_in), where, "weights", k)
         b_arr = _numbers(b, (n_out,), where, "biases", k)
         parts += [w_arr.reshape(-1), b_arr]
-    meta = document.get("meta", {})
-    if not isinstance(meta, dict):
-        raise NetworkFileError(f"{where}: meta must be a mapping")
     genome = np.concatenate(parts)
-    _check_digest(document, genome, tuple(layers), where)
+    _check_digest(document, network_digest(genome, tuple(layers)), where)
     return Network(genome, tuple(layers), "tanh", meta)
 
 
-def _check_digest(document: dict, genome: np.ndarray, layers: tuple[int, ...], where: str) -> None:
-    """Refuses a document whose ``sha256`` is malformed or not its network's; a document
-    without one is an older file and passes (see the module docstring)."""
+#: What a graph network's document and each of its nodes hold.
+_GRAPH_KEYS = frozenset({"inputs", "outputs", "nodes"})
+_NODE_KEYS = frozenset({"activation", "aggregation", "bias", "response", "links"})
+
+
+def _graph(document: dict, where: str) -> Graphs:
+    """The graph network of a document's ``graph`` (layout in :mod:`gacar.networks`),
+    every value checked and named by its JSON path, then by the core (feed-forward)."""
+    graph = document["graph"]
+    extra = {"layers", "activation", "weights", "biases"} & set(document)
+    if extra:
+        raise NetworkFileError(
+            f"{where}: a graph network holds no {', '.join(sorted(extra))} (those are an MLP's)"
+        )
+    if not isinstance(graph, dict) or set(graph) != _GRAPH_KEYS:
+        raise NetworkFileError(f"{where}: graph must be a mapping of inputs, outputs and nodes")
+    nodes, outputs = graph["nodes"], graph["outputs"]
+    if graph["inputs"] != SENSOR_INPUTS or type(graph["inputs"]) is not int:
+        raise NetworkFileError(f"{where}: graph inputs must be {SENSOR_INPUTS}, the cars' sensors")
+    if not isinstance(outputs, list) or len(outputs) != COMMAND_OUTPUTS:
+        raise NetworkFileError(
+            f"{where}: graph outputs must list {COMMAND_OUTPUTS} slots (throttle, steer)"
+        )
+    if not isinstance(nodes, list) or len(nodes) > MAX_GRAPH_ITEMS:
+        raise NetworkFileError(f"{where}: graph nodes must be a list of at most {MAX_GRAPH_ITEMS}")
+    specs = []
+    for k, node in enumerate(nodes):
+        at = f"{where}: graph.nodes[{k}]"
+        if not isinstance(node, dict) or set(node) != _NODE_KEYS:
+            raise NetworkFileError(f"{at} must hold {', '.join(sorted(_NODE_KEYS))}")
+        for key in ("activation", "aggregation"):
+            if not isinstance(node[key], str):
+                raise NetworkFileError(f"{at}.{key} must be a name, got {_shown(node[key])}")
+        _check_number(node["bias"], f"{at}.bias")
+        _check_number(node["response"], f"{at}.response")
+        links = node["links"]
+        if not isinstance(links, list) or len(links) > MAX_GRAPH_ITEMS:
+            raise NetworkFileError(f"{at}.links must be a list of [slot, weight] pairs")
+        for j, link in enumerate(links):
+            if not (isinstance(link, list) and len(link) == 2 and type(link[0]) is int):
+                raise NetworkFileError(
+                    f"{at}.links[{j}] must be [slot, weight] with a whole slot, got {_shown(link)}"
+                )
+            _check_number(link[1], f"{at}.links[{j}][1]")
+        specs.append(
+            (
+                node["activation"],
+                node["aggregation"],
+                node["bias"],
+                node["response"],
+                [(slot, weight) for slot, weight in links],
+            )
+        )
+    if not all(type(slot) is int for slot in outputs):
+        raise NetworkFileError(f"{where}: graph outputs must be whole slots, got {_shown(outputs)}")
+    try:
+        network = Graphs([(specs, outputs)], SENSOR_INPUTS, COMMAND_OUTPUTS)
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise NetworkFileError(f"{where}: {exc}") from None
+    _check_digest(document, graph_digest(network), where)
+    return network
+
+
+def _check_digest(document: dict, expected: str, where: str) -> None:
+    """Refuses a document whose ``sha256`` is malformed or not ``expected``, its
+    network's; a document without one is an older file and passes (see the module
+    docstring)."""
     if DIGEST not in document:
         return
     stored = document[DIGEST]
@@ -203,7 +296,7 @@ def _check_digest(document: dict, genome: np.ndarray, layers: tuple[int, ...], w
         raise NetworkFileError(
             f"{where}: {DIGEST} must be 64 lowercase hexadecimal digits, got {_shown(stored)}"
         )
-    if stored != network_digest(genome, layers):
+    if stored != expected:
         raise NetworkFileError(
             f"{where}: the weights, biases or layer sizes do not match the file's {DIGEST} "
             "digest: the file was altered or corrupted after it was saved (to edit a "

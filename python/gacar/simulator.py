@@ -23,6 +23,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gacar import _core
+from gacar.networks import DEFAULT_LAYERS
 
 #: A population of graph networks, one per car (NEAT's feed-forward networks compiled to
 #: node lists, see :mod:`gacar.strategies.neat_graph`): the core's class itself.
@@ -104,7 +105,7 @@ class Simulator:
         track: _core.Track,
         car: _core.CarConfig | None = None,
         sensors: _core.SensorConfig | None = None,
-        layers: tuple[int, ...] = (6, 5, 2),
+        layers: tuple[int, ...] = DEFAULT_LAYERS,
     ) -> None:
         self._core = _core.Simulator(track, car, sensors, list(layers))
 

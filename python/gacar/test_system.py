@@ -21,8 +21,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gacar._core import Measurements, Track
+from gacar._core import Graphs, Measurements, Track
 from gacar.batch import BatchSim
+from gacar.networks import DEFAULT_LAYERS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
@@ -131,8 +132,8 @@ class TestReport:
 
 
 def test_network(
-    genome: np.ndarray,
-    layers: Sequence[int],
+    genome: Network,
+    layers: Sequence[int] = DEFAULT_LAYERS,
     terrains: int = TERRAINS,
     seed: int = 0,
     roads: int = DEFAULT_ROADS,
@@ -142,21 +143,29 @@ def test_network(
     threads: int | None = None,
     evaluator: Evaluator | None = None,
 ) -> TestReport:
-    """Drives ``genome`` (float32, laid out as :mod:`gacar.simulator` says) on
-    ``terrains`` fresh terrains of ``roads`` tiles and reports how it did; ``threads``
-    (default: all cores) and ``evaluator`` (default: this machine, see
+    """Drives ``genome`` (float32 of an MLP with ``layers``, laid out as
+    :mod:`gacar.simulator` says, or a ``Graphs`` of one graph network, which ignores
+    ``layers``) on ``terrains`` fresh terrains of ``roads`` tiles and reports how it did;
+    ``threads`` (default: all cores) and ``evaluator`` (default: this machine, see
     :mod:`gacar.evaluators`) only change the speed."""
-    genome = np.asarray(genome)
-    if genome.dtype != np.float32 or genome.ndim != 1:
-        raise ValueError(f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}")
+    if isinstance(genome, Graphs):
+        if len(genome) != 1:
+            raise ValueError(f"test one graph network at a time, got {len(genome)}")
+        layers = DEFAULT_LAYERS  # the simulators' MLP shape, unused by a graph
+    else:
+        genome = np.asarray(genome)
+        if genome.dtype != np.float32 or genome.ndim != 1:
+            raise ValueError(
+                f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}"
+            )
     seeds, tracks = _test_tracks(
         terrains, seed, roads, straight_ratio, candidates, max_time, threads
     )
     simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
     evaluations = (
-        evaluate_panel(simulators, genome[None, :], max_time, threads=threads)
+        evaluate_panel(simulators, as_population(genome), max_time, threads=threads)
         if evaluator is None
-        else evaluator.evaluate(simulators, genome[None, :], max_time)
+        else evaluator.evaluate(simulators, as_population(genome), max_time)
     )
     results = tuple(
         _result(s, len(track.checkpoints), e)

@@ -35,6 +35,7 @@ from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, LocalEvaluator
 from gacar.lifetime import LifetimeSchedule
+from gacar.networks import Network, Population, member, size_row
 from gacar.roads import (
     seed64,
     seeded_terrain,
@@ -44,7 +45,7 @@ from gacar.roads import (
 )
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
 from gacar.simulator import Evaluation, Record, Simulator
-from gacar.strategies import Strategy, portable, restored
+from gacar.strategies import Strategy, portable, restored, strategy_class
 from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
@@ -92,7 +93,10 @@ class Trainer:
         self.validator = self._validator()
         self.generation = 0
         self.history: list[GenerationStats] = []
-        self.best_genome: np.ndarray | None = None
+        #: Per generation, the nodes and links of its exported car's graph network and
+        #: their population means (NaN for genome rows): :func:`gacar.networks.size_row`.
+        self.network_sizes: list[tuple[float, float, float, float]] = []
+        self.best_genome: Network | None = None
         self.best_fitness = -math.inf
         self.best_generation = -1
         self._best_rank: tuple | None = None
@@ -103,14 +107,14 @@ class Trainer:
         from a generator of its own."""
         config = self.config
         if config.strategy == "cmaes":
-            from gacar.strategies.cmaes import CMAES
-
-            return CMAES(
+            return strategy_class("cmaes")(
                 tuple(config.layers),
                 config.ga.population,
                 config.cmaes_sigma,
                 seed64(config.seed),
             )
+        if config.strategy == "neat":
+            return strategy_class("neat")(config.neat_config, seed64(config.seed))
         return PaperGA(config.ga, tuple(config.layers), self.rng)
 
     def _terrain(self, seed: int) -> Terrain:
@@ -199,15 +203,16 @@ class Trainer:
         order = np.argsort(-fitness, kind="stable")[: self.config.validation_candidates]
         return best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
 
-    def _record(self, stats: GenerationStats, genomes: np.ndarray) -> None:
+    def _record(self, stats: GenerationStats, genomes: Population) -> None:
         """Adds a generation to the history and the best-so-far."""
         rank = stats.rank()
         if self._best_rank is None or rank > self._best_rank:
             self._best_rank = rank
-            self.best_genome = genomes[stats.best_car].copy()
+            self.best_genome = member(genomes, stats.best_car)
             self.best_generation = stats.generation
         self.best_fitness = max(self.best_fitness, stats.max_fitness)
         self.history.append(stats)
+        self.network_sizes.append(size_row(genomes, stats.best_car))
 
     def _breed(self, fitness: np.ndarray) -> None:
         """Tells the strategy the fitness and asks it for the next generation; a strategy

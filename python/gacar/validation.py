@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gacar.checks import is_real, is_whole
+from gacar.networks import Population, identity, member, members
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import Terrain
 
@@ -80,9 +81,9 @@ class ValidationScore:
 
 
 class Validator:
-    """Drives candidate genomes on the validation terrains, all of them in one core call.
+    """Drives candidate networks on the validation terrains, all of them in one core call.
 
-    A genome scored in the previous call (an elite passed on unchanged) is not driven
+    A network scored in the previous call (an elite passed on unchanged) is not driven
     again: the core is deterministic, so its score could not change.
     """
 
@@ -105,27 +106,27 @@ class Validator:
         self._seen: dict[bytes, tuple[float, float, float]] = {}
 
     def score(
-        self, genomes: np.ndarray, fitness: np.ndarray, indices: Sequence[int]
+        self, genomes: Population, fitness: np.ndarray, indices: Sequence[int]
     ) -> list[ValidationScore]:
-        """The scores of ``genomes[i]`` (training fitness ``fitness[i]``) for each ``i``
-        in ``indices``, in that order."""
-        rows = [genomes[i] for i in indices]
-        new = [k for k, row in enumerate(rows) if row.tobytes() not in self._seen]
+        """The scores of network ``i`` of ``genomes`` (genome rows or graph networks;
+        training fitness ``fitness[i]``) for each ``i`` in ``indices``, in that order."""
+        keys = [identity(member(genomes, i)) for i in indices]
+        new = [k for k, key in enumerate(keys) if key not in self._seen]
         scored: dict[bytes, tuple[float, float, float]] = {}
         if new:
-            batch = np.stack([rows[k] for k in new])
+            batch = members(genomes, [int(indices[k]) for k in new])
             evaluations = (
                 self.evaluator().evaluate(self._simulators, batch, self.max_time)
                 if self.evaluator is not None
                 else evaluate_panel(self._simulators, batch, self.max_time, self.threads)
             )
             for j, k in enumerate(new):
-                scored[rows[k].tobytes()] = self._summary(evaluations, j)
+                scored[keys[k]] = self._summary(evaluations, j)
         seen = {**self._seen, **scored}
-        self._seen = {row.tobytes(): seen[row.tobytes()] for row in rows}
+        self._seen = {key: seen[key] for key in keys}
         return [
-            ValidationScore(int(i), float(fitness[i]), *self._seen[row.tobytes()])
-            for i, row in zip(indices, rows, strict=True)
+            ValidationScore(int(i), float(fitness[i]), *self._seen[key])
+            for i, key in zip(indices, keys, strict=True)
         ]
 
     def _summary(self, evaluations: Sequence[Evaluation], car: int) -> tuple[float, float, float]:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gacar.networks import size_row
 from gacar.runs.folder import draw_run_charts
 from gacar.runs.load import load_run
 
@@ -15,7 +16,8 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "plot",
         help="redraw the charts of a training run",
-        description="Redraw fitness.png, lifetime.png and finish_time.png of a run folder.",
+        description="Redraw the charts of a run folder: fitness.png, lifetime.png, "
+        "finish_time.png, validation.png and, for a NEAT run, network_size.png.",
     )
     parser.add_argument(
         "run_folder", type=Path, metavar="RUN", help="a gacar train output folder or run file"
@@ -28,6 +30,8 @@ def _run(args: argparse.Namespace) -> int:
     run = load_run(args.run_folder)
     out = args.out or run.path.parent
     out.mkdir(parents=True, exist_ok=True)
-    for path in draw_run_charts([g.stats for g in run.generations], out, run.config.mode):
+    history = [g.stats for g in run.generations]
+    sizes = [size_row(g.genomes, g.stats.best_car) for g in run.generations]
+    for path in draw_run_charts(history, out, run.config.mode, sizes):
         print(path)
     return 0

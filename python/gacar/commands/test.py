@@ -14,12 +14,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from gacar import test_system
 from gacar.commands import add_road_options, threads_argument
 from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
+from gacar.networks import Network, member
 from gacar.runs.load import load_run
 
 
@@ -58,8 +57,9 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=_run)
 
 
-def network_to_test(source: Path) -> tuple[np.ndarray, tuple[int, ...], str]:
-    """The genome, layer sizes and a description of what ``source`` names."""
+def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
+    """The network (a genome, or a graph network), layer sizes and a description of what
+    ``source`` names."""
     if source.suffix.lower() == ".json":
         network = load_network(source)
         meta = network.meta
@@ -69,7 +69,7 @@ def network_to_test(source: Path) -> tuple[np.ndarray, tuple[int, ...], str]:
     best = run.generation("best")
     index = best.stats.best_car
     description = f"{run.path}, generation {best.stats.generation}, car {index}"
-    return best.genomes[index], run.config.layers, description
+    return member(best.genomes, index), run.config.layers, description
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -33,6 +33,7 @@ from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import RUN_FILE, RunRecorder, run_file, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
+from gacar.strategies import strategy_class
 from gacar.trainer import Trainer
 
 #: Options that set up a new run; ``--resume`` takes them from the run file instead.
@@ -42,6 +43,7 @@ _NEW_RUN = (
     "population",
     "strategy",
     "cmaes_sigma",
+    "neat_config",
     "seed",
     "terrain_seed",
     "roads",
@@ -100,9 +102,18 @@ def register(subparsers: Any) -> None:
     add(
         "--strategy",
         choices=STRATEGIES,
-        help="search strategy: the paper's GA, or CMA-ES over the same network (default: ga)",
+        help="search strategy: the paper's GA, CMA-ES over the same network's weights, or "
+        "NEAT growing graph networks (default: ga)",
     )
     add("--cmaes-sigma", type=float, help="CMA-ES initial step size (default: 0.5)")
+    add(
+        "--neat-config",
+        type=Path,
+        metavar="FILE",
+        help="neat-python INI config of a --strategy neat run (default: gacar's, "
+        "gacar/strategies/neat_default.ini: 75 cars, 6 inputs, 2 outputs); its pop_size "
+        "is the population",
+    )
     add("--seed", type=int, help="GA seed (default: 0)")
     add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
     add_road_options(parser, with_defaults=False)
@@ -186,14 +197,24 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     def given(value: Any, default: Any) -> Any:
         return default if value is None else value
 
-    population = given(args.population, base.ga.population)
+    strategy = given(args.strategy, base.strategy)
+    neat_config = None
+    if args.neat_config is not None:
+        if strategy != "neat":
+            raise GacarError("--neat-config is the config of --strategy neat")
+        neat_config = strategy_class("neat").read_config(args.neat_config)
+    default_population = base.ga.population
+    if strategy == "neat":
+        default_population = strategy_class("neat").config_of(neat_config).pop_size
+    population = given(args.population, default_population)
     return replace(
         base,
         mode=given(args.mode, base.mode),
         generations=given(args.generations, base.generations),
         seed=given(args.seed, base.seed),
-        strategy=given(args.strategy, base.strategy),
+        strategy=strategy,
         cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
+        neat_config=neat_config,
         fitness=args.fitness,
         threads=args.threads,
         record_outputs=bool(args.record_outputs),

@@ -119,12 +119,19 @@ def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, 
             },
         )
     if trainer.history:
-        draw_run_charts(trainer.history, folder, trainer.config.mode)
+        draw_run_charts(trainer.history, folder, trainer.config.mode, trainer.network_sizes)
     return summary
 
 
-def draw_run_charts(history: Sequence[GenerationStats], folder: Path, mode: str) -> list[Path]:
-    """Draws the charts of a run's history into ``folder``; returns the files written."""
+def draw_run_charts(
+    history: Sequence[GenerationStats],
+    folder: Path,
+    mode: str,
+    network_sizes: Sequence[tuple[float, float, float, float]],
+) -> list[Path]:
+    """Draws the charts of a run's history (and its networks' sizes,
+    :func:`gacar.networks.size_row` per generation) into ``folder``; returns the files
+    written."""
     column = {
         name: np.array([getattr(s, name) for s in history], dtype=float)
         for name in ("generation", "max_fitness", "mean_fitness", "lifetime", "min_finish_time")
@@ -134,7 +141,10 @@ def draw_run_charts(history: Sequence[GenerationStats], folder: Path, mode: str)
         f"validation_{name}": np.array([getattr(v, name, math.nan) for v in scores], dtype=float)
         for name in ("completed", "finish_time")
     }
-    return draw_charts(Progress(**column, **validation), folder, f"gacar {mode}")
+    sizes = np.array(network_sizes, dtype=float).reshape(len(history), 4)
+    names = ("best_nodes", "best_links", "mean_nodes", "mean_links")
+    size = {name: sizes[:, k] for k, name in enumerate(names)}
+    return draw_charts(Progress(**column, **validation, **size), folder, f"gacar {mode}")
 
 
 def _write_json(path: Path, data: Any) -> None:

@@ -15,6 +15,13 @@ from gacar._core import COMMAND_LEVELS, genome_size, steps_in
 from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
+from gacar.networks import (
+    COMMAND_OUTPUTS,
+    SENSOR_INPUTS,
+    Population,
+    graph_arrays,
+    graphs_from_arrays,
+)
 from gacar.roads import training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, Evaluation
@@ -131,7 +138,8 @@ class Generation:
     schedule's state after this one)."""
 
     stats: GenerationStats
-    genomes: np.ndarray
+    #: Genome rows, or a NEAT run's graph networks.
+    genomes: Population
     fitness: np.ndarray
     terrain_seeds: tuple[int, ...]
     evaluations: tuple[Evaluation, ...]
@@ -159,7 +167,8 @@ class StoredGeneration:
     record declares raises :class:`RunFileError` then."""
 
     stats: GenerationStats
-    genomes: np.ndarray
+    #: Genome rows, or a NEAT run's graph networks.
+    genomes: Population
     fitness: np.ndarray
     terrain_seeds: tuple[int, ...]
     measurements: dict[str, np.ndarray]
@@ -222,10 +231,11 @@ def _commands(codes: np.ndarray) -> np.ndarray:
 
 def generation_record(generation: Generation) -> dict[str, Any]:
     """The run file record of an evaluated generation."""
+    genomes = generation.genomes
     record: dict[str, Any] = {
         "generation": generation.stats.generation,
         "stats": generation.stats.to_dict(),
-        "genomes": generation.genomes,
+        "genomes": genomes if isinstance(genomes, np.ndarray) else graph_arrays(genomes),
         "fitness": generation.fitness,
         "terrain_seeds": list(generation.terrain_seeds),
         "measurements": generation.measurements(),
@@ -296,13 +306,15 @@ def _stored_generation(
     where: str,
     schedule: LifetimeSchedule | None,
 ) -> StoredGeneration:
-    population, terrains = config.ga.population, config.terrains
+    terrains = config.terrains
     keys = set(record)
     if not keys >= _RECORD_KEYS or keys - _RECORD_KEYS - _OUTPUT_KEYS - {"strategy_state"}:
         raise RunFileError(
             f"{what}: a record holds {', '.join(sorted(_RECORD_KEYS))} and the recorded "
             f"outputs, got {', '.join(sorted(map(str, keys)))}"
         )
+    population = config.ga.population
+    genomes = _genomes(record["genomes"], config, what)
     stats = GenerationStats.from_dict(record["stats"], population)
     if stats.generation != record["generation"]:
         raise RunFileError(f"{what}: its stats say generation {stats.generation}")
@@ -314,17 +326,6 @@ def _stored_generation(
             "lifetime schedule gives"
         )
     lifetime_steps = steps_in(stats.lifetime)
-    genes = genome_size(config.layers)
-    genomes = record["genomes"]
-    if (
-        not isinstance(genomes, np.ndarray)
-        or genomes.dtype != _FLOAT32
-        or genomes.shape != (population, genes)
-        or not np.isfinite(genomes).all()
-    ):
-        raise RunFileError(
-            f"{what}: genomes must be {population} rows of finite float32, {genes} per row"
-        )
     fitness = _array(record, "fitness", _FLOAT64, (population,), what)
     if not np.isfinite(fitness).all():
         raise RunFileError(f"{what}: fitness must be finite")
@@ -396,6 +397,29 @@ def _stored_generation(
         where,
         _strategy_state(record.get("strategy_state"), config, what),
     )
+
+
+def _genomes(genomes: Any, config: TrainConfig, what: str) -> Population:
+    """A record's networks: ``ga.population`` genome rows of the config's layers, or for
+    a NEAT run as many graph networks (neat-python 2 breeds exactly ``pop_size``) in the
+    arrays of :func:`gacar.networks.graph_arrays`."""
+    population = config.ga.population
+    if config.strategy == "neat":
+        try:
+            return graphs_from_arrays(genomes, SENSOR_INPUTS, COMMAND_OUTPUTS, population)
+        except ValueError as exc:
+            raise RunFileError(f"{what}: {exc}") from None
+    genes = genome_size(config.layers)
+    if (
+        not isinstance(genomes, np.ndarray)
+        or genomes.dtype != _FLOAT32
+        or genomes.shape != (population, genes)
+        or not np.isfinite(genomes).all()
+    ):
+        raise RunFileError(
+            f"{what}: genomes must be {population} rows of finite float32, {genes} per row"
+        )
+    return genomes
 
 
 def _strategy_state(state: object, config: TrainConfig, what: str) -> dict | None:

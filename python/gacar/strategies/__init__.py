@@ -13,17 +13,40 @@ weights) and :class:`gacar.strategies.neat.NEAT` (neat-python, growing graph net
 
 from __future__ import annotations
 
+import importlib
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from gacar import _core
-
-#: What a strategy asks to be driven: genome rows float32 ``(P, G)`` of the fixed MLP,
-#: or graph networks, one per car. Both go to ``Simulator.evaluate`` as they are.
-Population = np.ndarray | _core.Graphs
+from gacar.networks import Population
 
 S = TypeVar("S", bound="Strategy")
+
+#: The strategies that wrap an optional library: module, class, and the extra that
+#: installs the library.
+OPTIONAL = {
+    "cmaes": ("gacar.strategies.cmaes", "CMAES", "cmaes"),
+    "neat": ("gacar.strategies.neat", "NEAT", "neat"),
+}
+
+
+class MissingLibrary(ValueError):
+    """A strategy whose library is not installed: one line naming the extra."""
+
+
+def strategy_class(name: str) -> type:
+    """The class of strategy ``name`` of :data:`OPTIONAL`, imported now; its library
+    missing is a :class:`MissingLibrary` naming the ``pip install`` that brings it."""
+    module, cls, extra = OPTIONAL[name]
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.split(".")[0] == "gacar":
+            raise
+        raise MissingLibrary(
+            f"strategy {name!r} needs {exc.name}, which is not installed: "
+            f'pip install "gacar[{extra}]"'
+        ) from None
 
 
 class Strategy(Protocol):

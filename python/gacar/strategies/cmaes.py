@@ -19,6 +19,7 @@ import numpy as np
 from cma.utilities import utils as cma_utils
 
 from gacar import _core
+from gacar.networks import DEFAULT_LAYERS
 from gacar.strategies import check_fitness
 
 #: The parts of a ``cma.CMAEvolutionStrategy`` whose plain attributes change as it runs:
@@ -63,7 +64,7 @@ class CMAES:
 
     def __init__(
         self,
-        layers: tuple[int, ...] = (6, 5, 2),
+        layers: tuple[int, ...] = DEFAULT_LAYERS,
         population: int = 75,
         sigma: float = 0.5,
         seed: int = 0,

@@ -14,6 +14,7 @@ innovation records and the random state.
 from __future__ import annotations
 
 import contextlib
+import functools
 import random
 import re
 import tempfile
@@ -28,6 +29,7 @@ import neat
 import numpy as np
 
 from gacar import _core
+from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
 from gacar.strategies import check_fitness
 from gacar.strategies.neat_graph import compile_population
 
@@ -35,11 +37,13 @@ from gacar.strategies.neat_graph import compile_population
 DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 
 #: What the cars need of a config: key, section, value.
-REQUIRED = (("num_inputs", "DefaultGenome", 6), ("num_outputs", "DefaultGenome", 2))
+REQUIRED = (
+    ("num_inputs", "DefaultGenome", SENSOR_INPUTS),
+    ("num_outputs", "DefaultGenome", COMMAND_OUTPUTS),
+)
 
 
-#: The activations and aggregations the core computes (neat-python's definitions).
-ACTIVATIONS = ("identity", "tanh", "sigmoid", "relu")
+#: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
 AGGREGATIONS = ("sum",)
 
 
@@ -96,7 +100,7 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
         )
     if not genome.feed_forward:
         raise NeatConfigError(f"{where}: [DefaultGenome] feed_forward must be true for the core")
-    for key, supported in (("activation", ACTIVATIONS), ("aggregation", AGGREGATIONS)):
+    for key, supported in (("activation", _core.ACTIVATIONS), ("aggregation", AGGREGATIONS)):
         named = [*getattr(genome, f"{key}_options"), getattr(genome, f"{key}_default")]
         unknown = [name for name in named if name not in supported and name != "random"]
         if unknown:
@@ -107,6 +111,13 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
     return config
 
 
+@functools.lru_cache(maxsize=8)
+def neat_config(text: str | None = None) -> neat.Config:
+    """neat-python's config of INI ``text`` (None: :data:`DEFAULT_CONFIG`), checked as
+    :func:`load_config` does; the same text gives the same object (do not change it)."""
+    return load_config(DEFAULT_CONFIG.read_text() if text is None else text)
+
+
 def _peek(owner: Any, name: str) -> int:
     """The next value of the ``itertools.count`` at ``owner.name``, left to give it."""
     value = next(getattr(owner, name))
@@ -114,50 +125,74 @@ def _peek(owner: Any, name: str) -> int:
     return value
 
 
-def _gene_state(gene: Any) -> dict[str, Any]:
-    state = dict(vars(gene))
-    if isinstance(state["key"], tuple):
-        state["key"] = list(state["key"])
-    return state
+#: A gene's attributes, as a state lists them: a fixed order, one list per gene.
+Fields = dict[str, list[str]]
 
 
-def _genome_state(genome: Any) -> dict[str, Any]:
+def _fields(config: neat.Config) -> Fields:
+    """The attributes of node and connection genes: what a new gene sets (its key, and a
+    connection's innovation number), then its evolving attributes, in neat-python's
+    order."""
+    genome_config = config.genome_config
+    kinds = {
+        "node": genome_config.node_gene_type(0),
+        "connection": genome_config.connection_gene_type((-1, 0), 0),
+    }
     return {
-        "key": genome.key,
-        "fitness": genome.fitness,
-        "nodes": [_gene_state(g) for g in genome.nodes.values()],
-        "connections": [_gene_state(g) for g in genome.connections.values()],
+        name: [*vars(gene), *(a.name for a in type(gene)._gene_attributes)]
+        for name, gene in kinds.items()
     }
 
 
-def _gene(kind: type, state: dict[str, Any]) -> Any:
+def _gene_state(gene: Any, fields: list[str]) -> list[Any]:
+    state = vars(gene)
+    if sorted(state) != sorted(fields):
+        raise ValueError(f"a gene with attributes {sorted(state)}, not {sorted(fields)}")
+    row = [state[f] for f in fields]
+    return [list(v) if isinstance(v, tuple) else v for v in row]
+
+
+def _genome_state(genome: Any, fields: Fields) -> dict[str, Any]:
+    return {
+        "key": genome.key,
+        "fitness": genome.fitness,
+        "nodes": [_gene_state(g, fields["node"]) for g in genome.nodes.values()],
+        "connections": [_gene_state(g, fields["connection"]) for g in genome.connections.values()],
+    }
+
+
+def _gene(kind: type, row: list[Any], fields: list[str]) -> Any:
+    if len(row) != len(fields):
+        raise ValueError(f"a gene of {len(row)} values, not {len(fields)}")
     gene = kind.__new__(kind)
-    vars(gene).update(state)
+    vars(gene).update(zip(fields, row, strict=True))
     if isinstance(gene.key, list):
         gene.key = tuple(gene.key)
     return gene
 
 
-def _genome(config: neat.Config, state: dict[str, Any]) -> Any:
+def _genome(config: neat.Config, state: dict[str, Any], fields: Fields) -> Any:
     genome_config = config.genome_config
     genome = config.genome_type(state["key"])
     genome.fitness = state["fitness"]
     for node in state["nodes"]:
-        gene = _gene(genome_config.node_gene_type, node)
+        gene = _gene(genome_config.node_gene_type, node, fields["node"])
         genome.nodes[gene.key] = gene
     for connection in state["connections"]:
-        gene = _gene(genome_config.connection_gene_type, connection)
+        gene = _gene(genome_config.connection_gene_type, connection, fields["connection"])
         genome.connections[gene.key] = gene
     return genome
 
 
-def _representative(config: neat.Config, population: dict[int, Any], saved: dict) -> Any:
+def _representative(
+    config: neat.Config, population: dict[int, Any], saved: dict, fields: Fields
+) -> Any:
     """A species' representative: the population's own genome when it is one of them (as
     neat-python picks it after speciating), else a genome of its own."""
     member = population.get(saved["key"])
-    if member is not None and _genome_state(member) == saved:
+    if member is not None and _genome_state(member, fields) == saved:
         return member
-    return _genome(config, saved)
+    return _genome(config, saved, fields)
 
 
 class NEAT:
@@ -173,14 +208,25 @@ class NEAT:
             self._population = neat.Population(self._config)
         self._asked: _core.Graphs | None = None
 
+    @staticmethod
+    def config_of(text: str | None = None) -> neat.Config:
+        """The checked neat-python config of INI ``text`` (:func:`neat_config`)."""
+        return neat_config(text)
+
+    @staticmethod
+    def read_config(path: str | Path) -> str:
+        """The text of the NEAT config file at ``path``, checked (errors name the file)."""
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise NeatConfigError(f"{path}: cannot read the NEAT config ({exc})") from None
+        load_config(text, str(path))
+        return text
+
     @classmethod
     def from_file(cls, path: str | Path, seed: int = 0) -> NEAT:
         """NEAT under the config file at ``path``."""
-        path = Path(path)
-        try:
-            return cls(path.read_text(), seed)
-        except NeatConfigError as exc:
-            raise NeatConfigError(str(exc).replace("NEAT config", str(path), 1)) from None
+        return cls(cls.read_config(path), seed)
 
     @contextlib.contextmanager
     def _draws(self) -> Iterator[None]:
@@ -226,7 +272,13 @@ class NEAT:
                 genome.fitness = float(value)
 
         with self._draws():
-            self._population.run(assign, 1)
+            try:
+                self._population.run(assign, 1)
+            except RuntimeError as exc:  # neat-python's settings conflicts, found mid-run
+                raise NeatConfigError(
+                    f"neat-python cannot breed generation {self.generation + 1}: {exc} "
+                    "(raise pop_size or compatibility_threshold, or lower min_species_size)"
+                ) from None
         self._asked = None
 
     def state(self) -> dict[str, Any]:
@@ -241,18 +293,20 @@ class NEAT:
         version, words, gauss = self._random
         best = pop.best_genome
         node_indexer = self._config.genome_config.node_indexer
+        fields = _fields(self._config)
         return {
             "strategy": "neat",
             "config": self._text,
             "generation": pop.generation,
-            "genomes": [_genome_state(g) for g in pop.population.values()],
-            "best": None if best is None else _genome_state(best),
+            "gene_fields": fields,
+            "genomes": [_genome_state(g, fields) for g in pop.population.values()],
+            "best": None if best is None else _genome_state(best, fields),
             "species": [
                 {
                     "key": s.key,
                     "created": s.created,
                     "last_improved": s.last_improved,
-                    "representative": _genome_state(s.representative),
+                    "representative": _genome_state(s.representative, fields),
                     "members": list(s.members),
                     "fitness": s.fitness,
                     "adjusted_fitness": s.adjusted_fitness,
@@ -283,15 +337,20 @@ class NEAT:
         strategy = cls(state["config"])
         config = strategy._config
         pop = strategy._population
-        pop.population = {g["key"]: _genome(config, g) for g in state["genomes"]}
+        fields = state["gene_fields"]
+        if fields != _fields(config):
+            raise ValueError(f"genes of attributes {fields}, not this neat-python's")
+        pop.population = {g["key"]: _genome(config, g, fields) for g in state["genomes"]}
         pop.generation = state["generation"]
-        pop.best_genome = None if state["best"] is None else _genome(config, state["best"])
+        pop.best_genome = None if state["best"] is None else _genome(config, state["best"], fields)
         species = pop.species
         species.species = {}
         for saved in state["species"]:
             s = neat.species.Species(saved["key"], saved["created"])
             s.last_improved = saved["last_improved"]
-            s.representative = _representative(config, pop.population, saved["representative"])
+            s.representative = _representative(
+                config, pop.population, saved["representative"], fields
+            )
             s.members = {k: pop.population[k] for k in saved["members"]}
             s.fitness = saved["fitness"]
             s.adjusted_fitness = saved["adjusted_fitness"]

@@ -17,6 +17,7 @@ import numpy as np
 from neat.nn import FeedForwardNetwork
 
 from gacar import _core
+from gacar.networks import DEFAULT_LAYERS
 
 #: One node as the core takes it: activation, aggregation, bias, response, links.
 Node = tuple[str, str, float, float, list[tuple[int, float]]]
@@ -92,7 +93,7 @@ def compile_population(genomes: Iterable[Any], config: Any) -> _core.Graphs:
     )
 
 
-def mlp_as_graph(genome: np.ndarray, layers: tuple[int, ...] = (6, 5, 2)) -> Graph:
+def mlp_as_graph(genome: np.ndarray, layers: tuple[int, ...] = DEFAULT_LAYERS) -> Graph:
     """The tanh MLP of ``genome`` (the core's layout, ``[W1, b1, W2, b2, ...]``) as a
     graph computing the same, up to float32 rounding: neat-python's ``tanh`` is
     tanh(2.5 z), so each node takes response 0.4 and bias / 2.5. For seeding NEAT from

@@ -48,5 +48,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<results::PyMeasurements>()?;
     m.add_class::<results::PyEvaluation>()?;
     m.add("MEASUREMENTS", results::MEASUREMENTS.to_vec())?;
+    m.add("ACTIVATIONS", crate::graph::Activation::NAMES.to_vec())?;
     Ok(())
 }

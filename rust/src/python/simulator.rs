@@ -343,6 +343,16 @@ impl PyGraphs {
         self.inner.len()
     }
 
+    /// What pickling rebuilds the graphs from: every graph's node list (numbers exact),
+    /// the inputs and the outputs.
+    #[allow(clippy::type_complexity)]
+    fn __getnewargs__(&self) -> PyResult<(Vec<(Vec<NodeOut>, Vec<i64>)>, usize, usize)> {
+        let graphs = (0..self.inner.len())
+            .map(|g| self.graph(Whole(g as i64)))
+            .collect::<PyResult<_>>()?;
+        Ok((graphs, self.inner.inputs(), self.inner.outputs()))
+    }
+
     /// Inputs of every graph.
     #[getter]
     fn inputs(&self) -> usize {
