@@ -1,5 +1,5 @@
-"""The ask/tell contract every search strategy keeps (the GA can join by adding a
-factory to STRATEGIES), and what is particular to CMA-ES and NEAT."""
+"""The ask/tell contract every search strategy keeps (the paper's GA, CMA-ES and NEAT),
+and what is particular to CMA-ES and NEAT."""
 
 from __future__ import annotations
 
@@ -12,13 +12,16 @@ import numpy as np
 import pytest
 from tracks import corridor
 
+from gacar.ga import GAConfig
 from gacar.runs import codec
 from gacar.simulator import Graphs, Simulator
+from gacar.strategies.paper_ga import PaperGA
 
 cmaes = pytest.importorskip("gacar.strategies.cmaes")
 neat_strategy = pytest.importorskip("gacar.strategies.neat")
 
 STRATEGIES: dict[str, Callable[[int], Any]] = {
+    "ga": lambda seed: PaperGA(GAConfig(), (6, 5, 2), np.random.default_rng(seed)),
     "cmaes": lambda seed: cmaes.CMAES(seed=seed),
     "neat": lambda seed: neat_strategy.NEAT(seed=seed),
 }

@@ -56,13 +56,14 @@ def test_the_paper_ga_strategy_is_the_ga_bit_for_bit():
     strategy = PaperGA(config, (6, 5, 2), np.random.default_rng(7))
     genomes = config.random_population(rng, 47)
     for round_ in range(3):
+        saved = PaperGA.from_state(strategy.state())
         np.testing.assert_array_equal(strategy.ask(), genomes)
+        np.testing.assert_array_equal(saved.ask(), genomes)
         fitness = np.arange(len(genomes), dtype=np.float64) * (round_ + 1) % 5
         genomes, _ = config.next_generation(genomes, fitness, rng)
-        saved = PaperGA.from_state(strategy.state())
         strategy.tell(fitness)
         saved.tell(fitness)
-        np.testing.assert_array_equal(saved.ask(), strategy.ask())
+        np.testing.assert_array_equal(saved.genomes, strategy.genomes)
 
 
 def test_cmaes_trains_through_the_same_loop_and_differs_from_the_ga():

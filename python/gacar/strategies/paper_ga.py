@@ -28,18 +28,26 @@ class PaperGA:
         self.layers = tuple(layers)
         self.rng = rng
         self.genomes = config.random_population(rng, genome_size(list(layers)))
+        self._asked = False
 
     def ask(self) -> np.ndarray:
         """This generation's genomes, float32 ``(population, genome size)``."""
+        self._asked = True
         return self.genomes
 
     def tell(self, fitness: np.ndarray) -> None:
         """Breeds the next generation from the fitness of the asked one."""
+        if not self._asked:
+            raise RuntimeError("tell comes after ask")
         values = check_fitness(fitness, len(self.genomes))
         self.genomes, _ = self.config.next_generation(self.genomes, values, self.rng)
+        self._asked = False
 
     def state(self) -> dict[str, Any]:
-        """The GA settings, the generator's state and the genomes to ask next."""
+        """The GA settings, the generator's state and the genomes to ask next, taken
+        between generations."""
+        if self._asked:
+            raise RuntimeError("state is taken between generations: tell the asked genomes first")
         return {
             "strategy": "ga",
             "settings": {**asdict(self.config), "layers": list(self.layers)},
@@ -59,4 +67,5 @@ class PaperGA:
         strategy.config, strategy.layers, strategy.rng = GAConfig(**settings), layers, rng
         rng.bit_generator.state = numpy_state(state["random"])
         strategy.genomes = np.asarray(state["genomes"], dtype=np.float32).copy()
+        strategy._asked = False
         return strategy

@@ -1,0 +1,252 @@
+"""NEAT runs end to end: ``gacar train --strategy neat``, graph networks in run files and
+network files, ``--resume`` bit for bit, and ``gacar test``/``replay``/``plot`` on them."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gacar.cli import main
+from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
+from gacar.network_file import NetworkFileError, load_network, save_network
+from gacar.networks import graph_arrays, member
+from gacar.runs.codec import RunFileError, RunWriter, scan
+from gacar.runs.folder import RunRecorder
+from gacar.runs.load import load_run
+from gacar.runs.replay import replay_generation
+from gacar.simulator import Graphs
+from gacar.test_system import test_network as drive_test
+from gacar.trainer import Trainer
+
+neat_strategy = pytest.importorskip("gacar.strategies.neat")
+
+POPULATION = 12
+
+
+def neat_text(**changes: str) -> str:
+    """The shipped NEAT config for a population of 12, with ``changes`` of its keys."""
+    text = neat_strategy.DEFAULT_CONFIG.read_text()
+    for key, value in {"pop_size": str(POPULATION), **changes}.items():
+        lines = [line for line in text.splitlines() if line.split("=")[0].strip() == key]
+        assert len(lines) == 1, key
+        text = text.replace(lines[0], f"{key} = {value}")
+    return text
+
+
+NEAT = TrainConfig(
+    generations=5,
+    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
+    ga=GAConfig(population=POPULATION),
+    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
+    validation_terrains=2,
+    strategy="neat",
+    neat_config=neat_text(node_add_prob="0.6"),
+)
+
+
+def same_graphs(a: Graphs, b: Graphs) -> bool:
+    x, y = graph_arrays(a), graph_arrays(b)
+    return x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+
+
+def record(config: TrainConfig, file) -> Trainer:
+    trainer = Trainer(config)
+    recorder = RunRecorder(trainer, file)
+    trainer.run([recorder])
+    recorder.close()
+    return trainer
+
+
+def test_a_neat_config_is_stored_with_the_run_and_its_pop_size_is_the_population():
+    data = NEAT.to_dict()
+    assert data["strategy"] == "neat" and data["neat_config"] == NEAT.neat_config
+    assert TrainConfig.from_dict(data) == NEAT
+    with pytest.raises(ValueError, match=r"population \(75\) must be the NEAT config's pop_size"):
+        replace(NEAT, ga=GAConfig())
+    with pytest.raises(ValueError, match="neat_config is for strategy 'neat'"):
+        replace(NEAT, strategy="ga")
+    with pytest.raises(ValueError, match=r"\[DefaultGenome\] num_outputs must be 2"):
+        replace(NEAT, neat_config=neat_text(num_outputs="3"))
+    assert TrainConfig(strategy="neat").neat_config is None  # the shipped config, 75 cars
+
+
+def test_neat_trains_graph_networks_and_the_run_file_holds_them(tmp_path):
+    trainer = record(NEAT, tmp_path / "run.msgpack")
+    assert isinstance(trainer.genomes, Graphs) and len(trainer.genomes) == POPULATION
+    assert max(trainer.genomes.nodes) > 2  # grown past the 6-2 start
+    run = load_run(tmp_path / "run.msgpack")
+    assert [g.stats for g in run.generations] == trainer.history
+    best = run.generation("best")
+    assert isinstance(best.genomes, Graphs)
+    assert same_graphs(member(best.genomes, best.stats.best_car), trainer.best_genome)
+    # The stored graphs drive as they did: replay re-simulates them bit for bit.
+    replay = replay_generation(run, "best")
+    assert replay.evaluation.agent_steps > 0
+    again = Trainer(replace(NEAT, threads=1))
+    again.run()
+    assert again.history == trainer.history  # seeded: the threads change nothing
+
+
+def test_resume_of_a_neat_run_gives_the_uninterrupted_run(tmp_path):
+    record(NEAT, tmp_path / "whole.msgpack")
+    record(replace(NEAT, generations=2), tmp_path / "cut.msgpack")
+    resumed = Trainer.resume(load_run(tmp_path / "cut.msgpack"), generations=NEAT.generations)
+    recorder = RunRecorder(resumed, tmp_path / "cut.msgpack", resume=True)
+    resumed.run([recorder])
+    recorder.close()
+    whole, cut = load_run(tmp_path / "whole.msgpack"), load_run(tmp_path / "cut.msgpack")
+    assert len(cut.generations) == NEAT.generations
+    for a, b in zip(whole.generations, cut.generations, strict=True):
+        assert a.stats == b.stats
+        assert same_graphs(a.genomes, b.genomes)
+        np.testing.assert_array_equal(a.fitness, b.fitness)
+    assert json.dumps(whole.generations[-1].strategy_state) == json.dumps(
+        cut.generations[-1].strategy_state
+    )
+
+
+def test_a_neat_run_goes_through_json_and_back_and_still_resumes(tmp_path):
+    from gacar.runs.json_form import json_to_msgpack, msgpack_to_json
+
+    record(replace(NEAT, generations=2), tmp_path / "run.msgpack")
+    assert msgpack_to_json(tmp_path / "run.msgpack", tmp_path / "run.json") == 2
+    assert json_to_msgpack(tmp_path / "run.json", tmp_path / "back.msgpack") == 2
+    a = Trainer.resume(load_run(tmp_path / "run.msgpack"), generations=3)
+    b = Trainer.resume(load_run(tmp_path / "back.msgpack"), generations=3)
+    a.run()
+    b.run()
+    assert a.history[2:] == b.history[2:]
+    assert same_graphs(a.genomes, b.genomes)
+
+
+def test_a_damaged_graph_in_a_run_file_is_refused_naming_the_generation(tmp_path):
+    record(replace(NEAT, generations=2), tmp_path / "run.msgpack")
+    scanned = scan(tmp_path / "run.msgpack")
+    for change, message in [
+        (lambda g: g["slot"].__setitem__(0, 10_000), "reads slot 10000"),
+        (lambda g: g.__setitem__("nodes", g["nodes"][:-1]), "nodes of 12 graphs"),
+        (lambda g: g["weight"].__setitem__(0, np.nan), "finite float32"),
+        (lambda g: g["activation"].__setitem__(0, 9), "activations 0 to 3"),
+    ]:
+        records = [dict(r) for r in scanned.records]
+        genomes = {k: v.copy() if isinstance(v, np.ndarray) else v
+                   for k, v in records[1]["genomes"].items()}  # fmt: skip
+        change(genomes)
+        records[1]["genomes"] = genomes
+        path = tmp_path / "damaged.msgpack"
+        path.unlink(missing_ok=True)
+        writer = RunWriter(path, scanned.header)
+        for r in records:
+            writer.append(r)
+        writer.close()
+        with pytest.raises(RunFileError, match=f"generation 1: .*{message}"):
+            load_run(path)
+
+
+def test_a_graph_network_file_round_trips_and_refuses_tampering(tmp_path):
+    strategy = neat_strategy.NEAT(neat_text(), seed=4)
+    for _ in range(4):
+        strategy.ask()
+        strategy.tell(np.arange(POPULATION, dtype=float))
+    graph = member(strategy.ask(), 5)
+    save_network(tmp_path / "net.json", graph, (6, 5, 2), {"generation": 3})
+    network = load_network(tmp_path / "net.json")
+    assert same_graphs(network.genome, graph) and network.meta == {"generation": 3}
+    rows = np.random.default_rng(1).random((64, 6), dtype=np.float32)
+    assert network.genome.activate(rows).tobytes() == graph.activate(rows).tobytes()
+    document = json.loads((tmp_path / "net.json").read_text())
+    document["graph"]["nodes"][0]["bias"] += 0.5
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match="sha256"):
+        load_network(tmp_path / "bad.json")
+    del document["sha256"]
+    document["graph"]["nodes"][0]["links"] = [[len(document["graph"]["nodes"]) + 6, 1.0]]
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match="feed-forward"):
+        load_network(tmp_path / "bad.json")
+    document["graph"]["nodes"][0]["links"] = [[0, "1.0"]]
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match=r"graph.nodes\[0\].links\[0\]\[1\] is a string"):
+        load_network(tmp_path / "bad.json")
+
+
+def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
+    config = tmp_path / "neat.ini"
+    config.write_text(neat_text())
+    out = tmp_path / "run"
+    args = ["train", "--quiet", "--generations", "3", "--roads", "5", "--candidates", "100",
+            "--terrain-seed", "1", "--validation-terrains", "2", "--strategy", "neat",
+            "--neat-config", str(config), "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    run = load_run(out)
+    assert run.config.strategy == "neat" and run.config.ga.population == POPULATION
+    assert run.config.neat_config == config.read_text()
+    best = run.generation("best")
+    network = load_network(out / "best_network.json")
+    assert same_graphs(network.genome, member(best.genomes, best.stats.best_car))
+    # The run and its exported network test the same, and the network file tests as one.
+    report = drive_test(network.genome, terrains=3, roads=5, candidates=100)
+    capsys.readouterr()
+    for source in (out, out / "best_network.json"):
+        assert main(["test", str(source), "--terrains", "3", "--roads", "5",
+                     "--candidates", "100", "--json", "--no-baseline"]) == 0  # fmt: skip
+        tested = json.loads(capsys.readouterr().out)
+        assert tested["completion_rate"] == report.completion_rate
+        assert tested["mean_progress"] == report.mean_progress
+    assert main(["plot", str(out), "--out", str(tmp_path / "charts")]) == 0
+    assert (tmp_path / "charts" / "network_size.png").stat().st_size > 0
+    assert not (out / "network_size.png").exists() or (out / "network_size.png").stat().st_size
+    assert main(["replay", str(out), "--html", str(tmp_path / "view.html")]) == 0
+    assert main(["train", "--quiet", "--resume", str(out), "--generations", "4"]) == 0
+    assert len(load_run(out).generations) == 4
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--neat-config", "{bad}"], "bad.ini: Error interpreting config item 'conn_add_prob'"),
+        (["--neat-config", "{missing}"], "cannot read the NEAT config"),
+        (["--neat-config", "{good}", "--population", "20"], "must be the NEAT config's pop_size"),
+        (["--neat-config", "{good}", "--strategy", "ga"], "--neat-config is the config of"),
+    ],
+)
+def test_neat_settings_that_cannot_work_are_one_line_and_no_run(tmp_path, capsys, extra, message):
+    (tmp_path / "bad.ini").write_text(neat_text(conn_add_prob="often"))
+    (tmp_path / "good.ini").write_text(neat_text())
+    names = {"bad": tmp_path / "bad.ini", "good": tmp_path / "good.ini",
+             "missing": tmp_path / "missing.ini"}  # fmt: skip
+    extra = [e.format(**names) for e in extra]
+    out = tmp_path / "run"
+    args = ["train", "--quiet", "--generations", "2", "--strategy", "neat", *extra,
+            "--out", str(out)]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_settings_conflict_neat_python_finds_mid_run_is_one_line(tmp_path, capsys):
+    # Many tiny species: neat-python cannot give each of them min_species_size cars.
+    config = tmp_path / "neat.ini"
+    config.write_text(neat_text(compatibility_threshold="0.5"))
+    args = ["train", "--quiet", "--generations", "8", "--roads", "5", "--candidates", "100",
+            "--terrain-seed", "1", "--strategy", "neat", "--neat-config", str(config),
+            "--out", str(tmp_path / "run")]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "neat-python cannot breed generation" in err and "min_species_size" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_without_neat_python_the_strategy_names_the_extra(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(sys.modules, "neat", None)  # import neat now fails
+    monkeypatch.delitem(sys.modules, "gacar.strategies.neat")
+    monkeypatch.delitem(sys.modules, "gacar.strategies.neat_graph", raising=False)
+    assert main(["train", "--quiet", "--strategy", "neat", "--out", str(tmp_path / "r")]) == 2
+    assert 'pip install "gacar[neat]"' in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
