@@ -243,10 +243,18 @@ def test_a_settings_conflict_neat_python_finds_mid_run_is_one_line(tmp_path, cap
     assert len(err.strip().splitlines()) == 1
 
 
-def test_without_neat_python_the_strategy_names_the_extra(monkeypatch, capsys, tmp_path):
+def test_without_neat_python_training_names_the_extra_and_runs_still_test(
+    monkeypatch, capsys, tmp_path
+):
+    record(replace(NEAT, generations=2), tmp_path / "neat" / "run.msgpack")
     monkeypatch.setitem(sys.modules, "neat", None)  # import neat now fails
     monkeypatch.delitem(sys.modules, "gacar.strategies.neat")
     monkeypatch.delitem(sys.modules, "gacar.strategies.neat_graph", raising=False)
     assert main(["train", "--quiet", "--strategy", "neat", "--out", str(tmp_path / "r")]) == 2
     assert 'pip install "gacar[neat]"' in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+    test = ["--terrains", "2", "--roads", "5", "--candidates", "100", "--no-baseline"]
+    assert main(["test", str(tmp_path / "neat"), *test]) == 0
+    assert main(["replay", str(tmp_path / "neat")]) == 0
+    assert main(["train", "--quiet", "--resume", str(tmp_path / "neat")]) == 2
+    assert 'pip install "gacar[neat]"' in capsys.readouterr().err

@@ -45,6 +45,26 @@ def test_a_copied_simulator_evaluates_the_same():
             np.testing.assert_array_equal(getattr(got, name), getattr(expected, name))
 
 
+def test_copied_graph_networks_compute_bit_for_bit_the_same():
+    rng = np.random.default_rng(4)
+    graphs = gacar.Graphs(
+        [
+            (
+                [
+                    (kind, "sum", float(rng.normal()), 0.7, [(0, 0.5), (3, float(rng.normal()))]),
+                    ("relu", "sum", -0.25, 1.0, [(6, 1.5), (5, -0.75)]),
+                ],
+                [6, 7],
+            )
+            for kind in ("tanh", "sigmoid", "identity")
+        ]
+    )
+    rows = rng.random((50, 6), dtype=np.float32)
+    for copied in round_trips(graphs):
+        assert [copied.graph(i) for i in range(3)] == [graphs.graph(i) for i in range(3)]
+        assert copied.activate(rows).tobytes() == graphs.activate(rows).tobytes()
+
+
 def test_a_batch_copied_mid_episode_steps_on_like_the_original():
     track = gacar.generate_terrain(seed=2).track()
     batch = gacar.BatchSim(track, 70, max_time=6.0, start_noise=(0.5, 0.05))

@@ -22,7 +22,7 @@ from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
-from gacar.strategies import strategy_class
+from gacar.strategies import MissingLibrary, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
@@ -110,7 +110,14 @@ class TrainConfig:
     :data:`gacar.test_system.MAX_TIME` s each), and the network exported as the run's best
     is the best of them on validation: most roads completed, then the most progress,
     then the shortest mean finishing time (0 validation terrains: the fittest car of the
-    run, the earliest of ties, as in the paper)."""
+    run, the earliest of ties, as in the paper).
+
+    ``strategy`` is the search (:data:`STRATEGIES`): ``"ga"`` the paper's GA with ``ga``,
+    ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
+    (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
+    ``neat_config``, the text of a neat-python INI file (None: the shipped
+    :data:`gacar.strategies.neat.DEFAULT_CONFIG`), whose ``pop_size`` must be
+    ``ga.population``."""
 
     mode: str = "racing"
     generations: int = DEFAULT_GENERATIONS
@@ -178,7 +185,9 @@ class TrainConfig:
 
     def _check_neat(self) -> None:
         """A NEAT run's config text must be one neat-python and the cars can use, with
-        its ``pop_size`` the run's population; other runs hold none."""
+        its ``pop_size`` the run's population; other runs hold none. Without neat-python
+        installed only its type is checked: a NEAT run's file still loads, tests and
+        replays (the core drives its graphs), and training it says what to install."""
         if self.strategy != "neat":
             if self.neat_config is not None:
                 raise ValueError(f"neat_config is for strategy 'neat', not {self.strategy!r}")
@@ -187,7 +196,11 @@ class TrainConfig:
             raise ValueError(
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
             )
-        size = strategy_class("neat").config_of(self.neat_config).pop_size
+        try:
+            neat = strategy_class("neat")
+        except MissingLibrary:
+            return
+        size = neat.config_of(self.neat_config).pop_size
         if self.ga.population != size:
             raise ValueError(
                 f"population ({self.ga.population}) must be the NEAT config's pop_size ({size})"

@@ -168,9 +168,6 @@ def _run_tile(
         while len(_WORKER_PANELS) >= 4:
             _WORKER_PANELS.pop(next(iter(_WORKER_PANELS)))
         _WORKER_PANELS[key] = simulators
-    if isinstance(genomes, tuple):  # graphs, shipped as their node lists
-        graphs, inputs, outputs = genomes
-        genomes = Graphs(graphs, inputs, outputs)
     a, b = track_range
     return work(simulators[a:b], genomes, max_time, threads, record)
 
@@ -299,9 +296,9 @@ def _check_reachable(address: str | None, timeout: float = 5.0) -> None:
         ) from None
 
 
-def _chunk(genomes: np.ndarray | Graphs, a: int, b: int) -> Any:
+def _chunk(genomes: np.ndarray | Graphs, a: int, b: int) -> np.ndarray | Graphs:
     if isinstance(genomes, Graphs):
-        return ([genomes.graph(i) for i in range(a, b)], genomes.inputs, genomes.outputs)
+        return genomes.select(list(range(a, b)))  # pickled as its node lists, exact
     return np.ascontiguousarray(genomes[a:b])
 
 

@@ -14,9 +14,11 @@ whatever the thread count, so a config fixes a run bit for bit.
 The search itself is a :class:`gacar.strategies.Strategy` named by
 ``config.strategy``: the trainer asks it for a generation, evaluates it and tells it the
 fitness. The paper's GA (:class:`gacar.strategies.paper_ga.PaperGA`, the default) draws
-from the run's generator as above; CMA-ES (:class:`gacar.strategies.cmaes.CMAES`) has a
-generator of its own seeded with the run's seed, and each generation's record keeps its
-state after it heard the fitness (``strategy_state``), which ``--resume`` restarts from.
+from the run's generator as above; CMA-ES (:class:`gacar.strategies.cmaes.CMAES`) and
+NEAT (:class:`gacar.strategies.neat.NEAT`, whose generations are graph networks, see
+:mod:`gacar.networks`) have generators of their own seeded with the run's seed, and each
+generation's record keeps their state after it heard the fitness (``strategy_state``),
+which ``--resume`` restarts from.
 """
 
 from __future__ import annotations
@@ -63,8 +65,10 @@ class Trainer:
     """Runs a :class:`TrainConfig` generation after generation.
 
     ``history`` keeps every generation's stats; ``best_genome``, ``best_fitness`` and
-    ``best_generation`` the network the run exports: the best validated car of the run
-    (the fittest car when the run has no validation terrains), the earliest of ties.
+    ``best_generation`` the network the run exports (a genome row, or for NEAT a
+    ``Graphs`` of one): the best validated car of the run (the fittest car when the run
+    has no validation terrains), the earliest of ties; ``genomes`` is the generation to
+    evaluate next.
     """
 
     def __init__(

@@ -114,7 +114,7 @@ def register(subparsers: Any) -> None:
         "gacar/strategies/neat_default.ini: 75 cars, 6 inputs, 2 outputs); its pop_size "
         "is the population",
     )
-    add("--seed", type=int, help="GA seed (default: 0)")
+    add("--seed", type=int, help="seed of the search strategy's random numbers (default: 0)")
     add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
     add_road_options(parser, with_defaults=False)
     add(

@@ -27,6 +27,12 @@ from gacar.strategies import check_fitness
 #: eigendecomposition), step-size adaptation, coordinate scaling, best-so-far, fitness
 #: history, and stopping bookkeeping.
 PARTS = ("", "sm", "adapt_sigma", "sigma_vec", "best", "fit", "const", "_stoptolxstagnation")
+#: Attributes of the strategy not saved: the last generation's samples and tell arguments
+#: (``ary``, ``pop_sorted``, ``_tell2_args``), which the next ask and tell write before
+#: anything reads them, and the covariance and eigenbasis (``C``, ``B``), which are the
+#: sampler's own arrays and are restored as those.
+UNSAVED = ("ary", "pop_sorted", "_tell2_args")
+SHARED = ("C", "B")
 
 
 def _is_plain(value: Any) -> bool:
@@ -120,10 +126,18 @@ class CMAES:
         between generations."""
         if self._asked is not None:
             raise RuntimeError("state is taken between generations: tell the asked genomes first")
+        es = self._es
+        if any(getattr(es, k) is not getattr(es.sm, k) for k in SHARED):
+            raise RuntimeError("cma's covariance is no longer its sampler's: not saved")
+        left_out = {*UNSAVED, *SHARED}
         parts = {}
         for name in PARTS:
-            attributes = vars(_part(self._es, name))
-            parts[name] = {k: _copy(v) for k, v in attributes.items() if _is_plain(v)}
+            attributes = vars(_part(es, name))
+            parts[name] = {
+                k: _copy(v)
+                for k, v in attributes.items()
+                if _is_plain(v) and not (name == "" and k in left_out)
+            }
         random_state = _copy(self._rng.bit_generator.state)
         # Run files store int64, not uint32: the key's words fit.
         random_state["state"]["key"] = random_state["state"]["key"].astype(np.int64)
@@ -158,6 +172,8 @@ class CMAES:
                 elif isinstance(fresh, np.ndarray) and not isinstance(value, np.ndarray):
                     value = np.asarray(value, dtype=fresh.dtype)
                 setattr(part, key, value)
+        for key in SHARED:
+            setattr(strategy._es, key, getattr(strategy._es.sm, key))
         # The wall-clock timer ``cma`` starts at its first ask (it steers nothing).
         strategy._es.timer = cma_utils.ElapsedWCTime()
         random_state = dict(state["random"])

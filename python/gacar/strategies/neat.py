@@ -320,7 +320,13 @@ class NEAT:
             "next_node": None
             if node_indexer is None
             else _peek(self._config.genome_config, "node_indexer"),
-            "ancestors": [[g, list(p)] for g, p in reproduction.ancestors.items()],
+            # neat-python only writes the ancestry (it steers nothing) and keeps it for
+            # every genome ever made: the state keeps the current genomes' parents.
+            "ancestors": [
+                [g, list(reproduction.ancestors[g])]
+                for g in pop.population
+                if g in reproduction.ancestors
+            ],
             "innovations": {
                 "counter": tracker.global_counter,
                 "generation": [[*k, v] for k, v in tracker.generation_innovations.items()],
