@@ -181,7 +181,7 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--quiet", "--generations", "3", "--roads", "5", "--candidates", "100",
             "--terrain-seed", "1", "--validation-terrains", "2", "--strategy", "neat",
-            "--neat-config", str(config), "--out", str(out)]  # fmt: skip
+            "--neat-config", str(config), "--record-outputs", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     run = load_run(out)
     assert run.config.strategy == "neat" and run.config.ga.population == POPULATION
@@ -202,6 +202,7 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
     assert (tmp_path / "charts" / "network_size.png").stat().st_size > 0
     assert not (out / "network_size.png").exists() or (out / "network_size.png").stat().st_size
     assert main(["replay", str(out), "--html", str(tmp_path / "view.html")]) == 0
+    assert "from the genomes and from the stored outputs" in capsys.readouterr().out
     assert main(["train", "--quiet", "--resume", str(out), "--generations", "4"]) == 0
     assert len(load_run(out).generations) == 4
 
