@@ -65,7 +65,7 @@ def main() -> None:
         schemes = SCHEMES
     args.out.mkdir(parents=True, exist_ok=True)
     baseline = {
-        name: _summary(test_controller(hand_written_driver, terrains=args.terrains, **kw))
+        name: summary(test_controller(hand_written_driver, terrains=args.terrains, **kw))
         for name, kw in SETTINGS.items()
     }
     rows = []
@@ -88,7 +88,7 @@ def _run(scheme: str, options: list[str], seed: int, out: Path, terrains: int) -
     summary = json.loads((folder / "summary.json").read_text())
     network = load_network(folder / "best_network.json")
     tests = {
-        name: _summary(test_network(network.genome, network.layers, terrains=terrains, **kw))
+        name: summary(test_network(network.genome, network.layers, terrains=terrains, **kw))
         for name, kw in SETTINGS.items()
     }
     return {
@@ -103,7 +103,7 @@ def _run(scheme: str, options: list[str], seed: int, out: Path, terrains: int) -
     }
 
 
-def _summary(report) -> dict:
+def summary(report) -> dict:
     return {"completed": report.completion_rate, "finish_time": report.mean_finish_time}
 
 
@@ -111,7 +111,7 @@ def _slug(text: str) -> str:
     return "".join(c if c.isalnum() else "-" for c in text.lower()).strip("-")[:40]
 
 
-def _cell(test: dict) -> str:
+def cell(test: dict) -> str:
     time = "-" if test["finish_time"] is None else f"{test['finish_time']:.1f} s"
     return f"{test['completed']:.0%} / {time}"
 
@@ -120,12 +120,12 @@ def _table(rows: list[dict], baseline: dict) -> str:
     head = "| scheme | options | seed | wall (s) | " + " | ".join(SETTINGS) + " |"
     lines = [head, "|" + " --- |" * (4 + len(SETTINGS))]
     for r in rows:
-        cells = " | ".join(_cell(r["tests"][name]) for name in SETTINGS)
+        cells = " | ".join(cell(r["tests"][name]) for name in SETTINGS)
         options = f"`{r['options']}`" if r["options"] else "(defaults)"
         lines.append(
             f"| {r['scheme']} | {options} | {r['seed']} | {r['wall_seconds']:.1f} | {cells} |"
         )
-    cells = " | ".join(_cell(baseline[name]) for name in SETTINGS)
+    cells = " | ".join(cell(baseline[name]) for name in SETTINGS)
     lines.append(f"| hand-written driver (README) | - | - | - | {cells} |")
     return "\n".join(lines)
 

@@ -8,8 +8,9 @@ run generation by generation until its training drives have used ``--budget``
 agent-steps (validation drives not counted: every strategy validates 3 cars a
 generation). Its exported network is then driven on 100 unseen terrains of each of the
 three settings of ``gacar test`` (20 tiles at 40 % straight, 10 % straight, 35 tiles).
-Every run is written as a run folder (run file, summary, best network, charts) under
-``--out``; prints a markdown table and writes every figure to ``--out/strategies.json``.
+The settings and cells are benches/generalisation.py's. Every run is written as a run
+folder (run file, summary, best network, charts) under ``--out``; prints a markdown table
+and writes every figure to ``--out/strategies.json``.
 
     python benches/strategies.py --seeds 0 1 2 3 4 --out runs/strategies
 """
@@ -25,6 +26,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from generalisation import SETTINGS, cell, summary
 
 from gacar.config import TrainConfig
 from gacar.networks import size_row
@@ -33,12 +35,6 @@ from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer
 
 STRATEGIES = ("ga", "cmaes", "neat")
-#: The unseen settings, as test_network keyword arguments.
-SETTINGS: dict[str, dict[str, float]] = {
-    "20 tiles, 40 % straight": {},
-    "20 tiles, 10 % straight": {"straight_ratio": 0.1},
-    "35 tiles, 40 % straight": {"roads": 35},
-}
 
 
 def main() -> None:
@@ -53,7 +49,7 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     baseline = {
-        name: _summary(test_controller(hand_written_driver, terrains=args.terrains, **kw))
+        name: summary(test_controller(hand_written_driver, terrains=args.terrains, **kw))
         for name, kw in SETTINGS.items()
     }
     rows = []
@@ -81,12 +77,12 @@ def _run(strategy: str, seed: int, budget: int, out: Path, terrains: int) -> dic
         spent += generation.stats.agent_steps
     recorder.close()
     wall = time.perf_counter() - started
-    summary = write_run(trainer, folder, wall)
+    run_summary = write_run(trainer, folder, wall)
     history = trainer.history
     validated = [s.generation for s in history if s.validation and s.validation.completed == 1]
     best = trainer.best_genome
     tests = {
-        name: _summary(test_network(best, config.layers, terrains=terrains, **kw))
+        name: summary(test_network(best, config.layers, terrains=terrains, **kw))
         for name, kw in SETTINGS.items()
     }
     sizes = trainer.network_sizes[trainer.best_generation]
@@ -96,12 +92,12 @@ def _run(strategy: str, seed: int, budget: int, out: Path, terrains: int) -> dic
         "generations": len(history),
         "agent_steps": spent,
         "wall_seconds": round(wall, 2),
-        "first_training_finish": summary["first_completed_generation"],
+        "first_training_finish": run_summary["first_completed_generation"],
         "first_all_validation": validated[0] if validated else None,
-        "best_fitness": summary["best_fitness"],
+        "best_fitness": run_summary["best_fitness"],
         "final_max_fitness": history[-1].max_fitness,
         "best_generation": trainer.best_generation,
-        "best_validation": summary["best_validation"],
+        "best_validation": run_summary["best_validation"],
         "best_nodes": None if math.isnan(sizes[0]) else sizes[0],
         "best_links": None if math.isnan(sizes[1]) else sizes[1],
         "final_mean_nodes": _or_none(size_row(trainer.genomes, 0)[2]),
@@ -114,15 +110,6 @@ def _or_none(value: float) -> float | None:
     return None if math.isnan(value) else round(value, 2)
 
 
-def _summary(report) -> dict:
-    return {"completed": report.completion_rate, "finish_time": report.mean_finish_time}
-
-
-def _cell(test: dict) -> str:
-    time_ = "-" if test["finish_time"] is None else f"{test['finish_time']:.1f} s"
-    return f"{test['completed']:.0%} / {time_}"
-
-
 def _table(rows: list[dict], baseline: dict) -> str:
     head = (
         "| strategy | seed | generations | first gen. all 10 validation roads | best fitness "
@@ -130,7 +117,7 @@ def _table(rows: list[dict], baseline: dict) -> str:
     )
     lines = [head, "|" + " --- |" * (6 + len(SETTINGS))]
     for r in rows:
-        cells = " | ".join(_cell(r["tests"][name]) for name in SETTINGS)
+        cells = " | ".join(cell(r["tests"][name]) for name in SETTINGS)
         first = "never" if r["first_all_validation"] is None else r["first_all_validation"]
         lines.append(
             f"| {r['strategy']} | {r['seed']} | {r['generations']} | {first} "
@@ -151,7 +138,7 @@ def _table(rows: list[dict], baseline: dict) -> str:
             f"| **{strategy}, {len(mine)} seeds** | - | - | - | median {best:.1f} "
             f"| median {wall:.1f} | " + " | ".join(cells) + " |"
         )
-    cells_ = " | ".join(_cell(baseline[name]) for name in SETTINGS)
+    cells_ = " | ".join(cell(baseline[name]) for name in SETTINGS)
     lines.append(f"| hand-written driver (README) | - | - | - | - | - | {cells_} |")
     return "\n".join(lines)
 

@@ -1,5 +1,6 @@
 """NEAT runs end to end: ``gacar train --strategy neat``, graph networks in run files and
-network files, ``--resume`` bit for bit, and ``gacar test``/``replay``/``plot`` on them."""
+network files, and ``gacar test``/``replay``/``plot`` on them (``--resume`` bit for bit:
+test_strategy_training)."""
 
 from __future__ import annotations
 
@@ -9,14 +10,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from small_runs import NEAT, POPULATION, neat_text, record, same_networks
 
 from gacar.cli import main
-from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.config import TrainConfig
 from gacar.ga import GAConfig
 from gacar.network_file import NetworkFileError, load_network, save_network
-from gacar.networks import graph_arrays, member
+from gacar.networks import member
 from gacar.runs.codec import RunFileError, RunWriter, scan
-from gacar.runs.folder import RunRecorder
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation
 from gacar.simulator import Graphs
@@ -24,42 +25,6 @@ from gacar.test_system import test_network as drive_test
 from gacar.trainer import Trainer
 
 neat_strategy = pytest.importorskip("gacar.strategies.neat")
-
-POPULATION = 12
-
-
-def neat_text(**changes: str) -> str:
-    """The shipped NEAT config for a population of 12, with ``changes`` of its keys."""
-    text = neat_strategy.DEFAULT_CONFIG.read_text()
-    for key, value in {"pop_size": str(POPULATION), **changes}.items():
-        lines = [line for line in text.splitlines() if line.split("=")[0].strip() == key]
-        assert len(lines) == 1, key
-        text = text.replace(lines[0], f"{key} = {value}")
-    return text
-
-
-NEAT = TrainConfig(
-    generations=5,
-    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
-    ga=GAConfig(population=POPULATION),
-    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
-    validation_terrains=2,
-    strategy="neat",
-    neat_config=neat_text(node_add_prob="0.6"),
-)
-
-
-def same_graphs(a: Graphs, b: Graphs) -> bool:
-    x, y = graph_arrays(a), graph_arrays(b)
-    return x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
-
-
-def record(config: TrainConfig, file) -> Trainer:
-    trainer = Trainer(config)
-    recorder = RunRecorder(trainer, file)
-    trainer.run([recorder])
-    recorder.close()
-    return trainer
 
 
 def test_a_neat_config_is_stored_with_the_run_and_its_pop_size_is_the_population():
@@ -83,45 +48,13 @@ def test_neat_trains_graph_networks_and_the_run_file_holds_them(tmp_path):
     assert [g.stats for g in run.generations] == trainer.history
     best = run.generation("best")
     assert isinstance(best.genomes, Graphs)
-    assert same_graphs(member(best.genomes, best.stats.best_car), trainer.best_genome)
+    assert same_networks(member(best.genomes, best.stats.best_car), trainer.best_genome)
     # The stored graphs drive as they did: replay re-simulates them bit for bit.
     replay = replay_generation(run, "best")
     assert replay.evaluation.agent_steps > 0
     again = Trainer(replace(NEAT, threads=1))
     again.run()
     assert again.history == trainer.history  # seeded: the threads change nothing
-
-
-def test_resume_of_a_neat_run_gives_the_uninterrupted_run(tmp_path):
-    record(NEAT, tmp_path / "whole.msgpack")
-    record(replace(NEAT, generations=2), tmp_path / "cut.msgpack")
-    resumed = Trainer.resume(load_run(tmp_path / "cut.msgpack"), generations=NEAT.generations)
-    recorder = RunRecorder(resumed, tmp_path / "cut.msgpack", resume=True)
-    resumed.run([recorder])
-    recorder.close()
-    whole, cut = load_run(tmp_path / "whole.msgpack"), load_run(tmp_path / "cut.msgpack")
-    assert len(cut.generations) == NEAT.generations
-    for a, b in zip(whole.generations, cut.generations, strict=True):
-        assert a.stats == b.stats
-        assert same_graphs(a.genomes, b.genomes)
-        np.testing.assert_array_equal(a.fitness, b.fitness)
-    assert json.dumps(whole.generations[-1].strategy_state) == json.dumps(
-        cut.generations[-1].strategy_state
-    )
-
-
-def test_a_neat_run_goes_through_json_and_back_and_still_resumes(tmp_path):
-    from gacar.runs.json_form import json_to_msgpack, msgpack_to_json
-
-    record(replace(NEAT, generations=2), tmp_path / "run.msgpack")
-    assert msgpack_to_json(tmp_path / "run.msgpack", tmp_path / "run.json") == 2
-    assert json_to_msgpack(tmp_path / "run.json", tmp_path / "back.msgpack") == 2
-    a = Trainer.resume(load_run(tmp_path / "run.msgpack"), generations=3)
-    b = Trainer.resume(load_run(tmp_path / "back.msgpack"), generations=3)
-    a.run()
-    b.run()
-    assert a.history[2:] == b.history[2:]
-    assert same_graphs(a.genomes, b.genomes)
 
 
 def test_a_damaged_graph_in_a_run_file_is_refused_naming_the_generation(tmp_path):
@@ -156,7 +89,7 @@ def test_a_graph_network_file_round_trips_and_refuses_tampering(tmp_path):
     graph = member(strategy.ask(), 5)
     save_network(tmp_path / "net.json", graph, (6, 5, 2), {"generation": 3})
     network = load_network(tmp_path / "net.json")
-    assert same_graphs(network.genome, graph) and network.meta == {"generation": 3}
+    assert same_networks(network.genome, graph) and network.meta == {"generation": 3}
     rows = np.random.default_rng(1).random((64, 6), dtype=np.float32)
     assert network.genome.activate(rows).tobytes() == graph.activate(rows).tobytes()
     document = json.loads((tmp_path / "net.json").read_text())
@@ -188,7 +121,7 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
     assert run.config.neat_config == config.read_text()
     best = run.generation("best")
     network = load_network(out / "best_network.json")
-    assert same_graphs(network.genome, member(best.genomes, best.stats.best_car))
+    assert same_networks(network.genome, member(best.genomes, best.stats.best_car))
     # The run and its exported network test the same, and the network file tests as one.
     report = drive_test(network.genome, terrains=3, roads=5, candidates=100)
     capsys.readouterr()

@@ -1,5 +1,6 @@
 """Training under each search strategy (``TrainConfig.strategy``): the paper's GA as it
-always was, CMA-ES through the same loop, run files and ``--resume`` bit for bit."""
+always was, CMA-ES and NEAT through the same loop, run files and ``--resume`` bit for
+bit."""
 
 from __future__ import annotations
 
@@ -7,24 +8,17 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from small_runs import CMAES, NEAT, SMALL, record, same_networks
 
 from gacar.cli import main
-from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.config import TrainConfig
 from gacar.ga import GAConfig
 from gacar.network_file import load_network
+from gacar.runs import codec
 from gacar.runs.folder import RunRecorder
 from gacar.runs.load import load_run
 from gacar.strategies.paper_ga import PaperGA
 from gacar.trainer import Trainer, train
-
-SMALL = TrainConfig(
-    generations=5,
-    terrain=TerrainSettings(seed=1, roads=5, candidates=100),
-    ga=GAConfig(population=12),
-    lifetime=LifetimeSettings(initial=4.0, step=2.0, patience=2),
-    validation_terrains=2,
-)
-CMAES = replace(SMALL, strategy="cmaes")
 
 
 @pytest.mark.parametrize(
@@ -77,18 +71,10 @@ def test_cmaes_trains_through_the_same_loop_and_differs_from_the_ga():
     assert all(s.validation is not None for s in cmaes.history)
 
 
-def _record(config: TrainConfig, file) -> Trainer:
-    trainer = Trainer(config)
-    recorder = RunRecorder(trainer, file)
-    trainer.run([recorder])
-    recorder.close()
-    return trainer
-
-
-@pytest.mark.parametrize("config", [SMALL, CMAES], ids=["ga", "cmaes"])
+@pytest.mark.parametrize("config", [SMALL, CMAES, NEAT], ids=["ga", "cmaes", "neat"])
 def test_resume_gives_the_uninterrupted_run_record_for_record(tmp_path, config):
-    _record(config, tmp_path / "whole.msgpack")
-    _record(replace(config, generations=2), tmp_path / "cut.msgpack")
+    record(config, tmp_path / "whole.msgpack")
+    record(replace(config, generations=2), tmp_path / "cut.msgpack")
     resumed = Trainer.resume(load_run(tmp_path / "cut.msgpack"), generations=config.generations)
     recorder = RunRecorder(resumed, tmp_path / "cut.msgpack", resume=True)
     resumed.run([recorder])
@@ -96,16 +82,12 @@ def test_resume_gives_the_uninterrupted_run_record_for_record(tmp_path, config):
     whole, cut = load_run(tmp_path / "whole.msgpack"), load_run(tmp_path / "cut.msgpack")
     assert len(cut.generations) == config.generations
     for a, b in zip(whole.generations, cut.generations, strict=True):
-        assert a.stats.max_fitness == b.stats.max_fitness
-        assert a.stats.validation == b.stats.validation
-        np.testing.assert_array_equal(a.genomes, b.genomes)
+        assert a.stats == b.stats
+        assert same_networks(a.genomes, b.genomes)
         np.testing.assert_array_equal(a.fitness, b.fitness)
         assert (a.strategy_state is None) == (config.strategy == "ga")
-    if config.strategy == "cmaes":
-        last_a, last_b = whole.generations[-1], cut.generations[-1]
-        np.testing.assert_array_equal(
-            last_a.strategy_state["parts"][""]["mean"], last_b.strategy_state["parts"][""]["mean"]
-        )
+        if a.strategy_state is not None:
+            assert codec.pack(a.strategy_state) == codec.pack(b.strategy_state)
 
 
 def test_gacar_train_strategy_cmaes_exports_its_best_network(tmp_path, capsys):
@@ -126,10 +108,11 @@ def test_gacar_train_strategy_cmaes_exports_its_best_network(tmp_path, capsys):
     assert "invalid choice: 'pso'" in capsys.readouterr().err
 
 
-def test_a_cmaes_run_goes_through_json_and_back_and_still_resumes(tmp_path):
+@pytest.mark.parametrize("config", [CMAES, NEAT], ids=["cmaes", "neat"])
+def test_a_strategy_run_goes_through_json_and_back_and_still_resumes(tmp_path, config):
     from gacar.runs.json_form import json_to_msgpack, msgpack_to_json
 
-    _record(replace(CMAES, generations=2), tmp_path / "run.msgpack")
+    record(replace(config, generations=2), tmp_path / "run.msgpack")
     assert msgpack_to_json(tmp_path / "run.msgpack", tmp_path / "run.json") == 2
     assert json_to_msgpack(tmp_path / "run.json", tmp_path / "back.msgpack") == 2
     a = Trainer.resume(load_run(tmp_path / "run.msgpack"), generations=4)
@@ -137,7 +120,7 @@ def test_a_cmaes_run_goes_through_json_and_back_and_still_resumes(tmp_path):
     a.run()
     b.run()
     assert a.history[2:] == b.history[2:]
-    np.testing.assert_array_equal(a.genomes, b.genomes)
+    assert same_networks(a.genomes, b.genomes)
 
 
 def test_portable_states_hold_no_number_json_lacks_and_come_back_as_they_were():
@@ -153,7 +136,7 @@ def test_portable_states_hold_no_number_json_lacks_and_come_back_as_they_were():
 def test_a_damaged_cmaes_state_is_one_error_on_resume(tmp_path):
     from gacar.errors import GacarError
 
-    _record(replace(CMAES, generations=2), tmp_path / "run.msgpack")
+    record(replace(CMAES, generations=2), tmp_path / "run.msgpack")
     run = load_run(tmp_path / "run.msgpack")
     del run.generations[-1].strategy_state["parts"]
     with pytest.raises(GacarError, match="generation 1's cmaes state is damaged"):
