@@ -108,7 +108,7 @@ class Trainer:
     def _strategy(self) -> Strategy:
         """The strategy the config names, seeded from the run's seed: the paper's GA
         draws from the trainer's generator (so a GA run is what it always was), CMA-ES
-        from a generator of its own."""
+        and NEAT from generators of their own."""
         config = self.config
         if config.strategy == "cmaes":
             return strategy_class("cmaes")(

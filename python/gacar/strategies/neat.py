@@ -7,8 +7,13 @@ file, :data:`DEFAULT_CONFIG` by default); this class gives it the ask/tell seam 
 from Python's global ``random``; the strategy keeps a generator state of its own and
 swaps it in around every call into neat-python, so that other users of ``random`` do not
 change its course. Its state is plain data: the config text, every genome's nodes and
-connections (keys, weights, enabled flags, innovation numbers), species, counters,
-innovation records and the random state.
+connections (keys, weights, enabled flags, innovation numbers; one list of values per
+gene, in the order ``gene_fields`` names), species, counters, innovation records, the
+current genomes' parents and the random state.
+
+neat-python 2 breeds exactly ``pop_size`` genomes a generation; a config whose species
+cannot all get ``min_species_size`` of them stops the run with one
+:class:`NeatConfigError` line.
 """
 
 from __future__ import annotations
@@ -111,13 +116,6 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
     return config
 
 
-@functools.lru_cache(maxsize=8)
-def neat_config(text: str | None = None) -> neat.Config:
-    """neat-python's config of INI ``text`` (None: :data:`DEFAULT_CONFIG`), checked as
-    :func:`load_config` does; the same text gives the same object (do not change it)."""
-    return load_config(DEFAULT_CONFIG.read_text() if text is None else text)
-
-
 def _peek(owner: Any, name: str) -> int:
     """The next value of the ``itertools.count`` at ``owner.name``, left to give it."""
     value = next(getattr(owner, name))
@@ -209,9 +207,12 @@ class NEAT:
         self._asked: _core.Graphs | None = None
 
     @staticmethod
+    @functools.lru_cache(maxsize=8)
     def config_of(text: str | None = None) -> neat.Config:
-        """The checked neat-python config of INI ``text`` (:func:`neat_config`)."""
-        return neat_config(text)
+        """neat-python's config of INI ``text`` (None: :data:`DEFAULT_CONFIG`), checked as
+        :func:`load_config` does; the same text gives the same object (read it, do not
+        change it: a strategy makes its own)."""
+        return load_config(DEFAULT_CONFIG.read_text() if text is None else text)
 
     @staticmethod
     def read_config(path: str | Path) -> str:
