@@ -85,7 +85,7 @@ def _run(scheme: str, options: list[str], seed: int, out: Path, terrains: int) -
     command = [sys.executable, "-m", "gacar.cli", "train", "--quiet", "--seed", str(seed)]
     command += ["--out", str(folder), *options]
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-    summary = json.loads((folder / "summary.json").read_text())
+    run_summary = json.loads((folder / "summary.json").read_text())
     network = load_network(folder / "best_network.json")
     tests = {
         name: summary(test_network(network.genome, network.layers, terrains=terrains, **kw))
@@ -95,10 +95,10 @@ def _run(scheme: str, options: list[str], seed: int, out: Path, terrains: int) -
         "scheme": scheme,
         "options": " ".join(options),
         "seed": seed,
-        "generations": summary["generations"],
-        "wall_seconds": summary["wall_seconds"],
-        "agent_steps": summary["agent_steps"],
-        "best_generation": summary["best_generation"],
+        "generations": run_summary["generations"],
+        "wall_seconds": run_summary["wall_seconds"],
+        "agent_steps": run_summary["agent_steps"],
+        "best_generation": run_summary["best_generation"],
         "tests": tests,
     }
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from dataclasses import replace
@@ -29,7 +28,6 @@ import numpy as np
 from generalisation import SETTINGS, cell, summary
 
 from gacar.config import TrainConfig
-from gacar.networks import size_row
 from gacar.runs.folder import RUN_FILE, RunRecorder, write_run
 from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer
@@ -85,7 +83,6 @@ def _run(strategy: str, seed: int, budget: int, out: Path, terrains: int) -> dic
         name: summary(test_network(best, config.layers, terrains=terrains, **kw))
         for name, kw in SETTINGS.items()
     }
-    sizes = trainer.network_sizes[trainer.best_generation]
     return {
         "strategy": strategy,
         "seed": seed,
@@ -98,16 +95,10 @@ def _run(strategy: str, seed: int, budget: int, out: Path, terrains: int) -> dic
         "final_max_fitness": history[-1].max_fitness,
         "best_generation": trainer.best_generation,
         "best_validation": run_summary["best_validation"],
-        "best_nodes": None if math.isnan(sizes[0]) else sizes[0],
-        "best_links": None if math.isnan(sizes[1]) else sizes[1],
-        "final_mean_nodes": _or_none(size_row(trainer.genomes, 0)[2]),
-        "final_mean_links": _or_none(size_row(trainer.genomes, 0)[3]),
+        # Per generation: nodes, links of its exported car, population means (NEAT only).
+        "network_sizes": trainer.network_sizes if strategy == "neat" else None,
         "tests": tests,
     }
-
-
-def _or_none(value: float) -> float | None:
-    return None if math.isnan(value) else round(value, 2)
 
 
 def _table(rows: list[dict], baseline: dict) -> str:
@@ -131,7 +122,8 @@ def _table(rows: list[dict], baseline: dict) -> str:
             times = [
                 r["tests"][name]["finish_time"] for r in mine if r["tests"][name]["finish_time"]
             ]
-            cells.append(f"{done:.0%} / {np.mean(times):.1f} s" if times else f"{done:.0%} / -")
+            mean = f"{np.mean(times):.1f} s" if times else "-"
+            cells.append(f"mean {done:.0%} / {mean}")
         wall = np.median([r["wall_seconds"] for r in mine])
         best = np.median([r["best_fitness"] for r in mine])
         lines.append(
@@ -140,6 +132,37 @@ def _table(rows: list[dict], baseline: dict) -> str:
         )
     cells_ = " | ".join(cell(baseline[name]) for name in SETTINGS)
     lines.append(f"| hand-written driver (README) | - | - | - | - | - | {cells_} |")
+    grown = [r for r in rows if r["network_sizes"]]
+    return "\n".join(lines) + ("\n\n" + _size_table(grown) if grown else "")
+
+
+#: Generations the size table samples (and the last one of each run).
+SAMPLED = (0, 10, 25, 50, 75)
+
+
+def _size_table(rows: list[dict]) -> str:
+    """NEAT's networks over each run: nodes / links of each sampled generation's exported
+    car (population means in brackets), the network the run exported, the largest
+    exported car of any generation."""
+    head = ["seed", *(f"gen. {g}" for g in SAMPLED), "last", "exported network", "largest"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+
+    def at(sizes: list, g: int) -> str:
+        nodes, links, mean_nodes, mean_links = sizes[g]
+        return f"{nodes:.0f} / {links:.0f} ({mean_nodes:.1f} / {mean_links:.1f})"
+
+    for r in rows:
+        sizes = r["network_sizes"]
+        best = sizes[r["best_generation"]]
+        largest = max(range(len(sizes)), key=lambda g: (sizes[g][0], sizes[g][1]))
+        cells = [
+            str(r["seed"]),
+            *(at(sizes, g) if g < len(sizes) else "-" for g in SAMPLED),
+            f"{len(sizes) - 1}: {at(sizes, len(sizes) - 1)}",
+            f"gen. {r['best_generation']}: {best[0]:.0f} / {best[1]:.0f}",
+            f"gen. {largest}: {sizes[largest][0]:.0f} / {sizes[largest][1]:.0f}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -13,7 +13,7 @@ from gacar.ga import GAConfig
 from gacar.networks import Population, graph_arrays
 from gacar.runs.folder import RunRecorder
 from gacar.simulator import Graphs
-from gacar.strategies.neat import DEFAULT_CONFIG
+from gacar.strategies import NEAT_DEFAULT_CONFIG
 from gacar.trainer import Trainer
 
 POPULATION = 12
@@ -30,7 +30,7 @@ CMAES = replace(SMALL, strategy="cmaes")
 
 def neat_text(**changes: str) -> str:
     """The shipped NEAT config for a population of 12, with ``changes`` of its keys."""
-    text = DEFAULT_CONFIG.read_text()
+    text = NEAT_DEFAULT_CONFIG.read_text()
     for key, value in {"pop_size": str(POPULATION), **changes}.items():
         lines = [line for line in text.splitlines() if line.split("=")[0].strip() == key]
         assert len(lines) == 1, key

@@ -83,3 +83,14 @@ def test_a_saved_config_with_bad_parts_is_refused_naming_the_part():
     with pytest.raises(ValueError, match="terrain straight_ratio"):
         TrainConfig.from_dict(data)
     assert LifetimeSettings().schedule().lifetime == LifetimeSettings().initial
+
+
+@pytest.mark.parametrize("fitness", [0, False, 1.5])
+def test_a_fitness_that_is_not_text_is_refused_not_read_as_the_preset(fitness):
+    with pytest.raises(ValueError, match="fitness must be a preset name or coefficients"):
+        TrainConfig(fitness=fitness)
+
+
+def test_an_empty_fitness_is_refused_not_read_as_the_preset():
+    with pytest.raises(ValueError, match="unknown fitness ''"):
+        TrainConfig(fitness="")

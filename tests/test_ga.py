@@ -425,8 +425,9 @@ def test_config_defaults_are_the_papers() -> None:
         ({"population": 3, "elites": 4}, r"elites must be in \[0, 3\]"),
         ({"crossover_rate": -0.5}, r"crossover_rate must be a probability in \[0, 1\]"),
         ({"mutation_rate": 2}, r"mutation_rate must be a probability in \[0, 1\]"),
-        ({"mutation_scale": -0.1}, "mutation_scale must be a finite number of at least 0"),
-        ({"init_scale": float("nan")}, "init_scale must be a finite number of at least 0"),
+        ({"mutation_scale": -0.1}, "mutation_scale must be a number from 0 to 1e"),
+        ({"init_scale": float("nan")}, "init_scale must be a number from 0 to 1e"),
+        ({"init_scale": 1e308}, r"init_scale must be a number from 0 to 1e\+06, got 1e\+308"),
     ],
 )
 def test_config_rejects_bad_fields(change: dict, message: str) -> None:

@@ -21,6 +21,7 @@ from gacar.runs.codec import RunFileError, RunWriter, scan
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation
 from gacar.simulator import Graphs
+from gacar.strategies import NEAT_DEFAULT_CONFIG
 from gacar.test_system import test_network as drive_test
 from gacar.trainer import Trainer
 
@@ -37,7 +38,11 @@ def test_a_neat_config_is_stored_with_the_run_and_its_pop_size_is_the_population
         replace(NEAT, strategy="ga")
     with pytest.raises(ValueError, match=r"\[DefaultGenome\] num_outputs must be 2"):
         replace(NEAT, neat_config=neat_text(num_outputs="3"))
-    assert TrainConfig(strategy="neat").neat_config is None  # the shipped config, 75 cars
+    shipped = TrainConfig(strategy="neat")  # the shipped config, 75 cars, stored as text
+    assert shipped.neat_config == NEAT_DEFAULT_CONFIG.read_text()
+    assert TrainConfig.from_dict(shipped.to_dict()) == shipped
+    with pytest.raises(ValueError, match="NEAT grows its own"):
+        replace(NEAT, layers=(6, 8, 2))
 
 
 def test_neat_trains_graph_networks_and_the_run_file_holds_them(tmp_path):
@@ -192,3 +197,58 @@ def test_without_neat_python_training_names_the_extra_and_runs_still_test(
     assert main(["replay", str(tmp_path / "neat")]) == 0
     assert main(["train", "--quiet", "--resume", str(tmp_path / "neat")]) == 2
     assert 'pip install "gacar[neat]"' in capsys.readouterr().err
+
+
+def test_extinction_without_reset_is_one_line(tmp_path, capsys):
+    config = tmp_path / "neat.ini"
+    config.write_text(
+        neat_text(reset_on_extinction="false", max_stagnation="1", species_elitism="0")
+    )
+    args = ["train", "--quiet", "--generations", "4", "--roads", "5", "--candidates", "100",
+            "--terrain-seed", "1", "--strategy", "neat", "--neat-config", str(config),
+            "--out", str(tmp_path / "run")]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "every species went extinct" in err and "reset_on_extinction" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def _set(path: list, value: object):
+    def change(state: dict) -> None:
+        target = state
+        for key in path[:-1]:
+            target = target[key]
+        target[path[-1]] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        _set(["genomes", 0, "connections", 0, 2], "x"),  # a weight that is text
+        _set(["genomes", 0, "nodes", 0, 0], "k"),  # a node key neat-python cannot find
+        _set(["genomes", 0, "nodes", 0, 3], "softmax"),  # an activation it does not know
+        lambda s: s["random"].__setitem__("words", s["random"]["words"][:5]),
+        lambda s: s.__setitem__("config", s["config"].replace("pop_size = 12", "pop_size = 20")),
+    ],
+    ids=["weight text", "node key", "activation", "random state", "other config"],
+)
+def test_a_damaged_neat_state_is_one_line_on_resume(tmp_path, capsys, change):
+    record(replace(NEAT, generations=2), tmp_path / "run.msgpack")
+    scanned = scan(tmp_path / "run.msgpack")
+    records = [dict(r) for r in scanned.records]
+    state = json.loads(json.dumps(records[-1]["strategy_state"]))  # a deep copy
+    change(state)
+    records[-1]["strategy_state"] = state
+    folder = tmp_path / "damaged"
+    folder.mkdir()
+    writer = RunWriter(folder / "run.msgpack", scanned.header)
+    for r in records:
+        writer.append(r)
+    writer.close()
+    assert main(["train", "--quiet", "--resume", str(folder), "--generations", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "generation 1's neat state is damaged" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert len(load_run(folder).generations) == 2  # nothing lost, nothing added

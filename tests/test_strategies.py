@@ -15,6 +15,7 @@ from tracks import corridor
 from gacar.ga import GAConfig
 from gacar.runs import codec
 from gacar.simulator import Graphs, Simulator
+from gacar.strategies import NEAT_DEFAULT_CONFIG
 from gacar.strategies.paper_ga import PaperGA
 
 cmaes = pytest.importorskip("gacar.strategies.cmaes")
@@ -197,11 +198,29 @@ def test_neat_grows_networks_and_keeps_species():
     ],
 )
 def test_a_bad_neat_config_is_one_line_naming_the_key(tmp_path, old, new, message):
-    text = neat_strategy.DEFAULT_CONFIG.read_text()
+    text = NEAT_DEFAULT_CONFIG.read_text()
     assert old in text
     path = tmp_path / "bad.ini"
     path.write_text(text.replace(old, new))
     with pytest.raises(neat_strategy.NeatConfigError, match=message) as caught:
-        neat_strategy.NEAT.from_file(path)
+        neat_strategy.NEAT.read_config(path)
     assert "\n" not in str(caught.value)
     assert str(caught.value).startswith(str(path))
+
+
+def test_a_restored_neat_state_goes_on_as_the_original_when_elites_are_scored_again():
+    # Noisy fitness: an elite carried over is scored anew, and neat-python's best genome
+    # is that same elite object, so the restored one must be too.
+    text = NEAT_DEFAULT_CONFIG.read_text().replace("pop_size              = 75", "pop_size = 12")
+    draws = np.random.default_rng(0).random((8, 12))
+
+    def run_(cut: int | None) -> bytes:
+        strategy = neat_strategy.NEAT(text, seed=5)
+        for generation in range(8):
+            if generation == cut:
+                strategy = neat_strategy.NEAT.from_state(stored(strategy.state()))
+            strategy.ask()
+            strategy.tell(draws[generation])
+        return codec.pack(strategy.state())
+
+    assert all(run_(cut) == run_(None) for cut in (2, 3, 5))

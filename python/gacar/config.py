@@ -22,7 +22,7 @@ from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
-from gacar.strategies import MissingLibrary, strategy_class
+from gacar.strategies import NEAT_DEFAULT_CONFIG, MissingLibrary, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
@@ -116,8 +116,9 @@ class TrainConfig:
     ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
     (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
     ``neat_config``, the text of a neat-python INI file (None: the shipped
-    :data:`gacar.strategies.neat.DEFAULT_CONFIG`), whose ``pop_size`` must be
-    ``ga.population``."""
+    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, whose text is then put in its place, so
+    that the run header holds the config the run used), whose ``pop_size`` must be
+    ``ga.population``; NEAT grows its own networks, so its ``layers`` stay the default."""
 
     mode: str = "racing"
     generations: int = DEFAULT_GENERATIONS
@@ -192,9 +193,16 @@ class TrainConfig:
             if self.neat_config is not None:
                 raise ValueError(f"neat_config is for strategy 'neat', not {self.strategy!r}")
             return
-        if self.neat_config is not None and not isinstance(self.neat_config, str):
+        if self.neat_config is None:
+            object.__setattr__(self, "neat_config", NEAT_DEFAULT_CONFIG.read_text())
+        if not isinstance(self.neat_config, str):
             raise ValueError(
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
+            )
+        if tuple(self.layers) != DEFAULT_LAYERS:
+            raise ValueError(
+                f"layers {tuple(self.layers)} are the fixed network's: NEAT grows its own "
+                f"(leave them {DEFAULT_LAYERS})"
             )
         try:
             neat = strategy_class("neat")
@@ -222,7 +230,13 @@ class TrainConfig:
 
     def fitness_function(self) -> Fitness:
         """The fitness this run scores cars with."""
-        return Fitness.parse(self.fitness or MODES[self.mode][0])
+        if self.fitness is None:
+            return Fitness.parse(MODES[self.mode][0])
+        if not isinstance(self.fitness, str):
+            raise ValueError(
+                f"fitness must be a preset name or coefficients as text, got {self.fitness!r}"
+            )
+        return Fitness.parse(self.fitness)
 
     @property
     def mid_finish(self) -> bool:

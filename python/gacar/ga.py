@@ -51,8 +51,10 @@ class GAConfig:
         elites: how many of the fittest genomes pass unchanged, in ``[0, population]``.
         crossover_rate: chance that a gene comes from the first parent, in ``[0, 1]``.
         mutation_rate: chance that a child's gene is mutated, in ``[0, 1]``.
-        mutation_scale: a mutation adds ``U(-mutation_scale, mutation_scale)``, at least 0.
-        init_scale: generation 0 draws genes from ``U(-init_scale, init_scale)``, at least 0.
+        mutation_scale: a mutation adds ``U(-mutation_scale, mutation_scale)``, in
+            ``[0, MAX_SCALE]``.
+        init_scale: generation 0 draws genes from ``U(-init_scale, init_scale)``, in
+            ``[0, MAX_SCALE]``.
     """
 
     population: int = 75
@@ -297,9 +299,15 @@ def _check_rate(name: str, value: object) -> None:
         raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
 
 
+#: Largest mutation and initial scale: a weight of that size already saturates tanh for
+#: any input, and larger ones could drive float32 genes to infinity, which a run file
+#: refuses to hold.
+MAX_SCALE = 1e6
+
+
 def _check_scale(name: str, value: object) -> None:
-    if not is_real(value) or not (math.isfinite(value) and value >= 0.0):
-        raise ValueError(f"{name} must be a finite number of at least 0, got {value!r}")
+    if not is_real(value) or not (math.isfinite(value) and 0.0 <= value <= MAX_SCALE):
+        raise ValueError(f"{name} must be a number from 0 to {MAX_SCALE:g}, got {value!r}")
 
 
 def _check_genomes(genomes: object) -> None:

@@ -248,6 +248,7 @@ def _graph(document: dict, where: str) -> Graphs:
     if not isinstance(nodes, list) or len(nodes) > MAX_GRAPH_ITEMS:
         raise NetworkFileError(f"{where}: graph nodes must be a list of at most {MAX_GRAPH_ITEMS}")
     specs = []
+    linked = 0
     for k, node in enumerate(nodes):
         at = f"{where}: graph.nodes[{k}]"
         if not isinstance(node, dict) or set(node) != _NODE_KEYS:
@@ -258,12 +259,22 @@ def _graph(document: dict, where: str) -> Graphs:
         _check_number(node["bias"], f"{at}.bias")
         _check_number(node["response"], f"{at}.response")
         links = node["links"]
-        if not isinstance(links, list) or len(links) > MAX_GRAPH_ITEMS:
+        if not isinstance(links, list):
             raise NetworkFileError(f"{at}.links must be a list of [slot, weight] pairs")
+        linked += len(links)
+        if linked > MAX_GRAPH_ITEMS:
+            raise NetworkFileError(f"{where}: a graph network has at most {MAX_GRAPH_ITEMS} links")
         for j, link in enumerate(links):
             if not (isinstance(link, list) and len(link) == 2 and type(link[0]) is int):
                 raise NetworkFileError(
                     f"{at}.links[{j}] must be [slot, weight] with a whole slot, got {_shown(link)}"
+                )
+            if not 0 <= link[0] < SENSOR_INPUTS + k:
+                raise NetworkFileError(
+                    f"{at}.links[{j}] reads slot {_shown(link[0])}; node {k} reads only the "
+                    f"{SENSOR_INPUTS} sensors and the nodes before it, slots 0 to "
+                    f"{SENSOR_INPUTS + k - 1} (a graph network is feed-forward, its nodes in "
+                    "evaluation order)"
                 )
             _check_number(link[1], f"{at}.links[{j}][1]")
         specs.append(
@@ -275,8 +286,11 @@ def _graph(document: dict, where: str) -> Graphs:
                 [(slot, weight) for slot, weight in links],
             )
         )
-    if not all(type(slot) is int for slot in outputs):
-        raise NetworkFileError(f"{where}: graph outputs must be whole slots, got {_shown(outputs)}")
+    slots = SENSOR_INPUTS + len(nodes)
+    if not all(type(slot) is int and 0 <= slot < slots for slot in outputs):
+        raise NetworkFileError(
+            f"{where}: graph outputs must be slots 0 to {slots - 1}, got {_shown(outputs)}"
+        )
     try:
         network = Graphs([(specs, outputs)], SENSOR_INPUTS, COMMAND_OUTPUTS)
     except (ValueError, TypeError, OverflowError) as exc:
@@ -298,7 +312,7 @@ def _check_digest(document: dict, expected: str, where: str) -> None:
         )
     if stored != expected:
         raise NetworkFileError(
-            f"{where}: the weights, biases or layer sizes do not match the file's {DIGEST} "
+            f"{where}: the network's numbers or structure do not match the file's {DIGEST} "
             "digest: the file was altered or corrupted after it was saved (to edit a "
             f"network on purpose, remove its {DIGEST!r} field)"
         )

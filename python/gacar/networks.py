@@ -48,10 +48,11 @@ SENSOR_INPUTS, COMMAND_OUTPUTS = 6, 2
 DEFAULT_LAYERS = (SENSOR_INPUTS, 5, COMMAND_OUTPUTS)
 
 #: Most nodes, and most links, one graph network may have in a file (a NEAT network
-#: of the paper's task has tens): larger declared sizes are refused before use.
+#: of the paper's task has tens), and a whole population: larger declared sizes are
+#: refused before anything is built from them.
 MAX_GRAPH_ITEMS = 100_000
+MAX_POPULATION_ITEMS = 1_000_000
 
-_KEYS = ("nodes", "activation", "bias", "response", "links", "slot", "weight", "outputs")
 _DTYPES = {
     "nodes": "<i4",
     "activation": "|u1",
@@ -62,6 +63,7 @@ _DTYPES = {
     "weight": "<f4",
     "outputs": "<i4",
 }
+_KEYS = tuple(_DTYPES)
 
 
 def member(population: Population, index: int) -> Network:
@@ -87,8 +89,7 @@ def identity(network: Network) -> bytes:
     """Bytes that are equal exactly when two networks compute the same (same numbers, same
     structure): what validation remembers a scored network by."""
     if isinstance(network, Graphs):
-        arrays = graph_arrays(network)
-        return b"graph" + b"".join(np.asarray(arrays[k]).tobytes() for k in _KEYS)
+        return graph_digest(network).encode()
     return network.tobytes()
 
 
@@ -154,6 +155,8 @@ def graphs_from_arrays(
     if counts.min() < 0 or counts.max() > MAX_GRAPH_ITEMS:
         raise ValueError(f"graph networks: a graph has 0 to {MAX_GRAPH_ITEMS} nodes")
     total = int(counts.sum())
+    if total > MAX_POPULATION_ITEMS:
+        raise ValueError(f"graph networks: at most {MAX_POPULATION_ITEMS} nodes in all")
     for key in ("activation", "bias", "response", "links"):
         if arrays[key].shape != (total,):
             raise ValueError(f"graph networks: {key} must hold one value per node ({total})")
@@ -166,6 +169,8 @@ def graphs_from_arrays(
     if (linked[starts[1:]] - linked[starts[:-1]]).max() > MAX_GRAPH_ITEMS:
         raise ValueError(f"graph networks: a graph has 0 to {MAX_GRAPH_ITEMS} links")
     link_total = int(linked[-1])
+    if link_total > MAX_POPULATION_ITEMS:
+        raise ValueError(f"graph networks: at most {MAX_POPULATION_ITEMS} links in all")
     for key in ("slot", "weight"):
         if arrays[key].shape != (link_total,):
             raise ValueError(f"graph networks: {key} must hold one value per link ({link_total})")

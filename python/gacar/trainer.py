@@ -45,6 +45,7 @@ from gacar.roads import (
     training_seeds,
     validation_seeds,
 )
+from gacar.runs.codec import pack
 from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
 from gacar.simulator import Evaluation, Record, Simulator
 from gacar.strategies import Strategy, portable, restored, strategy_class
@@ -263,15 +264,18 @@ class Trainer:
                 f"{run.path}: generation {last.stats.generation} holds no {config.strategy} "
                 "state to resume from"
             )
+        fresh = trainer.strategy
         try:
-            trainer.strategy = type(trainer.strategy).from_state(restored(last.strategy_state))
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            trainer.strategy = type(fresh).from_state(restored(last.strategy_state))
+            if pack(portable(trainer.strategy.settings())) != pack(portable(fresh.settings())):
+                raise ValueError("it holds other settings than the run's config")
+            trainer.genomes = trainer.strategy.ask()
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise GacarError(
                 f"{run.path}: generation {last.stats.generation}'s {config.strategy} state "
                 f"is damaged ({exc!r})"
             ) from None
         trainer._strategy_state = last.strategy_state
-        trainer.genomes = trainer.strategy.ask()
         trainer.generation += 1
         return trainer
 

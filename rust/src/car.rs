@@ -151,7 +151,7 @@ impl CarConfig {
                     "> 0"
                 };
                 return Err(InputError::new(format!(
-                    "car parameter {name} must be finite and {range}, got {value}"
+                    "car parameter {name} must be finite and {range}, got {value:?}"
                 )));
             }
         }

@@ -192,7 +192,7 @@ impl Graphs {
                 Ok(v as f32)
             } else {
                 Err(InputError::new(format!(
-                    "graph {g} node {k}: {what} must be a finite float32, got {v}"
+                    "graph {g} node {k}: {what} must be a finite float32, got {v:?}"
                 )))
             }
         };

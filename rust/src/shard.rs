@@ -48,13 +48,13 @@ pub fn seconds(steps: u32) -> f64 {
 pub fn steps_in(seconds: f64) -> Result<u32> {
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(InputError::new(format!(
-            "max_time must be a finite number of seconds > 0, got {seconds}"
+            "max_time must be a finite number of seconds > 0, got {seconds:?}"
         )));
     }
     let steps = (seconds * STEPS_PER_SECOND as f64).round();
     if steps > u32::MAX as f64 / 2.0 {
         return Err(InputError::new(format!(
-            "max_time must be below {} s, got {seconds}",
+            "max_time must be below {} s, got {seconds:?}",
             u32::MAX as f64 / 2.0 / STEPS_PER_SECOND as f64
         )));
     }

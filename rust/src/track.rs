@@ -22,7 +22,7 @@ fn require_on_map(name: &str, values: &[f64]) -> Result<()> {
     match values.iter().find(|v| v.abs() > MAX_COORDINATE) {
         None => Ok(()),
         Some(v) => Err(InputError::new(format!(
-            "{name} must lie within ±{MAX_COORDINATE} m of the origin, got {v}"
+            "{name} must lie within ±{MAX_COORDINATE} m of the origin, got {v:?}"
         ))),
     }
 }

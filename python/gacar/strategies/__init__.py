@@ -14,6 +14,7 @@ weights) and :class:`gacar.strategies.neat.NEAT` (neat-python, growing graph net
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
@@ -21,6 +22,10 @@ import numpy as np
 from gacar.networks import Population
 
 S = TypeVar("S", bound="Strategy")
+
+#: NEAT's shipped config (:mod:`gacar.strategies.neat`): 75 genomes, 6 inputs, 2 outputs,
+#: feed-forward, tanh; here so that a run can read it without neat-python.
+NEAT_DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 
 #: The strategies that wrap an optional library: module, class, and the extra that
 #: installs the library.
@@ -63,6 +68,11 @@ class Strategy(Protocol):
 
     def state(self) -> dict[str, Any]:
         """Everything needed to go on, as plain data, taken between generations."""
+        ...
+
+    def settings(self) -> dict[str, Any]:
+        """What the strategy was made with (not what it learnt), as plain data: a resumed
+        run checks that its saved state has its config's."""
         ...
 
     @classmethod

@@ -116,6 +116,10 @@ class CMAES:
         self._es.tell(self._asked, (-values).tolist())
         self._asked = None
 
+    def settings(self) -> dict[str, Any]:
+        """What the strategy was made with: layers, population, step size, seed, mean."""
+        return _copy(self._settings)
+
     @property
     def mean(self) -> np.ndarray:
         """The distribution's mean, the strategy's best guess of a genome."""

@@ -1,15 +1,15 @@
 """NEAT (neat-python) growing graph networks: its genomes, speciation and reproduction.
 
 neat-python does the evolution (``neat.Population`` and its parts, configured by an INI
-file, :data:`DEFAULT_CONFIG` by default); this class gives it the ask/tell seam of
-:class:`gacar.strategies.Strategy`. Each generation's genomes are compiled for the core
-(:mod:`gacar.strategies.neat_graph`), which drives them all in Rust. neat-python draws
-from Python's global ``random``; the strategy keeps a generator state of its own and
-swaps it in around every call into neat-python, so that other users of ``random`` do not
-change its course. Its state is plain data: the config text, every genome's nodes and
-connections (keys, weights, enabled flags, innovation numbers; one list of values per
-gene, in the order ``gene_fields`` names), species, counters, innovation records, the
-current genomes' parents and the random state.
+file, :data:`gacar.strategies.NEAT_DEFAULT_CONFIG` by default); this class gives it the
+ask/tell seam of :class:`gacar.strategies.Strategy`. Each generation's genomes are
+compiled for the core (:mod:`gacar.strategies.neat_graph`), which drives them all in
+Rust. neat-python draws from Python's global ``random``; the strategy keeps a generator
+state of its own and swaps it in around every call into neat-python, so that other users
+of ``random`` do not change its course. Its state is plain data: the config text, every
+genome's nodes and connections (keys, weights, enabled flags, innovation numbers; one
+list of values per gene, in the order ``gene_fields`` names), species, counters,
+innovation records, the current genomes' parents and the random state.
 
 neat-python 2 breeds exactly ``pop_size`` genomes a generation; a config whose species
 cannot all get ``min_species_size`` of them stops the run with one
@@ -35,11 +35,8 @@ import numpy as np
 
 from gacar import _core
 from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
-from gacar.strategies import check_fitness
+from gacar.strategies import NEAT_DEFAULT_CONFIG, check_fitness
 from gacar.strategies.neat_graph import compile_population
-
-#: The shipped configuration: 75 cars, 6 inputs, 2 outputs, feed-forward, tanh.
-DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 
 #: What the cars need of a config: key, section, value.
 REQUIRED = (
@@ -194,12 +191,13 @@ def _representative(
 
 
 class NEAT:
-    """NEAT under the INI ``config`` text (default :data:`DEFAULT_CONFIG`'s), its draws
-    fixed by ``seed`` (a ``seed`` key in the config's [NEAT] section, neat-python's own,
-    reseeds them when the population is made)."""
+    """NEAT under the INI ``config`` text (default: the shipped
+    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`), its draws fixed by ``seed`` (a
+    ``seed`` key in the config's [NEAT] section, neat-python's own, reseeds them when
+    the population is made)."""
 
     def __init__(self, config: str | None = None, seed: int = 0) -> None:
-        self._text = DEFAULT_CONFIG.read_text() if config is None else config
+        self._text = NEAT_DEFAULT_CONFIG.read_text() if config is None else config
         self._config = load_config(self._text)
         self._random = random.Random(seed).getstate()
         with self._draws():
@@ -209,25 +207,27 @@ class NEAT:
     @staticmethod
     @functools.lru_cache(maxsize=8)
     def config_of(text: str | None = None) -> neat.Config:
-        """neat-python's config of INI ``text`` (None: :data:`DEFAULT_CONFIG`), checked as
+        """neat-python's config of INI ``text`` (None: the shipped one), checked as
         :func:`load_config` does; the same text gives the same object (read it, do not
         change it: a strategy makes its own)."""
-        return load_config(DEFAULT_CONFIG.read_text() if text is None else text)
+        return load_config(NEAT_DEFAULT_CONFIG.read_text() if text is None else text)
 
-    @staticmethod
-    def read_config(path: str | Path) -> str:
+    @classmethod
+    def read_config(cls, path: str | Path) -> str:
         """The text of the NEAT config file at ``path``, checked (errors name the file)."""
         try:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise NeatConfigError(f"{path}: cannot read the NEAT config ({exc})") from None
-        load_config(text, str(path))
+        try:
+            cls.config_of(text)
+        except NeatConfigError as exc:
+            raise NeatConfigError(str(exc).replace("NEAT config", str(path), 1)) from None
         return text
 
-    @classmethod
-    def from_file(cls, path: str | Path, seed: int = 0) -> NEAT:
-        """NEAT under the config file at ``path``."""
-        return cls(cls.read_config(path), seed)
+    def settings(self) -> dict[str, Any]:
+        """What the strategy was made with: its config text."""
+        return {"config": self._text}
 
     @contextlib.contextmanager
     def _draws(self) -> Iterator[None]:
@@ -280,6 +280,12 @@ class NEAT:
                     f"neat-python cannot breed generation {self.generation + 1}: {exc} "
                     "(raise pop_size or compatibility_threshold, or lower min_species_size)"
                 ) from None
+            except neat.population.CompleteExtinctionException:
+                raise NeatConfigError(
+                    f"every species went extinct after generation {self.generation} and the "
+                    "NEAT config's [NEAT] reset_on_extinction is false: there is nothing to "
+                    "breed (set it to true, or raise [DefaultStagnation] max_stagnation)"
+                ) from None
         self._asked = None
 
     def state(self) -> dict[str, Any]:
@@ -301,7 +307,13 @@ class NEAT:
             "generation": pop.generation,
             "gene_fields": fields,
             "genomes": [_genome_state(g, fields) for g in pop.population.values()],
-            "best": None if best is None else _genome_state(best, fields),
+            # The best genome is often an elite of the population itself, the same object
+            # (re-scored when it is driven again): then it is kept as that member.
+            "best": None
+            if best is None
+            else {"member": best.key}
+            if best is pop.population.get(best.key)
+            else _genome_state(best, fields),
             "species": [
                 {
                     "key": s.key,
@@ -349,7 +361,11 @@ class NEAT:
             raise ValueError(f"genes of attributes {fields}, not this neat-python's")
         pop.population = {g["key"]: _genome(config, g, fields) for g in state["genomes"]}
         pop.generation = state["generation"]
-        pop.best_genome = None if state["best"] is None else _genome(config, state["best"], fields)
+        best = state["best"]
+        if best is None or set(best) == {"member"}:
+            pop.best_genome = None if best is None else pop.population[best["member"]]
+        else:
+            pop.best_genome = _genome(config, best, fields)
         species = pop.species
         species.species = {}
         for saved in state["species"]:
@@ -379,4 +395,5 @@ class NEAT:
         }
         saved = state["random"]
         strategy._random = (saved["version"], tuple(saved["words"]), saved["gauss"])
+        random.Random().setstate(strategy._random)  # a damaged state fails here, not later
         return strategy

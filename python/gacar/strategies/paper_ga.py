@@ -43,6 +43,10 @@ class PaperGA:
         self.genomes, _ = self.config.next_generation(self.genomes, values, self.rng)
         self._asked = False
 
+    def settings(self) -> dict[str, Any]:
+        """What the GA was made with: its settings and the network's layers."""
+        return {**asdict(self.config), "layers": list(self.layers)}
+
     def state(self) -> dict[str, Any]:
         """The GA settings, the generator's state and the genomes to ask next, taken
         between generations."""
@@ -50,7 +54,7 @@ class PaperGA:
             raise RuntimeError("state is taken between generations: tell the asked genomes first")
         return {
             "strategy": "ga",
-            "settings": {**asdict(self.config), "layers": list(self.layers)},
+            "settings": self.settings(),
             "random": portable_state(self.rng),
             "genomes": self.genomes.copy(),
         }
