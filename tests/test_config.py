@@ -41,6 +41,10 @@ def _cli_error(tmp_path, capsys, *args: str) -> str:
         (["--lifetime", "0"], "lifetime initial must be greater than 0", ""),
         (["--lifetime", "nan"], "lifetime initial must be a finite number", ""),
         (["--lifetime-step", "-1"], "lifetime step must be at least 0", ""),
+        (["--terrains", "0"], "terrains must be", ""),
+        (["--new-terrains-every", "-2"], "new_terrains_every must be", ""),
+        (["--validation-terrains", "5000"], "validation_terrains must be", ""),
+        (["--panel-fitness", "median"], "invalid choice: 'median'", ""),
     ],
 )
 def test_bad_train_options_name_the_option_given(tmp_path, capsys, args, message, not_named):

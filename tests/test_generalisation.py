@@ -181,28 +181,6 @@ def test_bad_panel_settings_are_value_errors_naming_the_field(change, field):
         TrainConfig(**change)
 
 
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--terrains", "0"], "terrains must be"),
-        (["--new-terrains-every", "-2"], "new_terrains_every must be"),
-        (["--validation-terrains", "5000"], "validation_terrains must be"),
-        (["--panel-fitness", "median"], "invalid choice: 'median'"),
-    ],
-)
-def test_bad_panel_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
-    argv = ["train", "--quiet", "--generations", "1", "--roads", "5", "--candidates", "100",
-            "--out", str(tmp_path), *args]  # fmt: skip
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    assert code == 2
-    err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "run.msgpack").exists()
-
-
 def test_the_paper_flag_is_the_single_road_experiment(tmp_path):
     from gacar.cli import build_parser
     from gacar.commands.train import config_from_args

@@ -28,6 +28,14 @@ from gacar.trainer import Trainer
 neat_strategy = pytest.importorskip("gacar.strategies.neat")
 
 
+def write_run_file(path, header: dict, records: list[dict]) -> None:
+    """A run file of ``header`` and ``records``, as the trainer writes one."""
+    writer = RunWriter(path, header)
+    for r in records:
+        writer.append(r)
+    writer.close()
+
+
 def test_a_neat_config_is_stored_with_the_run_and_its_pop_size_is_the_population():
     data = NEAT.to_dict()
     assert data["strategy"] == "neat" and data["neat_config"] == NEAT.neat_config
@@ -78,10 +86,7 @@ def test_a_damaged_graph_in_a_run_file_is_refused_naming_the_generation(tmp_path
         records[1]["genomes"] = genomes
         path = tmp_path / "damaged.msgpack"
         path.unlink(missing_ok=True)
-        writer = RunWriter(path, scanned.header)
-        for r in records:
-            writer.append(r)
-        writer.close()
+        write_run_file(path, scanned.header, records)
         with pytest.raises(RunFileError, match=f"generation 1: .*{message}"):
             load_run(path)
 
@@ -169,19 +174,6 @@ def test_neat_settings_that_cannot_work_are_one_line_and_no_run(tmp_path, capsys
     assert not out.exists()
 
 
-def test_a_settings_conflict_neat_python_finds_mid_run_is_one_line(tmp_path, capsys):
-    # Many tiny species: neat-python cannot give each of them min_species_size cars.
-    config = tmp_path / "neat.ini"
-    config.write_text(neat_text(compatibility_threshold="0.5"))
-    args = ["train", "--quiet", "--generations", "8", "--roads", "5", "--candidates", "100",
-            "--terrain-seed", "1", "--strategy", "neat", "--neat-config", str(config),
-            "--out", str(tmp_path / "run")]  # fmt: skip
-    assert main(args) == 2
-    err = capsys.readouterr().err
-    assert "neat-python cannot breed generation" in err and "min_species_size" in err
-    assert len(err.strip().splitlines()) == 1
-
-
 def test_without_neat_python_training_names_the_extra_and_runs_still_test(
     monkeypatch, capsys, tmp_path
 ):
@@ -199,18 +191,29 @@ def test_without_neat_python_training_names_the_extra_and_runs_still_test(
     assert 'pip install "gacar[neat]"' in capsys.readouterr().err
 
 
-def test_extinction_without_reset_is_one_line(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("changes", "messages"),
+    [
+        # Many tiny species: neat-python cannot give each of them min_species_size cars.
+        ({"compatibility_threshold": "0.5"}, ["cannot breed generation", "min_species_size"]),
+        (
+            {"reset_on_extinction": "false", "max_stagnation": "1", "species_elitism": "0"},
+            ["every species went extinct", "reset_on_extinction"],
+        ),
+    ],
+    ids=["species minimum", "extinction"],
+)
+def test_a_neat_config_that_cannot_breed_stops_the_run_in_one_line(
+    tmp_path, capsys, changes, messages
+):
     config = tmp_path / "neat.ini"
-    config.write_text(
-        neat_text(reset_on_extinction="false", max_stagnation="1", species_elitism="0")
-    )
-    args = ["train", "--quiet", "--generations", "4", "--roads", "5", "--candidates", "100",
+    config.write_text(neat_text(**changes))
+    args = ["train", "--quiet", "--generations", "8", "--roads", "5", "--candidates", "100",
             "--terrain-seed", "1", "--strategy", "neat", "--neat-config", str(config),
             "--out", str(tmp_path / "run")]  # fmt: skip
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "every species went extinct" in err and "reset_on_extinction" in err
-    assert len(err.strip().splitlines()) == 1
+    assert all(m in err for m in messages) and len(err.strip().splitlines()) == 1, err
 
 
 def _set(path: list, value: object):
@@ -243,10 +246,7 @@ def test_a_damaged_neat_state_is_one_line_on_resume(tmp_path, capsys, change):
     records[-1]["strategy_state"] = state
     folder = tmp_path / "damaged"
     folder.mkdir()
-    writer = RunWriter(folder / "run.msgpack", scanned.header)
-    for r in records:
-        writer.append(r)
-    writer.close()
+    write_run_file(folder / "run.msgpack", scanned.header, records)
     assert main(["train", "--quiet", "--resume", str(folder), "--generations", "3"]) == 2
     err = capsys.readouterr().err
     assert "generation 1's neat state is damaged" in err, err

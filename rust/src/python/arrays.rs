@@ -14,12 +14,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Real {
     type Error = PyErr;
 
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
-        if obj.is_instance_of::<PyBool>() {
-            return Err(PyTypeError::new_err(format!(
-                "expected a number, got the boolean {}",
-                obj.repr()?
-            )));
-        }
+        refuse_bool(obj, "a number")?;
         obj.extract::<f64>().map(Real)
     }
 }
@@ -33,14 +28,20 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Whole {
     type Error = PyErr;
 
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
-        if obj.is_instance_of::<PyBool>() {
-            return Err(PyTypeError::new_err(format!(
-                "expected a whole number, got the boolean {}",
-                obj.repr()?
-            )));
-        }
+        refuse_bool(obj, "a whole number")?;
         obj.extract::<i64>().map(Whole)
     }
+}
+
+/// A `TypeError` saying that `expected` was wanted when `obj` is a `bool`.
+fn refuse_bool(obj: Borrowed<'_, '_, PyAny>, expected: &str) -> PyResult<()> {
+    if obj.is_instance_of::<PyBool>() {
+        return Err(PyTypeError::new_err(format!(
+            "expected {expected}, got the boolean {}",
+            obj.repr()?
+        )));
+    }
+    Ok(())
 }
 
 /// Any array-like of numbers as a C-contiguous float64 array with `ndim` dimensions whose
