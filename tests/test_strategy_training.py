@@ -126,11 +126,15 @@ def test_a_strategy_run_goes_through_json_and_back_and_still_resumes(tmp_path, c
 def test_portable_states_hold_no_number_json_lacks_and_come_back_as_they_were():
     from gacar.strategies import portable, restored
 
-    state = {"a": [1.0, float("inf"), (float("-inf"), 2)], "b": {"c": float("nan")}, "d": "x"}
+    state = {
+        "a": [1.0, float("inf"), (float("-inf"), 2)],
+        "b": {"c": float("nan"), "n": np.float64("-inf")},
+        "d": "x",
+    }
     text = __import__("json").dumps(portable(state), allow_nan=False)
     back = restored(__import__("json").loads(text))
     assert back["a"][:2] == [1.0, float("inf")] and back["a"][2] == [float("-inf"), 2]
-    assert np.isnan(back["b"]["c"]) and back["d"] == "x"
+    assert np.isnan(back["b"]["c"]) and back["b"]["n"] == float("-inf") and back["d"] == "x"
 
 
 def test_a_damaged_cmaes_state_is_one_error_on_resume(tmp_path):

@@ -14,6 +14,7 @@ weights) and :class:`gacar.strategies.neat.NEAT` (neat-python, growing graph net
 from __future__ import annotations
 
 import importlib
+import math
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
@@ -99,14 +100,22 @@ FLOAT_KEY = "__float__"
 def portable(state: Any) -> Any:
     """``state`` with every NaN or infinite Python float as ``{FLOAT_KEY: "nan" | "inf" |
     "-inf"}``, so that the JSON form of a run file holds it too (arrays keep their own
-    encoding); :func:`restored` undoes it."""
-    if isinstance(state, float) and not np.isfinite(state):
-        return {FLOAT_KEY: repr(state)}
-    if isinstance(state, dict):
+    encoding); :func:`restored` undoes it. Taken every generation of a long run, so the
+    common types are told apart first, by exact type."""
+    kind = type(state)
+    if kind in _SCALARS:
+        return state
+    if kind is dict or (kind not in _LISTS and isinstance(state, dict)):
         return {k: portable(v) for k, v in state.items()}
-    if isinstance(state, list | tuple):
+    if kind in _LISTS or isinstance(state, list | tuple):
         return [portable(v) for v in state]
+    if isinstance(state, float) and not math.isfinite(state):
+        return {FLOAT_KEY: repr(float(state))}
     return state
+
+
+_SCALARS = frozenset({int, str, bool, type(None)})
+_LISTS = frozenset({list, tuple})
 
 
 def restored(state: Any) -> Any:
