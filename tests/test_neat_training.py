@@ -5,8 +5,10 @@ test_strategy_training)."""
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,3 +254,15 @@ def test_a_damaged_neat_state_is_one_line_on_resume(tmp_path, capsys, change):
     assert "generation 1's neat state is damaged" in err, err
     assert len(err.strip().splitlines()) == 1
     assert len(load_run(folder).generations) == 2  # nothing lost, nothing added
+
+
+def test_the_neat_python_loop_example_runs():
+    example = Path(__file__).parents[1] / "examples" / "neat_python_loop.py"
+    done = subprocess.run(
+        [sys.executable, str(example), "--generations", "2", "--terrains", "2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "generation   1: best" in done.stdout and "hand-written driver: " in done.stdout
