@@ -133,7 +133,7 @@ def _set(layer: int, row: int, column: int, value):
 @pytest.mark.parametrize("keep_digest", [True, False])
 @pytest.mark.parametrize(
     ("value", "kind"),
-    [("0.5", 'a string, "0.5"'), (True, "a boolean, true"), (None, "null, null")],
+    [("0.5", 'a string, "0.5"'), (True, "a boolean, true"), (None, "null;")],
 )
 def test_weights_that_are_not_json_numbers_are_refused(tmp_path, value, kind, keep_digest):
     message = _edited(tmp_path, _set(1, 1, 3, value), keep_digest=keep_digest)

@@ -10,6 +10,7 @@ from typing import Any
 import msgpack
 import numpy as np
 import pytest
+from small_runs import neat_text
 from tracks import corridor
 
 from gacar.ga import GAConfig
@@ -204,7 +205,7 @@ def test_a_bad_neat_config_is_one_line_naming_the_key(tmp_path, old, new, messag
     path.write_text(text.replace(old, new))
     with pytest.raises(neat_strategy.NeatConfigError, match=message) as caught:
         neat_strategy.NEAT.read_config(path)
-    assert "\n" not in str(caught.value)
+    assert "\n" not in str(caught.value) and "Traceback" not in str(caught.value)
     assert str(caught.value).startswith(str(path))
 
 
@@ -224,3 +225,30 @@ def test_a_restored_neat_state_goes_on_as_the_original_when_elites_are_scored_ag
         return codec.pack(strategy.state())
 
     assert all(run_(cut) == run_(None) for cut in (2, 3, 5))
+
+
+def test_a_path_given_for_the_config_text_says_it_takes_the_text():
+    with pytest.raises(neat_strategy.NeatConfigError, match="takes the config's text, not a path"):
+        neat_strategy.NEAT.config_of("configs/neat.ini")
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"species_fitness_func": "maxx"}, "'maxx' is not one of min, max, mean"),
+        ({"num_hidden": "0\nbogus_key = 1"}, r"\[DefaultGenome\] unknown key 'bogus_key'"),
+        ({"initial_connection": "ful_direct"}, "'ful_direct' is not one of unconnected"),
+        ({"initial_connection": "partial_direct"}, "with a fraction from 0 to 1"),
+        ({"activation_default": "tahn"}, "tahn not supported by the core"),
+        ({"activation_default": "sigmoid"}, "sigmoid must be one of its activation_options"),
+        ({"weight_min_value": "40"}, "is below weight_min_value"),
+        ({"conn_add_prob": "2"}, "conn_add_prob must be a probability from 0 to 1"),
+        ({"num_hidden": "-1"}, "num_hidden must be at least 0"),
+        ({"survival_threshold": "2"}, "survival_threshold must be above 0 and at most 1"),
+        ({"min_species_size": "0"}, "min_species_size must be at least 1"),
+    ],
+)
+def test_a_neat_config_neat_python_takes_or_fails_on_late_is_refused_at_once(changes, message):
+    with pytest.raises(neat_strategy.NeatConfigError, match=message) as caught:
+        neat_strategy.NEAT.config_of(neat_text(**changes))
+    assert "\n" not in str(caught.value)

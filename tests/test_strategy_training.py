@@ -28,6 +28,7 @@ from gacar.trainer import Trainer, train
         ({"cmaes_sigma": 0.0}, "cmaes_sigma must be a positive number"),
         ({"cmaes_sigma": float("nan")}, "cmaes_sigma must be a positive number"),
         ({"strategy": "cmaes", "ga": GAConfig(population=1, elites=0)}, "at least 2"),
+        ({"cmaes_sigma": 0.3}, "cmaes_sigma is for strategy 'cmaes', not 'ga'"),
     ],
 )
 def test_bad_strategy_settings_are_refused(changes, message):
@@ -102,6 +103,15 @@ def test_gacar_train_strategy_cmaes_exports_its_best_network(tmp_path, capsys):
     np.testing.assert_array_equal(network.genome, best.genomes[best.stats.best_car])
     assert main(["train", "--quiet", "--resume", str(tmp_path), "--generations", "4"]) == 0
     assert len(load_run(tmp_path).generations) == 4
+    before = (tmp_path / "run.msgpack").read_bytes()
+    capsys.readouterr()
+    assert main(["train", "--quiet", "--resume", str(tmp_path), "--generations", "3"]) == 0
+    assert "already holds 4 generations (--generations 3): nothing to train" in (
+        capsys.readouterr().out
+    )
+    assert (tmp_path / "run.msgpack").read_bytes() == before
+    assert main([*args[:-1], str(tmp_path / "y"), "--strategy", "ga"]) == 2
+    assert "--cmaes-sigma is the step size of --strategy cmaes" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_:
         main([*args[:-1], str(tmp_path / "x"), "--strategy", "pso"])
     assert exit_.value.code == 2

@@ -28,9 +28,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
+#: What ``gacar --help`` says first.
+DESCRIPTION = (
+    "Evolve neural-network drivers on procedurally generated roads, test, replay and plot them."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every available sub-command."""
-    parser = _Parser(prog="gacar", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="gacar", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"gacar {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:

@@ -147,6 +147,8 @@ class TrainConfig:
         self._check_neat()
         if not is_real(self.cmaes_sigma) or not 0 < self.cmaes_sigma < math.inf:
             raise ValueError(f"cmaes_sigma must be a positive number, got {self.cmaes_sigma!r}")
+        if self.strategy != "cmaes" and self.cmaes_sigma != _LATER_DEFAULTS["cmaes_sigma"]:
+            raise ValueError(f"cmaes_sigma is for strategy 'cmaes', not {self.strategy!r}")
         if self.strategy == "cmaes" and self.ga.population < 2:
             raise ValueError(f"CMA-ES needs a population of at least 2, got {self.ga.population}")
         if self.mode not in MODES:
@@ -211,7 +213,8 @@ class TrainConfig:
         size = neat.config_of(self.neat_config).pop_size
         if self.ga.population != size:
             raise ValueError(
-                f"population ({self.ga.population}) must be the NEAT config's pop_size ({size})"
+                f"population ({self.ga.population}) must be the NEAT config's pop_size "
+                f"({size}): give ga=GAConfig(population={size})"
             )
 
     @classmethod

@@ -205,7 +205,10 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
             f"got {layers!r}"
         )
     if document.get("activation") != "tanh":
-        raise NetworkFileError(f"{where}: activation {document.get('activation')!r} unsupported")
+        raise NetworkFileError(
+            f"{where}: activation {document.get('activation')!r} unsupported (a layered "
+            "network's is 'tanh'; a graph network names one per node)"
+        )
     weights, biases = document.get("weights"), document.get("biases")
     pairs = list(pairwise(layers))
     if not isinstance(weights, list) or not isinstance(biases, list):
@@ -359,8 +362,9 @@ def _check_number(x: Any, at: str) -> None:
             list: "a list",
             dict: "a mapping",
         }.get(type(x), type(x).__name__)
+        shown = "" if x is None else f", {_shown(x)}"
         raise NetworkFileError(
-            f"{at} is {kind}, {_shown(x)}; weights and biases must be JSON numbers, "
+            f"{at} is {kind}{shown}; weights and biases must be JSON numbers, "
             "not strings or booleans"
         )
     if x != x or x in (float("inf"), float("-inf")):

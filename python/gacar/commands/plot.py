@@ -17,7 +17,8 @@ def register(subparsers: Any) -> None:
         "plot",
         help="redraw the charts of a training run",
         description="Redraw the charts of a run folder: fitness.png, lifetime.png, "
-        "finish_time.png, validation.png and, for a NEAT run, network_size.png.",
+        "finish_time.png (once a car has finished), validation.png (with validation) and, "
+        "for a NEAT run, network_size.png.",
     )
     parser.add_argument(
         "run_folder", type=Path, metavar="RUN", help="a gacar train output folder or run file"

@@ -199,6 +199,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
     strategy = given(args.strategy, base.strategy)
     neat_config = None
+    if args.cmaes_sigma is not None and strategy != "cmaes":
+        raise GacarError("--cmaes-sigma is the step size of --strategy cmaes")
     if args.neat_config is not None:
         if strategy != "neat":
             raise GacarError("--neat-config is the config of --strategy neat")
@@ -280,6 +282,14 @@ def _run(args: argparse.Namespace) -> int:
     evaluator = evaluator_from_args(args)  # before the run file: a dead cluster leaves it be
     try:
         trainer, recorder, out = _trainer(args, evaluator)
+        if trainer.done:  # only a resumed run can be: its file is left as it is
+            recorder.close()
+            print(
+                f"{out} already holds {len(trainer.history)} generations (--generations "
+                f"{trainer.config.generations}): nothing to train; --resume {out} "
+                "--generations N trains it on to N"
+            )
+            return 0
         bar = None if args.quiet else _ProgressBar(trainer)
         try:
             complete = trainer.run([recorder] + ([bar] if bar else []))
@@ -315,7 +325,8 @@ def _run(args: argparse.Namespace) -> int:
         )
     )
     print(
-        f"{summary['generations']} generations in {summary['wall_seconds']:.1f} s"
+        f"{summary['generations']} generation{'' if summary['generations'] == 1 else 's'} in "
+        f"{summary['wall_seconds']:.1f} s"
         f"{'' if complete else ' (stopped early)'}; "
         + (
             f"first finish in training in generation {first}"

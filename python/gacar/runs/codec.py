@@ -563,7 +563,7 @@ def _check_magic(start: bytes, file: IO[bytes], where: str) -> None:
     if len(start) < len(MAGIC):
         if MAGIC.startswith(start):
             raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
-        raise RunFileError(f"{where}: not a gacar run file (it does not start with {MAGIC!r})")
+        raise RunFileError(f"{where}: {NOT_A_RUN_FILE}")
     file.seek(0)
     legacy = _legacy_header(file.read(MAX_TEXT))
     if legacy is not None:
@@ -575,7 +575,14 @@ def _check_magic(start: bytes, file: IO[bytes], where: str) -> None:
     flipped = sum((a ^ b).bit_count() for a, b in zip(start, MAGIC, strict=True))
     if flipped <= 2:
         raise RunFileError(f"{where}: the run-file signature at its start is damaged")
-    raise RunFileError(f"{where}: not a gacar run file (it does not start with {MAGIC!r})")
+    raise RunFileError(f"{where}: {NOT_A_RUN_FILE}")
+
+
+#: What a file that is not a run file is told.
+NOT_A_RUN_FILE = (
+    "not a gacar run file (a run folder, its run.msgpack or a run's JSON form; a network "
+    "file's name ends in .json)"
+)
 
 
 def _legacy_header(start: bytes) -> dict | None:

@@ -21,11 +21,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import random
-import re
-import tempfile
 from collections.abc import Iterator
-from configparser import ConfigParser
-from configparser import Error as ConfigParserError
 from itertools import count
 from pathlib import Path
 from typing import Any
@@ -34,83 +30,9 @@ import neat
 import numpy as np
 
 from gacar import _core
-from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
 from gacar.strategies import NEAT_DEFAULT_CONFIG, check_fitness
+from gacar.strategies.neat_config import NeatConfigError, load_config
 from gacar.strategies.neat_graph import compile_population
-
-#: What the cars need of a config: key, section, value.
-REQUIRED = (
-    ("num_inputs", "DefaultGenome", SENSOR_INPUTS),
-    ("num_outputs", "DefaultGenome", COMMAND_OUTPUTS),
-)
-
-
-#: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
-AGGREGATIONS = ("sum",)
-
-
-class NeatConfigError(ValueError):
-    """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
-    key."""
-
-
-def _key_of(message: str, parser: ConfigParser) -> str | None:
-    """The ``[section] key`` whose value neat-python's ``message`` complains about."""
-    quoted = re.findall(r"'([^']*)'", message)
-    for section in parser.sections():
-        for key, value in parser.items(section):
-            if key in quoted or value.strip() in quoted:
-                return f"[{section}] {key}"
-    return None
-
-
-def load_config(text: str, where: str = "NEAT config") -> neat.Config:
-    """neat-python's config from INI ``text``; errors become one :class:`NeatConfigError`
-    line naming the key (``where`` says which file)."""
-    parser = ConfigParser()
-    try:
-        parser.read_string(text)
-    except ConfigParserError as exc:
-        raise NeatConfigError(f"{where}: {' '.join(str(exc).split())}") from None
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "neat.ini"
-        path.write_text(text)
-        try:
-            config = neat.Config(
-                neat.DefaultGenome,
-                neat.DefaultReproduction,
-                neat.DefaultSpeciesSet,
-                neat.DefaultStagnation,
-                str(path),
-            )
-        except Exception as exc:  # neat-python raises plain Exceptions of many kinds
-            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            key = _key_of(str(exc), parser)
-            named = f"{key}: " if key and key.split()[-1] not in message else ""
-            raise NeatConfigError(f"{where}: {named}{message}") from None
-    genome = config.genome_config
-    for key, section, wanted in REQUIRED:
-        if getattr(genome, key) != wanted:
-            raise NeatConfigError(
-                f"{where}: [{section}] {key} must be {wanted} for the cars, "
-                f"got {getattr(genome, key)}"
-            )
-    if not config.no_fitness_termination:
-        raise NeatConfigError(
-            f"{where}: [NEAT] no_fitness_termination must be true: the trainer decides when "
-            "to stop, a generation always follows a tell"
-        )
-    if not genome.feed_forward:
-        raise NeatConfigError(f"{where}: [DefaultGenome] feed_forward must be true for the core")
-    for key, supported in (("activation", _core.ACTIVATIONS), ("aggregation", AGGREGATIONS)):
-        named = [*getattr(genome, f"{key}_options"), getattr(genome, f"{key}_default")]
-        unknown = [name for name in named if name not in supported and name != "random"]
-        if unknown:
-            raise NeatConfigError(
-                f"{where}: [DefaultGenome] {key}_options: {', '.join(unknown)} not supported "
-                f"by the core (supported: {', '.join(supported)})"
-            )
-    return config
 
 
 def _peek(owner: Any, name: str) -> int:
@@ -277,8 +199,8 @@ class NEAT:
                 self._population.run(assign, 1)
             except RuntimeError as exc:  # neat-python's settings conflicts, found mid-run
                 raise NeatConfigError(
-                    f"neat-python cannot breed generation {self.generation + 1}: {exc} "
-                    "(raise pop_size or compatibility_threshold, or lower min_species_size)"
+                    f"neat-python cannot breed generation {self.generation + 1}: {exc} (raise "
+                    "pop_size or compatibility_threshold, or lower min_species_size or elitism)"
                 ) from None
             except neat.population.CompleteExtinctionException:
                 raise NeatConfigError(

@@ -1,0 +1,215 @@
+"""neat-python's INI config, read and checked for the cars: one line naming the key for
+anything neat-python (or the core) cannot use.
+
+neat-python itself refuses unknown keys in every section but ``[DefaultGenome]``, reports
+some bad values with bare exceptions (an ``AssertionError`` for an unknown
+``initial_connection``) or not until the run (``species_fitness_func``), and accepts
+impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probability of
+2). :func:`load_config` checks those first, then what the cars need: 6 inputs, 2
+outputs, feed-forward networks of the activations and aggregation the core computes, and
+the trainer (not a fitness threshold) deciding when a run stops.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from configparser import ConfigParser, MissingSectionHeaderError
+from configparser import Error as ConfigParserError
+from pathlib import Path
+
+import neat
+from neat.genome import DefaultGenomeConfig
+from neat.math_util import stat_functions
+
+from gacar import _core
+from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
+
+#: What the cars need of a config: key, section, value.
+REQUIRED = (
+    ("num_inputs", "DefaultGenome", SENSOR_INPUTS),
+    ("num_outputs", "DefaultGenome", COMMAND_OUTPUTS),
+)
+#: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
+AGGREGATIONS = ("sum",)
+GENOME = "DefaultGenome"
+
+
+class NeatConfigError(ValueError):
+    """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
+    key."""
+
+
+def load_config(text: str, where: str = "NEAT config") -> neat.Config:
+    """neat-python's config from INI ``text``; errors become one :class:`NeatConfigError`
+    line naming the key (``where`` says which file)."""
+    parser = ConfigParser()
+    try:
+        parser.read_string(text)
+    except MissingSectionHeaderError:
+        hint = " (this takes the config's text, not a path)" if "\n" not in text.strip() else ""
+        raise NeatConfigError(
+            f"{where}: not an INI file, no [section] at its start{hint}"
+        ) from None
+    except ConfigParserError as exc:
+        raise NeatConfigError(f"{where}: {' '.join(str(exc).split())}") from None
+    _check_choices(parser, where)
+    config = _neat_config(text, parser, where)
+    _check_keys(parser, config, where)
+    _check_numbers(config, where)
+    _check_for_the_cars(config, where)
+    return config
+
+
+def _neat_config(text: str, parser: ConfigParser, where: str) -> neat.Config:
+    """neat-python's own reading of ``text``, its errors named by key."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "neat.ini"
+        path.write_text(text)
+        try:
+            return neat.Config(
+                neat.DefaultGenome,
+                neat.DefaultReproduction,
+                neat.DefaultSpeciesSet,
+                neat.DefaultStagnation,
+                str(path),
+            )
+        except Exception as exc:  # neat-python raises plain Exceptions of many kinds
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            key = _key_of(str(exc), parser)
+            named = f"{key}: " if key and key.split()[-1] not in message else ""
+            raise NeatConfigError(f"{where}: {named}{message}") from None
+
+
+def _key_of(message: str, parser: ConfigParser) -> str | None:
+    """The ``[section] key`` whose value neat-python's ``message`` complains about."""
+    quoted = re.findall(r"'([^']*)'", message)
+    for section in parser.sections():
+        for key, value in parser.items(section):
+            if key in quoted or value.strip() in quoted:
+                return f"[{section}] {key}"
+    return None
+
+
+def _value(parser: ConfigParser, section: str, key: str) -> str | None:
+    return parser.get(section, key, fallback=None) if parser.has_section(section) else None
+
+
+def _check_choices(parser: ConfigParser, where: str) -> None:
+    """Named choices and ranges neat-python checks late or without saying what it
+    accepts."""
+    connection = _value(parser, GENOME, "initial_connection")
+    if connection is not None:
+        words = connection.split()
+        allowed = DefaultGenomeConfig.allowed_connectivity
+        partial = bool(words) and words[0].startswith("partial")
+        fraction_ok = partial and len(words) == 2 and _is_fraction(words[1])
+        if (
+            not words
+            or words[0] not in allowed
+            or (partial != fraction_ok)
+            or (not partial and len(words) != 1)
+        ):
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] initial_connection: {connection!r} is not one of "
+                f"{', '.join(allowed)} (the partial ones with a fraction from 0 to 1, "
+                "'partial_direct 0.5')"
+            )
+    for kind, supported in (("activation", _core.ACTIVATIONS), ("aggregation", AGGREGATIONS)):
+        options = (_value(parser, GENOME, f"{kind}_options") or "").split()
+        default = _value(parser, GENOME, f"{kind}_default")
+        named = dict.fromkeys([*options, *([default] if default else [])])
+        unknown = [name for name in named if name not in supported and name != "random"]
+        if unknown:
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {kind}_options / {kind}_default: {', '.join(unknown)} "
+                f"not supported by the core (supported: {', '.join(supported)})"
+            )
+        if default and default != "random" and options and default not in options:
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {kind}_default {default} must be one of its "
+                f"{kind}_options ({', '.join(options)})"
+            )
+    for key in parser.options(GENOME) if parser.has_section(GENOME) else ():
+        top = key.replace("_min_value", "_max_value")
+        if key.endswith("_min_value") and parser.has_option(GENOME, top):
+            try:
+                low, high = float(parser.get(GENOME, key)), float(parser.get(GENOME, top))
+            except ValueError:
+                continue  # neat-python names the value that is not a number
+            if high < low:
+                raise NeatConfigError(
+                    f"{where}: [{GENOME}] {top} ({high:g}) is below {key} ({low:g})"
+                )
+    fitness = _value(parser, "DefaultStagnation", "species_fitness_func")
+    if fitness is not None and fitness not in stat_functions:
+        raise NeatConfigError(
+            f"{where}: [DefaultStagnation] species_fitness_func: {fitness!r} is not one of "
+            f"{', '.join(stat_functions)}"
+        )
+
+
+def _is_fraction(word: str) -> bool:
+    try:
+        return 0.0 <= float(word) <= 1.0
+    except ValueError:
+        return False
+
+
+def _check_keys(parser: ConfigParser, config: neat.Config, where: str) -> None:
+    """Keys of ``[DefaultGenome]`` neat-python does not know (it checks every other
+    section itself, not this one)."""
+    known = {p.name for p in config.genome_config._params}
+    unknown = [key for key in parser.options(GENOME) if key not in known]
+    if unknown:
+        raise NeatConfigError(
+            f"{where}: [{GENOME}] unknown key {unknown[0]!r} (a misspelled key would "
+            "leave its setting at neat-python's default)"
+        )
+
+
+def _check_numbers(config: neat.Config, where: str) -> None:
+    """Numbers neat-python accepts but cannot use: shares outside [0, 1], negative
+    counts."""
+    genome = config.genome_config
+    for name in sorted(vars(genome)):
+        value = getattr(genome, name)
+        if name.endswith(("_rate", "_prob")) and not 0.0 <= value <= 1.0:
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {name} must be a probability from 0 to 1, got {value}"
+            )
+    if genome.num_hidden < 0:
+        raise NeatConfigError(f"{where}: [{GENOME}] num_hidden must be at least 0")
+    reproduction = config.reproduction_config
+    if not 0.0 < reproduction.survival_threshold <= 1.0:
+        raise NeatConfigError(
+            f"{where}: [DefaultReproduction] survival_threshold must be above 0 and at "
+            f"most 1, got {reproduction.survival_threshold}"
+        )
+    for section, part, key in (
+        ("DefaultReproduction", reproduction, "elitism"),
+        ("DefaultReproduction", reproduction, "min_species_size"),
+        ("DefaultStagnation", config.stagnation_config, "species_elitism"),
+        ("DefaultStagnation", config.stagnation_config, "max_stagnation"),
+    ):
+        least = 1 if key in ("min_species_size", "max_stagnation") else 0
+        if getattr(part, key) < least:
+            raise NeatConfigError(f"{where}: [{section}] {key} must be at least {least}")
+
+
+def _check_for_the_cars(config: neat.Config, where: str) -> None:
+    """What the cars and the trainer need of a config."""
+    genome = config.genome_config
+    for key, section, wanted in REQUIRED:
+        if getattr(genome, key) != wanted:
+            raise NeatConfigError(
+                f"{where}: [{section}] {key} must be {wanted} for the cars, "
+                f"got {getattr(genome, key)}"
+            )
+    if not config.no_fitness_termination:
+        raise NeatConfigError(
+            f"{where}: [NEAT] no_fitness_termination must be true: the trainer decides when "
+            "to stop, a generation always follows a tell"
+        )
+    if not genome.feed_forward:
+        raise NeatConfigError(f"{where}: [{GENOME}] feed_forward must be true for the core")
