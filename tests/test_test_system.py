@@ -111,6 +111,8 @@ def test_bad_arguments_raise_value_error():
         test_system.test_network(genome.astype(np.float64), LAYERS)
     with pytest.raises(ValueError, match="seed"):
         test_system.test_network(genome, LAYERS, seed=-1)
+    with pytest.raises(ValueError, match=r"^straight_ratio must be a number in \[0, 1\]"):
+        test_system.test_network(genome, LAYERS, straight_ratio=1.5)  # no seed blamed
 
 
 def test_gacar_test_json_has_the_keys_and_uses_the_runs_best_network(run_folder, capsys):

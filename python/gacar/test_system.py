@@ -26,7 +26,13 @@ from gacar.batch import BatchSim
 from gacar.networks import DEFAULT_LAYERS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
-from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
+from gacar.terrain import (
+    DEFAULT_CANDIDATES,
+    DEFAULT_ROADS,
+    DEFAULT_STRAIGHT_RATIO,
+    Terrain,
+    check_generation_args,
+)
 
 if TYPE_CHECKING:
     from gacar.evaluators import Evaluator
@@ -248,6 +254,7 @@ def _test_tracks(
     """The seeds and tracks of a test (after checking its time limit and thread count),
     the same for a network and for a controller."""
     _check_run_args(max_time, threads)
+    check_generation_args(0, roads, straight_ratio, candidates)  # before any seed is named
     seeds = test_seeds(seed, terrains)
     terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
     return seeds, [t.track() for t in terrain_list]
