@@ -94,3 +94,6 @@ def test_gacar_replay_errors_are_one_line(run_folder, capsys):
     with pytest.raises(SystemExit):
         main(["replay", str(run_folder), "--generation", "first"])
     assert "expected a generation number or 'best'" in capsys.readouterr().err
+    assert main(["replay", str(run_folder), "--html", str(run_folder / "no" / "x.html")]) == 2
+    err = capsys.readouterr().err
+    assert "no folder" in err and len(err.strip().splitlines()) == 1

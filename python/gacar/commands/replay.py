@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gacar.errors import GacarError
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
 
@@ -70,6 +71,8 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     if not 1 <= args.pose_every <= MAX_POSE_EVERY:
         raise ValueError(f"--pose-every must be from 1 to {MAX_POSE_EVERY}, got {args.pose_every}")
+    if args.html is not None and not args.html.parent.is_dir():
+        raise GacarError(f"--html {args.html}: no folder {args.html.parent} to write it into")
     run = load_run(args.run_path)
     replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
     n = replay.stored.stats.generation
