@@ -8,10 +8,10 @@ outputs agree within ``TOLERANCE`` absolute on every input row.
 from __future__ import annotations
 
 import random
-from pathlib import Path
 
 import numpy as np
 import pytest
+from small_runs import neat_text
 from tracks import corridor
 
 neat = pytest.importorskip("neat")
@@ -19,6 +19,7 @@ neat = pytest.importorskip("neat")
 import gacar  # noqa: E402
 from gacar import _core  # noqa: E402
 from gacar.simulator import Graphs, Simulator, evaluate_panel  # noqa: E402
+from gacar.strategies.neat_config import load_config  # noqa: E402
 from gacar.strategies.neat_graph import (  # noqa: E402
     compile_genome,
     compile_population,
@@ -30,39 +31,22 @@ from gacar.strategies.neat_graph import (  # noqa: E402
 #: command step (1/127), leaves room for other genomes.
 TOLERANCE = 2e-5
 
-DEFAULT_INI = Path(gacar.__file__).parent / "strategies" / "neat_default.ini"
-
-
-def neat_config(tmp_path: Path, **overrides: str) -> neat.Config:
-    """The shipped config with some keys replaced."""
-    lines = []
-    for line in DEFAULT_INI.read_text().splitlines():
-        key = line.split("=")[0].strip()
-        lines.append(f"{key} = {overrides[key]}" if key in overrides else line)
-    path = tmp_path / "neat.ini"
-    path.write_text("\n".join(lines))
-    return neat.Config(
-        neat.DefaultGenome,
-        neat.DefaultReproduction,
-        neat.DefaultSpeciesSet,
-        neat.DefaultStagnation,
-        str(path),
-    )
-
 
 @pytest.fixture
-def evolved(tmp_path: Path) -> tuple[list, neat.Config]:
+def evolved() -> tuple[list, neat.Config]:
     """Genomes of a few generations of NEAT under random fitness: grown hidden nodes,
     mixed activations, disabled links."""
-    config = neat_config(
-        tmp_path,
-        activation_options="tanh sigmoid relu identity",
-        activation_mutate_rate="0.3",
-        response_mutate_rate="0.5",
-        response_mutate_power="0.5",
-        node_add_prob="0.6",
-        conn_add_prob="0.6",
-        enabled_mutate_rate="0.1",
+    config = load_config(
+        neat_text(
+            pop_size="75",
+            activation_options="tanh sigmoid relu identity",
+            activation_mutate_rate="0.3",
+            response_mutate_rate="0.5",
+            response_mutate_power="0.5",
+            node_add_prob="0.6",
+            conn_add_prob="0.6",
+            enabled_mutate_rate="0.1",
+        )
     )
     population = neat.Population(config, seed=7)
     rng = random.Random(3)

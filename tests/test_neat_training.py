@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mutations import set_at
 from small_runs import NEAT, POPULATION, neat_text, record, same_networks
 
 from gacar.cli import main
@@ -218,22 +219,12 @@ def test_a_neat_config_that_cannot_breed_stops_the_run_in_one_line(
     assert all(m in err for m in messages) and len(err.strip().splitlines()) == 1, err
 
 
-def _set(path: list, value: object):
-    def change(state: dict) -> None:
-        target = state
-        for key in path[:-1]:
-            target = target[key]
-        target[path[-1]] = value
-
-    return change
-
-
 @pytest.mark.parametrize(
     "change",
     [
-        _set(["genomes", 0, "connections", 0, 2], "x"),  # a weight that is text
-        _set(["genomes", 0, "nodes", 0, 0], "k"),  # a node key neat-python cannot find
-        _set(["genomes", 0, "nodes", 0, 3], "softmax"),  # an activation it does not know
+        set_at(("genomes", 0, "connections", 0, 2), "x"),  # a weight that is text
+        set_at(("genomes", 0, "nodes", 0, 0), "k"),  # a node key neat-python cannot find
+        set_at(("genomes", 0, "nodes", 0, 3), "softmax"),  # an activation it does not know
         lambda s: s["random"].__setitem__("words", s["random"]["words"][:5]),
         lambda s: s.__setitem__("config", s["config"].replace("pop_size = 12", "pop_size = 20")),
     ],

@@ -9,13 +9,13 @@ import math
 import re
 import statistics
 import time
-from collections.abc import Callable
 
 import msgpack
 import numpy as np
 import pytest
 from hypothesis import example, given, reject, settings
 from hypothesis import strategies as st
+from mutations import Mutation, set_at
 
 from gacar.terrain import SearchStats, Terrain, Tile, generate_terrain
 
@@ -212,22 +212,6 @@ def test_dict_round_trip(seed: int, n_roads: int, ratio: float) -> None:
         assert (a.start, a.finish) == (b.start, b.finish)
 
 
-Mutation = Callable[[dict], object]
-
-
-def _set(path: tuple[object, ...], value: object) -> Mutation:
-    """A mutation that sets ``data[path...] = value``."""
-
-    def mutate(data: dict) -> dict:
-        target = data
-        for key in path[:-1]:
-            target = target[key]
-        target[path[-1]] = value
-        return data
-
-    return mutate
-
-
 def _delete(*path: object) -> Mutation:
     """A mutation that deletes ``data[path...]``."""
 
@@ -245,29 +229,29 @@ def _delete(*path: object) -> Mutation:
     "mutate",
     [
         lambda d: [d],
-        _set(("format",), "something.else"),
-        _set(("version",), 99),
+        set_at(("format",), "something.else"),
+        set_at(("version",), 99),
         _delete("tiles"),
-        _set(("tiles",), []),
-        _set(("tiles",), "N E"),
-        _set(("tiles", 0), "N"),
-        _set(("tiles", 0, "label"), "NS"),
-        _set(("tiles", 0, "label"), 3),
+        set_at(("tiles",), []),
+        set_at(("tiles",), "N E"),
+        set_at(("tiles", 0), "N"),
+        set_at(("tiles", 0, "label"), "NS"),
+        set_at(("tiles", 0, "label"), 3),
         _delete("tiles", 0, "cell"),
-        _set(("tiles", 0, "cell"), [0, 0, 0]),
-        _set(("tiles", 0, "cell"), [0.0, 0]),
-        _set(("tiles", 0, "cell"), [True, 0]),
-        _set(("tiles", 1, "cell"), [5, 5]),  # breaks the connection rule
-        lambda d: _set(("tiles", 1, "label"), REVERSE[d["tiles"][0]["label"][-1]])(d),
-        _set(("tile_size",), "60"),
-        _set(("tile_size",), -60.0),
-        _set(("road_width",), 60.0),
+        set_at(("tiles", 0, "cell"), [0, 0, 0]),
+        set_at(("tiles", 0, "cell"), [0.0, 0]),
+        set_at(("tiles", 0, "cell"), [True, 0]),
+        set_at(("tiles", 1, "cell"), [5, 5]),  # breaks the connection rule
+        lambda d: set_at(("tiles", 1, "label"), REVERSE[d["tiles"][0]["label"][-1]])(d),
+        set_at(("tile_size",), "60"),
+        set_at(("tile_size",), -60.0),
+        set_at(("road_width",), 60.0),
         _delete("road_width"),
         _delete("stats"),
-        _set(("stats",), None),
-        _set(("stats", "seed"), "0"),
+        set_at(("stats",), None),
+        set_at(("stats", "seed"), "0"),
         _delete("stats", "overlaps"),
-        _set(("stats", "distance"), None),
+        set_at(("stats", "distance"), None),
     ],
 )
 def test_from_dict_rejects_malformed_input(mutate: Mutation) -> None:

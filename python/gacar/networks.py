@@ -130,14 +130,12 @@ def graph_arrays(graphs: Graphs) -> dict[str, Any]:
     }
 
 
-def graphs_from_arrays(
-    arrays: Any, inputs: int, outputs: int, population: int | None = None
-) -> Graphs:
-    """The graphs :func:`graph_arrays` wrote, every array checked (dtypes, shapes, counts
-    that add up, at most :data:`MAX_GRAPH_ITEMS` nodes and links per graph) before
-    anything is built, then every graph by the core (feed-forward slots, finite
-    numbers); ``inputs`` and ``outputs`` are what the cars need, ``population`` (when
-    given) the number of graphs. Anything else is a ``ValueError`` saying what."""
+def graphs_from_arrays(arrays: Any, inputs: int, outputs: int, population: int) -> Graphs:
+    """The ``population`` graphs :func:`graph_arrays` wrote, every array checked (dtypes,
+    shapes, counts that add up, at most :data:`MAX_GRAPH_ITEMS` nodes and links per
+    graph and :data:`MAX_POPULATION_ITEMS` in all) before anything is built, then every
+    graph by the core (feed-forward slots, finite numbers); ``inputs`` and ``outputs``
+    are what the cars need. Anything else is a ``ValueError`` saying what."""
     if not isinstance(arrays, dict) or set(arrays) != {"inputs", *_KEYS}:
         raise ValueError(f"graph networks are a mapping of inputs, {', '.join(_KEYS)}")
     if type(arrays["inputs"]) is not int or arrays["inputs"] != inputs:
@@ -147,9 +145,8 @@ def graphs_from_arrays(
         if not isinstance(value, np.ndarray) or value.dtype != np.dtype(dtype):
             raise ValueError(f"graph networks: {key} must be a {np.dtype(dtype)} array")
     counts, links = arrays["nodes"], arrays["links"]
-    if counts.ndim != 1 or not len(counts) >= 1 or (population and len(counts) != population):
-        wanted = "at least one" if not population else str(population)
-        raise ValueError(f"graph networks: nodes must count the nodes of {wanted} graphs")
+    if counts.shape != (population,):
+        raise ValueError(f"graph networks: nodes must count the nodes of {population} graphs")
     if arrays["outputs"].shape != (len(counts), outputs):
         raise ValueError(f"graph networks: outputs must be {outputs} slots per graph")
     if counts.min() < 0 or counts.max() > MAX_GRAPH_ITEMS:

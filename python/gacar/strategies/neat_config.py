@@ -100,16 +100,13 @@ def _check_choices(parser: ConfigParser, where: str) -> None:
     accepts."""
     connection = _value(parser, GENOME, "initial_connection")
     if connection is not None:
-        words = connection.split()
+        kind, *fraction = connection.split() or [""]
         allowed = DefaultGenomeConfig.allowed_connectivity
-        partial = bool(words) and words[0].startswith("partial")
-        fraction_ok = partial and len(words) == 2 and _is_fraction(words[1])
-        if (
-            not words
-            or words[0] not in allowed
-            or (partial != fraction_ok)
-            or (not partial and len(words) != 1)
-        ):
+        if kind.startswith("partial"):
+            valid = len(fraction) == 1 and _is_fraction(fraction[0])
+        else:
+            valid = not fraction
+        if kind not in allowed or not valid:
             raise NeatConfigError(
                 f"{where}: [{GENOME}] initial_connection: {connection!r} is not one of "
                 f"{', '.join(allowed)} (the partial ones with a fraction from 0 to 1, "
