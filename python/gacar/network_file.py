@@ -101,7 +101,9 @@ def save_network(
     meta: dict | None = None,
 ) -> None:
     """Writes ``genome`` (laid out as :mod:`gacar.simulator` describes, or a ``Graphs``
-    of one graph network, which ignores ``layers``) as JSON."""
+    of one graph network, which ignores ``layers``) as JSON; a ``path`` that is a run
+    file or a file another gacar is writing (through symlinks too) is refused with
+    :class:`gacar.outputs.OutputRefused`, checked before anything is written."""
     if isinstance(genome, Graphs):
         _write(path, {"graph": graph_document(genome), DIGEST: graph_digest(genome)}, meta)
         return
@@ -133,6 +135,11 @@ def save_network(
 
 
 def _write(path: str | Path, network: dict[str, Any], meta: dict | None) -> None:
+    # Never over a run file or a file being written (imported here: gacar.outputs knows
+    # run folders, whose module writes network files).
+    from gacar.outputs import NETWORK, refuse_gacar_data
+
+    refuse_gacar_data(path, NETWORK)
     document = {"format": FORMAT, "version": VERSION, **network, "meta": meta or {}}
     Path(path).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
 

@@ -61,6 +61,8 @@ from typing import Any
 
 import numpy as np
 
+from gacar.outputs import HTML, refuse_gacar_data
+
 #: Where the template ``viewer.html`` takes the JSON data.
 PLACEHOLDER = "__GACAR_REPLAY_DATA__"
 
@@ -106,7 +108,10 @@ def render_viewer(data: Mapping[str, Any]) -> str:
 
 
 def write_viewer(path: str | Path, data: Mapping[str, Any]) -> None:
-    """Write the viewer page of ``data`` to ``path`` (UTF-8); see :func:`render_viewer`."""
+    """Write the viewer page of ``data`` to ``path`` (UTF-8); see :func:`render_viewer`.
+    A ``path`` that is a run file, a network file or a file another gacar is writing
+    (through symlinks too) is refused with :class:`gacar.outputs.OutputRefused`."""
+    refuse_gacar_data(path, HTML)
     Path(path).write_text(render_viewer(data), encoding="utf-8")
 
 

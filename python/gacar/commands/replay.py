@@ -7,12 +7,16 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from gacar.errors import GacarError
+from gacar.outputs import HTML, check_output
+from gacar.runs.folder import run_file
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
 
 #: Largest --pose-every (a pose every hour of driving).
 MAX_POSE_EVERY = 180_000
+#: The viewers ``gacar replay`` makes in the folder of the run it replays: its own files
+#: there, re-made without --force (:mod:`gacar.outputs`).
+VIEWERS = ("replay-*.html",)
 
 
 def _generation(text: str) -> int | str:
@@ -56,7 +60,13 @@ def register(subparsers: Any) -> None:
         "--html",
         type=Path,
         metavar="FILE",
-        help="viewer file (default: RUN/replay-<generation>.html)",
+        help="viewer file (default: RUN/replay-<generation>.html, re-made there at will); "
+        "an existing HTML page elsewhere only with --force, never a run's or a network file",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write over an existing HTML page given as --html",
     )
     parser.add_argument(
         "--pose-every",
@@ -71,12 +81,20 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     if not 1 <= args.pose_every <= MAX_POSE_EVERY:
         raise ValueError(f"--pose-every must be from 1 to {MAX_POSE_EVERY}, got {args.pose_every}")
-    if args.html is not None and not args.html.parent.is_dir():
-        raise GacarError(f"--html {args.html}: no folder {args.html.parent} to write it into")
+    # Checked before the run is read (or, for the default name, which needs the
+    # generation's number, before it is re-simulated).
+    if args.html is not None:
+        check_output(args.html, HTML, option="--html", force=args.force,
+                     home=run_file(args.run_path).parent, owned=VIEWERS)  # fmt: skip
     run = load_run(args.run_path)
+    stored = run.generation(args.generation)
+    n = stored.stats.generation
+    terrains = len(stored.terrain_seeds)
+    suffix = f"-terrain{args.terrain}" if terrains > 1 else ""
+    html = args.html or run.path.parent / f"replay-{n}{suffix}.html"
+    if args.html is None:
+        check_output(html, HTML, force=args.force, home=run.path.parent, owned=VIEWERS)
     replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
-    n = replay.stored.stats.generation
-    terrains = len(replay.stored.terrain_seeds)
     how = (
         "from the genomes and from the stored outputs"
         if replay.from_outputs
@@ -84,8 +102,6 @@ def _run(args: argparse.Namespace) -> int:
     )
     print(f"generation {n}: {len(replay.evaluation)} cars on {terrains} training terrain(s) "
           f"re-simulated {how}; every measurement equals the run file bit for bit")  # fmt: skip
-    suffix = f"-terrain{args.terrain}" if terrains > 1 else ""
-    html = args.html or run.path.parent / f"replay-{n}{suffix}.html"
     from gacar.viewer import write_viewer
 
     write_viewer(html, viewer_data(replay))

@@ -7,6 +7,7 @@ from collections import Counter
 from typing import Any
 
 from gacar.commands import add_road_options
+from gacar.outputs import PNG, check_output
 from gacar.roads import SEED_LIMIT, check_seed, seed64
 from gacar.terrain import Terrain, generate_terrain
 
@@ -23,13 +24,23 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     add_road_options(parser)
-    parser.add_argument("--png", metavar="FILE", help="draw the terrain from above to FILE")
+    parser.add_argument(
+        "--png",
+        metavar="FILE",
+        help="draw the terrain from above to FILE: a new file, or with --force an existing "
+        "PNG image outside run folders",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="write over an existing PNG image given as --png"
+    )
     parser.set_defaults(run=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     """Generate the terrain, print its stats, write the PNG if asked."""
     seed = check_seed("--seed", args.seed)
+    if args.png:
+        check_output(args.png, PNG, option="--png", force=args.force)
     terrain = generate_terrain(
         seed=seed64(seed),
         roads=args.roads,

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from gacar.commands import add_road_options, threads_argument
+from gacar.commands.plot import CHARTS
 from gacar.config import (
     MODES,
     PANEL_FITNESS,
@@ -29,6 +30,7 @@ from gacar.evaluators import (
     add_backend_options,
     evaluator_from_args,
 )
+from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import RUN_FILE, RunRecorder, run_file, write_run
 from gacar.runs.load import load_run
@@ -60,6 +62,13 @@ _NEW_RUN = (
     "record_outputs",
     "out",
 )
+#: What a run writes into its folder besides its run file (:func:`gacar.runs.folder.write_run`):
+#: ``gacar train``'s own files there, re-made as the run goes on (:mod:`gacar.outputs`).
+RUN_FILES = {
+    "summary.json": JSON,
+    "best_network.json": NETWORK,
+    **dict.fromkeys(CHARTS, PNG),
+}
 
 
 def register(subparsers: Any) -> None:
@@ -243,22 +252,39 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     )
 
 
+def run_folder(args: argparse.Namespace) -> Path:
+    """The folder the run writes into, checked before anything else is: a folder or
+    nothing yet (never a file, through a symlink neither), whose summary, network and
+    charts, if there, are still of their kinds (:func:`gacar.outputs.check_output_folder`),
+    and, for a new run, holding no run (that takes ``--resume``)."""
+    if args.resume is not None:
+        out = run_file(args.resume).parent
+    else:
+        out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+    option = "--out" if args.resume is None and args.out is not None else None
+    check_output_folder(out, RUN_FILES, option=option, home=out)
+    if args.resume is None and holds_run(out / RUN_FILE):
+        raise _taken(out)
+    return out
+
+
+def _taken(out: Path) -> GacarError:
+    return GacarError(f"{out} already holds a run; use --resume {out} to continue it")
+
+
 def _trainer(
-    args: argparse.Namespace, evaluator: Evaluator | None = None
+    args: argparse.Namespace, evaluator: Evaluator | None, out: Path
 ) -> tuple[Trainer, RunRecorder, Path]:
-    """The trainer and the recorder of the run, which holds the run file's lock: nothing
-    is written before every setting has been checked and the first generation can start."""
+    """The trainer and the recorder of the run into ``out`` (:func:`run_folder`), which
+    holds the run file's lock: nothing is written before every setting has been checked
+    and the first generation can start."""
     if args.resume is None:
         config = config_from_args(args)
-        out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-        taken = GacarError(f"{out} already holds a run; use --resume {out} to continue it")
-        if holds_run(out / RUN_FILE):
-            raise taken
         trainer = Trainer(config, evaluator=evaluator)
         try:
             return trainer, RunRecorder(trainer, out / RUN_FILE), out
-        except RunExistsError:
-            raise taken from None
+        except RunExistsError:  # a run made since run_folder() looked
+            raise _taken(out) from None
     clashes = [k for k in _NEW_RUN if getattr(args, k) is not None]
     if clashes:
         names = ", ".join("--" + k.replace("_", "-") for k in clashes)
@@ -279,9 +305,10 @@ def _trainer(
 
 def _run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
+    out = run_folder(args)
     evaluator = evaluator_from_args(args)  # before the run file: a dead cluster leaves it be
     try:
-        trainer, recorder, out = _trainer(args, evaluator)
+        trainer, recorder, out = _trainer(args, evaluator, out)
         if trainer.done:  # only a resumed run can be: its file is left as it is
             recorder.close()
             print(
