@@ -12,12 +12,17 @@ __all__ = [
     "MAX_LAYERS",
     "MAX_LAYER_SIZE",
     "MEASUREMENTS",
+    "RULE_MEASUREMENTS",
+    "SENSOR_CHANNELS",
     "STEPS_PER_SECOND",
+    "STOPPED_SPEED",
+    "STOP_REACH",
     "BatchSim",
     "CarConfig",
     "Evaluation",
     "Graphs",
     "Measurements",
+    "Rules",
     "SensorConfig",
     "Simulator",
     "Track",
@@ -37,6 +42,14 @@ MAX_LAYERS: int
 #: The per-car measurement names a fitness function sees (``Measurements`` has them and
 #: ``steps``).
 MEASUREMENTS: list[str]
+#: The road-rule infractions, attributes of ``Measurements`` too (zero without rules).
+RULE_MEASUREMENTS: list[str]
+#: The rule channels a ``SensorConfig`` may add to the network inputs.
+SENSOR_CHANNELS: list[str]
+#: Below this speed (m/s) a car stands still, for a stop sign.
+STOPPED_SPEED: float
+#: How far before a stop sign's line (m) a car must have stood still.
+STOP_REACH: float
 #: The node activations ``Graphs`` computes, by neat-python's names.
 ACTIVATIONS: list[str]
 
@@ -71,6 +84,18 @@ class Measurements:
     def average_speed(self) -> npt.NDArray[np.float64]: ...
     @property
     def steps(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def red_lights(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def stop_signs(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def pedestrians_hit(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def speeding_time(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def speeding_distance(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def speeding_excess(self) -> npt.NDArray[np.float64]: ...
 
 @final
 class Evaluation:
@@ -97,7 +122,8 @@ class Track:
     """Rails ``(S, 4)`` and checkpoint lines ``(C, 4)`` as segments ``(x1, y1, x2, y2)``
     in metres, checkpoint ``scores (C,)`` in driving order, the ``start`` pose
     ``(x, y, heading)`` (heading in radians counter-clockwise from +x) and the index of the
-    ``finish`` checkpoint (None: the last one ends a car's run)."""
+    ``finish`` checkpoint (None: the last one ends a car's run), and the road's ``rules``
+    (None: none)."""
 
     def __new__(
         cls,
@@ -107,6 +133,7 @@ class Track:
         scores: npt.ArrayLike,
         start: npt.ArrayLike,
         finish: int | None = None,
+        rules: Rules | None = None,
     ) -> Self: ...
     def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
     @property
@@ -119,6 +146,38 @@ class Track:
     def start(self) -> npt.NDArray[np.float64]: ...
     @property
     def finish(self) -> int | None: ...
+    @property
+    def rules(self) -> Rules | None: ...
+
+@final
+class Rules:
+    """A road's rules as rows of numbers, lines in driving order: ``limit_signs (Z, 5)``
+    ``x1, y1, x2, y2, limit`` (m/s, ``inf``: no limit); ``stop_lines (K, 9)`` ``x1, y1,
+    x2, y2, kind, green, yellow, red, offset`` (kind 0 stop sign, 1 traffic light);
+    ``pedestrians (W, 8)`` ``x1, y1, x2, y2, speed, wait, offset, radius``; ``tolerance``
+    the speed over a limit (m/s) that is not yet speeding. Times are each car's clock."""
+
+    def __new__(
+        cls,
+        *,
+        limit_signs: npt.ArrayLike | None = None,
+        stop_lines: npt.ArrayLike | None = None,
+        pedestrians: npt.ArrayLike | None = None,
+        tolerance: float = 0.0,
+    ) -> Self: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
+    @property
+    def limit_signs(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def stop_lines(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def pedestrians(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def tolerance(self) -> float: ...
+    def pedestrian_positions(self, t: float) -> npt.NDArray[np.float64]:
+        """Where each pedestrian is at time ``t`` (s), ``(W, 2)``."""
+    def signals(self, t: float) -> list[int]:
+        """Each stop line's state at time ``t``: 0 red, 1 yellow, 2 green, 3 stop sign."""
 
 @final
 class CarConfig:
@@ -142,14 +201,24 @@ class CarConfig:
 @final
 class SensorConfig:
     """Ray ``angles`` (radians from the heading, counter-clockwise positive; default
-    -90°, -45°, 0°, 45°, 90°, i.e. right to left) and their ``range`` (default 40 m)."""
+    -90°, -45°, 0°, 45°, 90°, i.e. right to left), their ``range`` (default 40 m) and the
+    rule ``channels`` after the rays and the speed (``SENSOR_CHANNELS``; default none)."""
 
-    def __new__(cls, angles: Sequence[float] | None = None, range: float | None = None) -> Self: ...
+    def __new__(
+        cls,
+        angles: Sequence[float] | None = None,
+        range: float | None = None,
+        channels: Sequence[str] | None = None,
+    ) -> Self: ...
     def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
     @property
     def angles(self) -> list[float]: ...
     @property
     def range(self) -> float: ...
+    @property
+    def channels(self) -> list[str]: ...
+    @property
+    def inputs(self) -> int: ...
     def to_dict(self) -> dict[str, Any]: ...
 
 #: A node as ``Graphs`` takes it: activation and aggregation names (neat-python's),

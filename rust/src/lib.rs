@@ -9,6 +9,9 @@ pub mod geometry;
 pub mod graph;
 pub mod network;
 pub mod population;
+#[cfg(test)]
+mod rule_tests;
+pub mod rules;
 pub mod sensors;
 pub mod shard;
 pub mod track;

@@ -24,7 +24,52 @@ use rapier2d::prelude::*;
 
 use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
+use crate::rules::{SPEED_LIMIT_INPUTS, STOP_LINE_INPUTS};
 use crate::track::{NearRails, RailMap};
+
+/// A group of network inputs beyond the rays and the speed: what a car senses of the
+/// road's rules ([`crate::rules`]). The observation layout is: one value per ray (the
+/// distance over the range), the speed over the top speed, then each channel's values in
+/// the order the channels are listed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channel {
+    /// The zone's speed limit over the car's top speed, at most 1 (1: no limit).
+    SpeedLimit,
+    /// The next stop line within the sensor range: its distance from the car's front
+    /// over the range (1: none within range), then red, yellow, green and stop sign as
+    /// one-hot values, all zero when no line is within range ("no light" is never green).
+    StopLine,
+}
+
+impl Channel {
+    /// The channels' names, in [`Channel`] order.
+    pub const NAMES: [&'static str; 2] = ["speed_limit", "stop_line"];
+
+    /// The channel of a name in [`Self::NAMES`].
+    pub fn named(name: &str) -> Result<Self> {
+        match name {
+            "speed_limit" => Ok(Self::SpeedLimit),
+            "stop_line" => Ok(Self::StopLine),
+            _ => Err(InputError::new(format!(
+                "sensor channels are {}, got {name:?}",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
+
+    /// The channel's name.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+
+    /// Number of network inputs the channel adds.
+    pub fn inputs(self) -> usize {
+        match self {
+            Self::SpeedLimit => SPEED_LIMIT_INPUTS,
+            Self::StopLine => STOP_LINE_INPUTS,
+        }
+    }
+}
 
 /// Where the rays point and how far they see.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,6 +79,8 @@ pub struct SensorConfig {
     pub angles: Vec<f32>,
     /// Range of every ray (m); a ray that hits nothing reads the range.
     pub range: f32,
+    /// The rule channels after the rays and the speed, each at most once.
+    pub channels: Vec<Channel>,
 }
 
 impl Default for SensorConfig {
@@ -45,6 +92,7 @@ impl Default for SensorConfig {
                 .map(|a| a * deg)
                 .collect(),
             range: 40.0,
+            channels: Vec::new(),
         }
     }
 }
@@ -64,12 +112,20 @@ impl SensorConfig {
                 self.range
             )));
         }
+        for (k, channel) in self.channels.iter().enumerate() {
+            if self.channels[..k].contains(channel) {
+                return Err(InputError::new(format!(
+                    "sensor channel {} is listed twice",
+                    channel.name()
+                )));
+            }
+        }
         Ok(())
     }
 
-    /// Number of network inputs: one per ray plus the speed.
+    /// Number of network inputs: one per ray, the speed, and each channel's.
     pub fn inputs(&self) -> usize {
-        self.angles.len() + 1
+        self.angles.len() + 1 + self.channels.iter().map(|c| c.inputs()).sum::<usize>()
     }
 
     /// The ray directions in the car's frame, unit vectors: computed once per shard, so
@@ -115,14 +171,18 @@ impl SensorConfig {
     }
 }
 
-/// The ray from a car at `pose` along `direction` (car frame) turned by its rotation.
-fn ray(pose: &Pose2, direction: Vec2) -> Ray {
+/// `direction` (car frame) turned by the rotation of a car at `pose`.
+pub fn world_direction(pose: &Pose2, direction: Vec2) -> Vec2 {
     let (c, s) = (pose.rotation.re, pose.rotation.im);
-    let world = Vec2::new(
+    Vec2::new(
         c * direction.x - s * direction.y,
         s * direction.x + c * direction.y,
-    );
-    Ray::new(pose.translation, world)
+    )
+}
+
+/// The ray from a car at `pose` along `direction` (car frame) turned by its rotation.
+fn ray(pose: &Pose2, direction: Vec2) -> Ray {
+    Ray::new(pose.translation, world_direction(pose, direction))
 }
 
 /// The BVH's nearest hit within `range`, or `range`.

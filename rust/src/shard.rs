@@ -27,7 +27,8 @@ use rapier2d::prelude::*;
 use crate::car::CarConfig;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
-use crate::sensors::SensorConfig;
+use crate::rules::{stop_line_inputs, Infractions, RuleState};
+use crate::sensors::{world_direction, Channel, SensorConfig};
 use crate::track::{NearRails, RailMap, Reach, Track};
 
 /// Simulator steps per second.
@@ -97,6 +98,8 @@ pub struct Measurement {
     pub average_speed: f64,
     /// Steps simulated.
     pub steps: u32,
+    /// The road rules the car broke (all zero on a road without rules).
+    pub infractions: Infractions,
 }
 
 /// A car's pose: position and heading (rad, counter-clockwise from +x).
@@ -122,6 +125,8 @@ struct CarState {
     distance: f64,
     /// The rails within reach of the car's rays and box.
     near: NearRails,
+    /// The car's progress through the road's rules.
+    rules: RuleState,
 }
 
 /// Cars on one track in one rapier world.
@@ -136,6 +141,8 @@ pub struct Shard {
     cars: Vec<CarState>,
     /// Scratch: every car's position before the current step.
     positions: Vec<Vec2>,
+    /// Scratch: every car's front before the current step (on a road with rules).
+    fronts: Vec<Vec2>,
     bodies: RigidBodySet,
     /// The integration parameters of rapier's physics pipeline, whose integration of a
     /// kinematic velocity-based body [`integrate`] reproduces.
@@ -146,6 +153,7 @@ impl Measurement {
     /// Bitwise equality, NaN included: the determinism tests compare with this.
     pub fn same_bits(&self, other: &Self) -> bool {
         let bits = |m: &Self| {
+            let i = &m.infractions;
             [
                 m.checkpoint_score.to_bits(),
                 m.checkpoints_passed as u64,
@@ -157,6 +165,12 @@ impl Measurement {
                 m.displacement.to_bits(),
                 m.average_speed.to_bits(),
                 m.steps as u64,
+                i.red_lights as u64,
+                i.stop_signs as u64,
+                i.pedestrians_hit as u64,
+                i.speeding_steps as u64,
+                i.speeding_distance.to_bits(),
+                i.speeding_excess.to_bits(),
             ]
         };
         bits(self) == bits(other)
@@ -188,6 +202,7 @@ impl Shard {
             reach,
             cars: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
+            fronts: Vec::new(),
             bodies: RigidBodySet::new(),
             params,
         };
@@ -206,6 +221,7 @@ impl Shard {
                 finish_step: None,
                 distance: 0.0,
                 near: NearRails::default(),
+                rules: RuleState::default(),
             });
             shard.place(shard.cars.len() - 1, *start, limit);
         }
@@ -242,6 +258,7 @@ impl Shard {
             finish_step: None,
             distance: 0.0,
             near,
+            rules: RuleState::default(),
         };
     }
 
@@ -282,27 +299,67 @@ impl Shard {
         self.sensors.inputs()
     }
 
-    /// The sensor ray lengths of car `i` in metres (range when nothing is hit).
+    /// The sensor ray lengths of car `i` in metres (range when nothing is hit): the
+    /// rails and, on a road with pedestrians, the pedestrians where they are at the car's
+    /// time.
     pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
+        let state = &self.cars[i];
+        let pose = self.bodies[state.body].position();
         self.sensors.read(
             self.track.rail_map(),
-            &self.cars[i].near,
-            self.bodies[self.cars[i].body].position(),
+            &state.near,
+            pose,
             &self.directions,
             out,
         );
+        let Some(rules) = self.track.rules().filter(|r| !r.walkers().is_empty()) else {
+            return;
+        };
+        let t = seconds(state.steps);
+        for (&direction, slot) in self.directions.iter().zip(out.iter_mut()) {
+            let world = world_direction(pose, direction);
+            *slot = rules.cast_walkers(pose.translation, world, *slot, t);
+        }
     }
 
-    /// The network inputs of car `i`: each ray's distance over the range, then the speed
-    /// over the top speed, all in [0, 1].
+    /// The network inputs of car `i`, all in [0, 1]: each ray's distance over the range,
+    /// the speed over the top speed, then the sensors' rule channels
+    /// ([`crate::sensors::Channel`]; a road without rules has no limit and no stop line).
     pub fn observe(&self, i: usize, out: &mut [f32]) {
         let rays = self.sensors.angles.len();
         self.ray_lengths(i, &mut out[..rays]);
         for d in &mut out[..rays] {
             *d /= self.sensors.range;
         }
-        let speed = self.bodies[self.cars[i].body].linvel().length();
+        let state = &self.cars[i];
+        let body = &self.bodies[state.body];
+        let speed = body.linvel().length();
         out[rays] = (speed / self.car.top_speed).min(1.0);
+        let mut at = rays + 1;
+        for &channel in &self.sensors.channels {
+            match channel {
+                Channel::SpeedLimit => out[at] = (state.rules.limit / self.car.top_speed).min(1.0),
+                Channel::StopLine => {
+                    let line = self.track.rules().and_then(|rules| {
+                        let front = self.front(body.position());
+                        rules.next_stop_line(
+                            &state.rules,
+                            front,
+                            seconds(state.steps),
+                            self.sensors.range,
+                        )
+                    });
+                    stop_line_inputs(line, self.sensors.range, &mut out[at..]);
+                }
+            }
+            at += channel.inputs();
+        }
+    }
+
+    /// The middle of the front edge of a car at `pose`.
+    fn front(&self, pose: &Pose2) -> Vec2 {
+        let heading = Vec2::new(pose.rotation.re, pose.rotation.im);
+        pose.translation + heading * (self.car.length / 2.0)
     }
 
     /// Advances every running car one step; `actions` holds (throttle, steer) per car,
@@ -327,6 +384,15 @@ impl Shard {
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
         before.extend(self.cars.iter().map(|s| self.bodies[s.body].translation()));
+        let mut fronts = std::mem::take(&mut self.fronts);
+        fronts.clear();
+        if self.track.rules().is_some() {
+            fronts.extend(
+                self.cars
+                    .iter()
+                    .map(|s| self.front(self.bodies[s.body].position())),
+            );
+        }
         for state in &self.cars {
             if state.status == Status::Running {
                 integrate(&mut self.bodies[state.body], &self.params);
@@ -334,22 +400,27 @@ impl Shard {
         }
         for (i, &from) in before.iter().enumerate() {
             if self.cars[i].status == Status::Running {
-                self.after_move(i, from);
+                self.after_move(i, from, fronts.get(i).copied());
             }
         }
         self.positions = before;
+        self.fronts = fronts;
     }
 
-    /// Scores the checkpoints car `i` crossed moving from `from`, then tests for a crash
-    /// and the time limit; a car that stops is taken out of the simulation.
-    fn after_move(&mut self, i: usize, from: Vec2) {
+    /// Scores the checkpoints car `i` crossed moving from `from` (its front from
+    /// `front_from`, on a road with rules), then tests for a crash, the road's rules and
+    /// the time limit; a car that stops is taken out of the simulation.
+    fn after_move(&mut self, i: usize, from: Vec2, front_from: Option<Vec2>) {
         let track = Arc::clone(&self.track);
         let body = &self.bodies[self.cars[i].body];
         let to = body.translation();
         let pose = *body.position();
+        let speed = body.linvel().length();
+        let front_to = self.front(&pose);
         let state = &mut self.cars[i];
         state.steps += 1;
-        state.distance += (to - from).length() as f64;
+        let moved = (to - from).length() as f64;
+        state.distance += moved;
         state.near.follow(track.rail_map(), to, self.reach);
 
         let checkpoints = track.checkpoints();
@@ -366,12 +437,30 @@ impl Shard {
                 break;
             }
         }
-        if state.status == Status::Running {
-            if touches_rail(track.rail_map(), &state.near, pose, &self.body_shape) {
+        if state.status == Status::Running
+            && touches_rail(track.rail_map(), &state.near, pose, &self.body_shape)
+        {
+            state.status = Status::Crashed;
+        }
+        if let (Some(rules), Some(front_from)) = (track.rules(), front_from) {
+            let rotation = Vec2::new(pose.rotation.re, pose.rotation.im);
+            let hit = rules.after_move(
+                &mut state.rules,
+                front_from,
+                front_to,
+                speed,
+                moved,
+                seconds(state.steps),
+                to,
+                rotation,
+                self.body_shape.half_extents,
+            );
+            if hit && state.status == Status::Running {
                 state.status = Status::Crashed;
-            } else if state.steps >= state.step_limit {
-                state.status = Status::TimedOut;
             }
+        }
+        if state.status == Status::Running && state.steps >= state.step_limit {
+            state.status = Status::TimedOut;
         }
         if state.status != Status::Running {
             let body = &mut self.bodies[state.body];
@@ -401,12 +490,13 @@ impl Shard {
                 state.distance / alive_time
             },
             steps: state.steps,
+            infractions: state.rules.infractions,
         }
     }
 }
 
 /// Values in a car's snapshot ([`Shard::snapshot`]).
-pub const SNAPSHOT_VALUES: usize = 20;
+pub const SNAPSHOT_VALUES: usize = 30;
 
 /// The status codes of a snapshot, in [`Status`] order.
 const STATUSES: [Status; 4] = [
@@ -421,7 +511,10 @@ impl Shard {
     /// hold every f32, u32 and f64 of the state exactly: its pose `(x, y, cos, sin)`,
     /// velocities `(vx, vy, yaw rate)`, rapier's sleep state (seconds still, asleep),
     /// status code, start `(x, y)`, next checkpoint, checkpoint score, steps, step limit,
-    /// finish step (-1: none), distance, and the centre its near rails were gathered at.
+    /// finish step (-1: none), distance, the centre its near rails were gathered at, and
+    /// its rule state: next sign, zone limit (infinite: none), next stop line, stood
+    /// still (0 or 1), red lights, stop signs, pedestrians hit, speeding steps, speeding
+    /// distance and worst excess.
     pub fn snapshot(&self, i: usize, out: &mut [f64]) {
         let state = &self.cars[i];
         let body = &self.bodies[state.body];
@@ -431,6 +524,7 @@ impl Shard {
             .position(|&s| s == state.status)
             .unwrap_or(0);
         let centre = state.near.centre();
+        let rules = &state.rules;
         let values = [
             p.translation.x as f64,
             p.translation.y as f64,
@@ -452,6 +546,16 @@ impl Shard {
             state.distance,
             centre.x as f64,
             centre.y as f64,
+            rules.next_limit as f64,
+            rules.limit as f64,
+            rules.next_stop as f64,
+            rules.stopped as u8 as f64,
+            rules.infractions.red_lights as f64,
+            rules.infractions.stop_signs as f64,
+            rules.infractions.pedestrians_hit as f64,
+            rules.infractions.speeding_steps as f64,
+            rules.infractions.speeding_distance,
+            rules.infractions.speeding_excess,
         ];
         out.copy_from_slice(&values);
     }
@@ -474,12 +578,33 @@ impl Shard {
                 .or(whole(16, u32::MAX as f64).map(Some)),
             whole(8, 1.0),
         );
+        let rules = self.track.rules();
+        let signs = rules.map_or(0, |r| r.limits().len()) as f64;
+        let lines = rules.map_or(0, |r| r.stop_lines().len()) as f64;
+        let counts = |k: usize| whole(k, u32::MAX as f64).map(|v| v as u32);
+        let rule_fields = (
+            whole(20, signs),
+            whole(22, lines),
+            whole(23, 1.0),
+            (counts(24), counts(25), counts(26), counts(27)),
+            (values[21] > 0.0 && !values[21].is_nan()).then_some(values[21] as f32),
+            (values[28] >= 0.0 && values[29] >= 0.0).then_some((values[28], values[29])),
+        );
         let (Some(status), Some(next), Some(steps), Some(limit), Some(finish), Some(asleep)) =
             fields
         else {
-            return Err(InputError::new(format!(
-                "a car's state must come from a snapshot of this track, got {values:?}"
-            )));
+            return Err(snapshot_refused(values));
+        };
+        let (
+            Some(next_limit),
+            Some(next_stop),
+            Some(stopped),
+            (Some(red_lights), Some(stop_signs), Some(pedestrians_hit), Some(speeding_steps)),
+            Some(zone),
+            Some((speeding_distance, speeding_excess)),
+        ) = rule_fields
+        else {
+            return Err(snapshot_refused(values));
         };
         let f = |k: usize| values[k] as f32;
         let pose = Pose2::from_parts(
@@ -507,8 +632,29 @@ impl Shard {
         self.track
             .rail_map()
             .gather(Vec2::new(f(18), f(19)), self.reach.radius, &mut state.near);
+        state.rules = RuleState {
+            next_limit: next_limit as u32,
+            limit: zone,
+            next_stop: next_stop as u32,
+            stopped: stopped == 1.0,
+            infractions: Infractions {
+                red_lights,
+                stop_signs,
+                pedestrians_hit,
+                speeding_steps,
+                speeding_distance,
+                speeding_excess,
+            },
+        };
         Ok(())
     }
+}
+
+/// The refusal of values that no snapshot of this track holds.
+fn snapshot_refused(values: &[f64]) -> InputError {
+    InputError::new(format!(
+        "a car's state must come from a snapshot of this track, got {values:?}"
+    ))
 }
 
 /// Advances a running car's kinematic velocity-based body one step of `params.dt` exactly
@@ -1052,6 +1198,7 @@ mod tests {
         let wide = SensorConfig {
             angles: (-4..=4).map(|k| k as f32 * 22.5 * deg).collect(),
             range: 25.0,
+            channels: Vec::new(),
         };
         let tracks = [corridor(200.0), staircase(), ring(), tile_loop()];
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);

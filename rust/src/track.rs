@@ -12,6 +12,7 @@ use rapier2d::prelude::*;
 
 use crate::error::{require_finite, InputError, Result};
 use crate::geometry::Vec2;
+use crate::rules::Rules;
 use crate::shard::Pose;
 
 /// Largest coordinate accepted (m): the simulation runs in f32, which is precise to
@@ -372,6 +373,7 @@ pub struct Track {
     start: [f64; 3],
     finish: Option<usize>,
     map: RailMap,
+    rules: Option<Rules>,
 }
 
 impl Track {
@@ -433,7 +435,34 @@ impl Track {
             start,
             finish,
             map,
+            rules: None,
         })
+    }
+
+    /// This track with `rules` on its road; their lines and paths must lie on the map.
+    pub fn with_rules(mut self, rules: Rules) -> Result<Self> {
+        let mut points = Vec::new();
+        for sign in rules.limits() {
+            points.extend([sign.a, sign.b]);
+        }
+        for line in rules.stop_lines() {
+            points.extend([line.a, line.b]);
+        }
+        for walker in rules.walkers() {
+            points.extend([walker.from, walker.to]);
+        }
+        let values: Vec<f64> = points
+            .iter()
+            .flat_map(|p| [p.x as f64, p.y as f64])
+            .collect();
+        require_on_map("rule lines and pedestrian paths", &values)?;
+        self.rules = Some(rules);
+        Ok(self)
+    }
+
+    /// The road's rules, if it has any.
+    pub fn rules(&self) -> Option<&Rules> {
+        self.rules.as_ref()
     }
 
     /// Rail segments as given.

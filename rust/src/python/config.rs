@@ -7,7 +7,7 @@ use pyo3::types::{PyBool, PyDict, PyTuple};
 
 use super::arrays::Real;
 use crate::car::CarConfig;
-use crate::sensors::SensorConfig;
+use crate::sensors::{Channel, SensorConfig};
 
 #[pymethods]
 impl CarConfig {
@@ -62,7 +62,12 @@ impl CarConfig {
 }
 
 /// The distance sensors: ray `angles` (radians from the heading, counter-clockwise
-/// positive; default right to left -90°, -45°, 0°, 45°, 90°) and their `range` (m).
+/// positive; default right to left -90°, -45°, 0°, 45°, 90°), their `range` (m), and the
+/// rule `channels` after the rays and the speed (names from `SENSOR_CHANNELS`, in the
+/// order given; default none). The network inputs are one per ray, the speed, then each
+/// channel's: `speed_limit` (1: the zone's limit over the top speed, 1 without one),
+/// `stop_line` (5: the next stop line's distance over the range, 1 when none is within
+/// range, then red, yellow, green, stop sign one-hot, all zero for none).
 #[pyclass(frozen, eq, name = "SensorConfig", module = "gacar._core")]
 #[derive(Clone, PartialEq)]
 pub struct PySensorConfig {
@@ -94,14 +99,21 @@ pub fn settings_or_defaults(
 #[pymethods]
 impl PySensorConfig {
     #[new]
-    #[pyo3(signature = (angles=None, range=None))]
-    fn new(angles: Option<Vec<Real>>, range: Option<Real>) -> PyResult<Self> {
+    #[pyo3(signature = (angles=None, range=None, channels=None))]
+    fn new(
+        angles: Option<Vec<Real>>,
+        range: Option<Real>,
+        channels: Option<Vec<String>>,
+    ) -> PyResult<Self> {
         let mut inner = SensorConfig::default();
         if let Some(angles) = angles {
             inner.angles = angles.iter().map(|&Real(a)| a as f32).collect();
         }
         if let Some(Real(range)) = range {
             inner.range = range as f32;
+        }
+        for name in channels.into_iter().flatten() {
+            inner.channels.push(Channel::named(&name)?);
         }
         inner.validate()?;
         Ok(Self { inner })
@@ -119,11 +131,24 @@ impl PySensorConfig {
         self.inner.range
     }
 
+    /// The rule channels, by name, in input order.
+    #[getter]
+    fn channels(&self) -> Vec<&'static str> {
+        self.inner.channels.iter().map(|c| c.name()).collect()
+    }
+
+    /// Number of network inputs these sensors produce.
+    #[getter]
+    fn inputs(&self) -> usize {
+        self.inner.inputs()
+    }
+
     /// The settings as a plain dict (for the save formats).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("angles", self.inner.angles.clone())?;
         d.set_item("range", self.inner.range)?;
+        d.set_item("channels", self.channels())?;
         Ok(d)
     }
 
@@ -137,8 +162,10 @@ impl PySensorConfig {
 
     fn __repr__(&self) -> String {
         format!(
-            "SensorConfig(angles={:?}, range={})",
-            self.inner.angles, self.inner.range
+            "SensorConfig(angles={:?}, range={}, channels={:?})",
+            self.inner.angles,
+            self.inner.range,
+            self.channels()
         )
     }
 }

@@ -40,6 +40,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(steps_in, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
     m.add_class::<track::PyTrack>()?;
+    m.add_class::<track::PyRules>()?;
     m.add_class::<crate::car::CarConfig>()?;
     m.add_class::<config::PySensorConfig>()?;
     m.add_class::<simulator::PySimulator>()?;
@@ -48,6 +49,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<results::PyMeasurements>()?;
     m.add_class::<results::PyEvaluation>()?;
     m.add("MEASUREMENTS", results::MEASUREMENTS.to_vec())?;
+    m.add("RULE_MEASUREMENTS", results::RULE_MEASUREMENTS.to_vec())?;
+    m.add("SENSOR_CHANNELS", crate::sensors::Channel::NAMES.to_vec())?;
+    m.add("STOPPED_SPEED", crate::rules::STOPPED_SPEED)?;
+    m.add("STOP_REACH", crate::rules::STOP_REACH)?;
     m.add("ACTIVATIONS", crate::graph::Activation::NAMES.to_vec())?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 
 use super::arrays::padded;
 use crate::population::{CarRun, Recording};
-use crate::shard::Measurement;
+use crate::shard::{seconds, Measurement};
 
 /// The per-car measurement names a fitness function sees, in this order: the attributes
 /// of `Measurements` besides `steps`.
@@ -20,6 +20,17 @@ pub const MEASUREMENTS: [&str; 9] = [
     "distance",
     "displacement",
     "average_speed",
+];
+
+/// The road-rule infractions, attributes of `Measurements` too (all zero on a road
+/// without rules).
+pub const RULE_MEASUREMENTS: [&str; 6] = [
+    "red_lights",
+    "stop_signs",
+    "pedestrians_hit",
+    "speeding_time",
+    "speeding_distance",
+    "speeding_excess",
 ];
 
 /// Per-car measurements, one array of length P per field, cars in order.
@@ -45,6 +56,18 @@ pub struct PyMeasurements {
     average_speed: Py<PyArray1<f64>>,
     /// Steps simulated.
     steps: Py<PyArray1<i64>>,
+    /// Red lights run (the front crossed a stop line while its light was red).
+    red_lights: Py<PyArray1<i64>>,
+    /// Stop signs run (crossed without standing still within 4 m before the line).
+    stop_signs: Py<PyArray1<i64>>,
+    /// Pedestrians hit (0 or 1: a hit ends the run as a crash).
+    pedestrians_hit: Py<PyArray1<i64>>,
+    /// Seconds driven above the zone's limit plus the rules' tolerance.
+    speeding_time: Py<PyArray1<f64>>,
+    /// Metres driven above the zone's limit plus the rules' tolerance.
+    speeding_distance: Py<PyArray1<f64>>,
+    /// The largest speed over the limit (m/s) while speeding; 0 if never.
+    speeding_excess: Py<PyArray1<f64>>,
 }
 
 impl PyMeasurements {
@@ -64,6 +87,12 @@ impl PyMeasurements {
             displacement: f64s(|m| m.displacement),
             average_speed: f64s(|m| m.average_speed),
             steps: ints(|m| m.steps as i64),
+            red_lights: ints(|m| m.infractions.red_lights as i64),
+            stop_signs: ints(|m| m.infractions.stop_signs as i64),
+            pedestrians_hit: ints(|m| m.infractions.pedestrians_hit as i64),
+            speeding_time: f64s(|m| seconds(m.infractions.speeding_steps)),
+            speeding_distance: f64s(|m| m.infractions.speeding_distance),
+            speeding_excess: f64s(|m| m.infractions.speeding_excess),
         }
     }
 }

@@ -7,7 +7,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-use super::arrays::{float64_array, Whole};
+use super::arrays::{float64_array, Real, Whole};
+use crate::geometry::Vec2;
+use crate::rules::{Control, LightTiming, LimitSign, Rules, StopLine, Walker};
 use crate::track::Track;
 
 fn rows4(flat: Vec<f64>) -> Vec<[f64; 4]> {
@@ -19,8 +21,8 @@ fn rows4(flat: Vec<f64>) -> Vec<[f64; 4]> {
 /// A track for the simulator. `rails (S, 4)` and `checkpoints (C, 4)` are segments
 /// `(x1, y1, x2, y2)` in metres, `scores (C,)` what each checkpoint is worth (in driving
 /// order), `start` the pose `(x, y, heading)` with heading in radians counter-clockwise
-/// from +x, and `finish` the index of the checkpoint that ends a car's run (default: the
-/// last one).
+/// from +x, `finish` the index of the checkpoint that ends a car's run (default: the
+/// last one), and `rules` the road's rules (default: none).
 #[pyclass(frozen, name = "Track", module = "gacar._core")]
 pub struct PyTrack {
     pub inner: Arc<Track>,
@@ -29,13 +31,14 @@ pub struct PyTrack {
 #[pymethods]
 impl PyTrack {
     #[new]
-    #[pyo3(signature = (*, rails, checkpoints, scores, start, finish=None))]
+    #[pyo3(signature = (*, rails, checkpoints, scores, start, finish=None, rules=None))]
     fn new(
         rails: &Bound<'_, PyAny>,
         checkpoints: &Bound<'_, PyAny>,
         scores: &Bound<'_, PyAny>,
         start: &Bound<'_, PyAny>,
         finish: Option<Whole>,
+        rules: Option<PyRef<'_, PyRules>>,
     ) -> PyResult<Self> {
         let (rails, _) = float64_array("rails", rails, &[None, Some(4)])?;
         let (lines, _) = float64_array("checkpoints", checkpoints, &[None, Some(4)])?;
@@ -57,6 +60,10 @@ impl PyTrack {
             [start[0], start[1], start[2]],
             finish,
         )?;
+        let track = match rules {
+            Some(rules) => track.with_rules(rules.inner.clone())?,
+            None => track,
+        };
         Ok(Self {
             inner: Arc::new(track),
         })
@@ -93,6 +100,12 @@ impl PyTrack {
         self.inner.finish()
     }
 
+    /// The road's rules, or None.
+    #[getter]
+    fn rules(&self) -> Option<PyRules> {
+        self.inner.rules().map(|r| PyRules { inner: r.clone() })
+    }
+
     /// Pickle and copy support: the keyword arguments that rebuild this track exactly.
     fn __getnewargs_ex__<'py>(
         &self,
@@ -104,15 +117,217 @@ impl PyTrack {
         kwargs.set_item("scores", self.scores(py)?)?;
         kwargs.set_item("start", self.start(py)?)?;
         kwargs.set_item("finish", self.finish())?;
+        kwargs.set_item("rules", self.rules())?;
         Ok((PyTuple::empty(py), kwargs))
     }
 
     fn __repr__(&self) -> String {
         format!(
-            "Track({} rails, {} checkpoints, finish={:?})",
+            "Track({} rails, {} checkpoints, finish={:?}, rules={})",
             self.inner.rails().len(),
             self.inner.checkpoints().len(),
-            self.inner.finish()
+            self.inner.finish(),
+            if self.inner.rules().is_some() {
+                "yes"
+            } else {
+                "none"
+            }
+        )
+    }
+}
+
+/// Stop-line kind codes in `Rules.stop_lines`' fifth column.
+const STOP_SIGN: f64 = 0.0;
+const LIGHT: f64 = 1.0;
+
+/// A road's rules, as rows of plain numbers (metres, seconds, m/s), lines in driving
+/// order: `limit_signs (Z, 5)` rows `x1, y1, x2, y2, limit` (a sign line across the road
+/// starting a zone of that limit, `inf` for none); `stop_lines (K, 9)` rows `x1, y1, x2,
+/// y2, kind, green, yellow, red, offset` (kind 0: a stop sign, its timing 0; kind 1: a
+/// traffic light cycling green, yellow, red, at `offset` s into its cycle at time 0);
+/// `pedestrians (W, 8)` rows `x1, y1, x2, y2, speed, wait, offset, radius` (a pedestrian
+/// disc walking to and fro between the two points, waiting `wait` s at each end, `offset`
+/// s into its walk at time 0); `tolerance` the speed over a limit (m/s) that is not yet
+/// speeding. Times are each car's own clock from its start.
+#[pyclass(frozen, name = "Rules", module = "gacar._core")]
+#[derive(Clone)]
+pub struct PyRules {
+    pub inner: Rules,
+}
+
+fn point(x: f64, y: f64) -> Vec2 {
+    Vec2::new(x as f32, y as f32)
+}
+
+#[pymethods]
+impl PyRules {
+    #[new]
+    #[pyo3(signature = (*, limit_signs=None, stop_lines=None, pedestrians=None, tolerance=Real(0.0)))]
+    fn new(
+        limit_signs: Option<&Bound<'_, PyAny>>,
+        stop_lines: Option<&Bound<'_, PyAny>>,
+        pedestrians: Option<&Bound<'_, PyAny>>,
+        tolerance: Real,
+    ) -> PyResult<Self> {
+        let rows = |name: &str, value: Option<&Bound<'_, PyAny>>, width: usize| {
+            value.map_or(Ok(Vec::new()), |v| {
+                float64_array(name, v, &[None, Some(width)]).map(|(flat, _)| {
+                    flat.chunks_exact(width)
+                        .map(<[f64]>::to_vec)
+                        .collect::<Vec<_>>()
+                })
+            })
+        };
+        let limits = rows("limit_signs", limit_signs, 5)?
+            .iter()
+            .map(|r| LimitSign {
+                a: point(r[0], r[1]),
+                b: point(r[2], r[3]),
+                limit: r[4] as f32,
+            })
+            .collect();
+        let mut lines = Vec::new();
+        for r in rows("stop_lines", stop_lines, 9)? {
+            let control = if r[4] == STOP_SIGN {
+                Control::StopSign
+            } else if r[4] == LIGHT {
+                Control::Light(LightTiming {
+                    green: r[5],
+                    yellow: r[6],
+                    red: r[7],
+                    offset: r[8],
+                })
+            } else {
+                return Err(PyValueError::new_err(format!(
+                    "stop_lines' kind (column 4) must be 0 (stop sign) or 1 (light), got {}",
+                    r[4]
+                )));
+            };
+            lines.push(StopLine {
+                a: point(r[0], r[1]),
+                b: point(r[2], r[3]),
+                control,
+            });
+        }
+        let walkers = rows("pedestrians", pedestrians, 8)?
+            .iter()
+            .map(|r| Walker {
+                from: point(r[0], r[1]),
+                to: point(r[2], r[3]),
+                speed: r[4],
+                wait: r[5],
+                offset: r[6],
+                radius: r[7] as f32,
+            })
+            .collect();
+        Ok(Self {
+            inner: Rules::new(limits, lines, walkers, tolerance.0 as f32)?,
+        })
+    }
+
+    /// `(Z, 5)` speed-limit signs `x1, y1, x2, y2, limit`.
+    #[getter]
+    fn limit_signs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .inner
+            .limits()
+            .iter()
+            .flat_map(|s| [s.a.x, s.a.y, s.b.x, s.b.y, s.limit].map(|v| v as f64))
+            .collect();
+        readonly(py, &flat, Some(5))
+    }
+
+    /// `(K, 9)` stop lines `x1, y1, x2, y2, kind, green, yellow, red, offset`.
+    #[getter]
+    fn stop_lines<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .inner
+            .stop_lines()
+            .iter()
+            .flat_map(|l| {
+                let ends = [l.a.x, l.a.y, l.b.x, l.b.y].map(|v| v as f64);
+                let control = match l.control {
+                    Control::StopSign => [STOP_SIGN, 0.0, 0.0, 0.0, 0.0],
+                    Control::Light(t) => [LIGHT, t.green, t.yellow, t.red, t.offset],
+                };
+                ends.into_iter().chain(control)
+            })
+            .collect();
+        readonly(py, &flat, Some(9))
+    }
+
+    /// `(W, 8)` pedestrians `x1, y1, x2, y2, speed, wait, offset, radius`.
+    #[getter]
+    fn pedestrians<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .inner
+            .walkers()
+            .iter()
+            .flat_map(|w| {
+                let ends = [w.from.x, w.from.y, w.to.x, w.to.y].map(|v| v as f64);
+                ends.into_iter()
+                    .chain([w.speed, w.wait, w.offset, w.radius as f64])
+            })
+            .collect();
+        readonly(py, &flat, Some(8))
+    }
+
+    /// Speed over a limit that is not yet speeding (m/s).
+    #[getter]
+    fn tolerance(&self) -> f32 {
+        self.inner.tolerance()
+    }
+
+    /// Where each pedestrian is at time `t` (s), `(W, 2)`.
+    fn pedestrian_positions<'py>(&self, py: Python<'py>, t: Real) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .inner
+            .walkers()
+            .iter()
+            .flat_map(|w| {
+                let p = w.position(t.0);
+                [p.x as f64, p.y as f64]
+            })
+            .collect();
+        readonly(py, &flat, Some(2))
+    }
+
+    /// Each light's colour at time `t` (s) as a code per stop line: 0 red, 1 yellow, 2
+    /// green, 3 stop sign.
+    fn signals(&self, t: Real) -> Vec<u8> {
+        use crate::rules::Signal;
+        self.inner
+            .stop_lines()
+            .iter()
+            .map(|l| match l.control.signal(t.0) {
+                Signal::Red => 0,
+                Signal::Yellow => 1,
+                Signal::Green => 2,
+                Signal::Stop => 3,
+            })
+            .collect()
+    }
+
+    /// Pickle and copy support: the keyword arguments that rebuild these rules exactly.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("limit_signs", self.limit_signs(py)?)?;
+        kwargs.set_item("stop_lines", self.stop_lines(py)?)?;
+        kwargs.set_item("pedestrians", self.pedestrians(py)?)?;
+        kwargs.set_item("tolerance", self.tolerance())?;
+        Ok((PyTuple::empty(py), kwargs))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Rules({} limit signs, {} stop lines, {} pedestrians, tolerance={})",
+            self.inner.limits().len(),
+            self.inner.stop_lines().len(),
+            self.inner.walkers().len(),
+            self.inner.tolerance()
         )
     }
 }
