@@ -15,6 +15,11 @@ preset                     fitness
 =========================  ===========================================================
 
 A user can also give their own coefficients as text, ``"checkpoint_score=1,crash=-15"``.
+
+A car trained on a panel of K terrains scores the :func:`panel_fitness` of its fitness on
+each (their mean or minimum). :meth:`Fitness.on_panels` computes both steps for the
+measurements of many generations at once, bit for bit as the trainer computes them one
+generation at a time: loading a run recomputes every stored fitness with it.
 """
 
 from __future__ import annotations
@@ -30,11 +35,13 @@ from gacar.checks import is_real
 
 __all__ = [
     "CRASH_PENALTY",
+    "PANEL_FITNESS",
     "PRESETS",
     "SPEED_WEIGHT",
     "TERMS",
     "TIME_BONUS",
     "Fitness",
+    "panel_fitness",
     "term_values",
 ]
 
@@ -68,6 +75,9 @@ SPEED_WEIGHT = 1.0
 
 #: The paper's mode 2 bonus, "5000 / time" to the mid-track finish line.
 TIME_BONUS = 5000.0
+
+#: How a car's fitness on the K terrains of a panel becomes its fitness.
+PANEL_FITNESS = ("mean", "min")
 
 
 @dataclass(frozen=True)
@@ -142,6 +152,54 @@ class Fitness:
             sizes = ", ".join(f"{name}: {term.size}" for name, term in terms.items())
             raise ValueError(f"measurements differ in number of cars ({sizes})")
         return np.sum(list(terms.values()), axis=0)
+
+    def on_panels(self, measurements: Mapping[str, np.ndarray], how: str) -> np.ndarray:
+        """The :func:`panel_fitness` of every car from measurements of shape
+        ``(..., K, P)`` (any leading axes, such as a run's generations; then its K
+        training terrains and its P cars): float64 ``(..., P)``, bit for bit what scoring
+        each panel alone, one ``(P,)`` call per terrain, gives.
+
+        The terms of every drive are computed in one call: numpy adds a term to a term in
+        the same order for arrays of any length but one (a lone element's sum is
+        reduced another way), so a population of one car is scored a drive at a time.
+
+        Raises:
+            ValueError: as :meth:`__call__`, or if the measurements differ in shape.
+        """
+        used = {"crash": "crashed", "inverse_finish_time": "finish_time"}
+        names = {used.get(term, term) for term in self.coefficients}
+        arrays = {name: np.asarray(_field(measurements, name)) for name in sorted(names)}
+        shapes = {array.shape for array in arrays.values()}
+        if len(shapes) != 1 or len(next(iter(shapes))) < 2:
+            raise ValueError(f"measurements must share one (..., K, P) shape, got {shapes}")
+        (shape,) = shapes
+        if shape[-1] == 1:
+            per_terrain = np.empty(shape)
+            for index in np.ndindex(*shape[:-1]):
+                per_terrain[index] = self({name: a[index] for name, a in arrays.items()})
+        else:
+            flat = {name: array.reshape(-1) for name, array in arrays.items()}
+            per_terrain = self(flat).reshape(shape)
+        return panel_fitness(per_terrain, how)
+
+
+def panel_fitness(per_terrain: np.ndarray, how: str) -> np.ndarray:
+    """Each car's fitness over its panel of training terrains from its fitness on each:
+    ``per_terrain`` is ``(..., K, P)`` (terrains, then cars), the result ``(..., P)``,
+    the mean over the K terrains (``how="mean"``) or their minimum (``"min"``), one of
+    :data:`PANEL_FITNESS`. Numpy reduces the terrain axis the same way whatever the
+    leading axes, so many generations at once give what each alone gives."""
+    if how == "mean":
+        return per_terrain.mean(axis=-2)
+    if how == "min":
+        return per_terrain.min(axis=-2)
+    raise ValueError(f"panel fitness must be one of {', '.join(PANEL_FITNESS)}, got {how!r}")
+
+
+def _field(measurements: Mapping[str, np.ndarray], name: str) -> np.ndarray:
+    if name not in measurements:
+        raise ValueError(f"measurement {name!r} is missing; got {', '.join(measurements)}")
+    return measurements[name]
 
 
 def term_values(measurements: Mapping[str, np.ndarray], term: str) -> np.ndarray:

@@ -1,19 +1,27 @@
 """What a run file's generation records hold, typed: the stats, the evaluated generation
 the trainer records and the stored generation a run file gives back, with the checks that
-refuse a damaged record."""
+refuse a damaged record.
+
+Values that must agree, agree: every measurement is one the simulation core can give
+(see :func:`_check_measurements` for each bound), each generation's fitness is the one
+its measurements and the config give, recomputed with the trainer's own functions
+(:meth:`gacar.fitness.Fitness.on_panels`) and equal bit for bit, and the stats, best car
+and lifetime follow from them. Every check runs over all generations at once.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gacar._core import COMMAND_LEVELS, genome_size, steps_in
+from gacar._core import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size, steps_in
 from gacar.checks import is_real, is_whole
 from gacar.config import TrainConfig
+from gacar.geometry import STRAIGHT_CHECKPOINTS, TURN_SCORES
 from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
 from gacar.networks import (
     COMMAND_OUTPUTS,
@@ -22,11 +30,15 @@ from gacar.networks import (
     graph_arrays,
     graphs_from_arrays,
 )
-from gacar.roads import training_seeds
+from gacar.roads import seed64, training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, Evaluation
+from gacar.terrain import MAX_ROADS
 from gacar.test_system import MAX_TIME as VALIDATION_TIME
 from gacar.validation import ValidationScore
+
+if TYPE_CHECKING:
+    from gacar.terrain import Terrain
 
 #: The dtype of each measurement, as the simulator gives them.
 MEASUREMENT_DTYPES = {
@@ -261,17 +273,23 @@ def stored_generation(
     config: TrainConfig,
     where: str,
     schedule: LifetimeSchedule | None = None,
+    terrain: Terrain | None = None,
 ) -> StoredGeneration:
     """The generation a run file record holds, checked against its run's ``config``
-    (shapes, dtypes, seeds, car indices, the stats against the arrays they were computed
-    from) before anything is computed from it; a damaged record raises
+    (shapes, dtypes, seeds, car indices, every measurement within what the simulation
+    gives, the fitness against the measurements, the stats against the arrays they were
+    computed from) before anything is computed from it; a damaged record raises
     :class:`RunFileError` naming ``where`` and the generation.
 
     ``schedule`` is the run's lifetime schedule as it stood before this generation (its
     state after the previous one): the record's lifetime must be the one it gives, and
     its stored schedule state the one updating it with the record's stats gives (the
-    schedule is updated in place). None skips those checks."""
-    return stored_generations([record], config, where, schedule)[0]
+    schedule is updated in place). None skips those checks.
+
+    ``terrain`` is the run's first training terrain (its header's): the drives on it are
+    held to its exact checkpoints and their scores; None bounds them by what any road
+    of the run's size could give (see :func:`_check_measurements`)."""
+    return stored_generations([record], config, where, schedule, terrain)[0]
 
 
 def stored_generations(
@@ -279,10 +297,11 @@ def stored_generations(
     config: TrainConfig,
     where: str,
     schedule: LifetimeSchedule | None = None,
+    terrain: Terrain | None = None,
 ) -> list[StoredGeneration]:
     """:func:`stored_generation` of every record of a run, in order, the schedule
-    followed from one to the next; the stats of all of them are checked against their
-    arrays at once."""
+    followed from one to the next; the measurements, fitness and stats of all of them
+    are checked against each other at once."""
     generations = []
     for record in records:
         n = record.get("generation") if isinstance(record, dict) else None
@@ -293,7 +312,10 @@ def stored_generations(
             raise RunFileError(f"{what} is damaged ({exc!r})") from None
     if generations:
         try:
-            _check_stats(generations, config, where)
+            panels = _panels(generations)
+            _check_measurements(generations, panels, config, where, terrain)
+            _check_fitness(generations, panels, config, where)
+            _check_stats(generations, panels, config, where)
         except (TypeError, ValueError, OverflowError) as exc:
             raise RunFileError(f"{where}: damaged generation stats ({exc!r})") from None
     return generations
@@ -455,12 +477,170 @@ def _check_validation(validation: ValidationScore | None, config: TrainConfig, w
         )
 
 
-def _check_stats(generations: list[StoredGeneration], config: TrainConfig, where: str) -> None:
+#: The score of a checkpoint: 1 on a straight tile, the turn parabola's on a turn.
+LEAST_SCORE, MOST_SCORE = min(1, *TURN_SCORES), max(1, *TURN_SCORES)
+#: Checkpoints of a straight tile and of a turn (the fewest and the most a tile has).
+LEAST_PER_TILE, MOST_PER_TILE = sorted((STRAIGHT_CHECKPOINTS, len(TURN_SCORES)))
+#: How far the straight-line displacement may exceed the path driven, relative to it:
+#: both are float32 lengths, each off by a few float32 roundings (2**-24 each) at most.
+DISPLACEMENT_TOLERANCE = 1e-5
+
+
+def _panels(generations: list[StoredGeneration]) -> dict[str, np.ndarray]:
+    """Every measurement of every generation, ``(generations, terrains, P)``."""
+    names = generations[0].measurements
+    return {name: np.stack([g.measurements[name] for g in generations]) for name in names}
+
+
+def _check_measurements(
+    generations: list[StoredGeneration],
+    m: dict[str, np.ndarray],
+    config: TrainConfig,
+    where: str,
+    terrain: Terrain | None,
+) -> None:
+    """Refuses a measurement the simulation core (``rust/src/shard.rs``: ``after_move``
+    and ``measurement``) cannot give, every drive of every generation at once (``m``:
+    :func:`_panels`). A car drives step after step (``STEPS_PER_SECOND`` a second) until
+    it crashes, finishes (crosses the finish line: the last checkpoint, or in the
+    efficiency mode the mid-track one) or has driven the lifetime's
+    ``steps_in(lifetime)`` steps; so, per drive:
+
+    * ``alive_time`` is ``steps / STEPS_PER_SECOND`` for a whole number of steps from 1
+      to the lifetime's, all of them unless the car crashed or finished;
+    * ``finish_time`` is NaN unless the car finished, then its ``alive_time``; a car
+      that crashed did not finish; ``completed`` (it passed the last checkpoint) means
+      it finished, and outside the efficiency mode a finish is a completed road;
+    * ``checkpoints_passed`` is 0 to the most checkpoints a road of the run's tile count
+      has, :data:`MOST_PER_TILE` a tile (a turn's), and once completed at least
+      :data:`LEAST_PER_TILE` a tile (a straight's). The tile count is the config's
+      ``terrain.roads`` in a run that generates its terrains; a run on one road may
+      drive a terrain of its own, so there it is :data:`~gacar.terrain.MAX_ROADS`
+      without the ``terrain``. On the ``terrain`` given (the run's first training
+      terrain), the bound is its exact count and the car completed exactly when it
+      passed them all;
+    * ``checkpoint_score`` is a whole number, :data:`LEAST_SCORE` to :data:`MOST_SCORE`
+      times ``checkpoints_passed`` (the least and most a checkpoint scores); on the
+      ``terrain`` given, exactly the sum of the scores of the checkpoints passed;
+    * ``distance`` and ``displacement`` are finite and >= 0, the displacement at most
+      the distance, within :data:`DISPLACEMENT_TOLERANCE`;
+    * ``average_speed`` is ``distance / alive_time`` as the core divides (float64);
+
+    and a generation's ``agent_steps`` are its drives' steps, which are also the lengths
+    of its recorded outputs."""
+    limits = np.array([steps_in(g.stats.lifetime) for g in generations])[:, None, None]
+    alive, finish = m["alive_time"], m["finish_time"]
+    crashed, completed = m["crashed"], m["completed"]
+    passed, score = m["checkpoints_passed"], m["checkpoint_score"]
+    distance, displacement = m["distance"], m["displacement"]
+    one_road = config.terrains == 1 and config.new_terrains_every == 0
+    tiles = MAX_ROADS if one_road else config.terrain.roads
+    most = np.full(passed.shape, MOST_PER_TILE * tiles, np.int64)
+    least = np.full(passed.shape, LEAST_PER_TILE * (1 if one_road else tiles), np.int64)
+    exact = np.zeros(passed.shape, bool)
+    expected = np.zeros(passed.shape)
+    if terrain is not None:
+        scores = np.concatenate([_tile_scores(t.kind) for t in terrain.tiles]).astype(float)
+        sums = np.concatenate([[0.0], np.cumsum(scores)])
+        seeds = np.array([g.terrain_seeds for g in generations], dtype=object)
+        exact[:] = (seeds == seed64(config.terrain.seed))[:, :, None]
+        most[exact] = least[exact] = len(scores)
+        expected[exact] = sums[np.clip(passed[exact], 0, len(scores))]
+    with np.errstate(all="ignore"):  # on hostile values; each is refused below
+        steps = np.rint(np.where(np.isfinite(alive), alive, -1.0) * STEPS_PER_SECOND)
+        finished = ~np.isnan(finish)
+        speed = np.where(alive > 0, distance / np.where(alive > 0, alive, 1.0), 0.0)
+        most_distance = distance * (1 + DISPLACEMENT_TOLERANCE)
+        lifetime = f"its lifetime's {{limit}} steps of 1/{STEPS_PER_SECOND} s"
+        checks = [
+            ("alive_time",
+             ~np.isfinite(alive) | (steps / STEPS_PER_SECOND != alive) | (steps < 1)
+             | (steps > limits),
+             f": not a whole number of steps from 1 to {lifetime}"),
+            ("alive_time", ~crashed & ~finished & (steps != limits),
+             f", but the car neither crashed nor finished, so it drove {lifetime}"),
+            ("finish_time", finished & (finish != alive),
+             ": neither NaN (did not finish) nor the car's alive_time"),
+            ("finish_time", finished & crashed, ", a finish, but the car crashed"),
+            ("finish_time", finished & ~completed & (not config.mid_finish),
+             ", a finish, but the car did not complete the road (its end is the finish)"),
+            ("completed", completed & ~finished, ", but the car did not finish"),
+            ("checkpoints_passed", (passed < 0) | (passed > most),
+             ": not 0 to {most}, the most checkpoints of its road"),
+            ("checkpoints_passed", completed & (passed < least),
+             ", but the car completed a road of at least {least} checkpoints"),
+            ("completed", exact & (completed != (passed == most)),
+             ", but the car passed {passed} of its road's {most} checkpoints"),
+            ("checkpoint_score",
+             ~np.isfinite(score) | (score != np.rint(score)) | (score < LEAST_SCORE * passed)
+             | (score > MOST_SCORE * passed),
+             f": not a whole {LEAST_SCORE} to {MOST_SCORE} for each of the {{passed}} "
+             "checkpoints passed"),
+            ("checkpoint_score", exact & (score != expected),
+             ": not {expected}, the scores of the {passed} checkpoints passed"),
+            ("distance", ~np.isfinite(distance) | ~(distance >= 0), ": not a length in metres"),
+            ("displacement",
+             ~np.isfinite(displacement) | ~(displacement >= 0) | (displacement > most_distance),
+             ": not a length within the distance driven, {distance!r} m"),
+            ("average_speed", m["average_speed"] != speed,
+             ": not distance / alive_time, {speed!r}"),
+        ]  # fmt: skip
+    for name, wrong, reason in checks:
+        if wrong.any():
+            at = tuple(int(i) for i in np.argwhere(wrong)[0])
+            n, k, car = at
+            text = reason.format(
+                limit=int(limits[n, 0, 0]), most=int(most[at]), least=int(least[at]),
+                passed=int(passed[at]), expected=expected[at].item(),
+                distance=distance[at].item(), speed=speed[at].item(),
+            )  # fmt: skip
+            raise RunFileError(
+                f"{where}: generation {generations[n].stats.generation}: measurement {name} "
+                f"of car {car} on training terrain {k} is {m[name][at].item()!r}{text}"
+            )
+    drives = steps.sum(axis=(1, 2)).astype(np.int64)
+    for g, total, mine in zip(generations, drives, steps, strict=True):
+        lengths = g.output_lengths
+        if g.stats.agent_steps != total or not (lengths is None or np.array_equal(lengths, mine)):
+            raise RunFileError(
+                f"{where}: generation {g.stats.generation}: {g.stats.agent_steps} agent steps "
+                f"(and its output lengths) are not the {total} steps of its alive times"
+            )
+
+
+def _tile_scores(kind: str) -> tuple[float, ...]:
+    """The scores of a tile's checkpoints in driving order (see :mod:`gacar.geometry`)."""
+    return (1.0,) * STRAIGHT_CHECKPOINTS if kind == "straight" else TURN_SCORES
+
+
+def _check_fitness(
+    generations: list[StoredGeneration], m: dict[str, np.ndarray], config: TrainConfig, where: str
+) -> None:
+    """Refuses a fitness other than the one the trainer computes from the generation's
+    measurements (``m``: :func:`_panels`) with the config's fitness and panel fitness,
+    bit for bit."""
+    fitness = config.fitness_function()
+    computed = fitness.on_panels(m, config.panel_fitness)
+    stored = np.stack([g.fitness for g in generations])
+    wrong = computed.view(np.uint64) != stored.view(np.uint64)
+    if wrong.any():
+        n, car = (int(i) for i in np.argwhere(wrong)[0])
+        raise RunFileError(
+            f"{where}: generation {generations[n].stats.generation}: fitness of car {car} is "
+            f"{stored[n, car].item()!r}, but its measurements give {computed[n, car].item()!r} "
+            f"(fitness {fitness}, panel {config.panel_fitness})"
+        )
+
+
+def _check_stats(
+    generations: list[StoredGeneration],
+    panels: dict[str, np.ndarray],
+    config: TrainConfig,
+    where: str,
+) -> None:
     """Refuses stats that are not the ones the trainer computes from the arrays they go
-    with, every generation at once."""
+    with (``panels``: :func:`_panels`), every generation at once."""
     fitness = np.stack([g.fitness for g in generations])  # (N, P)
-    panels = {name: np.stack([g.measurements[name] for g in generations]) for name in (
-        "completed", "crashed", "finish_time", "checkpoints_passed")}  # fmt: skip
     finish = panels["finish_time"]
     done = np.isfinite(finish)
     rows = np.arange(len(generations))
