@@ -22,6 +22,7 @@ from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
+from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import NEAT_DEFAULT_CONFIG, MissingLibrary, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
@@ -140,6 +141,8 @@ class TrainConfig:
     neat_config: str | None = None
 
     def __post_init__(self) -> None:
+        for name in ("fitness", "neat_config"):  # before either is parsed
+            check_text(name, getattr(self, name))
         if self.strategy not in STRATEGIES:
             raise ValueError(
                 f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
@@ -302,6 +305,18 @@ def _part(kind: type, name: str, value: Any) -> Any:
         return kind(**value)
     except TypeError as exc:
         raise ValueError(f"train config {name}: {exc}") from None
+
+
+def check_text(name: str, text: object) -> None:
+    """Refuses a text setting longer than a run file holds in one string (its header
+    keeps the config): :data:`gacar.runs.codec.MAX_TEXT` bytes of UTF-8."""
+    if isinstance(text, str) and len(text) > MAX_TEXT // 4:  # 4 bytes a character at most
+        size = len(text.encode("utf-8", "surrogatepass"))
+        if size > MAX_TEXT:
+            raise ValueError(
+                f"{name} must be at most {MAX_TEXT:,} bytes, the longest text a run file "
+                f"holds, got {size:,}"
+            )
 
 
 def _whole(name: str, value: object, *, low: int, high: int | None = None) -> None:

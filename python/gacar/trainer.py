@@ -17,7 +17,8 @@ fitness. The paper's GA (:class:`gacar.strategies.paper_ga.PaperGA`, the default
 from the run's generator as above; CMA-ES (:class:`gacar.strategies.cmaes.CMAES`) and
 NEAT (:class:`gacar.strategies.neat.NEAT`, whose generations are graph networks, see
 :mod:`gacar.networks`) have generators of their own seeded with the run's seed, and each
-generation's record keeps their state after it heard the fitness (``strategy_state``),
+generation's record keeps their state after it heard the fitness (``strategy_state``, less
+the settings the run header's config gives back: NEAT's config text is stored once),
 which ``--resume`` restarts from.
 """
 
@@ -225,7 +226,7 @@ class Trainer:
         genomes, which every record holds) leaves its state in between for the record."""
         self.strategy.tell(fitness)
         if self.config.strategy != "ga":
-            self._strategy_state = portable(self.strategy.state())
+            self._strategy_state = portable(_record_state(self.strategy))
         self.genomes = self.strategy.ask()
         self.generation += 1
 
@@ -266,10 +267,17 @@ class Trainer:
             )
         fresh = trainer.strategy
         try:
-            trainer.strategy = type(fresh).from_state(restored(last.strategy_state))
+            # What the record leaves out (the settings) comes from the run's config; an
+            # older record holding them has its own checked against the config's.
+            state = {**fresh.settings(), **restored(last.strategy_state)}
+            trainer.strategy = type(fresh).from_state(state)
             if pack(portable(trainer.strategy.settings())) != pack(portable(fresh.settings())):
                 raise ValueError("it holds other settings than the run's config")
             trainer.genomes = trainer.strategy.ask()
+            if len(trainer.genomes) != config.ga.population:
+                raise ValueError(
+                    f"it asks {len(trainer.genomes)} cars, not the run's {config.ga.population}"
+                )
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise GacarError(
                 f"{run.path}: generation {last.stats.generation}'s {config.strategy} state "
@@ -288,6 +296,14 @@ class Trainer:
                 for callback in callbacks:
                     callback(self, generation)
         return self.done
+
+
+def _record_state(strategy: Strategy) -> dict:
+    """The state a generation record keeps of ``strategy``: its :meth:`~Strategy.state`
+    less what its settings hold under the same names (NEAT's config text), which the run
+    header's config gives back, so that a run file stores it once."""
+    settings = strategy.settings()
+    return {k: v for k, v in strategy.state().items() if k not in settings}
 
 
 def _stats(

@@ -25,7 +25,7 @@ import os
 import struct
 import warnings
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -258,12 +258,30 @@ def header_record(config: dict[str, Any], terrain: dict[str, Any], created: str)
     }
 
 
+#: What a checking :class:`RunWriter` gives each record to before writing it: its index
+#: (0 the header, then 1 + its generation) and the record as its reader reads it back.
+RecordCheck = Callable[[int, Any], None]
+
+
 class RunWriter:
     """Appends records to a run file, flushing each one so that a killed run keeps it,
     and holding the file's lock until :meth:`close`: a second writer is refused with
-    :class:`RunLockedError`."""
+    :class:`RunLockedError`.
 
-    def __init__(self, path: str | Path, header: dict[str, Any] | None = None) -> None:
+    A checking writer (``check``, or :meth:`checking`) writes nothing its reader would
+    refuse: each record is packed, read back as :func:`scan` reads it (the same text,
+    count and array limits, the file's array budget counted over every record, the
+    header's format, the generation's place in the file) and given to ``check``, which
+    raises :class:`RunFileError` for a record the loader would refuse; a refused record
+    is one error line naming the file and the record, and nothing is written. A writer
+    without a check writes whatever it is given (the tests write hostile files so)."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        header: dict[str, Any] | None = None,
+        check: RecordCheck | None = None,
+    ) -> None:
         """Starts a new file with ``header`` (a file already there is a
         :class:`RunExistsError`, unless it is what a start that failed before its header
         was complete left), or (``header=None``) continues an existing one after its last
@@ -271,18 +289,28 @@ class RunWriter:
         self.path = Path(path)
         #: Generation records this writer appended.
         self.appended = 0
+        #: The header as its reader reads it back (a checking writer's; else None).
+        self.header: dict[str, Any] | None = None
         self._new = header is not None
+        self._check: RecordCheck | None = None
+        self._budget = _ArrayBudget()
+        self._records = 0  # records in the file (the header counts): the next one's index
         if header is None:
             self._file = _open_locked(self.path)
             try:
                 self.continue_at(frames_end(self._file, str(self.path)))
+                if check is not None:
+                    self.checking(check)
             except BaseException:
                 self._file.close()
                 raise
         else:
-            # Packed before the file is made, so that a header that cannot be stored
-            # leaves no file behind.
-            self._file = _create_locked(self.path, MAGIC + _framed(pack(header), self.path))
+            # Packed (and checked) before the file is made, so that a header that cannot
+            # be stored leaves no file behind.
+            self._check = check
+            first = self._framed(header)
+            self._file = _create_locked(self.path, MAGIC + first)
+            self._records = 1
 
     @classmethod
     def locking(cls, path: str | Path) -> RunWriter:
@@ -291,7 +319,11 @@ class RunWriter:
         writer = cls.__new__(cls)
         writer.path = Path(path)
         writer.appended = 0
+        writer.header = None
         writer._new = False
+        writer._check = None
+        writer._budget = _ArrayBudget()
+        writer._records = 0
         writer._file = _open_locked(writer.path)
         return writer
 
@@ -300,11 +332,59 @@ class RunWriter:
         self._file.truncate(end)
         self._file.seek(end)
 
+    def checking(self, check: RecordCheck) -> None:
+        """Checks every record appended from now on (see the class): the file, up to
+        where the writer is placed (the end of its last complete record), is scanned
+        first as :func:`scan` reads it, for its array sizes and its count, and its header
+        is given to ``check`` (a check learns the run's config from it)."""
+        end = self._file.tell()
+        budget = _ArrayBudget()
+        self._file.seek(0)
+        try:
+            scanned = _scan_stream(self._file, str(self.path), budget, end)
+        finally:
+            self._file.seek(end)
+        check(0, scanned.header)
+        self.header, self._check, self._budget = scanned.header, check, budget
+        self._records = 1 + len(scanned.records)
+
     def append(self, record: dict[str, Any]) -> None:
         """Writes one record and flushes it to the operating system."""
-        self._file.write(_framed(pack(record), self.path))
+        self._file.write(self._framed(record))
         self._file.flush()
+        self._records += 1
         self.appended += 1
+
+    def _framed(self, record: dict[str, Any]) -> bytes:
+        """The record's frame, read back and checked first when the writer checks."""
+        payload = pack(record)
+        framed = _framed(payload, self.path)
+        if self._check is not None:
+            self._read_back(payload, self._check)
+        return framed
+
+    def _read_back(self, payload: bytes, check: RecordCheck) -> None:
+        """Reads ``payload`` back as the next record, as :func:`scan` and then the loader
+        would, counting its arrays into the file's budget only when it passes."""
+        where, index = str(self.path), self._records
+        left = self._budget.file_left
+        try:
+            record = _unpack(payload, self._budget, where, index)
+            if index == 0:
+                check_header(record, where)
+                self.header = record
+            else:
+                check_place(record, index, where)
+            check(index, record)
+        except RunFileError as exc:
+            self._budget.file_left = left
+            kept = {0: "", 1: "", 2: "; the generation before it is kept"}.get(
+                index, f"; the {index - 1} generations before it are kept"
+            )
+            raise RunFileError(
+                f"{where}: {_what(index)} is not written, its reader would refuse it "
+                f"({str(exc).removeprefix(f'{where}: ')}){kept}"
+            ) from None
 
     def discard(self) -> None:
         """Removes a new file that holds no generation yet (a run that failed before
@@ -600,10 +680,14 @@ def _legacy_header(start: bytes) -> dict | None:
     return header if ok else None
 
 
-def _scan_stream(stream: IO[bytes], where: str) -> Scan:
-    size = os.fstat(stream.fileno()).st_size
+def _scan_stream(
+    stream: IO[bytes], where: str, budget: _ArrayBudget | None = None, size: int | None = None
+) -> Scan:
+    """The records of a run file open at its start, up to byte ``size`` (default: its
+    end), their arrays counted into ``budget``."""
+    size = os.fstat(stream.fileno()).st_size if size is None else size
     _check_magic(stream.read(len(MAGIC)), stream, where)
-    budget = _ArrayBudget()
+    budget = _ArrayBudget() if budget is None else budget
     result: Scan | None = None
     for index, payload, end in _frames(stream, size, where):
         if payload is None:
@@ -616,15 +700,21 @@ def _scan_stream(stream: IO[bytes], where: str) -> Scan:
             check_header(record, where)
             result = Scan(record, end=end)
             continue
-        if not isinstance(record, dict) or record.get("generation") != index - 1:
-            raise RunFileError(
-                f"{where}: record {index + 1} is not generation {index - 1}; the file is damaged"
-            )
+        check_place(record, index, where)
         result.records.append(record)
         result.end = end
     if result is None:
         raise RunFileError(f"{where}: empty or cut before its header, not a gacar run file")
     return result
+
+
+def check_place(record: Any, index: int, where: str) -> None:
+    """Refuses a generation record that is not the one its place in the file holds
+    (record ``index``, the header being 0, holds generation ``index - 1``)."""
+    if not isinstance(record, dict) or record.get("generation") != index - 1:
+        raise RunFileError(
+            f"{where}: record {index + 1} is not generation {index - 1}; the file is damaged"
+        )
 
 
 def check_header(header: Any, where: str) -> None:

@@ -19,9 +19,9 @@ from typing import Any
 from gacar.checks import is_finite, is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.geometry import min_arc_segments
+from gacar.lifetime import LifetimeSchedule
 from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
-from gacar.runs.folder import run_file
 from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.terrain import Terrain, check_generation_args
 
@@ -29,6 +29,8 @@ from gacar.terrain import Terrain, check_generation_args
 ARC_SEGMENTS = 8
 #: Most threads a run file may name (files gacar writes name none).
 MAX_THREADS = 256
+#: The run file of a run folder.
+RUN_FILE = "run.msgpack"
 #: What a header holds.
 HEADER_KEYS = frozenset({"format", "version", "gacar_version", "config", "terrain", "created"})
 
@@ -70,6 +72,12 @@ class Run:
         return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
 
 
+def run_file(path: str | Path) -> Path:
+    """The run file ``path`` names: itself, or the ``run.msgpack`` of a run folder."""
+    path = Path(path)
+    return path / RUN_FILE if path.is_dir() else path
+
+
 def load_run(path: str | Path) -> Run:
     """Reads a run file; a damaged, foreign or newer file raises :class:`RunFileError`."""
     path = run_file(path)
@@ -93,7 +101,22 @@ def check_run(
     have been written by gacar raises :class:`RunFileError` naming ``where``."""
     config, terrain = read_header(header, where)
     schedule = config.lifetime.schedule()
-    return config, terrain, stored_generations(records, config, where, schedule)
+    return config, terrain, check_generations(records, config, terrain, where, schedule)
+
+
+def check_generations(
+    records: list[dict[str, Any]],
+    config: TrainConfig,
+    terrain: Terrain,
+    where: str,
+    schedule: LifetimeSchedule,
+) -> list[StoredGeneration]:
+    """The generations of a run's records (as :func:`~gacar.runs.codec.scan` reads them)
+    after the header that gave ``config`` and ``terrain``, checked as a loaded run's are,
+    ``schedule`` the lifetime schedule as it stood before the first of them (followed in
+    place): the loader's check, and the writer's of each record before it is appended
+    (:class:`gacar.runs.folder.RunRecorder`)."""
+    return stored_generations(records, config, where, schedule)
 
 
 def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrain]:

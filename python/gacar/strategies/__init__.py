@@ -73,7 +73,9 @@ class Strategy(Protocol):
 
     def settings(self) -> dict[str, Any]:
         """What the strategy was made with (not what it learnt), as plain data: a resumed
-        run checks that its saved state has its config's."""
+        run checks that its saved state has its config's. What :meth:`state` holds under
+        the same names (NEAT's config text) a run file's records leave out: the run
+        header's config gives it back."""
         ...
 
     @classmethod

@@ -184,4 +184,11 @@ class CMAES:
         random_state["state"] = dict(random_state["state"])
         random_state["state"]["key"] = np.asarray(random_state["state"]["key"], dtype=np.uint32)
         strategy._rng.bit_generator.state = random_state
+        es = strategy._es
+        waiting = len(es.pop_injection_solutions) + len(es.pop_injection_directions)
+        if waiting > strategy._settings["population"]:  # cma would ask them all
+            raise ValueError(
+                f"it injects {waiting} solutions into a population of "
+                f"{strategy._settings['population']}"
+            )
         return strategy

@@ -9,7 +9,9 @@ state of its own and swaps it in around every call into neat-python, so that oth
 of ``random`` do not change its course. Its state is plain data: the config text, every
 genome's nodes and connections (keys, weights, enabled flags, innovation numbers; one
 list of values per gene, in the order ``gene_fields`` names), species, counters,
-innovation records, the current genomes' parents and the random state.
+innovation records, the current genomes' parents and the random state (a run file's
+records leave the config text out: the run header holds it once). A restored state whose
+genome count or counters would breed a generation of the wrong size is refused.
 
 neat-python 2 breeds exactly ``pop_size`` genomes a generation; a config whose species
 cannot all get ``min_species_size`` of them stops the run with one
@@ -30,6 +32,7 @@ import neat
 import numpy as np
 
 from gacar import _core
+from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import NEAT_DEFAULT_CONFIG, check_fitness
 from gacar.strategies.neat_config import NeatConfigError, load_config
 from gacar.strategies.neat_graph import compile_population
@@ -141,6 +144,12 @@ class NEAT:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise NeatConfigError(f"{path}: cannot read the NEAT config ({exc})") from None
+        size = len(text.encode("utf-8"))
+        if size > MAX_TEXT:  # a run header holds the text
+            raise NeatConfigError(
+                f"{path}: a NEAT config of {size:,} bytes, more than the {MAX_TEXT:,} a run "
+                "file holds in one text"
+            )
         try:
             cls.config_of(text)
         except NeatConfigError as exc:
@@ -318,4 +327,41 @@ class NEAT:
         saved = state["random"]
         strategy._random = (saved["version"], tuple(saved["words"]), saved["gauss"])
         random.Random().setstate(strategy._random)  # a damaged state fails here, not later
+        _check_counts(strategy, len(state["genomes"]))
         return strategy
+
+
+def _check_counts(strategy: NEAT, saved: int) -> None:
+    """Refuses a restored state that neat-python would go on from into generations a run
+    file cannot hold (``saved`` genomes listed): other than ``pop_size`` genomes, or a
+    counter that would give a new genome, species, node or connection a number already
+    taken (a genome of a taken key replaces its elder, and the generation is short)."""
+    pop = strategy._population
+    size = strategy._config.pop_size
+    if saved != size or len(pop.population) != size:
+        raise ValueError(
+            f"it holds {saved} genomes ({len(pop.population)} keys), not the NEAT config's "
+            f"pop_size {size}"
+        )
+    genomes = [*pop.population.values(), *(s.representative for s in pop.species.species.values())]
+    if pop.best_genome is not None:
+        genomes.append(pop.best_genome)
+    reproduction = pop.reproduction
+    taken = {
+        "next_genome": (_peek(reproduction, "genome_indexer"), max(g.key for g in genomes)),
+        "next_species": (_peek(pop.species, "indexer"), max(pop.species.species, default=0)),
+    }
+    indexer = strategy._config.genome_config.node_indexer
+    if indexer is not None:
+        nodes = max((k for g in genomes for k in g.nodes), default=-1)
+        taken["next_node"] = (_peek(strategy._config.genome_config, "node_indexer"), nodes)
+    for name, (value, highest) in taken.items():
+        if not value > highest:
+            raise ValueError(f"its {name} {value!r} is not past the {highest!r} already taken")
+    counter = reproduction.innovation_tracker.global_counter
+    innovations = [c.innovation for g in genomes for c in g.connections.values()]
+    if not counter >= max(innovations, default=0):
+        raise ValueError(
+            f"its innovation counter {counter!r} is below the innovation {max(innovations)!r} "
+            "already taken"
+        )
