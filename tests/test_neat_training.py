@@ -226,7 +226,9 @@ def test_a_neat_config_that_cannot_breed_stops_the_run_in_one_line(
         set_at(("genomes", 0, "nodes", 0, 0), "k"),  # a node key neat-python cannot find
         set_at(("genomes", 0, "nodes", 0, 3), "softmax"),  # an activation it does not know
         lambda s: s["random"].__setitem__("words", s["random"]["words"][:5]),
-        lambda s: s.__setitem__("config", s["config"].replace("pop_size = 12", "pop_size = 20")),
+        # Records hold no config text (the header's is the run's); an old record carrying
+        # another config's text is refused.
+        lambda s: s.__setitem__("config", neat_text(pop_size="20")),
     ],
     ids=["weight text", "node key", "activation", "random state", "other config"],
 )

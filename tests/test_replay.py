@@ -47,13 +47,14 @@ def _tampered(run_folder, tmp_path, edit) -> None:
 
 
 def test_a_changed_measurement_is_an_error(run_folder, tmp_path):
+    # The displacement: a distance goes into the average speed, which the loader checks.
     def edit(record):
-        record["measurements"]["distance"][1, 3] += 1e-9
+        record["measurements"]["displacement"][1, 3] -= 1e-9
         return record
 
     _tampered(run_folder, tmp_path, edit)
     with pytest.raises(
-        ReplayMismatch, match=r"distance differs on training terrain 1 for cars \[3\]"
+        ReplayMismatch, match=r"displacement differs on training terrain 1 for cars \[3\]"
     ):
         replay_generation(load_run(tmp_path), 2)
 

@@ -15,6 +15,7 @@ from gacar._core import (
     STEPS_PER_SECOND,
     CarConfig,
     Graphs,
+    Rules,
     SensorConfig,
     Track,
     __version__,
@@ -25,10 +26,19 @@ from gacar.config import TrainConfig
 from gacar.envs.registration import register_envs
 from gacar.errors import GacarError, GacarWarning
 from gacar.network_file import NetworkFileError, load_network, save_network
+from gacar.road_file import Road, RoadFileError, load_road, save_road
+from gacar.rules import RoadRules, RuleSettings
 from gacar.runs.codec import RunFileError, RunFileWarning
 from gacar.runs.load import load_run
 from gacar.runs.replay import ReplayMismatch
-from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
+from gacar.simulator import (
+    MEASUREMENTS,
+    RULE_MEASUREMENTS,
+    Evaluation,
+    Record,
+    Simulator,
+    evaluate_panel,
+)
 from gacar.terrain import Terrain, generate_terrain
 from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer, train
@@ -39,6 +49,7 @@ register_envs()
 __all__ = [
     "COMMAND_LEVELS",
     "MEASUREMENTS",
+    "RULE_MEASUREMENTS",
     "STEPS_PER_SECOND",
     "BatchSim",
     "CarConfig",
@@ -49,6 +60,11 @@ __all__ = [
     "NetworkFileError",
     "Record",
     "ReplayMismatch",
+    "Road",
+    "RoadFileError",
+    "RoadRules",
+    "RuleSettings",
+    "Rules",
     "RunFileError",
     "RunFileWarning",
     "SensorConfig",
@@ -63,8 +79,10 @@ __all__ = [
     "genome_size",
     "hand_written_driver",
     "load_network",
+    "load_road",
     "load_run",
     "save_network",
+    "save_road",
     "test_controller",
     "test_network",
     "train",

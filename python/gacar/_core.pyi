@@ -155,7 +155,8 @@ class Rules:
     ``x1, y1, x2, y2, limit`` (m/s, ``inf``: no limit); ``stop_lines (K, 9)`` ``x1, y1,
     x2, y2, kind, green, yellow, red, offset`` (kind 0 stop sign, 1 traffic light);
     ``pedestrians (W, 8)`` ``x1, y1, x2, y2, speed, wait, offset, radius``; ``tolerance``
-    the speed over a limit (m/s) that is not yet speeding. Times are each car's clock."""
+    the speed over a limit (m/s) that is not yet speeding (None: 0). Times are each car's
+    clock."""
 
     def __new__(
         cls,
@@ -163,7 +164,7 @@ class Rules:
         limit_signs: npt.ArrayLike | None = None,
         stop_lines: npt.ArrayLike | None = None,
         pedestrians: npt.ArrayLike | None = None,
-        tolerance: float = 0.0,
+        tolerance: float | None = None,
     ) -> Self: ...
     def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
     @property

@@ -17,7 +17,7 @@ from typing import Any
 
 from gacar._core import genome_size
 from gacar.checks import is_real, is_whole
-from gacar.fitness import Fitness
+from gacar.fitness import PANEL_FITNESS, Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
@@ -38,7 +38,6 @@ MODES: dict[str, tuple[str, bool]] = {
 }
 
 #: How a car's fitness on the K terrains of a panel becomes its fitness.
-PANEL_FITNESS = ("mean", "min")
 #: Most training terrains a generation may be driven on.
 MAX_TERRAINS = 1000
 #: Defaults of the generalising run (measured in RESULTS.md): one new terrain every

@@ -243,3 +243,19 @@ def track_geometry(terrain: Terrain, arc_segments: int = 8) -> TrackGeometry:
         start=(float(x), float(y), heading),
         finish=int(np.argmin(np.abs(np.concatenate(stations) - travelled / 2))),
     )
+
+
+def entry_line(tile: Tile, tile_size: float, road_width: float) -> np.ndarray:
+    """The line across the road on ``tile``'s entry edge, left rail to right rail,
+    ``(x1, y1, x2, y2)``: where a road rule's sign or stop line stands."""
+    frame = _frame(tile, tile_size)
+    return _closing_rail(frame.entry, frame.forward, road_width)[0]
+
+
+def middle_line(tile: Tile, tile_size: float, width: float) -> np.ndarray:
+    """A line ``width`` long across the middle of a straight ``tile``, left to right,
+    ``(x1, y1, x2, y2)``: where a zebra crossing's pedestrians walk."""
+    frame = _frame(tile, tile_size)
+    if frame.turn != 0:
+        raise ValueError(f"a crossing needs a straight tile, not the turn {tile.label}")
+    return _closing_rail((frame.entry + frame.exit) / 2, frame.forward, width)[0]

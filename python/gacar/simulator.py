@@ -31,6 +31,10 @@ Graphs = _core.Graphs
 
 #: Per-car measurement names, as fitness functions see them (the core's list).
 MEASUREMENTS: tuple[str, ...] = tuple(_core.MEASUREMENTS)
+#: Per-car road-rule infractions (the core's list; all zero on a road without rules):
+#: red lights and stop signs run, pedestrians hit, seconds and metres over the speed
+#: limit plus its tolerance, and the worst excess over the limit (m/s).
+RULE_MEASUREMENTS: tuple[str, ...] = tuple(_core.RULE_MEASUREMENTS)
 
 
 @dataclass(frozen=True)
@@ -56,7 +60,8 @@ class Evaluation:
     poses', NaN past them) and ``outputs (P, T, 2)`` / ``output_lengths (P,)`` are present
     when recorded; the outputs are the int8 codes of the commands the cars acted on,
     ``round(command * COMMAND_LEVELS)``, 0 past each car's length.
-    ``agent_steps`` counts the steps actually simulated (stopped cars excluded).
+    ``agent_steps`` counts the steps actually simulated (stopped cars excluded). The
+    infractions (:data:`RULE_MEASUREMENTS`) are zero on a road without rules.
     """
 
     checkpoint_score: np.ndarray
@@ -69,6 +74,12 @@ class Evaluation:
     displacement: np.ndarray
     average_speed: np.ndarray
     steps: np.ndarray
+    red_lights: np.ndarray
+    stop_signs: np.ndarray
+    pedestrians_hit: np.ndarray
+    speeding_time: np.ndarray
+    speeding_distance: np.ndarray
+    speeding_excess: np.ndarray
     agent_steps: int
     poses: np.ndarray | None = None
     pose_lengths: np.ndarray | None = None
@@ -80,7 +91,8 @@ class Evaluation:
     def from_core(cls, result: _core.Evaluation) -> Evaluation:
         """The core's result, field by field: a field the core no longer has is an
         ``AttributeError`` here, not a silent ``None``."""
-        measured = {name: getattr(result.measurements, name) for name in (*MEASUREMENTS, "steps")}
+        names = (*MEASUREMENTS, *RULE_MEASUREMENTS, "steps")
+        measured = {name: getattr(result.measurements, name) for name in names}
         rest = {f.name: getattr(result, f.name) for f in fields(cls) if f.name not in measured}
         return cls(**measured, **rest)
 

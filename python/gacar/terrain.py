@@ -54,6 +54,7 @@ from gacar.geometry import TrackGeometry, track_geometry
 
 if TYPE_CHECKING:
     from gacar._core import Track
+    from gacar.rules import RoadRules
 
 #: Direction letters indexed by quarter turns counter-clockwise from east.
 DIRECTIONS = "ENWS"
@@ -193,12 +194,15 @@ class Terrain:
         """Rails, checkpoints, scores, start pose and finish line; see :mod:`gacar.geometry`."""
         return track_geometry(self, arc_segments)
 
-    def track(self, arc_segments: int = 8, mid_finish: bool = False) -> Track:
+    def track(
+        self, arc_segments: int = 8, mid_finish: bool = False, rules: RoadRules | None = None
+    ) -> Track:
         """The terrain as the Rust core's ``Track``, ready for simulation.
 
         With ``mid_finish`` the checkpoint in the middle of the road is the finish line
         that removes a car (the paper's efficiency mode); otherwise a car drives until the
-        last checkpoint."""
+        last checkpoint. ``rules`` (:class:`gacar.rules.RoadRules` for this terrain) put
+        signs, lights and crossings on the road."""
         from gacar._core import Track
 
         g = self.geometry(arc_segments)
@@ -208,6 +212,7 @@ class Terrain:
             scores=g.scores,
             start=g.start,
             finish=g.finish if mid_finish else None,
+            rules=None if rules is None else rules.core(self),
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -37,6 +37,7 @@ import numpy as np
 from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, LocalEvaluator
+from gacar.fitness import panel_fitness
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import Network, Population, member, size_row
 from gacar.roads import (
@@ -179,11 +180,7 @@ class Trainer:
             self.simulators(self.generation), self.genomes, lifetime, record
         )
         per_terrain = np.stack([self.fitness(e.measurements()) for e in evaluations])
-        fitness = (
-            per_terrain.mean(axis=0)
-            if self.config.panel_fitness == "mean"
-            else per_terrain.min(axis=0)
-        )
+        fitness = panel_fitness(per_terrain, self.config.panel_fitness)
         validation = self._validate(fitness)
         seconds = time.perf_counter() - started
         stats = _stats(self.generation, lifetime, fitness, evaluations, validation, seconds)

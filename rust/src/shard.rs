@@ -415,8 +415,8 @@ impl Shard {
         let body = &self.bodies[self.cars[i].body];
         let to = body.translation();
         let pose = *body.position();
-        let speed = body.linvel().length();
-        let front_to = self.front(&pose);
+        // On a road with rules: where the front went, and the speed it ended at.
+        let ruled = front_from.map(|from| (from, self.front(&pose), body.linvel().length()));
         let state = &mut self.cars[i];
         state.steps += 1;
         let moved = (to - from).length() as f64;
@@ -442,7 +442,7 @@ impl Shard {
         {
             state.status = Status::Crashed;
         }
-        if let (Some(rules), Some(front_from)) = (track.rules(), front_from) {
+        if let (Some(rules), Some((front_from, front_to, speed))) = (track.rules(), ruled) {
             let rotation = Vec2::new(pose.rotation.re, pose.rotation.im);
             let hit = rules.after_move(
                 &mut state.rules,

@@ -116,7 +116,7 @@ def check_generations(
     ``schedule`` the lifetime schedule as it stood before the first of them (followed in
     place): the loader's check, and the writer's of each record before it is appended
     (:class:`gacar.runs.folder.RunRecorder`)."""
-    return stored_generations(records, config, where, schedule)
+    return stored_generations(records, config, where, schedule, terrain)
 
 
 def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrain]:

@@ -148,7 +148,7 @@ const LIGHT: f64 = 1.0;
 /// `pedestrians (W, 8)` rows `x1, y1, x2, y2, speed, wait, offset, radius` (a pedestrian
 /// disc walking to and fro between the two points, waiting `wait` s at each end, `offset`
 /// s into its walk at time 0); `tolerance` the speed over a limit (m/s) that is not yet
-/// speeding. Times are each car's own clock from its start.
+/// speeding (None: 0). Times are each car's own clock from its start.
 #[pyclass(frozen, name = "Rules", module = "gacar._core")]
 #[derive(Clone)]
 pub struct PyRules {
@@ -162,12 +162,12 @@ fn point(x: f64, y: f64) -> Vec2 {
 #[pymethods]
 impl PyRules {
     #[new]
-    #[pyo3(signature = (*, limit_signs=None, stop_lines=None, pedestrians=None, tolerance=Real(0.0)))]
+    #[pyo3(signature = (*, limit_signs=None, stop_lines=None, pedestrians=None, tolerance=None))]
     fn new(
         limit_signs: Option<&Bound<'_, PyAny>>,
         stop_lines: Option<&Bound<'_, PyAny>>,
         pedestrians: Option<&Bound<'_, PyAny>>,
-        tolerance: Real,
+        tolerance: Option<Real>,
     ) -> PyResult<Self> {
         let rows = |name: &str, value: Option<&Bound<'_, PyAny>>, width: usize| {
             value.map_or(Ok(Vec::new()), |v| {
@@ -221,7 +221,12 @@ impl PyRules {
             })
             .collect();
         Ok(Self {
-            inner: Rules::new(limits, lines, walkers, tolerance.0 as f32)?,
+            inner: Rules::new(
+                limits,
+                lines,
+                walkers,
+                tolerance.map_or(0.0, |t| t.0) as f32,
+            )?,
         })
     }
 
@@ -294,7 +299,7 @@ impl PyRules {
 
     /// Each light's colour at time `t` (s) as a code per stop line: 0 red, 1 yellow, 2
     /// green, 3 stop sign.
-    fn signals(&self, t: Real) -> Vec<u8> {
+    fn signals(&self, t: Real) -> Vec<u32> {
         use crate::rules::Signal;
         self.inner
             .stop_lines()
