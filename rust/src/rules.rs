@@ -119,6 +119,9 @@ pub struct Rules {
     limits: Vec<LimitSign>,
     stop_lines: Vec<StopLine>,
     walkers: Vec<Walker>,
+    /// Per walker, the middle of its path and how far from it the walker's disc can
+    /// reach (half the path plus the radius): a car farther away cannot see or touch it.
+    reaches: Vec<(Vec2, f32)>,
     tolerance: f32,
 }
 
@@ -291,10 +294,20 @@ impl Rules {
                 "the speeding tolerance must be finite m/s >= 0, got {tolerance}"
             )));
         }
+        let reaches = walkers
+            .iter()
+            .map(|w| {
+                (
+                    (w.from + w.to) * 0.5,
+                    (w.to - w.from).length() * 0.5 + w.radius,
+                )
+            })
+            .collect();
         Ok(Self {
             limits,
             stop_lines,
             walkers,
+            reaches,
             tolerance,
         })
     }
@@ -369,8 +382,7 @@ impl Rules {
             }
         }
         let hit = self
-            .walkers
-            .iter()
+            .walkers_near(position, half.length())
             .any(|w| disc_touches_box(w.position(t), w.radius, position, rotation, half));
         if hit {
             infractions.pedestrians_hit += 1;
@@ -396,9 +408,27 @@ impl Rules {
     /// `range` at time `t`, as a distance in units of `direction` (like a parry cast);
     /// `range` when none is.
     pub fn cast_walkers(&self, origin: Vec2, direction: Vec2, range: f32, t: f64) -> f32 {
-        self.walkers.iter().fold(range, |best, w| {
+        self.walkers_near(origin, range).fold(range, |best, w| {
             ray_disc(origin, direction, w.position(t), w.radius).map_or(best, |d| best.min(d))
         })
+    }
+
+    /// Whether any walker can come within `distance` of `point`.
+    pub fn any_walker_near(&self, point: Vec2, distance: f32) -> bool {
+        self.walkers_near(point, distance).next().is_some()
+    }
+
+    /// The walkers that can come within `distance` of `point`, wherever they are on
+    /// their paths (a superset of those that are: the test is on the path's extent).
+    fn walkers_near(&self, point: Vec2, distance: f32) -> impl Iterator<Item = &Walker> + '_ {
+        self.walkers
+            .iter()
+            .zip(&self.reaches)
+            .filter(move |(_, &(centre, reach))| {
+                let within = distance + reach;
+                (centre - point).length_squared() <= within * within
+            })
+            .map(|(w, _)| w)
     }
 }
 

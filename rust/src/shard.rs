@@ -312,7 +312,12 @@ impl Shard {
             &self.directions,
             out,
         );
-        let Some(rules) = self.track.rules().filter(|r| !r.walkers().is_empty()) else {
+        let range = self.sensors.range;
+        let Some(rules) = self
+            .track
+            .rules()
+            .filter(|r| r.any_walker_near(pose.translation, range))
+        else {
             return;
         };
         let t = seconds(state.steps);
