@@ -7,7 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gacar.fitness import CRASH_PENALTY, PRESETS, SPEED_WEIGHT, TERMS, TIME_BONUS, Fitness
+from gacar.fitness import (
+    CRASH_PENALTY,
+    PRESETS,
+    RULE_PENALTIES,
+    RULE_TERMS,
+    SPEED_WEIGHT,
+    TERMS,
+    TIME_BONUS,
+    Fitness,
+)
 
 NAN = float("nan")
 
@@ -45,14 +54,19 @@ def test_presets_score_the_cars(preset: str, expected: list[float]) -> None:
     assert values.tolist() == pytest.approx(expected)
 
 
-def test_the_presets_are_the_papers_five() -> None:
+def test_the_presets_are_the_papers_five_and_the_rules_one() -> None:
     assert list(PRESETS) == [
         "displacement",
         "checkpoints",
         "checkpoints+speed",
         "checkpoints-crash",
         "checkpoints-crash+time",
+        "rules",
     ]
+    rules = dict(PRESETS["rules"].coefficients)
+    racing = dict(PRESETS["checkpoints-crash+time"].coefficients)
+    assert rules == {**racing, **RULE_PENALTIES}
+    assert all(value < 0 for value in RULE_PENALTIES.values())
     assert TIME_BONUS == 5000.0
     assert CRASH_PENALTY > 0
     mode_2 = PRESETS["checkpoints-crash+time"].coefficients
@@ -89,8 +103,10 @@ def test_coefficients_weigh_and_add_the_terms() -> None:
 
 
 def test_every_term_is_documented_and_accepted() -> None:
+    ruled = {**measurements(), **{name: np.array([0.0, 1.0, 2.0]) for name in RULE_TERMS}}
     for term in TERMS:
-        assert Fitness({term: 1.0})(measurements()).shape == (3,)
+        assert Fitness({term: 1.0})(ruled).shape == (3,)
+    assert set(RULE_TERMS) <= set(TERMS)
 
 
 def test_only_the_measurements_in_use_are_needed() -> None:

@@ -23,7 +23,7 @@ from small_runs import SMALL, neat_text, record
 
 from gacar._core import STEPS_PER_SECOND, steps_in
 from gacar.cli import main
-from gacar.fitness import TERMS, Fitness, panel_fitness
+from gacar.fitness import RULE_TERMS, TERMS, Fitness, panel_fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.runs.codec import RunFileError, RunWriter, scan
@@ -33,7 +33,10 @@ from gacar.runs.schema import GenerationStats, stored_generations
 BASE = ["train", "--quiet", "--population", "12", "--roads", "5", "--candidates", "100",
         "--validation-terrains", "2", "--lifetime", "20"]  # fmt: skip
 #: Every term, so that every measurement counts.
-EVERY_TERM = ",".join(f"{term}={k + 1.5!r}" for k, term in enumerate(TERMS))
+#: Every term a run on roads without rules measures.
+EVERY_TERM = ",".join(
+    f"{term}={k + 1.5!r}" for k, term in enumerate(TERMS) if term not in RULE_TERMS
+)
 
 #: Genuine runs: the CLI's options of each mode, panel fitness and strategy.
 GENUINE = {

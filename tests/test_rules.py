@@ -111,7 +111,10 @@ def test_rule_lines_stand_on_the_tile_entries_and_crossings_mid_tile(tmp_path):
     # Tiles of 60 m, road 12 m wide, along +x at y = 30: tile 2 is entered at x = 120.
     # The core keeps limits in float32, as the speeds it compares them with.
     np.testing.assert_array_equal(core.limit_signs, [[120, 36, 120, 24, np.float32(50 / KMH)]])
-    np.testing.assert_array_equal(core.stop_lines, [[120, 36, 120, 24, 1, 8, 2, 6, 1.5]])
+    # The light on tile 2's entry, then tile 3's crossing: pedestrians 0 and 1 walk on it.
+    np.testing.assert_array_equal(
+        core.stop_lines, [[120, 36, 120, 24, 1, 8, 2, 6, 1.5], [210, 36, 210, 24, 2, 0, 2, 0, 0]]
+    )
     np.testing.assert_array_equal(core.pedestrians[:, :4], [[210, 37, 210, 23], [210, 23, 210, 37]])
     np.testing.assert_array_equal(core.pedestrians[:, 4:7], [[1.4, 4.0, 0.0], [1.0, 2.0, 3.0]])
     assert core.tolerance == pytest.approx(2.0 / KMH)
@@ -127,7 +130,7 @@ def test_light_phases_and_pedestrian_positions_follow_their_closed_form(tmp_path
     for t in np.arange(0.0, 60.0, 0.37):
         u = (t + 1.5) % 16.0
         expected = 2 if u < 8 else 1 if u < 10 else 0
-        assert core.signals(t) == [expected], t
+        assert core.signals(t)[0] == expected, t
         v = (t + 0.25) % (2 * (4.0 + walk))
         along = v - 4.0 if v < 4.0 + walk else v - (4.0 + walk) - 4.0
         share = min(max(along, 0.0) / walk, 1.0)
@@ -258,21 +261,25 @@ def test_files_that_are_not_road_files_are_refused(tmp_path):
 def test_sensor_channels_add_their_inputs_and_bad_ones_are_named():
     sensors = gacar.SensorConfig(channels=["speed_limit", "stop_line"])
     assert sensors.channels == ["speed_limit", "stop_line"]
-    assert sensors.inputs == 12 and gacar.SensorConfig().inputs == 6
+    assert sensors.inputs == 13 and gacar.SensorConfig().inputs == 6
     assert list(_core.SENSOR_CHANNELS) == ["speed_limit", "stop_line"]
     with pytest.raises(ValueError, match="sensor channels are"):
         gacar.SensorConfig(channels=["horn"])
     with pytest.raises(ValueError, match="twice"):
         gacar.SensorConfig(channels=["stop_line", "stop_line"])
     simulator = gacar.Simulator(gacar.generate_terrain(seed=1).track(), sensors=sensors,
-                                layers=(12, 5, 2))  # fmt: skip
+                                layers=(13, 5, 2))  # fmt: skip
     genomes = np.zeros((3, simulator.genome_size), dtype=np.float32)
     assert len(simulator.evaluate(genomes, 1.0)) == 3
 
 
 def test_core_rules_refuse_bad_values_by_name():
     with pytest.raises(ValueError, match="kind"):
-        _core.Rules(stop_lines=[[0, 0, 0, 1, 2, 0, 0, 0, 0]])
+        _core.Rules(stop_lines=[[0, 0, 0, 1, 3, 0, 0, 0, 0]])
+    with pytest.raises(ValueError, match="crossing's pedestrians"):
+        _core.Rules(stop_lines=[[0, 0, 0, 1, 2, 0, 1, 0, 0]])  # a crossing without any
+    with pytest.raises(ValueError, match="whole numbers"):
+        _core.Rules(stop_lines=[[0, 0, 0, 1, 2, 0.5, 1, 0, 0]])
     with pytest.raises(ValueError, match="speed limits"):
         _core.Rules(limit_signs=[[0, 0, 0, 1, 0]])
     with pytest.raises(ValueError, match="pedestrian speed"):

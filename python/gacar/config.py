@@ -12,16 +12,17 @@ RESULTS.md has the measurements behind these defaults.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-from gacar._core import genome_size
+from gacar._core import SensorConfig, genome_size
 from gacar.checks import is_real, is_whole
-from gacar.fitness import PANEL_FITNESS, Fitness
+from gacar.fitness import PANEL_FITNESS, RULE_TERMS, Fitness
 from gacar.ga import GAConfig
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
+from gacar.rules import RULE_LAYERS, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import NEAT_DEFAULT_CONFIG, MissingLibrary, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
@@ -37,7 +38,6 @@ MODES: dict[str, tuple[str, bool]] = {
     "efficiency": ("checkpoints-crash+time", True),
 }
 
-#: How a car's fitness on the K terrains of a panel becomes its fitness.
 #: Most training terrains a generation may be driven on.
 MAX_TERRAINS = 1000
 #: Defaults of the generalising run (measured in RESULTS.md): one new terrain every
@@ -51,12 +51,14 @@ DEFAULT_GENERATIONS = 80
 class TerrainSettings:
     """Arguments of :func:`gacar.terrain.generate_terrain` for the training roads:
     ``seed`` is the first training terrain's seed (see :mod:`gacar.roads`), the others
-    apply to every training and validation terrain."""
+    apply to every training and validation terrain; ``rules`` puts road rules on them,
+    drawn from each terrain's seed (:class:`gacar.rules.RuleSettings`; None: none)."""
 
     seed: int = 0
     roads: int = DEFAULT_ROADS
     straight_ratio: float = DEFAULT_STRAIGHT_RATIO
     candidates: int = DEFAULT_CANDIDATES
+    rules: RuleSettings | None = None
 
     def __post_init__(self) -> None:
         # Checked here, not when the first terrain is generated, so that a bad value is
@@ -68,6 +70,10 @@ class TerrainSettings:
                 f"terrain straight_ratio must be a number from 0 to 1, got {self.straight_ratio!r}"
             )
         _whole("terrain candidates", self.candidates, low=1)
+        if isinstance(self.rules, dict):  # as a run header holds them
+            object.__setattr__(self, "rules", RuleSettings.from_dict(self.rules))
+        if not (self.rules is None or isinstance(self.rules, RuleSettings)):
+            raise ValueError(f"terrain rules must be RuleSettings or None, got {self.rules!r}")
 
 
 @dataclass(frozen=True)
@@ -107,7 +113,7 @@ class TrainConfig:
     ``new_terrains_every`` renews the panel every that many generations (0: one panel for
     the whole run). After each generation the ``validation_candidates`` fittest cars
     drive ``validation_terrains`` held-out terrains to the end of the road (at most
-    :data:`gacar.test_system.MAX_TIME` s each), and the network exported as the run's best
+    :func:`gacar.test_system.time_limit` s each), and the network exported as the run's best
     is the best of them on validation: most roads completed, then the most progress,
     then the shortest mean finishing time (0 validation terrains: the fittest car of the
     run, the earliest of ties, as in the paper).
@@ -179,12 +185,24 @@ class TrainConfig:
             raise ValueError(f"record_outputs must be True or False, got {self.record_outputs!r}")
         if not all(is_whole(n) for n in self.layers):
             raise ValueError(f"layers must be whole numbers, got {self.layers!r}")
+        inputs = self.sensors.inputs
+        if self.layers[0] != inputs:
+            ruled = "with" if self.terrain.rules else "without"
+            raise ValueError(
+                f"layers must start with the {inputs} inputs of the sensors of roads {ruled} "
+                f"rules, got {tuple(self.layers)}"
+            )
         genes = self.ga.population * genome_size(self.layers)  # checks the sizes
         if genes > MAX_GENES:
             raise ValueError(
                 f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
             )
-        self.fitness_function()
+        rule_terms = set(self.fitness_function().coefficients) & set(RULE_TERMS)
+        if rule_terms and self.terrain.rules is None:
+            raise ValueError(
+                f"fitness terms {', '.join(sorted(rule_terms))} are measured on roads with "
+                "rules: give terrain rules (gacar train --rules)"
+            )
         last = self.generations - 1  # every training seed of the run must be a 64-bit one
         training_seeds(self.terrain.seed, self.terrains, self.new_terrains_every, last)
 
@@ -202,6 +220,11 @@ class TrainConfig:
         if not isinstance(self.neat_config, str):
             raise ValueError(
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
+            )
+        if self.terrain.rules is not None:
+            raise ValueError(
+                "strategy 'neat' does not drive roads with rules yet (its genomes have the "
+                f"{DEFAULT_LAYERS[0]} inputs of roads without them); train them with ga or cmaes"
             )
         if tuple(self.layers) != DEFAULT_LAYERS:
             raise ValueError(
@@ -233,6 +256,19 @@ class TrainConfig:
         }
         return cls(**{**settings, **changes})
 
+    @classmethod
+    def with_rules(cls, **changes: Any) -> TrainConfig:
+        """gacar's default run on roads with rules: training and validation terrains
+        with :class:`~gacar.rules.RuleSettings`' rules, cars sensing them
+        (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset (the
+        racing fitness less the infractions' penalties); ``changes`` replace any field
+        (a ``terrain`` without rules is given them)."""
+        terrain = changes.pop("terrain", TerrainSettings())
+        if terrain.rules is None:
+            terrain = replace(terrain, rules=RuleSettings())
+        settings: dict[str, Any] = {"fitness": "rules", "layers": RULE_LAYERS}
+        return cls(**{**settings, **changes, "terrain": terrain})
+
     def fitness_function(self) -> Fitness:
         """The fitness this run scores cars with."""
         if self.fitness is None:
@@ -242,6 +278,12 @@ class TrainConfig:
                 f"fitness must be a preset name or coefficients as text, got {self.fitness!r}"
             )
         return Fitness.parse(self.fitness)
+
+    @property
+    def sensors(self) -> SensorConfig:
+        """The cars' sensors: the rays and the speed, and on roads with rules the rule
+        channels (:func:`gacar.rules.rule_sensors`)."""
+        return rule_sensors(self.terrain.rules)
 
     @property
     def mid_finish(self) -> bool:
@@ -254,6 +296,12 @@ class TrainConfig:
         data["layers"] = list(self.layers)
         data["seed"] = stored_seed(self.seed)
         data["terrain"]["seed"] = stored_seed(self.terrain.seed)
+        if self.terrain.rules is None:
+            # Roads with rules came after run files existed: a run without them keeps
+            # the header it always had.
+            del data["terrain"]["rules"]
+        else:
+            data["terrain"]["rules"] = self.terrain.rules.to_dict()
         for name, default in _LATER_DEFAULTS.items():
             # Settings added after run files existed are written only when changed, so a
             # run with their defaults keeps the header it always had.

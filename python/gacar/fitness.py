@@ -37,6 +37,8 @@ __all__ = [
     "CRASH_PENALTY",
     "PANEL_FITNESS",
     "PRESETS",
+    "RULE_PENALTIES",
+    "RULE_TERMS",
     "SPEED_WEIGHT",
     "TERMS",
     "TIME_BONUS",
@@ -57,8 +59,17 @@ TERMS: Mapping[str, str] = MappingProxyType(
         "distance": "metres travelled",
         "displacement": "metres from the start, in a straight line",
         "average_speed": "mean speed in metres per second",
+        "red_lights": "red lights run (roads with rules)",
+        "stop_signs": "stop signs run (roads with rules)",
+        "pedestrians_hit": "1 if the car hit a pedestrian, else 0 (roads with rules)",
+        "speeding_time": "seconds over the speed limit plus its tolerance (roads with rules)",
+        "speeding_distance": "metres over the speed limit plus its tolerance (roads with rules)",
+        "speeding_excess": "the worst m/s over the speed limit (roads with rules)",
     }
 )
+#: The terms only roads with rules measure.
+RULE_TERMS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time",
+              "speeding_distance", "speeding_excess")  # fmt: skip
 
 #: What a crash costs in modes 1 and 2. The paper only says "a high penalty". Ten is the
 #: apex score of a turn's checkpoint parabola (1 … 10 … 1): a crash wipes out about one
@@ -75,6 +86,13 @@ SPEED_WEIGHT = 1.0
 
 #: The paper's mode 2 bonus, "5000 / time" to the mid-track finish line.
 TIME_BONUS = 5000.0
+
+#: What each infraction costs in the ``rules`` preset (roads with rules): a red light or
+#: a stop sign run costs two turns' apex checkpoints, a pedestrian hit five (it also ends
+#: the run as a crash), each second of speeding one point.
+RULE_PENALTIES: Mapping[str, float] = MappingProxyType(
+    {"red_lights": -20.0, "stop_signs": -20.0, "pedestrians_hit": -50.0, "speeding_time": -1.0}
+)
 
 #: How a car's fitness on the K terrains of a panel becomes its fitness.
 PANEL_FITNESS = ("mean", "min")
@@ -276,6 +294,14 @@ PRESETS: Mapping[str, Fitness] = MappingProxyType(
                 "checkpoint_score": 1.0,
                 "crash": -CRASH_PENALTY,
                 "inverse_finish_time": TIME_BONUS,
+            }
+        ),
+        "rules": Fitness(
+            {
+                "checkpoint_score": 1.0,
+                "crash": -CRASH_PENALTY,
+                "inverse_finish_time": TIME_BONUS,
+                **RULE_PENALTIES,
             }
         ),
     }

@@ -13,7 +13,8 @@ Where each rule stands:
   ``STOP_REACH`` m before the line before it crosses.
 * **Zebra crossings** lie across the middle of straight tiles; their pedestrians walk
   to and fro between points :data:`SIDEWALK` m outside either rail, waiting at each side.
-  The sensor rays see them and touching one ends a car's run as a crash.
+  The sensor rays see them and touching one ends a car's run as a crash; the crossing is
+  also a stop line, which reads "occupied" while one of them walks across.
 
 The first tile holds nothing: cars start on it. Every time is the car's own clock from
 its start, so every car of a generation meets the same world. Rules are drawn from
@@ -32,6 +33,7 @@ import numpy as np
 from gacar import _core
 from gacar.checks import is_finite, is_real, is_whole
 from gacar.geometry import entry_line, middle_line
+from gacar.simulator import Simulator
 from gacar.terrain import Terrain
 
 #: Spawn key of the rules' random stream (the validation seeds use 1).
@@ -40,10 +42,38 @@ RULES_STREAM = 2
 SIDEWALK = 1.0
 #: Radius of a pedestrian's disc (m).
 PEDESTRIAN_RADIUS = 0.3
+#: Seconds between the pedestrians of a drawn crossing, who walk as a group.
+GROUP_SPACING = 1.5
 #: km/h in one m/s.
 KMH = 3.6
 #: Kinds of stop line.
 STOP_SIGN, LIGHT = "stop", "light"
+#: What a car on a road with rules senses of them besides its rays and speed (see
+#: ``gacar.SensorConfig``): the zone's limit and the next stop line.
+RULE_CHANNELS = ("speed_limit", "stop_line")
+#: The network of a driver for roads with rules: the 13 inputs of the rule sensors (5
+#: rays, the speed, the limit, the next stop line's distance and what stands there, one
+#: of 5), a hidden layer, throttle and steer.
+RULE_LAYERS = (5 + 1 + 1 + 6, 8, 2)
+
+
+def rule_sensors(settings: RuleSettings | None) -> _core.SensorConfig:
+    """The sensors of a car on roads with rules drawn by ``settings`` (with the
+    :data:`RULE_CHANNELS`), or on roads without (None: the rays and the speed)."""
+    return _core.SensorConfig(channels=None if settings is None else list(RULE_CHANNELS))
+
+
+def road_simulator(
+    terrain: Terrain,
+    settings: RuleSettings | None,
+    layers: tuple[int, ...],
+    mid_finish: bool = False,
+) -> Simulator:
+    """A simulator of ``terrain`` with the rules ``settings`` draw for it (None: none),
+    its cars sensing them, driving networks of ``layers``."""
+    rules = None if settings is None else settings.draw(terrain)
+    track = terrain.track(mid_finish=mid_finish, rules=rules)
+    return Simulator(track, sensors=rule_sensors(settings), layers=layers)
 
 
 @dataclass(frozen=True)
@@ -152,6 +182,10 @@ class RoadRules:
             elif rules.stop == STOP_SIGN:
                 lines.append([*entry, 0.0, 0.0, 0.0, 0.0, 0.0])
             if rules.crossing:
+                # The crossing is a stop line too, occupied while one of its pedestrians
+                # walks across.
+                line = middle_line(tile, size, width)
+                lines.append([*line, 2.0, len(walkers), len(rules.crossing), 0.0, 0.0])
                 left_x, left_y, right_x, right_y = middle_line(tile, size, width + 2 * SIDEWALK)
                 for p in rules.crossing:
                     ends = [right_x, right_y, left_x, left_y] if p.from_right else [
@@ -185,7 +219,8 @@ class RuleSettings:
     ``limits`` are the signs' limits to draw from, km/h (``inf``: no limit, the car's top
     speed); ``green``, ``yellow``, ``red`` a light's seconds of each (each light starts at
     a random point of its cycle); ``pedestrians`` per crossing, walking ``pedestrian_speed``
-    m/s and waiting ``pedestrian_wait`` s at each side; ``tolerance`` the km/h over a
+    m/s and waiting ``pedestrian_wait`` s at each side, as a group (:data:`GROUP_SPACING`
+    s apart) from a random point of their walk; ``tolerance`` the km/h over a
     limit that is not yet speeding.
     """
 
@@ -199,7 +234,7 @@ class RuleSettings:
     red: float = 6.0
     pedestrians: int = 2
     pedestrian_speed: float = 1.4
-    pedestrian_wait: float = 4.0
+    pedestrian_wait: float = 15.0
     tolerance: float = 2.0
     top_speed: float = field(default=_core.CarConfig().top_speed * KMH, repr=False)
 
@@ -260,15 +295,14 @@ class RuleSettings:
         for tile in terrain.tiles[1:]:
             # The same draws for every tile, whatever they decide, so that one setting's
             # change moves no other rule.
-            sign, stop, crossing, light_offset = rng.random(4)
+            sign, stop, crossing, light_offset, walk_offset = rng.random(5)
             limit = self.limits[int(rng.integers(len(self.limits)))]
+            # A crossing's pedestrians walk as a group, one behind the other, all from
+            # the same side, at a random point of their walk.
+            walk = (terrain.road_width + 2 * SIDEWALK) / self.pedestrian_speed
+            start = float(walk_offset * 2 * (self.pedestrian_wait + walk))
             walks = [
-                Pedestrian(
-                    self.pedestrian_speed,
-                    self.pedestrian_wait,
-                    offset=float(rng.random() * 2 * (self.pedestrian_wait + 30.0)),
-                    from_right=bool(j % 2),
-                )
+                Pedestrian(self.pedestrian_speed, self.pedestrian_wait, start + j * GROUP_SPACING)
                 for j in range(self.pedestrians)
             ]
             kind: Light | str | None = None

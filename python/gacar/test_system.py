@@ -21,10 +21,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gacar._core import Graphs, Measurements, Track
+from gacar._core import CarConfig, Graphs, Measurements, SensorConfig, Track
 from gacar.batch import BatchSim
-from gacar.networks import DEFAULT_LAYERS, Network, as_population
+from gacar.driving_score import driving_score
+from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
+from gacar.rules import RuleSettings, rule_sensors
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -39,6 +41,20 @@ if TYPE_CHECKING:
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
+#: The same on roads with rules, where speed limits, lights, stop signs and crossings
+#: hold a car up (the rule-following driver needs 78-118 s on default roads).
+RULES_MAX_TIME = 240.0
+
+
+def time_limit(rules: RuleSettings | None) -> float:
+    """The default time limit per terrain of roads with ``rules`` (None: without)."""
+    return MAX_TIME if rules is None else RULES_MAX_TIME
+
+
+#: The car and sensors every test drives with.
+_DEFAULT_CAR, _DEFAULT_SENSORS = CarConfig(), SensorConfig()
+#: Inputs the rule channels add to the sensors' (:data:`gacar.rules.RULE_CHANNELS`).
+RULE_INPUTS = rule_sensors(RuleSettings()).inputs - SENSOR_INPUTS
 #: Default number of fresh terrains.
 TERRAINS = TEST_TERRAINS
 
@@ -56,6 +72,56 @@ def hand_written_driver(observations: np.ndarray) -> np.ndarray:
     return np.clip(np.stack([throttle, steer], axis=1), -1.0, 1.0).astype(np.float32)
 
 
+#: The rule-following driver's planned braking (m/s²), well inside the car's 12.
+PLANNED_BRAKING = 5.0
+#: How far before a stop line (m) it plans to stand still: within a stop sign's 4 m.
+STOP_MARGIN = 2.0
+
+
+def rule_following_driver(observations: np.ndarray) -> np.ndarray:
+    """The README's rule on roads with rules, for a batch of the 12 inputs of cars that
+    sense them (``SensorConfig(channels=["speed_limit", "stop_line"])``, the default
+    car and sensors): it steers as :func:`hand_written_driver` does and caps its speed at
+    the least of the zone's limit (less a margin under the tolerance), what lets it stop
+    :data:`STOP_MARGIN` m before a red light, a yellow one it can still stop for, a stop
+    sign it has not yet stood still at or a crossing someone walks on (braking
+    :data:`PLANNED_BRAKING` m/s²)."""
+    observations = np.asarray(observations)
+    if observations.shape[1] != SENSOR_INPUTS + RULE_INPUTS:
+        raise ValueError(
+            f"the rule-following driver reads the {SENSOR_INPUTS + RULE_INPUTS} inputs of "
+            f"cars sensing the rules, got {observations.shape[1]}"
+        )
+    base = hand_written_driver(observations)
+    top, reach = _DEFAULT_CAR.top_speed, _DEFAULT_SENSORS.range
+    speed = observations[:, 5] * top
+    limit = observations[:, 6] * top
+    line, red, yellow, _, stop, occupied = (observations[:, 7 + k] for k in range(6))
+    gap = np.maximum(line * reach - STOP_MARGIN, 0.0)
+    can_stop = speed**2 / (2 * _DEFAULT_CAR.brake_accel) <= gap
+    halt = (red > 0) | (stop > 0) | (occupied > 0) | ((yellow > 0) & can_stop)
+    target = np.where(
+        halt, np.minimum(limit - 0.3, np.sqrt(2 * PLANNED_BRAKING * gap)), limit - 0.3
+    )
+    throttle = np.minimum(base[:, 0], 0.5 * (target - speed))
+    return np.clip(np.stack([throttle, base[:, 1]], axis=1), -1.0, 1.0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Infractions:
+    """The road rules one drive broke, and the metres it drove (for rates per km)."""
+
+    red_lights: int
+    stop_signs: int
+    pedestrians_hit: int
+    speeding_time: float
+    speeding_distance: float
+    distance: float
+
+    #: The counted infractions, as ``gacar test`` reports them.
+    KINDS = ("pedestrians_hit", "red_lights", "stop_signs")
+
+
 @dataclass(frozen=True)
 class TerrainResult:
     """How the network did on one terrain: ``progress`` is the share of checkpoints
@@ -68,11 +134,24 @@ class TerrainResult:
     crashed: bool
     alive_time: float
     finish_time: float | None
+    #: On a road with rules, what the drive broke (None on a road without).
+    infractions: Infractions | None = None
 
     @property
     def progress(self) -> float:
         """Share of the road's checkpoints passed."""
         return self.checkpoints_passed / self.checkpoints
+
+    @property
+    def driving_score(self) -> float | None:
+        """The CARLA-form driving score (:mod:`gacar.driving_score`) on a road with
+        rules; None on one without."""
+        i = self.infractions
+        if i is None:
+            return None
+        score = driving_score(self.progress, i.pedestrians_hit, i.red_lights, i.stop_signs,
+                              i.speeding_time, self.alive_time)  # fmt: skip
+        return float(score)
 
 
 @dataclass(frozen=True)
@@ -87,6 +166,8 @@ class TestReport:
     candidates: int
     max_time: float
     results: tuple[TerrainResult, ...]
+    #: The rules the roads had (None: none).
+    rules: RuleSettings | None = None
 
     @property
     def terrains(self) -> int:
@@ -119,8 +200,43 @@ class TestReport:
         times = [r.finish_time for r in self.results if r.completed and r.finish_time is not None]
         return float(np.mean(times)) if times else None
 
+    @property
+    def mean_driving_score(self) -> float | None:
+        """Mean driving score over the terrains, on roads with rules (else None)."""
+        if self.rules is None:
+            return None
+        return float(np.mean([r.driving_score for r in self.results]))
+
+    def infraction_totals(self) -> dict[str, dict[str, float]]:
+        """Each kind of infraction (and the speeding time and distance), in total and per
+        km driven over every terrain; empty on roads without rules."""
+        if self.rules is None:
+            return {}
+        found = [r.infractions for r in self.results if r.infractions is not None]
+        km = sum(i.distance for i in found) / 1000.0
+        names = (*Infractions.KINDS, "speeding_time", "speeding_distance")
+        totals = {name: float(sum(getattr(i, name) for i in found)) for name in names}
+        return {
+            name: {"total": total, "per_km": total / km if km > 0 else 0.0}
+            for name, total in totals.items()
+        }
+
     def to_dict(self) -> dict[str, Any]:
-        """The summary, the settings and every terrain's result, as plain JSON types."""
+        """The summary, the settings and every terrain's result, as plain JSON types (on
+        roads with rules, the driving score and the infractions too)."""
+        document = self._plain_dict()
+        if self.rules is not None:
+            document["rules"] = self.rules.to_dict()
+            document["mean_driving_score"] = self.mean_driving_score
+            document["infractions"] = self.infraction_totals()
+            for row, r in zip(document["per_terrain"], self.results, strict=True):
+                row["driving_score"] = r.driving_score
+        else:
+            for row in document["per_terrain"]:
+                del row["infractions"]
+        return document
+
+    def _plain_dict(self) -> dict[str, Any]:
         return {
             "completion_rate": self.completion_rate,
             "mean_progress": self.mean_progress,
@@ -145,15 +261,19 @@ def test_network(
     roads: int = DEFAULT_ROADS,
     straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
     candidates: int = DEFAULT_CANDIDATES,
-    max_time: float = MAX_TIME,
+    max_time: float | None = None,
     threads: int | None = None,
     evaluator: Evaluator | None = None,
+    rules: RuleSettings | None = None,
 ) -> TestReport:
     """Drives ``genome`` (float32 of an MLP with ``layers``, laid out as
     :mod:`gacar.simulator` says, or a ``Graphs`` of one graph network, which ignores
     ``layers``) on ``terrains`` fresh terrains of ``roads`` tiles and reports how it did;
     ``threads`` (default: all cores) and ``evaluator`` (default: this machine, see
-    :mod:`gacar.evaluators`) only change the speed."""
+    :mod:`gacar.evaluators`) only change the speed. With ``rules`` the terrains carry
+    the rules these settings draw for them, the car senses them (its network takes the
+    rule channels' inputs) and the report scores its obedience. ``max_time`` is each
+    drive's limit (None: :func:`time_limit`'s)."""
     if isinstance(genome, Graphs):
         if len(genome) != 1:
             raise ValueError(f"test one graph network at a time, got {len(genome)}")
@@ -164,20 +284,24 @@ def test_network(
             raise ValueError(
                 f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}"
             )
+    max_time = time_limit(rules) if max_time is None else max_time
     seeds, tracks = _test_tracks(
-        terrains, seed, roads, straight_ratio, candidates, max_time, threads
+        terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules
     )
-    simulators = [Simulator(track, layers=tuple(layers)) for track in tracks]
+    sensors = rule_sensors(rules)
+    simulators = [Simulator(track, sensors=sensors, layers=tuple(layers)) for track in tracks]
     evaluations = (
         evaluate_panel(simulators, as_population(genome), max_time, threads=threads)
         if evaluator is None
         else evaluator.evaluate(simulators, as_population(genome), max_time)
     )
     results = tuple(
-        _result(s, len(track.checkpoints), e)
+        _result(s, len(track.checkpoints), e, rules is not None)
         for s, track, e in zip(seeds, tracks, evaluations, strict=True)
     )
-    return TestReport(seed, roads, float(straight_ratio), candidates, float(max_time), results)
+    return TestReport(
+        seed, roads, float(straight_ratio), candidates, float(max_time), results, rules
+    )
 
 
 def test_controller(
@@ -187,16 +311,20 @@ def test_controller(
     roads: int = DEFAULT_ROADS,
     straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
     candidates: int = DEFAULT_CANDIDATES,
-    max_time: float = MAX_TIME,
+    max_time: float | None = None,
     threads: int | None = None,
+    rules: RuleSettings | None = None,
 ) -> TestReport:
-    """Drives a Python ``controller`` (default of ``gacar test``: :func:`hand_written_driver`)
-    on the terrains :func:`test_network` would use with the same arguments. All terrains
-    advance together, one controller call per step for every car still driving."""
+    """Drives a Python ``controller`` (default of ``gacar test``: :func:`hand_written_driver`,
+    with ``rules`` :func:`rule_following_driver`) on the terrains :func:`test_network`
+    would use with the same arguments. All terrains advance together, one controller call
+    per step for every car still driving."""
+    max_time = time_limit(rules) if max_time is None else max_time
     seeds, tracks = _test_tracks(
-        terrains, seed, roads, straight_ratio, candidates, max_time, threads
+        terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules
     )
-    batches = [BatchSim(track, 1, max_time=max_time) for track in tracks]
+    sensors = rule_sensors(rules)
+    batches = [BatchSim(track, 1, sensors=sensors, max_time=max_time) for track in tracks]
     observations = np.concatenate([b.reset() for b in batches])
     final: list[Measurements | None] = [None] * len(batches)
     driving = list(range(len(batches)))
@@ -217,20 +345,33 @@ def test_controller(
                 still.append(k)
         driving = still
     results = tuple(
-        _result(s, len(track.checkpoints), m)
+        _result(s, len(track.checkpoints), m, rules is not None)
         for s, track, m in zip(seeds, tracks, final, strict=True)
         if m is not None
     )
-    return TestReport(seed, roads, float(straight_ratio), candidates, float(max_time), results)
+    return TestReport(
+        seed, roads, float(straight_ratio), candidates, float(max_time), results, rules
+    )
 
 
 test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test either
 test_controller.__test__ = False  # type: ignore[attr-defined]
 
 
-def _result(seed: int, checkpoints: int, m: Measurements | Evaluation) -> TerrainResult:
-    """One terrain's result from the measurements of its one car."""
+def _result(
+    seed: int, checkpoints: int, m: Measurements | Evaluation, ruled: bool
+) -> TerrainResult:
+    """One terrain's result from the measurements of its one car (its infractions too
+    on a road with rules: those the core measured there)."""
     finish = float(m.finish_time[0])
+    infractions = Infractions(
+        red_lights=int(m.red_lights[0]),
+        stop_signs=int(m.stop_signs[0]),
+        pedestrians_hit=int(m.pedestrians_hit[0]),
+        speeding_time=float(m.speeding_time[0]),
+        speeding_distance=float(m.speeding_distance[0]),
+        distance=float(m.distance[0]),
+    )
     return TerrainResult(
         seed=seed,
         checkpoints=checkpoints,
@@ -239,6 +380,7 @@ def _result(seed: int, checkpoints: int, m: Measurements | Evaluation) -> Terrai
         crashed=bool(m.crashed[0]),
         alive_time=float(m.alive_time[0]),
         finish_time=None if math.isnan(finish) else finish,
+        infractions=infractions if ruled else None,
     )
 
 
@@ -250,14 +392,17 @@ def _test_tracks(
     candidates: int,
     max_time: object,
     threads: object,
+    rules: RuleSettings | None,
 ) -> tuple[list[int], list[Track]]:
     """The seeds and tracks of a test (after checking its time limit and thread count),
-    the same for a network and for a controller."""
+    the same for a network and for a controller, with the rules ``rules`` draw."""
     _check_run_args(max_time, threads)
     check_generation_args(0, roads, straight_ratio, candidates)  # before any seed is named
     seeds = test_seeds(seed, terrains)
     terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
-    return seeds, [t.track() for t in terrain_list]
+    if rules is None:
+        return seeds, [t.track() for t in terrain_list]
+    return seeds, [t.track(rules=rules.draw(t)) for t in terrain_list]
 
 
 def _check_run_args(max_time: object, threads: object) -> None:

@@ -47,13 +47,20 @@ from gacar.roads import (
     training_seeds,
     validation_seeds,
 )
+from gacar.rules import road_simulator
 from gacar.runs.codec import pack
-from gacar.runs.schema import Generation, GenerationStats, numpy_state, portable_state
+from gacar.runs.schema import (
+    Generation,
+    GenerationStats,
+    numpy_state,
+    portable_state,
+    record_measurements,
+)
 from gacar.simulator import Evaluation, Record, Simulator
 from gacar.strategies import Strategy, portable, restored, strategy_class
 from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
-from gacar.test_system import MAX_TIME as VALIDATION_TIME
+from gacar.test_system import time_limit
 from gacar.validation import ValidationScore, Validator, best_of
 
 if TYPE_CHECKING:
@@ -138,7 +145,12 @@ class Trainer:
         seeds = validation_seeds(config.terrain.seed, config.validation_terrains, training)
         terrains = [self._terrain(seed) for seed in seeds]
         return Validator(
-            terrains, config.layers, VALIDATION_TIME, config.threads, lambda: self._evaluator
+            terrains,
+            config.layers,
+            time_limit(config.terrain.rules),
+            config.threads,
+            lambda: self._evaluator,
+            config.terrain.rules,
         )
 
     @property
@@ -155,12 +167,10 @@ class Trainer:
         previous panel are dropped when the panel is renewed."""
         seeds = self.panel_seeds(generation)
         if set(seeds) != set(self._panel):
-            mid_finish = self.config.mid_finish
+            c = self.config
             self._panel = {
                 seed: self._panel.get(seed)
-                or Simulator(
-                    self._terrain(seed).track(mid_finish=mid_finish), layers=self.config.layers
-                )
+                or road_simulator(self._terrain(seed), c.terrain.rules, c.layers, c.mid_finish)
                 for seed in seeds
             }
         return [self._panel[seed] for seed in seeds]
@@ -197,6 +207,7 @@ class Trainer:
             rng_state=rng_state,
             lifetime_state=self.schedule.to_dict(),
             strategy_state=self._strategy_state,
+            names=record_measurements(self.config),
         )
 
     def _validate(self, fitness: np.ndarray) -> ValidationScore | None:

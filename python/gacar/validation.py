@@ -22,8 +22,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gacar.checks import is_real, is_whole
+from gacar.driving_score import driving_score
 from gacar.networks import Population, identity, member, members
-from gacar.simulator import Evaluation, Simulator, evaluate_panel
+from gacar.rules import RuleSettings, road_simulator
+from gacar.simulator import Evaluation, evaluate_panel
 from gacar.terrain import Terrain
 
 if TYPE_CHECKING:
@@ -36,34 +38,44 @@ class ValidationScore:
     generation and ``fitness`` its training fitness, ``completed`` the share of terrains
     whose end it reached, ``progress`` the mean share of checkpoints passed and
     ``finish_time`` the mean time to the end over the completed terrains (NaN when none
-    was)."""
+    was); on roads with rules ``driving_score`` the mean driving score
+    (:mod:`gacar.driving_score`), None on roads without."""
 
     index: int
     fitness: float
     completed: float
     progress: float
     finish_time: float
+    driving_score: float | None = None
 
-    def key(self) -> tuple[float, float, float]:
-        """Larger is better: most terrains completed, then most progress, then the
-        shortest mean finishing time."""
+    def key(self) -> tuple[float, ...]:
+        """Larger is better: on roads with rules the highest mean driving score first;
+        then most terrains completed, then most progress, then the shortest mean
+        finishing time."""
         time = self.finish_time if math.isfinite(self.finish_time) else math.inf
-        return (self.completed, self.progress, -time)
+        plain = (self.completed, self.progress, -time)
+        return plain if self.driving_score is None else (self.driving_score, *plain)
 
     def to_dict(self) -> dict[str, float | int | None]:
-        """Plain JSON types; NaN becomes None."""
-        return {
+        """Plain JSON types; NaN becomes None; no ``driving_score`` without rules."""
+        data = {
             k: None if isinstance(v, float) and math.isnan(v) else v
             for k, v in asdict(self).items()
         }
+        if self.driving_score is None:
+            del data["driving_score"]
+        return data
 
     @classmethod
     def from_dict(cls, data: object, population: int) -> ValidationScore:
         """Inverse of :meth:`to_dict`; a car index outside the population, a share
         outside [0, 1] or a negative time is a ValueError."""
         keys = ("index", "fitness", "completed", "progress", "finish_time")
-        if not isinstance(data, dict) or set(data) != set(keys):
+        if not isinstance(data, dict) or set(data) - {"driving_score"} != set(keys):
             raise ValueError(f"a validation score needs {', '.join(keys)}, got {data!r}")
+        score = data.get("driving_score")
+        if score is not None and not (is_real(score) and 0.0 <= score <= 1.0):
+            raise ValueError(f"validation driving_score must be in [0, 1], got {score!r}")
         index = data["index"]
         if not is_whole(index) or not 0 <= index < population:
             raise ValueError(f"validation index must be a car 0 to {population - 1}, got {index!r}")
@@ -77,7 +89,14 @@ class ValidationScore:
             time = math.nan
         elif not (is_real(time) and math.isfinite(time) and time > 0):
             raise ValueError(f"validation finish_time must be a positive number, got {time!r}")
-        return cls(int(index), float(data["fitness"]), float(shares[0]), float(shares[1]), time)
+        return cls(
+            int(index),
+            float(data["fitness"]),
+            float(shares[0]),
+            float(shares[1]),
+            time,
+            None if score is None else float(score),
+        )
 
 
 class Validator:
@@ -94,16 +113,18 @@ class Validator:
         max_time: float,
         threads: int | None = None,
         evaluator: Callable[[], Evaluator] | None = None,
+        rules: RuleSettings | None = None,
     ) -> None:
         """``evaluator`` gives the evaluator each call drives on (default: this machine
-        with ``threads``)."""
+        with ``threads``); ``rules`` puts the rules they draw on the terrains."""
         self.terrains = tuple(terrains)
         self.evaluator = evaluator
         self.max_time = max_time
         self.threads = threads
-        self._simulators = [Simulator(t.track(), layers=layers) for t in self.terrains]
+        self._simulators = [road_simulator(t, rules, layers) for t in self.terrains]
+        self._rules = rules is not None
         self._checkpoints = np.array([len(s.track.checkpoints) for s in self._simulators])
-        self._seen: dict[bytes, tuple[float, float, float]] = {}
+        self._seen: dict[bytes, tuple[float, float, float, float | None]] = {}
 
     def score(
         self, genomes: Population, fitness: np.ndarray, indices: Sequence[int]
@@ -112,7 +133,7 @@ class Validator:
         training fitness ``fitness[i]``) for each ``i`` in ``indices``, in that order."""
         keys = [identity(member(genomes, i)) for i in indices]
         new = [k for k, key in enumerate(keys) if key not in self._seen]
-        scored: dict[bytes, tuple[float, float, float]] = {}
+        scored: dict[bytes, tuple[float, float, float, float | None]] = {}
         if new:
             batch = members(genomes, [int(indices[k]) for k in new])
             evaluations = (
@@ -129,12 +150,20 @@ class Validator:
             for i, key in zip(indices, keys, strict=True)
         ]
 
-    def _summary(self, evaluations: Sequence[Evaluation], car: int) -> tuple[float, float, float]:
+    def _summary(
+        self, evaluations: Sequence[Evaluation], car: int
+    ) -> tuple[float, float, float, float | None]:
         completed = np.array([bool(e.completed[car]) for e in evaluations])
         passed = np.array([int(e.checkpoints_passed[car]) for e in evaluations])
         times = np.array([float(e.finish_time[car]) for e in evaluations])
         finish = float(times[completed].mean()) if completed.any() else math.nan
-        return float(completed.mean()), float((passed / self._checkpoints).mean()), finish
+        progress = passed / self._checkpoints
+        score = None
+        if self._rules:
+            names = ("pedestrians_hit", "red_lights", "stop_signs", "speeding_time", "alive_time")
+            values = [[getattr(e, name)[car] for e in evaluations] for name in names]
+            score = float(driving_score(progress, *values).mean())
+        return float(completed.mean()), float(progress.mean()), finish, score
 
 
 def best_of(scores: Sequence[ValidationScore]) -> ValidationScore:

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::car::CarConfig;
 use crate::geometry::Vec2;
-use crate::rules::{Control, LightTiming, LimitSign, Rules, StopLine, Walker};
+use crate::rules::{Control, LightTiming, LimitSign, Rules, Signal, StopLine, Walker};
 use crate::sensors::{Channel, SensorConfig};
 use crate::shard::{Pose, Shard, Status, DT, SNAPSHOT_VALUES};
 use crate::track::tests::corridor;
@@ -267,7 +267,7 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
         channels: vec![Channel::SpeedLimit, Channel::StopLine],
         ..SensorConfig::default()
     };
-    assert_eq!(sensors.inputs(), 6 + 1 + 5);
+    assert_eq!(sensors.inputs(), 6 + 1 + 6);
     let rules = Rules::new(
         vec![limit(20.0, 10.0)],
         vec![light(40.0, 0.0, 0.0, 5.0), stop_sign(120.0)],
@@ -276,12 +276,12 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
     )
     .unwrap();
     let mut f = ruled(rules, sensors.clone(), &[east(5.0)], 50 * 30);
-    let mut inputs = vec![0.0; 12];
+    let mut inputs = vec![0.0; 13];
     f.observe(0, &mut inputs);
     // No zone yet (1), the light 40 - 7.2 m ahead of the front, red.
     assert_eq!(inputs[6], 1.0);
     assert!((inputs[7] - (40.0 - 5.0 - HALF_LENGTH) / 40.0).abs() < 1e-6);
-    assert_eq!(&inputs[8..], &[1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(&inputs[8..], &[1.0, 0.0, 0.0, 0.0, 0.0]);
     // Past the sign and the light: a 10 m/s zone, the stop sign within range.
     while f.pose(0).x + HALF_LENGTH < 90.0 {
         f.step(&[1.0, 0.0]);
@@ -289,7 +289,7 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
     f.observe(0, &mut inputs);
     assert_eq!(inputs[6], 10.0 / 25.0);
     assert!(inputs[7] < 1.0);
-    assert_eq!(&inputs[8..], &[0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(&inputs[8..], &[0.0, 0.0, 0.0, 1.0, 0.0]);
     // A road without rules: no limit, no line ("none" is never green).
     let plain = Shard::new(
         Arc::new(corridor(200.0)),
@@ -299,7 +299,7 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
         &[10],
     );
     plain.observe(0, &mut inputs);
-    assert_eq!(&inputs[6..], &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(&inputs[6..], &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
 }
 
 fn every_rule() -> Rules {
@@ -351,4 +351,70 @@ fn a_snapshot_keeps_the_rule_state() {
     let mut bad = values.clone();
     bad[20] = 7.0; // a sign index past the road's two signs
     assert!(copy.restore(0, &bad).is_err());
+}
+
+#[test]
+fn a_stop_sign_stood_still_at_reads_cleared() {
+    let sensors = SensorConfig {
+        channels: vec![Channel::StopLine],
+        ..SensorConfig::default()
+    };
+    let start = east(100.0 - 3.0 - HALF_LENGTH);
+    let rules = Rules::new(vec![], vec![stop_sign(100.0)], vec![], 0.0).unwrap();
+    let mut f = ruled(rules, sensors, &[start], 100);
+    let mut inputs = vec![0.0; 12];
+    f.observe(0, &mut inputs);
+    assert_eq!(
+        &inputs[7..],
+        &[0.0, 0.0, 0.0, 1.0, 0.0],
+        "a stop sign ahead"
+    );
+    f.step(&[0.0, 0.0]); // standing still 3 m before the line
+    f.observe(0, &mut inputs);
+    assert!((inputs[6] - 3.0 / 40.0).abs() < 1e-6);
+    assert_eq!(&inputs[7..], &[0.0; 5], "cleared: it may go");
+}
+
+#[test]
+fn a_crossing_reads_occupied_while_a_pedestrian_walks_on_it() {
+    // Waits 2 s at y = -6, walks 12 m to y = 6 at 1.5 m/s (8 s), waits 2 s, walks back.
+    let walker = Walker {
+        from: Vec2::new(60.0, -6.0),
+        to: Vec2::new(60.0, 6.0),
+        speed: 1.5,
+        wait: 2.0,
+        offset: 0.0,
+        radius: 0.3,
+    };
+    let (a, b) = across(60.0);
+    let crossing = StopLine {
+        a,
+        b,
+        control: Control::Crossing { first: 0, count: 1 },
+    };
+    let rules = Rules::new(vec![], vec![crossing], vec![walker], 0.0).unwrap();
+    let sensors = SensorConfig {
+        channels: vec![Channel::StopLine],
+        ..SensorConfig::default()
+    };
+    let mut f = ruled(rules.clone(), sensors, &[east(30.0)], 50 * 30);
+    let mut inputs = vec![0.0; 12];
+    for step in 0..50 * 24 {
+        let t = step as f64 / 50.0;
+        let u = t % 20.0;
+        let walking = (u > 2.0 && u < 10.0) || u > 12.0;
+        f.observe(0, &mut inputs);
+        assert_eq!(inputs[11], if walking { 1.0 } else { 0.0 }, "t = {t}");
+        assert_eq!(&inputs[7..11], &[0.0; 4]);
+        assert_eq!(
+            rules.signal(&rules.stop_lines()[0], t) == Signal::Occupied,
+            walking
+        );
+        f.step(&[0.0, 0.0]);
+    }
+    let bad = StopLine {
+        control: Control::Crossing { first: 0, count: 2 },
+        ..crossing
+    };
+    assert!(Rules::new(vec![], vec![bad], vec![walker], 0.0).is_err());
 }

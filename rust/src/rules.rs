@@ -34,8 +34,9 @@ pub const STOP_REACH: f32 = 4.0;
 /// Network inputs of the speed-limit channel: the zone's limit over the top speed.
 pub const SPEED_LIMIT_INPUTS: usize = 1;
 /// Network inputs of the stop-line channel: the distance to the next stop line over the
-/// sensor range, then one of red, yellow, green, stop sign (all zero: none within range).
-pub const STOP_LINE_INPUTS: usize = 5;
+/// sensor range, then one of red, yellow, green, stop sign, occupied crossing (all zero:
+/// none within range, a stop sign already stood still at, a crossing nobody walks on).
+pub const STOP_LINE_INPUTS: usize = 6;
 
 /// A light's cycle: green, then yellow, then red (seconds each), shifted by `offset`
 /// seconds: at a car's time `t` the light is where its cycle is at `t + offset`.
@@ -62,6 +63,12 @@ pub enum Signal {
     Green,
     /// A stop sign.
     Stop,
+    /// A stop sign at which the car has stood still: it may go.
+    Cleared,
+    /// A zebra crossing with a pedestrian walking across.
+    Occupied,
+    /// A zebra crossing nobody is walking across.
+    Clear,
 }
 
 /// What controls a stop line.
@@ -71,6 +78,14 @@ pub enum Control {
     Light(LightTiming),
     /// A stop sign.
     StopSign,
+    /// A zebra crossing: pedestrians `first .. first + count` of the road's walk along
+    /// it. Yielding is the car's own interest: only hitting one is an infraction.
+    Crossing {
+        /// The first of its pedestrians.
+        first: u32,
+        /// How many walk on it.
+        count: u32,
+    },
 }
 
 /// A line across the road where a car may have to stop.
@@ -184,12 +199,25 @@ impl LightTiming {
     }
 }
 
-impl Control {
-    /// What a car senses at the line at time `t`.
-    pub fn signal(&self, t: f64) -> Signal {
-        match self {
+impl Rules {
+    /// What stands at `line` at time `t`: a light's colour, a stop sign, a crossing
+    /// occupied while one of its pedestrians is walking (not waiting at a side).
+    pub fn signal(&self, line: &StopLine, t: f64) -> Signal {
+        match line.control {
             Control::Light(timing) => timing.signal(t),
             Control::StopSign => Signal::Stop,
+            Control::Crossing { first, count } => {
+                let walkers = &self.walkers[first as usize..(first + count) as usize];
+                let walking = walkers.iter().any(|w| {
+                    let p = w.position(t);
+                    p != w.from && p != w.to
+                });
+                if walking {
+                    Signal::Occupied
+                } else {
+                    Signal::Clear
+                }
+            }
         }
     }
 }
@@ -249,6 +277,16 @@ impl Rules {
         }
         for line in &stop_lines {
             finite("stop lines", &[line.a.x, line.a.y, line.b.x, line.b.y])?;
+            if let Control::Crossing { first, count } = line.control {
+                if first as usize + count as usize > walkers.len() || count == 0 {
+                    return Err(InputError::new(format!(
+                        "a crossing's pedestrians {first} .. {} must be among the road's {}, \
+                         at least one",
+                        first as usize + count as usize,
+                        walkers.len()
+                    )));
+                }
+            }
             if let Control::Light(t) = line.control {
                 let phases = [t.green, t.yellow, t.red, t.offset];
                 if phases.iter().any(|p| !p.is_finite())
@@ -372,7 +410,7 @@ impl Rules {
                 state.stopped = true;
             }
             if segments_cross(front_from, front_to, line.a, line.b) {
-                match line.control.signal(t) {
+                match self.signal(line, t) {
                     Signal::Red => infractions.red_lights += 1,
                     Signal::Stop if !state.stopped => infractions.stop_signs += 1,
                     _ => {}
@@ -391,7 +429,8 @@ impl Rules {
     }
 
     /// The next stop line within `range` of the car's front, with what stands there at
-    /// time `t`, as `(distance, signal)`.
+    /// time `t` for this car (a stop sign it has stood still at is [`Signal::Cleared`]:
+    /// a network knows no more than its inputs, so it is told), as `(distance, signal)`.
     pub fn next_stop_line(
         &self,
         state: &RuleState,
@@ -401,7 +440,11 @@ impl Rules {
     ) -> Option<(f32, Signal)> {
         let line = self.stop_lines.get(state.next_stop as usize)?;
         let d = distance_to_segment(front, line.a, line.b);
-        (d <= range).then(|| (d, line.control.signal(t)))
+        let signal = match self.signal(line, t) {
+            Signal::Stop if state.stopped => Signal::Cleared,
+            signal => signal,
+        };
+        (d <= range).then_some((d, signal))
     }
 
     /// The nearest pedestrian hit by the ray from `origin` along `direction` within
@@ -433,7 +476,10 @@ impl Rules {
 }
 
 /// Writes the stop-line channel ([`STOP_LINE_INPUTS`] values) of a car that sees
-/// `line` (from [`Rules::next_stop_line`]) with sensors of `range`.
+/// `line` (from [`Rules::next_stop_line`]) with sensors of `range`: the distance over the
+/// range (1: none within range), then red, yellow, green, stop sign, occupied crossing
+/// one-hot; a stop sign the car has stood still at and a crossing nobody walks on read as
+/// none of them, at their distance.
 pub fn stop_line_inputs(line: Option<(f32, Signal)>, range: f32, out: &mut [f32]) {
     out[..STOP_LINE_INPUTS].fill(0.0);
     match line {
@@ -441,12 +487,16 @@ pub fn stop_line_inputs(line: Option<(f32, Signal)>, range: f32, out: &mut [f32]
         Some((d, signal)) => {
             out[0] = d / range;
             let k = match signal {
-                Signal::Red => 1,
-                Signal::Yellow => 2,
-                Signal::Green => 3,
-                Signal::Stop => 4,
+                Signal::Red => Some(1),
+                Signal::Yellow => Some(2),
+                Signal::Green => Some(3),
+                Signal::Stop => Some(4),
+                Signal::Occupied => Some(5),
+                Signal::Cleared | Signal::Clear => None,
             };
-            out[k] = 1.0;
+            if let Some(k) = k {
+                out[k] = 1.0;
+            }
         }
     }
 }

@@ -37,7 +37,8 @@ pub enum Channel {
     SpeedLimit,
     /// The next stop line within the sensor range: its distance from the car's front
     /// over the range (1: none within range), then red, yellow, green and stop sign as
-    /// one-hot values, all zero when no line is within range ("no light" is never green).
+    /// one-hot values, all zero when no line is within range ("no light" is never green)
+    /// and for a stop sign the car has already stood still at (it may go).
     StopLine,
 }
 

@@ -15,10 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from gacar import test_system
+from gacar._core import Graphs
 from gacar.commands import add_road_options, threads_argument
+from gacar.errors import GacarError
 from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
 from gacar.networks import Network, member
+from gacar.rules import RuleSettings, rule_sensors
 from gacar.runs.load import load_run
 
 
@@ -41,9 +44,10 @@ def register(subparsers: Any) -> None:
     add(
         "--max-time",
         type=float,
-        default=test_system.MAX_TIME,
+        default=None,
         metavar="SECONDS",
-        help=f"time limit per terrain (default: {test_system.MAX_TIME:g})",
+        help=f"time limit per terrain (default: {test_system.MAX_TIME:g}, with --rules "
+        f"{test_system.RULES_MAX_TIME:g})",
     )
     add("--threads", type=threads_argument, help="terrains driven at once (default: all cores)")
     add_backend_options(parser)
@@ -52,6 +56,12 @@ def register(subparsers: Any) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="also drive the README's hand-written driver on the same terrains (default: yes)",
+    )
+    add(
+        "--rules",
+        action="store_true",
+        help="roads with rules (gacar.RuleSettings' defaults) for a network trained on them: "
+        "report infractions and the driving score; the baseline obeys the rules",
     )
     add("--json", action="store_true", help="print one JSON object instead of a table")
     parser.set_defaults(run=_run)
@@ -74,6 +84,14 @@ def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
 
 def _run(args: argparse.Namespace) -> int:
     genome, layers, description = network_to_test(args.source)
+    rules = RuleSettings() if args.rules else None
+    inputs = rule_sensors(rules).inputs
+    if not isinstance(genome, Graphs) and layers[0] != inputs:
+        wanted = "without --rules" if args.rules else "with --rules"
+        raise GacarError(
+            f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
+            f"roads {'with' if args.rules else 'without'} rules; test it {wanted}"
+        )
     settings = {
         "terrains": args.terrains,
         "seed": args.seed,
@@ -82,6 +100,7 @@ def _run(args: argparse.Namespace) -> int:
         "candidates": args.candidates,
         "max_time": args.max_time,
         "threads": args.threads,
+        "rules": rules,
     }
     evaluator = evaluator_from_args(args)
     try:
@@ -89,15 +108,13 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if evaluator is not None:
             evaluator.close()
-    baseline = (
-        test_system.test_controller(test_system.hand_written_driver, **settings)
-        if args.baseline
-        else None
-    )
+    driver = test_system.rule_following_driver if args.rules else test_system.hand_written_driver
+    baseline = test_system.test_controller(driver, **settings) if args.baseline else None
     if args.json:
         document = {"network": description, **report.to_dict()}
         if baseline is not None:
-            document["baseline"] = {"driver": BASELINE, **baseline.to_dict()}
+            name = RULE_BASELINE if args.rules else BASELINE
+            document["baseline"] = {"driver": name, **baseline.to_dict()}
         print(json.dumps(document, allow_nan=False))
     else:
         print(_table(report, description, baseline))
@@ -106,6 +123,7 @@ def _run(args: argparse.Namespace) -> int:
 
 #: How the baseline is named in the report.
 BASELINE = "hand-written driver (README)"
+RULE_BASELINE = "rule-following hand-written driver (README)"
 
 
 def _table(
@@ -130,12 +148,17 @@ def _table(
         ("timed out", lambda r: f"{r.timeout_rate:6.1%}"),
         ("finish time", finish),
     ]
+    if report.rules is not None:
+        cells += [("driving score", lambda r: f"{r.mean_driving_score:6.3f}")]
+        for name in (*test_system.Infractions.KINDS, "speeding_time"):
+            unit = " s" if name == "speeding_time" else ""
+            cells.append((name.replace("_", " "), _infraction(name, unit)))
     header = ["", "network"] + ([] if baseline is None else ["baseline"])
     rows = [header] + [[name, *(cell(r) for r in columns)] for name, cell in cells]
     widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
     lines = [
         f"network   {description}",
-        *([f"baseline  {BASELINE}"] if baseline is not None else []),
+        *([f"baseline  {RULE_BASELINE if report.rules else BASELINE}"] if baseline else []),
         f"terrains  {n} (seed {report.seed}, {report.roads} tiles, {report.straight_ratio:.0%} "
         f"straight, best of {report.candidates}, at most {report.max_time:g} s each)",
         "",
@@ -144,4 +167,20 @@ def _table(
         "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows
     ]
     lines.append("(progress: mean share of checkpoints passed; finish time: mean over completed)")
+    if report.rules is not None:
+        lines.append(
+            "(driving score: CARLA's form, progress x 0.5 per pedestrian hit x 0.7 per red "
+            "light x 0.8 per stop sign x the share of time within the speed limit; "
+            "infractions: total, per km driven)"
+        )
     return "\n".join(lines)
+
+
+def _infraction(name: str, unit: str) -> Any:
+    """A table cell: an infraction's total over the terrains and its rate per km."""
+
+    def cell(r: test_system.TestReport) -> str:
+        counted = r.infraction_totals()[name]
+        return f"{counted['total']:g}{unit} ({counted['per_km']:.2f}/km)"
+
+    return cell

@@ -17,6 +17,7 @@ import numpy as np
 from gacar._core import STEPS_PER_SECOND
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
+from gacar.rules import road_simulator
 from gacar.runs.load import Run
 from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
@@ -56,10 +57,8 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: 
             f"{len(seeds)} training terrains, got {terrain!r}"
         )
     terrains = [run.training_terrain(seed) for seed in seeds]
-    simulators = [
-        Simulator(t.track(mid_finish=run.config.mid_finish), layers=run.config.layers)
-        for t in terrains
-    ]
+    c = run.config
+    simulators = [road_simulator(t, c.terrain.rules, c.layers, c.mid_finish) for t in terrains]
     lifetime = stored.stats.lifetime
     evaluations = evaluate_panel(simulators, stored.genomes, lifetime)
     for k, evaluation in enumerate(evaluations):

@@ -32,9 +32,9 @@ from gacar.networks import (
 )
 from gacar.roads import seed64, training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
-from gacar.simulator import MEASUREMENTS, Evaluation
+from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS, Evaluation
 from gacar.terrain import MAX_ROADS
-from gacar.test_system import MAX_TIME as VALIDATION_TIME
+from gacar.test_system import time_limit
 from gacar.validation import ValidationScore
 
 if TYPE_CHECKING:
@@ -51,7 +51,19 @@ MEASUREMENT_DTYPES = {
     "distance": np.dtype("<f8"),
     "displacement": np.dtype("<f8"),
     "average_speed": np.dtype("<f8"),
+    "red_lights": np.dtype("<i8"),
+    "stop_signs": np.dtype("<i8"),
+    "pedestrians_hit": np.dtype("<i8"),
+    "speeding_time": np.dtype("<f8"),
+    "speeding_distance": np.dtype("<f8"),
+    "speeding_excess": np.dtype("<f8"),
 }
+
+
+def record_measurements(config: TrainConfig) -> tuple[str, ...]:
+    """The measurements a run's records hold: the infractions too on roads with rules
+    (a run without them keeps the records it always had)."""
+    return MEASUREMENTS + (RULE_MEASUREMENTS if config.terrain.rules is not None else ())
 
 
 @dataclass(frozen=True)
@@ -160,12 +172,13 @@ class Generation:
     #: The search strategy's state after it heard this generation's fitness (None for
     #: the paper's GA, whose state is the generator's and the genomes).
     strategy_state: dict | None = None
+    #: The measurements its record holds (:func:`record_measurements`).
+    names: tuple[str, ...] = MEASUREMENTS
 
     def measurements(self) -> dict[str, np.ndarray]:
-        """Every measurement as a ``(terrains, P)`` array, terrains in panel order."""
-        return {
-            name: np.stack([getattr(e, name) for e in self.evaluations]) for name in MEASUREMENTS
-        }
+        """Every measurement of :attr:`names` as a ``(terrains, P)`` array, terrains in
+        panel order."""
+        return {name: np.stack([getattr(e, name) for e in self.evaluations]) for name in self.names}
 
 
 @dataclass(frozen=True)
@@ -360,8 +373,9 @@ def _stored_generation(
         raise RunFileError(f"{what}: terrain_seeds are not the ones its config trains on")
     panel = (terrains, population)
     measurements = record["measurements"]
-    if not isinstance(measurements, dict) or set(measurements) != _MEASUREMENT_NAMES:
-        raise RunFileError(f"{what}: measurements must be {', '.join(MEASUREMENTS)}")
+    names = record_measurements(config)
+    if not isinstance(measurements, dict) or set(measurements) != set(names):
+        raise RunFileError(f"{what}: measurements must be {', '.join(names)}")
     for name, values in measurements.items():
         if (
             not isinstance(values, np.ndarray)
@@ -464,16 +478,21 @@ def _check_validation(validation: ValidationScore | None, config: TrainConfig, w
         )
     if validation is None:
         return
+    if (validation.driving_score is None) != (config.terrain.rules is None):
+        raise RunFileError(
+            f"{what}: a validation score has a driving score exactly when the roads have rules"
+        )
     terrains = config.validation_terrains
     completed = validation.completed * terrains
     if (
         abs(completed - round(completed)) > 1e-9
         or math.isnan(validation.finish_time) != (round(completed) == 0)
-        or validation.finish_time > VALIDATION_TIME
+        or validation.finish_time > time_limit(config.terrain.rules)
     ):
         raise RunFileError(
             f"{what}: a validation score of {validation.completed!r} of {terrains} terrains "
-            f"completed in {validation.finish_time!r} s (at most {VALIDATION_TIME:g} s each)"
+            f"completed in {validation.finish_time!r} s (at most "
+            f"{time_limit(config.terrain.rules):g} s each)"
         )
 
 
@@ -585,6 +604,8 @@ def _check_measurements(
             ("average_speed", m["average_speed"] != speed,
              ": not distance / alive_time, {speed!r}"),
         ]  # fmt: skip
+        if "red_lights" in m:
+            checks += _rule_checks(m, steps)
     for name, wrong, reason in checks:
         if wrong.any():
             at = tuple(int(i) for i in np.argwhere(wrong)[0])
@@ -606,6 +627,35 @@ def _check_measurements(
                 f"{where}: generation {g.stats.generation}: {g.stats.agent_steps} agent steps "
                 f"(and its output lengths) are not the {total} steps of its alive times"
             )
+
+
+def _rule_checks(m: dict[str, np.ndarray], steps: np.ndarray) -> list[tuple]:
+    """The infractions the core can give a drive of ``steps`` steps: counts >= 0, at
+    most one pedestrian hit (it ends the run, as a crash unless the car finished in that
+    step), a road has at most a stop line a tile and a car crosses each once (so at most
+    :data:`~gacar.terrain.MAX_ROADS` of either), speeding a whole number of the steps
+    driven, over at most the distance driven, by a finite excess >= 0 (0 without any
+    speeding)."""
+    time, metres, excess = m["speeding_time"], m["speeding_distance"], m["speeding_excess"]
+    fast = np.rint(np.where(np.isfinite(time), time, -1.0) * STEPS_PER_SECOND)
+    hit = m["pedestrians_hit"]
+    return [
+        (name, (m[name] < 0) | (m[name] > MAX_ROADS), f": not 0 to {MAX_ROADS} lines crossed")
+        for name in ("red_lights", "stop_signs")
+    ] + [
+        ("pedestrians_hit", (hit < 0) | (hit > 1), ": not 0 or 1 (a hit ends the run)"),
+        ("pedestrians_hit", (hit == 1) & ~m["crashed"] & np.isnan(m["finish_time"]),
+         ", but the car neither crashed nor finished"),
+        ("speeding_time", (fast / STEPS_PER_SECOND != time) | (fast < 0) | (fast > steps),
+         ": not a whole number of the steps driven"),
+        ("speeding_distance",
+         ~np.isfinite(metres) | ~(metres >= 0) | (metres > m["distance"])
+         | ((fast == 0) & (metres != 0)),
+         ": not within the distance driven while speeding"),
+        ("speeding_excess",
+         ~np.isfinite(excess) | ~(excess >= 0) | ((fast == 0) & (excess != 0)),
+         ": not a speed >= 0 over the limit (0 without speeding)"),
+    ]  # fmt: skip
 
 
 def _tile_scores(kind: str) -> tuple[float, ...]:
@@ -770,7 +820,6 @@ def _is_u128(value: object) -> bool:
 
 
 _FLOAT32, _FLOAT64, _INT64, _INT8 = map(np.dtype, ("<f4", "<f8", "<i8", "|i1"))
-_MEASUREMENT_NAMES = frozenset(MEASUREMENTS)
 #: What every generation record holds, and what a run that records its outputs adds.
 _RECORD_KEYS = frozenset(
     {"generation", "stats", "genomes", "fitness", "terrain_seeds"}

@@ -66,8 +66,9 @@ impl CarConfig {
 /// rule `channels` after the rays and the speed (names from `SENSOR_CHANNELS`, in the
 /// order given; default none). The network inputs are one per ray, the speed, then each
 /// channel's: `speed_limit` (1: the zone's limit over the top speed, 1 without one),
-/// `stop_line` (5: the next stop line's distance over the range, 1 when none is within
-/// range, then red, yellow, green, stop sign one-hot, all zero for none).
+/// `stop_line` (6: the next stop line's distance over the range, 1 when none is within
+/// range, then red, yellow, green, stop sign, occupied crossing one-hot, all zero for
+/// none, a stop sign already stood still at or a crossing nobody walks on).
 #[pyclass(frozen, eq, name = "SensorConfig", module = "gacar._core")]
 #[derive(Clone, PartialEq)]
 pub struct PySensorConfig {

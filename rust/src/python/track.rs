@@ -139,12 +139,14 @@ impl PyTrack {
 /// Stop-line kind codes in `Rules.stop_lines`' fifth column.
 const STOP_SIGN: f64 = 0.0;
 const LIGHT: f64 = 1.0;
+const CROSSING: f64 = 2.0;
 
 /// A road's rules, as rows of plain numbers (metres, seconds, m/s), lines in driving
 /// order: `limit_signs (Z, 5)` rows `x1, y1, x2, y2, limit` (a sign line across the road
 /// starting a zone of that limit, `inf` for none); `stop_lines (K, 9)` rows `x1, y1, x2,
 /// y2, kind, green, yellow, red, offset` (kind 0: a stop sign, its timing 0; kind 1: a
-/// traffic light cycling green, yellow, red, at `offset` s into its cycle at time 0);
+/// traffic light cycling green, yellow, red, at `offset` s into its cycle at time 0;
+/// kind 2: a zebra crossing, green and yellow its first pedestrian and their number);
 /// `pedestrians (W, 8)` rows `x1, y1, x2, y2, speed, wait, offset, radius` (a pedestrian
 /// disc walking to and fro between the two points, waiting `wait` s at each end, `offset`
 /// s into its walk at time 0); `tolerance` the speed over a limit (m/s) that is not yet
@@ -190,6 +192,19 @@ impl PyRules {
         for r in rows("stop_lines", stop_lines, 9)? {
             let control = if r[4] == STOP_SIGN {
                 Control::StopSign
+            } else if r[4] == CROSSING {
+                let whole = |v: f64| v.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&v);
+                if !(whole(r[5]) && whole(r[6])) {
+                    return Err(PyValueError::new_err(format!(
+                        "a crossing's first pedestrian and count (columns 5, 6) must be whole \
+                         numbers >= 0, got {} and {}",
+                        r[5], r[6]
+                    )));
+                }
+                Control::Crossing {
+                    first: r[5] as u32,
+                    count: r[6] as u32,
+                }
             } else if r[4] == LIGHT {
                 Control::Light(LightTiming {
                     green: r[5],
@@ -199,7 +214,8 @@ impl PyRules {
                 })
             } else {
                 return Err(PyValueError::new_err(format!(
-                    "stop_lines' kind (column 4) must be 0 (stop sign) or 1 (light), got {}",
+                    "stop_lines' kind (column 4) must be 0 (stop sign), 1 (light) or 2 \
+                     (crossing), got {}",
                     r[4]
                 )));
             };
@@ -254,6 +270,9 @@ impl PyRules {
                 let control = match l.control {
                     Control::StopSign => [STOP_SIGN, 0.0, 0.0, 0.0, 0.0],
                     Control::Light(t) => [LIGHT, t.green, t.yellow, t.red, t.offset],
+                    Control::Crossing { first, count } => {
+                        [CROSSING, first as f64, count as f64, 0.0, 0.0]
+                    }
                 };
                 ends.into_iter().chain(control)
             })
@@ -297,18 +316,20 @@ impl PyRules {
         readonly(py, &flat, Some(2))
     }
 
-    /// Each light's colour at time `t` (s) as a code per stop line: 0 red, 1 yellow, 2
-    /// green, 3 stop sign.
+    /// What stands at each stop line at time `t` (s), a code per line: 0 red, 1 yellow,
+    /// 2 green, 3 stop sign, 4 a crossing someone walks on, 5 a crossing nobody does.
     fn signals(&self, t: Real) -> Vec<u32> {
         use crate::rules::Signal;
         self.inner
             .stop_lines()
             .iter()
-            .map(|l| match l.control.signal(t.0) {
+            .map(|l| match self.inner.signal(l, t.0) {
                 Signal::Red => 0,
                 Signal::Yellow => 1,
                 Signal::Green => 2,
-                Signal::Stop => 3,
+                Signal::Stop | Signal::Cleared => 3,
+                Signal::Occupied => 4,
+                Signal::Clear => 5,
             })
             .collect()
     }
