@@ -98,7 +98,8 @@ def rule_following_driver(observations: np.ndarray) -> np.ndarray:
     limit = observations[:, 6] * top
     line, red, yellow, _, stop, occupied = (observations[:, 7 + k] for k in range(6))
     gap = np.maximum(line * reach - STOP_MARGIN, 0.0)
-    can_stop = speed**2 / (2 * _DEFAULT_CAR.brake_accel) <= gap
+    # Yellow: stop whenever full braking still stops the front before the line.
+    can_stop = speed**2 / (2 * _DEFAULT_CAR.brake_accel) <= line * reach
     halt = (red > 0) | (stop > 0) | (occupied > 0) | ((yellow > 0) & can_stop)
     target = np.where(
         halt, np.minimum(limit - 0.3, np.sqrt(2 * PLANNED_BRAKING * gap)), limit - 0.3

@@ -1,0 +1,206 @@
+"""Training, storing, resuming, replaying and testing on roads with rules: a small
+``gacar train --rules`` run end to end, its run file checked like any other, the test
+system's obedience scores, and the settings refused by name."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gacar
+from gacar.cli import main
+from gacar.config import TerrainSettings, TrainConfig
+from gacar.driving_score import (
+    PEDESTRIAN_PENALTY,
+    RED_LIGHT_PENALTY,
+    STOP_SIGN_PENALTY,
+    driving_score,
+)
+from gacar.fitness import Fitness
+from gacar.rules import RULE_LAYERS, RuleSettings
+from gacar.runs.codec import RunFileError, RunWriter, scan
+from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS
+from gacar.test_system import rule_following_driver, test_controller
+
+SMALL = ["--population", "12", "--roads", "5", "--candidates", "100",
+         "--validation-terrains", "2", "--lifetime", "6", "--lifetime-step", "0"]  # fmt: skip
+
+
+def train(folder: Path, generations: int, *extra: str) -> int:
+    return main(["train", "--quiet", "--rules", *SMALL, "--generations", str(generations),
+                 "--out", str(folder), *extra])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def rule_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("rules")
+    assert train(folder, 3) == 0
+    return folder
+
+
+def _write(path: Path, header: dict, records: list[dict]) -> Path:
+    """A run file of these records, with valid checksums."""
+    with RunWriter(path, header) as writer:
+        for one in records:
+            writer.append(one)
+    return path
+
+
+def test_a_rule_run_stores_its_rules_infractions_and_driving_scores(rule_run):
+    run = gacar.load_run(rule_run)
+    assert run.config.terrain.rules == RuleSettings()
+    assert run.config.layers == RULE_LAYERS
+    assert run.config.fitness == "rules"
+    assert run.header["config"]["terrain"]["rules"] == RuleSettings().to_dict()
+    for generation in run.generations:
+        assert set(generation.measurements) == {*MEASUREMENTS, *RULE_MEASUREMENTS}
+        score = generation.stats.validation
+        assert score is not None and 0.0 <= score.driving_score <= 1.0
+    summary = json.loads((rule_run / "summary.json").read_text())
+    assert "driving_score" in summary["best_validation"]
+
+
+def test_the_fitness_counts_the_infractions(rule_run):
+    run = gacar.load_run(rule_run)
+    last = run.generations[-1]
+    m = {name: values[0] for name, values in last.measurements.items()}
+    penalties = (-20.0 * m["red_lights"] - 20.0 * m["stop_signs"] - 50.0 * m["pedestrians_hit"]
+                 - m["speeding_time"])  # fmt: skip
+    racing = Fitness.preset("checkpoints-crash+time")(m)
+    np.testing.assert_allclose(last.fitness, racing + penalties, rtol=0, atol=1e-9)
+
+
+def same(a: object, b: object) -> bool:
+    """Equal values, arrays bit for bit (NaN included), mappings key by key."""
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    return a == b
+
+
+def test_a_resumed_rule_run_equals_an_uninterrupted_one(rule_run, tmp_path):
+    assert train(tmp_path, 2) == 0
+    assert main(["train", "--quiet", "--resume", str(tmp_path), "--generations", "3"]) == 0
+    resumed, whole = scan(tmp_path / "run.msgpack"), scan(rule_run / "run.msgpack")
+    assert len(resumed.records) == len(whole.records) == 3
+    for a, b in zip(resumed.records, whole.records, strict=True):
+        a["stats"].pop("seconds"), b["stats"].pop("seconds")
+        assert same(a, b)
+
+
+def test_a_rule_run_replays_bit_for_bit(rule_run, capsys):
+    assert main(["replay", str(rule_run), "--generation", "2"]) == 0
+    assert "every measurement equals the run file" in capsys.readouterr().out
+
+
+def test_the_test_system_scores_obedience(rule_run, capsys):
+    assert main(["test", str(rule_run), "--rules", "--terrains", "3", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    for report in (document, document["baseline"]):
+        scores = [row["driving_score"] for row in report["per_terrain"]]
+        assert report["mean_driving_score"] == pytest.approx(np.mean(scores))
+        assert set(report["infractions"]) >= {"pedestrians_hit", "red_lights", "stop_signs"}
+        for row in report["per_terrain"]:
+            i = row["infractions"]
+            counts = [i[name] for name in ("pedestrians_hit", "red_lights", "stop_signs")]
+            expected = driving_score(
+                row["progress"], *counts, i["speeding_time"], row["alive_time"]
+            )
+            assert row["driving_score"] == pytest.approx(float(expected))
+    assert document["baseline"]["driver"].startswith("rule-following")
+    assert document["max_time"] == 240.0
+
+
+def test_a_rule_network_is_refused_by_name_without_rules_and_the_other_way(rule_run, capsys):
+    assert main(["test", str(rule_run), "--terrains", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "13 inputs" in err and "--rules" in err and "\n" not in err
+    plain = rule_run.parent / "plain"
+    assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(plain)]) == 0
+    assert main(["test", str(plain), "--rules", "--terrains", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "6 inputs" in err and "without --rules" in err
+
+
+def test_tampered_infractions_are_refused(rule_run, tmp_path):
+    result = scan(rule_run / "run.msgpack", inflate=False)
+    for name, value in [("red_lights", -1), ("pedestrians_hit", 2), ("speeding_time", 1e9)]:
+        records = copy.deepcopy(result.records)
+        records[-1]["measurements"][name][0, 0] = value
+        path = _write(tmp_path / f"{name}.msgpack", result.header, records)
+        with pytest.raises(RunFileError, match=f"measurement {name}"):
+            gacar.load_run(path)
+
+
+def test_tampered_rule_settings_in_the_header_are_refused(rule_run, tmp_path):
+    result = scan(rule_run / "run.msgpack", inflate=False)
+    header = copy.deepcopy(result.header)
+    header["config"]["terrain"]["rules"]["lights"] = 2.0
+    with pytest.raises(RunFileError, match="lights"):
+        gacar.load_run(_write(tmp_path / "header.msgpack", header, result.records))
+
+
+def test_a_run_without_rules_holds_no_rule_measurements(tmp_path):
+    assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(tmp_path)]) == 0
+    run = gacar.load_run(tmp_path)
+    assert set(run.generations[0].measurements) == set(MEASUREMENTS)
+    assert "rules" not in run.header["config"]["terrain"]
+    assert run.generations[0].stats.validation.driving_score is None
+
+
+RULED = {"rules": RuleSettings()}
+
+
+@pytest.mark.parametrize(
+    ("changes", "terrain", "message"),
+    [
+        ({"fitness": "checkpoint_score=1,red_lights=-5"}, {}, "red_lights are measured on roads"),
+        ({"layers": (6, 5, 2)}, RULED, "13 inputs"),
+        ({"layers": (13, 5, 2)}, {}, "6 inputs"),
+        ({"strategy": "neat"}, RULED, "neat' does not drive roads with rules"),
+        ({}, {"rules": {"lights": -1}}, "lights must be a share"),
+        ({}, {"rules": "busy"}, "RuleSettings or None"),
+    ],
+)
+def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(**changes, terrain=TerrainSettings(**terrain))
+
+
+def test_with_rules_is_the_default_run_on_roads_with_rules():
+    config = TrainConfig.with_rules(generations=7)
+    assert config.terrain.rules == RuleSettings()
+    assert config.layers == RULE_LAYERS and config.generations == 7
+    assert config.sensors.inputs == RULE_LAYERS[0]
+    assert TrainConfig.from_dict(config.to_dict()) == config
+
+
+def test_the_driving_score_is_carlas_formula():
+    assert driving_score(1.0, 0, 0, 0, 0.0, 50.0) == 1.0
+    assert driving_score(0.5, 1, 2, 3, 10.0, 40.0) == pytest.approx(
+        0.5 * PEDESTRIAN_PENALTY * RED_LIGHT_PENALTY**2 * STOP_SIGN_PENALTY**3 * 0.75
+    )
+    assert (PEDESTRIAN_PENALTY, RED_LIGHT_PENALTY, STOP_SIGN_PENALTY) == (0.5, 0.7, 0.8)
+    assert driving_score(1.0, 0, 0, 0, 50.0, 50.0) == 0.0
+    np.testing.assert_allclose(
+        driving_score(np.array([1.0, 0.8]), [0, 1], [1, 0], [0, 0], [0.0, 0.0], [10.0, 0.0]),
+        [0.7, 0.4],
+    )
+
+
+def test_the_rule_following_driver_obeys_on_unseen_roads():
+    report = test_controller(rule_following_driver, terrains=6, rules=RuleSettings())
+    assert report.completion_rate == 1.0
+    totals = report.infraction_totals()
+    assert totals["pedestrians_hit"]["total"] == 0
+    assert totals["stop_signs"]["total"] == 0
+    assert report.mean_driving_score > 0.9
+    plain = test_controller(gacar.hand_written_driver, terrains=6, rules=RuleSettings())
+    assert plain.mean_driving_score < report.mean_driving_score
+    assert math.isclose(report.max_time, 240.0)
