@@ -289,3 +289,28 @@ def test_core_rules_refuse_bad_values_by_name():
         gacar.Track(rails=[[0, 0, 1, 0]], checkpoints=[[0, 0, 0, 1]], scores=[1], start=[0, 0, 0],
                     rules=far)  # fmt: skip
     assert Light(1, 1, 1).offset == 0.0
+
+
+def test_gacar_terrain_draws_saves_and_reads_roads_with_rules(tmp_path, capsys):
+    from gacar.cli import main
+
+    png, road = tmp_path / "t.png", tmp_path / "road.json"
+    args = ["terrain", "--seed", "3", "--rules", "--png", str(png), "--save", str(road)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "lights" in out and png.read_bytes()[:4] == b"\x89PNG"
+    saved = load_road(road)
+    terrain = gacar.generate_terrain(seed=3)
+    assert saved.rules == RuleSettings().draw(terrain)
+    assert saved.terrain.tiles == terrain.tiles
+    assert main(["terrain", "--road", str(road)]) == 0
+    assert "lights" in capsys.readouterr().out
+    before = road.read_bytes()
+    assert main(["terrain", "--seed", "4", "--save", str(road)]) == 2  # no --force
+    assert "--force" in capsys.readouterr().err and road.read_bytes() == before
+    assert main(["terrain", "--seed", "4", "--save", str(road), "--force"]) == 0
+    assert all(t.empty for t in load_road(road).rules.tiles)  # no --rules: none
+    assert main(["terrain", "--road", str(road), "--rules"]) == 2
+    assert main(["terrain", "--road", str(tmp_path / "missing.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "not a road file" in err[-1]

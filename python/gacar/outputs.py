@@ -45,6 +45,7 @@ from typing import IO
 from gacar.errors import GacarError
 from gacar.network_file import FORMAT as NETWORK_FORMAT
 from gacar.network_file import MAX_BYTES as NETWORK_MAX_BYTES
+from gacar.road_file import FORMAT as ROAD_FORMAT
 from gacar.runs.codec import MAGIC
 from gacar.runs.folder import RUN_FILE
 from gacar.runs.json_form import FORMAT as JSON_RUN_FORMAT
@@ -64,9 +65,10 @@ NETWORK = "a network file"
 PNG = "a PNG image"
 HTML = "an HTML page"
 JSON = "a JSON file"
+ROAD = "a road file"
 OTHER = "a file of another kind"
 #: Kinds a command may write; the others are what a path may hold.
-KINDS = (NETWORK, PNG, HTML, JSON)
+KINDS = (NETWORK, PNG, HTML, JSON, ROAD)
 
 #: Bytes read to tell a file's kind.
 _HEAD = 4096
@@ -115,6 +117,8 @@ def _kind(file: IO[bytes], size: int) -> str:
             return NETWORK
         if fmt == JSON_RUN_FORMAT:
             return RUN
+        if fmt == ROAD_FORMAT:
+            return ROAD
         return JSON
     if text[:1] == b"[":
         return JSON

@@ -119,14 +119,14 @@ class Road:
                 tiles=tuple(tiles),
                 tile_size=float(sizes["tile_size"]),
                 road_width=float(sizes["road_width"]),
-                stats=_hand_made(tiles),
+                stats=_hand_made(tiles, float(sizes["tile_size"])),
             )
             return cls(terrain, RoadRules(tuple(rules), float(sizes["tolerance"])))
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
 
 
-def _hand_made(tiles: list[Tile]) -> SearchStats:
+def _hand_made(tiles: list[Tile], tile_size: float) -> SearchStats:
     """The search stats of a road nobody searched for: one candidate, kept."""
     first, last = tiles[0].cell, tiles[-1].cell
     return SearchStats(
@@ -135,7 +135,7 @@ def _hand_made(tiles: list[Tile]) -> SearchStats:
         candidates=1,
         free_candidates=1,
         overlaps=0,
-        distance=math.dist(first, last),
+        distance=math.dist(first, last) * tile_size,
         seconds=0.0,
     )
 

@@ -156,6 +156,11 @@ class RoadRules:
         if self.tiles and not self.tiles[0].empty:
             raise ValueError("the first tile holds no rules: cars start on it")
 
+    @classmethod
+    def none(cls, terrain: Terrain) -> RoadRules:
+        """No rules on ``terrain``'s tiles."""
+        return cls((TileRules(),) * len(terrain.tiles))
+
     def check_road(self, terrain: Terrain) -> None:
         """ValueError unless these rules fit ``terrain``: one entry per tile, crossings on
         straight tiles only."""

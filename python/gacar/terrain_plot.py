@@ -1,4 +1,5 @@
-"""Bird's-eye drawing of a terrain, as the paper's Fig. 3: grass, road, rails, checkpoints."""
+"""Bird's-eye drawing of a terrain, as the paper's Fig. 3: grass, road, rails, checkpoints,
+and on a road with rules its signs, stop lines, crossings and pedestrians."""
 
 from __future__ import annotations
 
@@ -14,18 +15,28 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from gacar.geometry import TrackGeometry
+    from gacar.rules import RoadRules
     from gacar.terrain import Terrain
 
 GRASS = "#6a9f4a"
 GRASS_EDGE = "#5c8d3f"
 ROAD = "#55575b"
 RAIL = "#f2f2f2"
+#: A light's colours by ``Rules.signals`` code (red, yellow, green).
+LIGHT_COLOURS = {0: "#e03131", 1: "#f5c400", 2: "#2fb344"}
+PEDESTRIAN = "#ff8c1a"
 
 
 def save_terrain_png(
-    terrain: Terrain, path: str | Path, *, arc_segments: int = 8, dpi: int = 150
+    terrain: Terrain,
+    path: str | Path,
+    *,
+    arc_segments: int = 8,
+    dpi: int = 150,
+    rules: RoadRules | None = None,
 ) -> None:
-    """Draw ``terrain`` from above and write it to ``path`` as a PNG image."""
+    """Draw ``terrain`` from above (with ``rules``, the rules on it, lights and
+    pedestrians as they stand at time 0) and write it to ``path`` as a PNG image."""
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.patches import Rectangle
 
@@ -48,6 +59,8 @@ def save_terrain_png(
         ax.add_collection(lines)
         figure.colorbar(lines, ax=ax, label="checkpoint score", shrink=0.8)
         _mark_start_and_finish(ax, geometry)
+        if rules is not None:
+            _draw_rules(ax, rules, terrain)
         ax.set_xlim(xmin, xmax)
         ax.set_ylim(ymin, ymax)
         ax.set_aspect("equal")
@@ -86,3 +99,43 @@ def _mark_start_and_finish(ax: Axes, geometry: TrackGeometry) -> None:
         solid_capstyle="butt",
         label=f"finish (checkpoint {geometry.finish})",
     )
+
+
+def _draw_rules(ax: Axes, rules: RoadRules, terrain: Terrain) -> None:
+    """Speed-limit signs (their km/h at the road's right edge), stop lines (white, with a
+    light's colour at time 0 or a stop sign's red octagon), zebra crossings and the
+    pedestrians where they are at time 0."""
+    core = rules.core(terrain)
+    kinds = {"limit": False, "light": False, "stop": False, "crossing": False}
+    sign = {"boxstyle": "circle", "fc": "white", "ec": "#c92a2a", "lw": 1.2}
+    for *_, x2, y2, limit in core.limit_signs:
+        text = "no limit" if math.isinf(limit) else f"{limit * 3.6:.0f}"
+        ax.annotate(text, (x2, y2), fontsize=6, ha="center", va="center", zorder=5, bbox=sign)
+        kinds["limit"] = True
+    signals = core.signals(0.0)
+    for (x1, y1, x2, y2, kind, *_), signal in zip(core.stop_lines, signals, strict=True):
+        if kind == 2:  # a crossing: zebra stripes
+            ax.plot([x1, x2], [y1, y2], color="white", lw=4, ls=(0, (1, 1)), zorder=3)
+            kinds["crossing"] = True
+            continue
+        ax.plot([x1, x2], [y1, y2], color="white", lw=2, solid_capstyle="butt", zorder=3)
+        if kind == 1:
+            ax.plot(x2, y2, marker="s", ms=6, mfc=LIGHT_COLOURS[signal], mec="black", zorder=5)
+            kinds["light"] = True
+        else:
+            ax.plot(x2, y2, marker="8", ms=7, mfc="#c92a2a", mec="white", zorder=5)
+            kinds["stop"] = True
+    walkers = core.pedestrian_positions(0.0)
+    if len(walkers):
+        ax.plot(walkers[:, 0], walkers[:, 1], "o", ms=3, mfc=PEDESTRIAN, mec="black", mew=0.4,
+                zorder=6, ls="none", label="pedestrians (t = 0)")  # fmt: skip
+    legend = {
+        "limit": ("o", "white", "#c92a2a", "speed limit (km/h)"),
+        "light": ("s", LIGHT_COLOURS[2], "black", "traffic light (colour at t = 0)"),
+        "stop": ("8", "#c92a2a", "white", "stop sign"),
+    }
+    for kind, (marker, face, edge, label) in legend.items():
+        if kinds[kind]:
+            ax.plot([], [], marker=marker, mfc=face, mec=edge, ls="none", label=label)
+    if kinds["crossing"]:
+        ax.plot([], [], color="#888888", lw=4, ls=(0, (1, 1)), label="zebra crossing")

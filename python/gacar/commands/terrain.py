@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 from gacar.commands import add_road_options
-from gacar.outputs import PNG, check_output
+from gacar.errors import GacarError
+from gacar.outputs import PNG, ROAD, check_output
+from gacar.road_file import Road, load_road, save_road
 from gacar.roads import SEED_LIMIT, check_seed, seed64
+from gacar.rules import RoadRules, RuleSettings
 from gacar.terrain import Terrain, generate_terrain
 
 
@@ -31,30 +35,67 @@ def register(subparsers: Any) -> None:
         "PNG image outside run folders",
     )
     parser.add_argument(
-        "--force", action="store_true", help="write over an existing PNG image given as --png"
+        "--rules",
+        action="store_true",
+        help="put road rules on it (speed limits, lights, stop signs, crossings: "
+        "gacar.RuleSettings' defaults, drawn from the seed)",
+    )
+    parser.add_argument(
+        "--road",
+        type=Path,
+        metavar="FILE",
+        help="read this road file (tiles and rules) instead of generating a terrain",
+    )
+    parser.add_argument(
+        "--save",
+        type=Path,
+        metavar="FILE",
+        help="write the road (with its rules) as a road file: a new file, or with --force "
+        "an existing road file",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write over an existing PNG image given as --png or road file given as --save",
     )
     parser.set_defaults(run=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    """Generate the terrain, print its stats, write the PNG if asked."""
+    """Generate (or read) the road, print its stats, write the PNG and road file if asked."""
     seed = check_seed("--seed", args.seed)
     if args.png:
         check_output(args.png, PNG, option="--png", force=args.force)
-    terrain = generate_terrain(
-        seed=seed64(seed),
-        roads=args.roads,
-        straight_ratio=args.straight,
-        candidates=args.candidates,
-    )
+    if args.save:
+        check_output(args.save, ROAD, option="--save", force=args.force)
+    if args.road is not None:
+        if args.rules:
+            raise GacarError("--rules draws rules for a generated road; --road has its own")
+        road = load_road(args.road)
+        terrain, rules = road.terrain, road.rules
+    else:
+        terrain = generate_terrain(
+            seed=seed64(seed),
+            roads=args.roads,
+            straight_ratio=args.straight,
+            candidates=args.candidates,
+        )
+        rules = RuleSettings().draw(terrain) if args.rules else RoadRules.none(terrain)
     print(describe(terrain))
-    if seed >= SEED_LIMIT:
+    if args.road is None and seed >= SEED_LIMIT:
         print(f"seed:       {seed} stands for the 64-bit seed {terrain.stats.seed}")
+    counts = rules.counts()
+    if any(counts.values()):
+        print("rules:      " + ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in
+                                           counts.items()))  # fmt: skip
     if args.png:
         from gacar.terrain_plot import save_terrain_png
 
-        save_terrain_png(terrain, args.png)
+        save_terrain_png(terrain, args.png, rules=rules)
         print(f"drawing:    {args.png}")
+    if args.save:
+        save_road(args.save, Road(terrain, rules))
+        print(f"road file:  {args.save}")
     return 0
 
 
