@@ -3,15 +3,59 @@
 ``BatchSim`` puts ``n`` cars on one track in one core world and steps them together with
 actions chosen in Python (Gymnasium wrappers, hand-written drivers, other evolution
 strategies). Cars never interact, so each car behaves as if it were alone.
+
+**Bounds**, the same here as in the environments (:mod:`gacar.envs`): at most
+:data:`MAX_CARS` cars, a track of at most :data:`gacar.simulator.MAX_RAILS` rails, and a
+start noise of at most :data:`MAX_POSITION_NOISE` metres and :data:`MAX_HEADING_NOISE`
+radians; anything else is a ``ValueError`` naming the value and the cap.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from gacar import _core
+from gacar.checks import is_real, is_whole
+from gacar.simulator import check_track, shown
+
+#: Most cars of one batch (``BatchSim(n=)``, a vector env's ``num_envs``): each holds
+#: about 1.5 KB of the core's state and costs about 15 µs to make, so this many take
+#: 150 MB and a second and a half.
+MAX_CARS = 100_000
+#: Largest position noise of a start (m, a standard deviation): the core's coordinate
+#: bound, every rail and checkpoint lying within ±10 km of the origin.
+MAX_POSITION_NOISE = 10_000.0
+#: Largest heading noise of a start (rad, a standard deviation): one full turn (more is
+#: no more random).
+MAX_HEADING_NOISE = 2 * math.pi
+
+
+def check_start_noise(start_noise: object) -> np.ndarray:
+    """``start_noise = (position_sigma, heading_sigma)`` as a float64 array ``(2,)``: two
+    real numbers from 0 to :data:`MAX_POSITION_NOISE` m and :data:`MAX_HEADING_NOISE`
+    rad; anything else is a ``ValueError`` naming the value and the caps."""
+    noise = None
+    if isinstance(start_noise, np.ndarray) and start_noise.dtype.kind in "iuf":
+        noise = start_noise.astype(np.float64)
+    elif isinstance(start_noise, tuple | list) and all(is_real(v) for v in start_noise):
+        noise = np.array(start_noise, dtype=np.float64)
+    caps = np.array([MAX_POSITION_NOISE, MAX_HEADING_NOISE])
+    if (
+        noise is None
+        or noise.shape != (2,)
+        or not np.all(np.isfinite(noise))
+        or np.any(noise < 0)
+        or np.any(noise > caps)
+    ):
+        raise ValueError(
+            "start_noise must be (position_sigma, heading_sigma), two real numbers from 0 "
+            f"to {MAX_POSITION_NOISE:g} m and from 0 to {MAX_HEADING_NOISE:.4f} rad (2 pi), "
+            f"got {shown(start_noise)}"
+        )
+    return noise
 
 
 def jittered_starts(
@@ -41,13 +85,10 @@ class BatchSim:
         max_time: float | None = None,
         start_noise: tuple[float, float] = (0.0, 0.0),
     ) -> None:
-        noise = np.asarray(start_noise, dtype=np.float64)
-        if noise.shape != (2,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ValueError(
-                "start_noise must be (position_sigma, heading_sigma), two finite values >= 0"
-                f", got {start_noise!r}"
-            )
-        self._core = _core.BatchSim(track, n, car, sensors, max_time)
+        noise = check_start_noise(start_noise)
+        if is_whole(n) and n > MAX_CARS:  # the core refuses fewer than one, and non-integers
+            raise ValueError(f"n must be at most {MAX_CARS:,} cars, got {shown(n)}")
+        self._core = _core.BatchSim(check_track(track), n, car, sensors, max_time)
         self._track = track
         self._noise = noise
         self._rng = np.random.default_rng()

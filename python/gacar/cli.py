@@ -3,7 +3,10 @@
 Each command module exposes ``register(subparsers)``, which adds its parser and sets
 ``run=<callable(args) -> int>`` as a default. Errors a user can cause (bad options, bad
 values, unreadable files) are printed as one line on stderr with exit code 2, never as a
-traceback.
+traceback. One line, always: the message is made one line, and warnings raised while the
+command ran are folded into it (gacar's own, :class:`~gacar.errors.GacarWarning`) or
+dropped (numpy's and other libraries', which an error makes noise); a command that
+succeeds prints each warning it raised as one line of its own.
 """
 
 from __future__ import annotations
@@ -25,7 +28,24 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line, not usage plus message."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see '{self.prog} --help')\n")
+
+
+def one_line(text: str) -> str:
+    """``text`` with every run of white space, line breaks included, made one space."""
+    return " ".join(text.split())
+
+
+def error_line(command: str, message: str, caught: list[warnings.WarningMessage]) -> str:
+    """The one line an error is: ``message``, then gacar's own warnings raised before it
+    (each once), folded in; other warnings are dropped."""
+    folded = list(
+        dict.fromkeys(
+            one_line(str(w.message)) for w in caught if issubclass(w.category, GacarWarning)
+        )
+    )
+    line = f"gacar {command}: error: {one_line(message)}"
+    return line + (f" (warned before it: {'; '.join(folded)})" if folded else "")
 
 
 #: What ``gacar --help`` says first.
@@ -57,19 +77,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    caught: list[warnings.WarningMessage] = []
+    failed = False
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", GacarWarning)
             code = int(args.run(args) or 0)
     except (GacarError, ValueError, OSError, RecursionError, OverflowError) as exc:
-        print(f"gacar {args.command}: error: {exc}", file=sys.stderr)
+        failed = True
+        print(error_line(args.command, str(exc) or type(exc).__name__, caught), file=sys.stderr)
         return 2
     except MemoryError:
-        print(f"gacar {args.command}: error: out of memory", file=sys.stderr)
+        failed = True
+        print(error_line(args.command, "out of memory", caught), file=sys.stderr)
         return 2
     finally:
-        for warning in caught:
-            print(f"gacar {args.command}: warning: {warning.message}", file=sys.stderr)
+        for warning in [] if failed else caught:
+            print(
+                f"gacar {args.command}: warning: {one_line(str(warning.message))}", file=sys.stderr
+            )
     return code
 
 

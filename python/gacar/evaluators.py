@@ -30,7 +30,16 @@ from typing import Any, Protocol
 import numpy as np
 
 from gacar.errors import GacarError
-from gacar.simulator import Evaluation, Graphs, Record, Simulator, evaluate_panel
+from gacar.simulator import (
+    MAX_THREADS,
+    Evaluation,
+    Graphs,
+    Record,
+    Simulator,
+    check_count,
+    check_threads,
+    evaluate_panel,
+)
 
 #: Backend names, as ``--backend`` takes them.
 BACKENDS = ("local", "ray")
@@ -66,7 +75,7 @@ class LocalEvaluator:
     """This machine's cores: :func:`evaluate_panel` with ``threads`` (default: all)."""
 
     def __init__(self, threads: int | None = None) -> None:
-        self.threads = threads
+        self.threads = check_threads(threads)  # None, or 1 to MAX_THREADS
 
     def evaluate(
         self,
@@ -192,6 +201,7 @@ class RayEvaluator:
         max_retries: int = 3,
         work: Work = drive_tile,
     ) -> None:
+        cpus_per_task = check_count("cpus_per_task", cpus_per_task, 1, MAX_THREADS)
         ray = import_ray()
         self.address = address
         self.cpus_per_task = cpus_per_task
@@ -326,7 +336,7 @@ def make_evaluator(
             raise GacarError("--ray-address needs --backend ray")
         return LocalEvaluator(threads)
     if backend == "ray":
-        return RayEvaluator(address, cpus_per_task=threads or 1)
+        return RayEvaluator(address, cpus_per_task=check_threads(threads) or 1)
     raise GacarError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 

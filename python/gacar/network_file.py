@@ -56,6 +56,7 @@ from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, Graphs, genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import GacarError
+from gacar.inputs import read_input
 from gacar.networks import (
     COMMAND_OUTPUTS,
     MAX_GRAPH_ITEMS,
@@ -74,6 +75,12 @@ DIGEST = "sha256"
 #: while parsing, below Python's own 4300-digit limit of int(str), whose bare ValueError
 #: would say nothing of weights. Shorter ones out of range are named where they stand.
 MAX_INT_DIGITS = 4000
+#: Most weights and biases of a layered network a file holds (read and written): as many
+#: as a graph network's links (:data:`gacar.networks.MAX_GRAPH_ITEMS`). ``gacar test``
+#: drives a network at every step of every test terrain, so the size is its time: a
+#: network this large takes about a CPU second per terrain, one a hundred times larger
+#: hours for the default hundred terrains.
+MAX_GENOME = MAX_GRAPH_ITEMS
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _HEX_DIGEST = re.compile(r"[0-9a-f]{64}")
 
@@ -115,6 +122,7 @@ def save_network(
         )
     if not np.all(np.isfinite(genome)):
         raise ValueError("genome must be finite")
+    check_genome_size(layers)  # what the reader takes back
     weights, biases = [], []
     offset = 0
     for n_in, n_out in pairwise(layers):
@@ -147,12 +155,11 @@ def _write(path: str | Path, network: dict[str, Any], meta: dict | None) -> None
 def load_network(path: str | Path) -> Network:
     """Reads a network file; anything malformed raises :class:`NetworkFileError`."""
     path = Path(path)
-    if not path.is_file():
-        raise NetworkFileError(f"{path}: no such network file")
-    if path.stat().st_size > MAX_BYTES:
-        raise NetworkFileError(f"{path}: larger than {MAX_BYTES} bytes, not a network file")
+    # A regular file only (a FIFO or a device is refused, never waited on), of at most
+    # MAX_BYTES.
+    data = read_input(path, "network file", NetworkFileError, MAX_BYTES)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"), parse_int=_parse_int)
+        document = json.loads(data.decode("utf-8"), parse_int=_parse_int)
     except _HugeInteger as exc:
         raise NetworkFileError(
             f"{path}: holds an integer of {exc.digits} digits, far outside float32 range; "
@@ -185,6 +192,20 @@ def _parse_int(literal: str) -> int:
     return int(literal)
 
 
+def check_genome_size(layers: Any, what: str = "layers") -> int:
+    """The genome size of ``layers`` (sizes already checked as whole numbers), or a
+    ``ValueError`` naming it and :data:`MAX_GENOME` when the network is larger."""
+    sizes = [int(n) for n in layers]
+    size = sum(a * b + b for a, b in pairwise(sizes))
+    if size > MAX_GENOME:
+        shown = tuple(sizes) if len(sizes) <= 8 else f"({sizes[0]}, ... {len(sizes)} sizes)"
+        raise ValueError(
+            f"{what} {shown} make a network of {size:,} weights and biases, more than the "
+            f"{MAX_GENOME:,} a network file holds"
+        )
+    return size
+
+
 def network_from_dict(document: Any, where: str = "network") -> Network:
     """Checks and converts a decoded network document."""
     check_format(
@@ -211,6 +232,10 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
             f"{where}: layers must be 2 to {MAX_LAYERS} sizes from 1 to {MAX_LAYER_SIZE}, "
             f"got {layers!r}"
         )
+    try:
+        check_genome_size(layers, f"{where}: layers")
+    except ValueError as exc:
+        raise NetworkFileError(str(exc)) from None
     if document.get("activation") != "tanh":
         raise NetworkFileError(
             f"{where}: activation {document.get('activation')!r} unsupported (a layered "

@@ -13,6 +13,10 @@ Time advances in fixed steps of 1/50 s. A car stops at its first contact with a 
 checkpoint when none is set; in the same step as a rail contact the finish wins), or at
 ``max_time``. Checkpoints count when the car's centre crosses them, in track order, once
 each.
+
+**Bounds.** ``threads`` is ``None`` (all cores) or 1 to :data:`MAX_THREADS`, and a track
+holds at most :data:`MAX_RAILS` rails, here as in the CLI: anything else is a
+``ValueError`` naming the value and the cap (:func:`check_threads`, :func:`check_track`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gacar import _core
+from gacar.checks import is_whole
 from gacar.networks import DEFAULT_LAYERS
 
 #: A population of graph networks, one per car (NEAT's feed-forward networks compiled to
@@ -35,6 +40,58 @@ MEASUREMENTS: tuple[str, ...] = tuple(_core.MEASUREMENTS)
 #: red lights and stop signs run, pedestrians hit, seconds and metres over the speed
 #: limit plus its tolerance, and the worst excess over the limit (m/s).
 RULE_MEASUREMENTS: tuple[str, ...] = tuple(_core.RULE_MEASUREMENTS)
+#: Most simulation threads a call takes (``--threads``, a run file's, the API's): the
+#: core starts that many, and a million of them never finish starting.
+MAX_THREADS = 256
+#: Most rails of a track gacar drives: a generated road of the most tiles
+#: (:data:`gacar.terrain.MAX_ROADS`) has about 16,000 at the default 8 chords per turn.
+MAX_RAILS = 100_000
+
+
+def shown(value: object) -> str:
+    """``value`` for a message: its repr on one line, cut to 60 characters; an integer
+    too long to print (Python refuses past 4,300 digits) by its digit count."""
+    if is_whole(value):
+        number = int(value)  # type: ignore[call-overload]
+        bits = abs(number).bit_length()
+        return str(number) if bits <= 200 else f"an integer of about {int(bits * 0.30103):,} digits"
+    text = " ".join(repr(value).split())  # one line: an array's repr has several
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def check_count(name: str, value: object, low: int, high: int) -> int:
+    """``value`` as an ``int`` when it is a whole number from ``low`` to ``high``, else a
+    ``ValueError`` naming ``name``, the value and the range."""
+    if not (is_whole(value) and low <= value <= high):  # type: ignore[operator]
+        raise ValueError(
+            f"{name} must be a whole number from {low:,} to {high:,}, got {shown(value)}"
+        )
+    return int(value)  # type: ignore[call-overload]
+
+
+def check_threads(threads: object) -> int | None:
+    """``threads`` as the core takes it: ``None`` (all cores) or 1 to
+    :data:`MAX_THREADS`; anything else is a ``ValueError`` naming it and the cap."""
+    if threads is None:
+        return None
+    if not (is_whole(threads) and 1 <= threads <= MAX_THREADS):  # type: ignore[operator]
+        got = f"the boolean {threads}" if isinstance(threads, bool) else shown(threads)
+        raise ValueError(
+            f"threads must be >= 1 and at most {MAX_THREADS}, a whole number (None: all "
+            f"cores), got {got}"
+        )
+    return int(threads)  # type: ignore[call-overload]
+
+
+def check_track(track: _core.Track) -> _core.Track:
+    """``track`` when it holds at most :data:`MAX_RAILS` rails, else a ``ValueError``
+    naming its count and the cap (anything but a track is left to the core to refuse)."""
+    if not isinstance(track, _core.Track):
+        return track
+    rails = len(track.rails)
+    if rails > MAX_RAILS:
+        raise ValueError(f"a track has at most {MAX_RAILS:,} rails, got {rails:,}")
+    return track
 
 
 @dataclass(frozen=True)
@@ -97,8 +154,9 @@ class Evaluation:
         return cls(**measured, **rest)
 
     def measurements(self) -> dict[str, np.ndarray]:
-        """The per-car measurements by name, for fitness functions and the save formats."""
-        return {name: getattr(self, name) for name in MEASUREMENTS}
+        """The per-car measurements by name, the infractions too, for fitness functions
+        (the run file keeps what :func:`gacar.runs.schema.record_measurements` says)."""
+        return {name: getattr(self, name) for name in (*MEASUREMENTS, *RULE_MEASUREMENTS)}
 
     def __len__(self) -> int:
         return len(self.alive_time)
@@ -119,7 +177,7 @@ class Simulator:
         sensors: _core.SensorConfig | None = None,
         layers: tuple[int, ...] = DEFAULT_LAYERS,
     ) -> None:
-        self._core = _core.Simulator(track, car, sensors, list(layers))
+        self._core = _core.Simulator(check_track(track), car, sensors, list(layers))
 
     @property
     def track(self) -> _core.Track:
@@ -156,6 +214,7 @@ class Simulator:
         """Drives every genome (float32 ``(P, G)``, or every graph of :class:`Graphs`) for
         at most ``max_time`` seconds."""
         record = record or Record()
+        threads = check_threads(threads)
         result = self._core.evaluate(
             genomes, max_time, threads, record.pose_every, record.outputs, record.rays
         )
@@ -173,6 +232,7 @@ class Simulator:
         networks: the paper's replay. Fed what :meth:`evaluate` recorded, it reproduces
         that evaluation bit for bit."""
         record = record or Record()
+        threads = check_threads(threads)
         lengths = np.asarray(lengths).reshape(-1).tolist()
         result = self._core.drive(
             outputs, lengths, threads, record.pose_every, record.outputs, record.rays
@@ -194,6 +254,7 @@ def evaluate_panel(
     what that simulator's :meth:`Simulator.evaluate` gives, bit for bit. The simulators
     must share the layers (or, for graphs, the sensors)."""
     record = record or Record()
+    threads = check_threads(threads)
     results = _core.evaluate_panel(
         [s._core for s in simulators],
         genomes,

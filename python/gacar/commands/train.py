@@ -32,7 +32,7 @@ from gacar.evaluators import (
 )
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
-from gacar.runs.folder import RUN_FILE, RunRecorder, run_file, write_run
+from gacar.runs.folder import RUN_FILE, RunRecorder, complete_run, run_file, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
 from gacar.strategies import strategy_class
@@ -311,6 +311,8 @@ def _run(args: argparse.Namespace) -> int:
         trainer, recorder, out = _trainer(args, evaluator, out)
         if trainer.done:  # only a resumed run can be: its file is left as it is
             recorder.close()
+            for path in complete_run(trainer, out, charts=True):  # a run killed before them
+                print(f"{path} (re-created from the run file)")
             print(
                 f"{out} already holds {len(trainer.history)} generations (--generations "
                 f"{trainer.config.generations}): nothing to train; --resume {out} "

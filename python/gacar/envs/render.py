@@ -5,7 +5,7 @@ frame of a run has the same shape whatever the terrain (video writers need that)
 the road surface when the track comes from a terrain, the rails, the checkpoint lines,
 then the car body, a ring around it (on a whole terrain the car is only a few pixels
 long) and its sensor rays. The still picture is drawn once; each frame restores it and
-draws only the car and rays on top.
+draws only the car and rays on top. A side is 32 to :data:`MAX_RENDER_SIZE` pixels.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 from gacar import _core
 from gacar.figures import new_figure
 from gacar.geometry import road_outlines
+from gacar.simulator import check_count
 from gacar.terrain import Terrain
 from gacar.terrain_plot import GRASS, RAIL, ROAD
 
@@ -25,6 +26,16 @@ RAY = "#4ad9f2"
 #: Share of the track's larger extent left as grass around it.
 MARGIN = 0.03
 _DPI = 100
+#: Sides of a frame, pixels: the largest frame, with the canvas and the still picture
+#: behind it, takes about 200 MB (a side of 20,000: 1.2 GB a frame, over 4 GB in all).
+MIN_RENDER_SIZE = 32
+MAX_RENDER_SIZE = 4096
+
+
+def check_render_size(size: object, name: str = "size") -> int:
+    """``size`` when it is a whole number of pixels from :data:`MIN_RENDER_SIZE` to
+    :data:`MAX_RENDER_SIZE`, else a ``ValueError`` naming it and the caps."""
+    return check_count(name, size, MIN_RENDER_SIZE, MAX_RENDER_SIZE)
 
 
 class TopDownRenderer:
@@ -44,6 +55,7 @@ class TopDownRenderer:
         from matplotlib.lines import Line2D
         from matplotlib.patches import Polygon
 
+        size = check_render_size(size)
         car = car or _core.CarConfig()
         self._half_length, self._half_width = car.length / 2, car.width / 2
         self._ray_angles = np.asarray((sensors or _core.SensorConfig()).angles)

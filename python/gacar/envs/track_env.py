@@ -40,10 +40,11 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from gacar import _core
-from gacar.batch import BatchSim, jittered_starts
+from gacar.batch import BatchSim, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
-from gacar.envs.render import TopDownRenderer
+from gacar.envs.render import TopDownRenderer, check_render_size
 from gacar.fitness import CRASH_PENALTY
+from gacar.simulator import shown
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
     DEFAULT_ROADS,
@@ -102,9 +103,12 @@ class EnvSettings:
         crash_penalty: subtracted on the crash step; the default is the fitness modes'
             :data:`gacar.fitness.CRASH_PENALTY`, one turn's apex checkpoint.
         start_noise: ``(position_sigma, heading_sigma)`` (m, rad) jitter of the start pose
-            at each reset, drawn from the episode's ``np_random``; none by default.
+            at each reset, drawn from the episode's ``np_random``; none by default; at most
+            :data:`gacar.batch.MAX_POSITION_NOISE` m and
+            :data:`gacar.batch.MAX_HEADING_NOISE` rad.
         car, sensors: core settings (defaults: the paper's car and five rays).
-        render_size: side of the square ``rgb_array`` frames, pixels.
+        render_size: side of the square ``rgb_array`` frames, pixels, 32 to
+            :data:`gacar.envs.render.MAX_RENDER_SIZE`.
     """
 
     terrain: int | Terrain | _core.Track | None = 0
@@ -129,8 +133,8 @@ class EnvSettings:
         for name in ("checkpoint_reward", "crash_penalty"):
             if not is_finite(getattr(self, name)):
                 raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
-        if not (is_whole(self.render_size) and self.render_size >= 32):
-            raise ValueError(f"render_size must be an integer >= 32, got {self.render_size!r}")
+        check_start_noise(self.start_noise)  # here, before a per-episode road makes a batch
+        check_render_size(self.render_size, "render_size")
 
     def fixed_road(self) -> Road | None:
         """The road of every episode, or ``None`` when each episode draws its own."""
@@ -222,12 +226,18 @@ def start_cars(
 
 def checked_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
     """``actions`` as a float64 array of ``shape`` (rows of throttle, steer), or a
-    ``ValueError`` that says what is wrong with them."""
+    ``ValueError`` that says what is wrong with them: real numbers only, as the core
+    takes them (a complex number is refused, never taken as its real part; booleans and
+    strings too)."""
     try:
-        values = np.asarray(actions, dtype=np.float64)
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "iufO":
+            raise TypeError(f"{raw.dtype} values")
+        values = raw.astype(np.float64)
     except (TypeError, ValueError) as error:
         raise ValueError(
-            f"actions must be numbers (throttle, steer) of shape {shape}, got {actions!r}"
+            f"actions must be numbers (throttle, steer: real, not complex) of shape {shape}, "
+            f"got {shown(actions)}"
         ) from error
     if values.shape != shape:
         raise ValueError(

@@ -29,6 +29,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from gacar import _core
+from gacar.batch import MAX_CARS
 from gacar.envs.render import TopDownRenderer
 from gacar.envs.track_env import (
     START_INFO,
@@ -41,10 +42,12 @@ from gacar.envs.track_env import (
     start_poses,
     step_info,
 )
+from gacar.simulator import check_count
 
 
 class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
-    """``num_envs`` cars on one road; options as :class:`~gacar.envs.track_env.EnvSettings`.
+    """``num_envs`` cars on one road (1 to :data:`gacar.batch.MAX_CARS`); options as
+    :class:`~gacar.envs.track_env.EnvSettings`.
 
     ``render_mode="rgb_array"`` makes :meth:`render` return one top-down frame per sub-env.
     """
@@ -56,8 +59,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     }
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **settings: Any):
-        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_count("num_envs", num_envs, 1, MAX_CARS)  # one car of one batch each
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "

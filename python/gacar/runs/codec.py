@@ -14,8 +14,9 @@ only plain numeric dtypes are accepted back, every declared size is checked agai
 memory budget before any memory is given to it, compressed arrays are inflated a bounded
 piece at a time and never past their declared size, and nothing in a file is ever
 executed. The writer holds an advisory lock (``fcntl.flock``) on its file for as long as
-it writes; readers never lock. What the records hold: the README and
-:mod:`gacar.runs.schema`.
+it writes; readers never lock. Every path read or continued must be a regular file
+(:mod:`gacar.inputs`): a FIFO, a device or a folder is refused at once, never waited
+on. What the records hold: the README and :mod:`gacar.runs.schema`.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np
 from gacar._core import __version__
 from gacar.documents import check_format
 from gacar.errors import GacarError, GacarWarning
+from gacar.inputs import open_input
 
 try:
     import fcntl
@@ -430,10 +432,7 @@ def _lock(file: IO[bytes], path: Path) -> None:
 
 
 def _open_locked(path: Path) -> IO[bytes]:
-    try:
-        file = open(path, "r+b")  # noqa: SIM115 - the writer closes it
-    except FileNotFoundError:
-        raise RunFileError(f"{path}: no such run file") from None
+    file = open_input(path, "run file", RunFileError, writable=True)
     try:
         _lock(file, path)
     except BaseException:
@@ -446,10 +445,9 @@ def _create_locked(path: Path, first: bytes) -> IO[bytes]:
     """A new run file holding ``first``, locked; a leftover of a start that failed before
     its header was complete (nothing, or a header cut short) is taken over."""
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666)
-    except FileExistsError:
-        fd = os.open(path, os.O_RDWR)
-    file = os.fdopen(fd, "r+b")
+        file = os.fdopen(os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666), "r+b")
+    except FileExistsError:  # a regular file only: a FIFO there would block its reading
+        file = open_input(path, "run file", RunFileError, writable=True)
     try:
         _lock(file, path)
     except BaseException:
@@ -473,12 +471,12 @@ def _create_locked(path: Path, first: bytes) -> IO[bytes]:
 
 def holds_run(path: str | Path) -> bool:
     """Whether ``path`` is a file that a new run may not replace: anything but nothing,
-    or what a start that failed before its header was complete left."""
-    try:
-        with open(path, "rb") as file:
-            return not _is_leftover(file)
-    except FileNotFoundError:
+    or what a start that failed before its header was complete left. Anything there but
+    a regular file (a FIFO, a device, a folder) is a :class:`RunFileError`, never opened."""
+    if not os.path.exists(path):
         return False
+    with open_input(path, "run file", RunFileError) as file:
+        return not _is_leftover(file)
 
 
 def _is_leftover(file: IO[bytes]) -> bool:
@@ -515,7 +513,7 @@ def scan(path: str | Path, *, inflate: bool = True) -> Scan:
     declared size (``load_run`` checks what the records hold); compressed arrays are
     inflated, or with ``inflate=False`` left as :class:`PackedCodes`."""
     path = Path(path)
-    with open(path, "rb") as f:
+    with open_input(path, "run file", RunFileError) as f:
         result = _scan_stream(f, str(path))
     if inflate:
         result.records = [inflated(record, str(path)) for record in result.records]

@@ -1,6 +1,11 @@
 """What a training run leaves in its output folder: ``run.msgpack`` (the run file, written
 as the run goes by :class:`RunRecorder`), ``summary.json`` (the run at a glance),
 ``best_network.json`` (the network the run exports) and the charts of :mod:`gacar.charts`.
+
+A folder completes itself: a run killed after closing its run file but before writing
+its summary and network (or while writing them) leaves a folder that ``gacar plot`` and
+``gacar train --resume`` bring back whole (:func:`complete_run`), both files written from
+the run file as the trainer would have written them.
 """
 
 from __future__ import annotations
@@ -16,9 +21,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from gacar.charts import Progress, draw_charts
-from gacar.network_file import save_network
+from gacar.inputs import read_input
+from gacar.network_file import NetworkFileError, load_network, save_network
+from gacar.networks import Graphs, graph_digest
 from gacar.roads import stored_seed
-from gacar.runs.codec import RunWriter, header_record
+from gacar.runs.codec import MAX_TEXT, RunWriter, header_record
 from gacar.runs.load import RUN_FILE as RUN_FILE
 from gacar.runs.load import check_generations, read_header
 from gacar.runs.load import run_file as run_file
@@ -120,28 +127,116 @@ def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
     return None if validation is None else validation.to_dict()
 
 
+#: The summary and the exported network of a run folder.
+SUMMARY = "summary.json"
+BEST_NETWORK = "best_network.json"
+#: What a summary holds that its run file does not give back: the time the training
+#: command took. A summary :func:`complete_run` writes gives the generations' own time
+#: (their stats' ``seconds``, summed) instead.
+WALL_SECONDS = "wall_seconds"
+
+
 def write_run(trainer: Trainer, folder: Path, wall_seconds: float) -> dict[str, Any]:
     """Writes every file of a finished (or interrupted) run; returns the summary."""
     folder.mkdir(parents=True, exist_ok=True)
     summary = summarize(trainer, wall_seconds)
-    _write_json(folder / "summary.json", summary)
-    validation = summary["best_validation"]
+    _write_json(folder / SUMMARY, summary)
     if trainer.best_genome is not None:
-        save_network(
-            folder / "best_network.json",
-            trainer.best_genome,
-            trainer.config.layers,
-            {
-                "run": str(folder),
-                "generation": trainer.best_generation,
-                "fitness": trainer.best_fitness if validation is None else validation["fitness"],
-                "mode": trainer.config.mode,
-                "validation": validation,
-            },
-        )
+        _save_best(trainer, folder, summary["best_validation"])
     if trainer.history:
         draw_run_charts(trainer.history, folder, trainer.config.mode, trainer.network_sizes)
     return summary
+
+
+def _save_best(trainer: Trainer, folder: Path, validation: dict[str, Any] | None) -> None:
+    assert trainer.best_genome is not None
+    save_network(
+        folder / BEST_NETWORK,
+        trainer.best_genome,
+        trainer.config.layers,
+        {
+            "run": str(folder),
+            "generation": trainer.best_generation,
+            "fitness": trainer.best_fitness if validation is None else validation["fitness"],
+            "mode": trainer.config.mode,
+            "validation": validation,
+        },
+    )
+
+
+def complete_run(trainer: Trainer, folder: Path, charts: bool = False) -> list[Path]:
+    """Re-creates the summary and the best network of the run folder ``folder`` that
+    lacks them, or holds those of other generations (a run killed between closing its run
+    file and writing them, in a resumed session too), from ``trainer``: the trainer of
+    its run file, resumed without training (:meth:`gacar.trainer.Trainer.resume`). Each
+    is what :func:`write_run` wrote, but for the summary's :data:`WALL_SECONDS` (and the
+    network's ``meta.run`` where the folder is named otherwise than it was). With
+    ``charts``, the charts are drawn again when anything was re-created. Returns the
+    files written; a folder that is whole is left as it is. Callers check the paths
+    first (:mod:`gacar.outputs`)."""
+    if not trainer.history:
+        return []
+    written = []
+    summary = summarize(trainer, sum(s.seconds for s in trainer.history))
+    if not _same_summary(folder / SUMMARY, summary):
+        _write_json(folder / SUMMARY, summary)
+        written.append(folder / SUMMARY)
+    best = trainer.best_genome
+    if best is not None and not _same_network(folder / BEST_NETWORK, best, trainer.config.layers):
+        _save_best(trainer, folder, summary["best_validation"])
+        written.append(folder / BEST_NETWORK)
+    if charts and written:
+        written += draw_run_charts(
+            trainer.history, folder, trainer.config.mode, trainer.network_sizes
+        )
+    return written
+
+
+def is_complete(folder: Path, generations: int) -> bool:
+    """Whether a run folder whose run file holds ``generations`` (at least one) holds a
+    best network and the summary of as many generations: a quick look, before a trainer
+    is made to see what :func:`complete_run` would write."""
+    summary = _read_summary(folder / SUMMARY)
+    return (
+        summary is not None
+        and summary.get("generations") == generations
+        and (folder / BEST_NETWORK).exists()
+    )
+
+
+def _read_summary(path: Path) -> dict[str, Any] | None:
+    """The summary ``path`` holds, or ``None`` (no such file, not a summary)."""
+    if not path.exists():
+        return None
+    try:
+        found = json.loads(read_input(path, "summary", ValueError, MAX_TEXT))
+    except (ValueError, RecursionError):  # JSONDecodeError and UnicodeDecodeError too
+        return None
+    return found if isinstance(found, dict) else None
+
+
+def _same_summary(path: Path, summary: dict[str, Any]) -> bool:
+    """Whether ``path`` holds ``summary`` (its wall time aside)."""
+    found = _read_summary(path)
+    if found is None:
+        return False
+    found.pop(WALL_SECONDS, None)
+    return found == {k: v for k, v in summary.items() if k != WALL_SECONDS}
+
+
+def _same_network(path: Path, genome: Any, layers: Sequence[int]) -> bool:
+    """Whether ``path`` is a network file of ``genome`` (its meta aside: it may be edited)."""
+    if not path.exists():
+        return False
+    try:
+        found = load_network(path)
+    except NetworkFileError:
+        return False
+    if isinstance(genome, Graphs) or isinstance(found.genome, Graphs):
+        both = isinstance(genome, Graphs) and isinstance(found.genome, Graphs)
+        return both and graph_digest(genome) == graph_digest(found.genome)
+    same_values = np.asarray(genome, np.float32).tobytes() == found.genome.tobytes()
+    return found.layers == tuple(layers) and same_values
 
 
 def draw_run_charts(

@@ -20,15 +20,15 @@ from gacar.checks import is_finite, is_real, is_whole
 from gacar.config import TrainConfig
 from gacar.geometry import min_arc_segments
 from gacar.lifetime import LifetimeSchedule
+from gacar.network_file import check_genome_size
 from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.schema import StoredGeneration, stored_generations
+from gacar.simulator import MAX_THREADS as MAX_THREADS  # most a run file may name (none)
 from gacar.terrain import Terrain, check_generation_args
 
 #: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
 ARC_SEGMENTS = 8
-#: Most threads a run file may name (files gacar writes name none).
-MAX_THREADS = 256
 #: The run file of a run folder.
 RUN_FILE = "run.msgpack"
 #: What a header holds.
@@ -82,12 +82,7 @@ def load_run(path: str | Path) -> Run:
     """Reads a run file; a damaged, foreign or newer file raises :class:`RunFileError`."""
     path = run_file(path)
     where = str(path)
-    try:
-        result = scan(path, inflate=False)
-    except FileNotFoundError:
-        raise RunFileError(f"{where}: no such run file") from None
-    except IsADirectoryError:
-        raise RunFileError(f"{where}: a folder, not a run file") from None
+    result = scan(path, inflate=False)  # a path that is no regular file: refused, not opened
     config, terrain, generations = check_run(result.header, result.records, where)
     warn_if_truncated(result, where)
     return Run(path, result.header, config, terrain, generations, result.records, result.end)
@@ -134,6 +129,8 @@ def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrai
         config = TrainConfig.from_dict(header["config"])
         if config.threads is not None and config.threads > MAX_THREADS:
             raise ValueError(f"threads must be 1 to {MAX_THREADS}, got {config.threads}")
+        # A run's networks are what `gacar test RUN` drives and its best network file holds.
+        check_genome_size(config.layers)
         road = config.terrain
         check_generation_args(seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
         terrain = Terrain.from_dict(header["terrain"])
