@@ -23,6 +23,11 @@ Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
         "scores": [float, ...],                      # one per checkpoint
         "start": [x, y, heading],
         "finish": int | None,                        # index into checkpoints
+        "rules": {                                   # optional: a road with rules
+          "limit_signs": [[x1, y1, x2, y2, kmh | None], ...],   # None: no limit
+          "stop_lines": [[x1, y1, x2, y2, kind, a, b, c, d], ...],  # as gacar.Rules has them
+          "pedestrians": [[x1, y1, x2, y2, speed, wait, offset, radius], ...],
+        },
       },
       "sensor_angles": [float, ...],      # radians from the heading, counter-clockwise positive
       "sensor_range": float,              # metres, > 0
@@ -37,6 +42,10 @@ Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
           "finished": bool,
           "finish_time": float | None,      # seconds
           "alive_time": float,              # seconds = steps * dt
+          "infractions": {                  # optional: on a road with rules
+            "red_lights": int, "stop_signs": int, "pedestrians_hit": int,
+            "speeding_time": float,
+          },
         },
         ...
       ],
@@ -90,6 +99,8 @@ _CAR_KEYS = (
     "alive_time",
 )
 _CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
+_RULE_KEYS = ("limit_signs", "stop_lines", "pedestrians")
+_INFRACTION_KEYS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time")
 # JSON escapes for the characters that could end or confuse the <script> element holding it;
 # they occur in JSON text only inside strings, where the escapes mean the same.
 _SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}
@@ -149,7 +160,7 @@ def validate_viewer_data(data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _terrain(terrain: Any) -> dict[str, Any]:
-    _keys(terrain, _TERRAIN_KEYS, "terrain")
+    _keys(terrain, _TERRAIN_KEYS, "terrain", optional=("rules",))
     xmin, ymin, xmax, ymax = _numbers(terrain["bounds"], "terrain.bounds", length=4)
     if not (xmin < xmax and ymin < ymax):
         raise ValueError(
@@ -170,7 +181,7 @@ def _terrain(terrain: Any) -> dict[str, Any]:
         finish = _integer(finish, "terrain.finish", minimum=0)
         if finish >= len(checkpoints):
             raise ValueError(f"terrain.finish: {finish} >= {len(checkpoints)} checkpoints")
-    return {
+    checked = {
         "bounds": [xmin, ymin, xmax, ymax],
         "roads": roads,
         "rails": _rows(terrain["rails"], "terrain.rails", 4).tolist(),
@@ -179,10 +190,30 @@ def _terrain(terrain: Any) -> dict[str, Any]:
         "start": _numbers(terrain["start"], "terrain.start", length=3),
         "finish": finish,
     }
+    if "rules" in terrain:
+        checked["rules"] = _rules(terrain["rules"])
+    return checked
+
+
+def _rules(rules: Any) -> dict[str, Any]:
+    _keys(rules, _RULE_KEYS, "terrain.rules")
+    signs = []
+    for i, sign in enumerate(_sequence(rules["limit_signs"], "terrain.rules.limit_signs")):
+        where = f"terrain.rules.limit_signs[{i}]"
+        items = _sequence(sign, where)
+        if len(items) != 5:
+            raise ValueError(f"{where}: expected x1, y1, x2, y2, km/h or None")
+        limit = None if items[4] is None else _positive(items[4], f"{where}[4]")
+        signs.append([*_numbers(items[:4], where), limit])
+    return {
+        "limit_signs": signs,
+        "stop_lines": _rows(rules["stop_lines"], "terrain.rules.stop_lines", 9).tolist(),
+        "pedestrians": _rows(rules["pedestrians"], "terrain.rules.pedestrians", 8).tolist(),
+    }
 
 
 def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict[str, Any]:
-    _keys(car, _CAR_KEYS, where)
+    _keys(car, _CAR_KEYS, where, optional=("infractions",))
     alive_time = _number(car["alive_time"], f"{where}.alive_time")
     if alive_time < 0:
         raise ValueError(f"{where}.alive_time: expected >= 0, got {alive_time}")
@@ -201,7 +232,7 @@ def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict
     if (rays < 0).any():
         raise ValueError(f"{where}.rays: ray lengths must be >= 0")
     finish_time = car["finish_time"]
-    return {
+    checked = {
         "poses": poses.tolist(),
         "rays": rays.tolist(),
         "fitness": _number(car["fitness"], f"{where}.fitness"),
@@ -213,6 +244,16 @@ def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict
         else _number(finish_time, f"{where}.finish_time"),
         "alive_time": alive_time,
     }
+    if "infractions" in car:
+        found = car["infractions"]
+        _keys(found, _INFRACTION_KEYS, f"{where}.infractions")
+        counts = {
+            name: _integer(found[name], f"{where}.infractions.{name}", minimum=0)
+            for name in _INFRACTION_KEYS[:3]
+        }
+        speeding = _number(found["speeding_time"], f"{where}.infractions.speeding_time")
+        checked["infractions"] = {**counts, "speeding_time": speeding}
+    return checked
 
 
 def _chart(chart: Any) -> dict[str, Any]:
@@ -228,12 +269,12 @@ def _chart(chart: Any) -> dict[str, Any]:
     }
 
 
-def _keys(value: Any, keys: Sequence[str], where: str) -> None:
-    """``value`` must be a mapping with exactly ``keys``."""
+def _keys(value: Any, keys: Sequence[str], where: str, optional: Sequence[str] = ()) -> None:
+    """``value`` must be a mapping with exactly ``keys``, and any of ``optional``."""
     if not isinstance(value, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(value).__name__}")
     missing = [key for key in keys if key not in value]
-    unknown = [key for key in value if key not in keys]
+    unknown = [key for key in value if key not in keys and key not in optional]
     if missing or unknown:
         raise ValueError(f"{where}: missing keys {missing}, unknown keys {unknown}")
 

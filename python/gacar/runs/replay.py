@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import STEPS_PER_SECOND
+from gacar._core import STEPS_PER_SECOND, Rules
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
-from gacar.rules import road_simulator
+from gacar.rules import KMH, road_simulator
 from gacar.runs.load import Run
 from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
@@ -108,42 +108,52 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
     run, stored, ev, terrain = replay.run, replay.stored, replay.evaluation, replay.terrain
     geometry = terrain.geometry()
     finish = geometry.finish if run.config.mid_finish else None
+    rules = replay.simulator.track.rules
     cars = []
     for i in range(len(ev)):
         n = int(ev.pose_lengths[i])
         finish_time = float(ev.finish_time[i])
-        cars.append(
-            {
-                "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
-                "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
-                "fitness": float(stored.fitness[i]),
-                "checkpoint_score": float(ev.checkpoint_score[i]),
-                "crashed": bool(ev.crashed[i]),
-                "finished": bool(np.isfinite(finish_time)),
-                "finish_time": finish_time if np.isfinite(finish_time) else None,
-                "alive_time": float(ev.alive_time[i]),
+        car_data: dict[str, Any] = {
+            "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
+            "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
+            "fitness": float(stored.fitness[i]),
+            "checkpoint_score": float(ev.checkpoint_score[i]),
+            "crashed": bool(ev.crashed[i]),
+            "finished": bool(np.isfinite(finish_time)),
+            "finish_time": finish_time if np.isfinite(finish_time) else None,
+            "alive_time": float(ev.alive_time[i]),
+        }
+        if rules is not None:
+            car_data["infractions"] = {
+                "red_lights": int(ev.red_lights[i]),
+                "stop_signs": int(ev.stop_signs[i]),
+                "pedestrians_hit": int(ev.pedestrians_hit[i]),
+                "speeding_time": float(ev.speeding_time[i]),
             }
-        )
+        cars.append(car_data)
     history = [g.stats for g in run.generations]
     sensors, car = replay.simulator.sensors, replay.simulator.car
     title = f"gacar {run.config.mode} run, generation {stored.stats.generation}"
     if len(stored.terrain_seeds) > 1:
         seed = stored.terrain_seeds[replay.terrain_index]
         title += f", training terrain {replay.terrain_index} (seed {seed})"
+    terrain_data: dict[str, Any] = {
+        "bounds": list(terrain.bounds),
+        "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(terrain)],
+        "rails": geometry.rails.round(3).tolist(),
+        "checkpoints": geometry.checkpoints.round(3).tolist(),
+        "scores": geometry.scores.tolist(),
+        "start": list(geometry.start),
+        "finish": finish,
+    }
+    if rules is not None:
+        terrain_data["rules"] = rules_data(rules)
     return {
         "title": title,
         "generation": stored.stats.generation,
         "dt": 1.0 / STEPS_PER_SECOND,
         "pose_every": replay.pose_every,
-        "terrain": {
-            "bounds": list(terrain.bounds),
-            "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(terrain)],
-            "rails": geometry.rails.round(3).tolist(),
-            "checkpoints": geometry.checkpoints.round(3).tolist(),
-            "scores": geometry.scores.tolist(),
-            "start": list(geometry.start),
-            "finish": finish,
-        },
+        "terrain": terrain_data,
         "sensor_angles": [float(a) for a in sensors.angles],
         "sensor_range": float(sensors.range),
         "car_size": [float(car.length), float(car.width)],
@@ -153,4 +163,18 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
             "max_fitness": [s.max_fitness for s in history],
             "mean_fitness": [s.mean_fitness for s in history],
         },
+    }
+
+
+def rules_data(rules: Rules) -> dict[str, Any]:
+    """A track's rules as the viewer draws them (schema in :mod:`gacar.viewer`): limits in
+    km/h, None for "no limit"."""
+    signs = [
+        [*(round(float(v), 3) for v in row[:4]), None if np.isinf(row[4]) else row[4] * KMH]
+        for row in rules.limit_signs
+    ]
+    return {
+        "limit_signs": signs,
+        "stop_lines": rules.stop_lines.round(6).tolist(),
+        "pedestrians": rules.pedestrians.tolist(),
     }
