@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import replace
+from dataclasses import fields, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ from gacar.evaluators import (
     evaluator_from_args,
 )
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
+from gacar.rules import RULE_LAYERS
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import RUN_FILE, RunRecorder, complete_run, run_file, write_run
 from gacar.runs.load import load_run
@@ -41,6 +42,7 @@ from gacar.trainer import Trainer
 #: Options that set up a new run; ``--resume`` takes them from the run file instead.
 _NEW_RUN = (
     "paper",
+    "rules",
     "mode",
     "population",
     "strategy",
@@ -94,6 +96,14 @@ def register(subparsers: Any) -> None:
         help=f"the paper's experiment: {paper.generations} generations on the one default "
         "terrain, the fittest car exported, no validation (with --mode consistency, "
         "the default, or efficiency)",
+    )
+    add(
+        "--rules",
+        action="store_true",
+        default=None,
+        help="roads with rules (speed limits, traffic lights, stop signs, pedestrian "
+        "crossings; gacar.RuleSettings' defaults) for training and validation, cars that "
+        f"sense them ({RULE_LAYERS} networks) and the 'rules' fitness preset",
     )
     add(
         "--mode",
@@ -201,6 +211,9 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """A new run's config: :class:`TrainConfig`'s defaults (``--paper``:
     :meth:`TrainConfig.paper`'s) with the options given."""
     base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
+    if args.rules:
+        kept = {f.name for f in fields(base)} - {"fitness", "layers"}
+        base = TrainConfig.with_rules(**{name: getattr(base, name) for name in kept})
     road = base.terrain
 
     def given(value: Any, default: Any) -> Any:
@@ -226,7 +239,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         strategy=strategy,
         cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
         neat_config=neat_config,
-        fitness=args.fitness,
+        fitness=given(args.fitness, base.fitness),
         threads=args.threads,
         record_outputs=bool(args.record_outputs),
         terrain=TerrainSettings(
@@ -234,6 +247,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             roads=given(args.roads, road.roads),
             straight_ratio=given(args.straight, road.straight_ratio),
             candidates=given(args.candidates, road.candidates),
+            rules=road.rules,
         ),
         terrains=given(args.terrains, base.terrains),
         new_terrains_every=given(args.new_terrains_every, base.new_terrains_every),
