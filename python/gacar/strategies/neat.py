@@ -10,8 +10,13 @@ of ``random`` do not change its course. Its state is plain data: the config text
 genome's nodes and connections (keys, weights, enabled flags, innovation numbers; one
 list of values per gene, in the order ``gene_fields`` names), species, counters,
 innovation records, the current genomes' parents and the random state (a run file's
-records leave the config text out: the run header holds it once). A restored state whose
-genome count or counters would breed a generation of the wrong size is refused.
+records leave the config text out: the run header holds it once). A saved state is
+checked whole before neat-python sees any of it (:func:`check_state`: every field's type
+and range, gene values finite, keys unique, every connection's nodes there, species a
+partition of the genomes, the random state within its generator's domain), and one whose
+genome count or counters would breed a generation of the wrong size is refused
+(:func:`_check_counts`). Whatever neat-python still raises inside tell is one
+:class:`~gacar.strategies.LibraryError` line naming the generation.
 
 neat-python 2 breeds exactly ``pop_size`` genomes a generation; a config whose species
 cannot all get ``min_species_size`` of them stops the run with one
@@ -33,8 +38,18 @@ import numpy as np
 
 from gacar import _core
 from gacar.runs.codec import MAX_TEXT
-from gacar.strategies import NEAT_DEFAULT_CONFIG, check_fitness
-from gacar.strategies.neat_config import NeatConfigError, load_config
+from gacar.strategies import (
+    NEAT_DEFAULT_CONFIG,
+    check_count,
+    check_fitness,
+    check_list,
+    check_mapping,
+    check_python_random,
+    check_real,
+    field_error,
+    library_errors,
+)
+from gacar.strategies.neat_config import MAX_GENE_VALUE, NeatConfigError, load_config
 from gacar.strategies.neat_graph import compile_population
 
 
@@ -125,7 +140,7 @@ class NEAT:
         self._text = NEAT_DEFAULT_CONFIG.read_text() if config is None else config
         self._config = load_config(self._text)
         self._random = random.Random(seed).getstate()
-        with self._draws():
+        with self._draws(), library_errors("neat-python cannot make the first generation"):
             self._population = neat.Population(self._config)
         self._asked: _core.Graphs | None = None
 
@@ -203,17 +218,20 @@ class NEAT:
             for (_, genome), value in zip(pairs, values, strict=True):
                 genome.fitness = float(value)
 
-        with self._draws():
+        generation = self.generation
+        with self._draws(), library_errors(f"neat-python cannot breed generation {generation + 1}"):
             try:
                 self._population.run(assign, 1)
+            except RecursionError:
+                raise
             except RuntimeError as exc:  # neat-python's settings conflicts, found mid-run
                 raise NeatConfigError(
-                    f"neat-python cannot breed generation {self.generation + 1}: {exc} (raise "
+                    f"neat-python cannot breed generation {generation + 1}: {exc} (raise "
                     "pop_size or compatibility_threshold, or lower min_species_size or elitism)"
                 ) from None
             except neat.population.CompleteExtinctionException:
                 raise NeatConfigError(
-                    f"every species went extinct after generation {self.generation} and the "
+                    f"every species went extinct after generation {generation} and the "
                     "NEAT config's [NEAT] reset_on_extinction is false: there is nothing to "
                     "breed (set it to true, or raise [DefaultStagnation] max_stagnation)"
                 ) from None
@@ -282,14 +300,17 @@ class NEAT:
     def from_state(cls, state: dict[str, Any]) -> NEAT:
         """The strategy ``state`` came from: neat-python's objects rebuilt from its
         config, then filled with the saved genomes, species and counters."""
-        if state.get("strategy") != "neat":
-            raise ValueError(f"not a NEAT state: strategy {state.get('strategy')!r}")
+        if not isinstance(state, dict) or state.get("strategy") != "neat":
+            strategy = state.get("strategy") if isinstance(state, dict) else None
+            raise ValueError(f"not a NEAT state: strategy {strategy!r}")
+        check_mapping(state, "state", STATE_KEYS)
+        if not isinstance(state["config"], str):
+            raise field_error("config", "must be the NEAT config's text")
         strategy = cls(state["config"])
         config = strategy._config
+        check_state(state, config)
         pop = strategy._population
         fields = state["gene_fields"]
-        if fields != _fields(config):
-            raise ValueError(f"genes of attributes {fields}, not this neat-python's")
         pop.population = {g["key"]: _genome(config, g, fields) for g in state["genomes"]}
         pop.generation = state["generation"]
         best = state["best"]
@@ -365,3 +386,221 @@ def _check_counts(strategy: NEAT, saved: int) -> None:
             f"its innovation counter {counter!r} is below the innovation {max(innovations)!r} "
             "already taken"
         )
+
+
+#: The keys of a NEAT state, as :meth:`NEAT.state` writes them.
+STATE_KEYS = (
+    "strategy",
+    "config",
+    "generation",
+    "gene_fields",
+    "genomes",
+    "best",
+    "species",
+    "genome_to_species",
+    "next_species",
+    "next_genome",
+    "next_node",
+    "ancestors",
+    "innovations",
+    "random",
+)
+GENOME_KEYS = ("key", "fitness", "nodes", "connections")
+SPECIES_KEYS = (
+    "key",
+    "created",
+    "last_improved",
+    "representative",
+    "members",
+    "fitness",
+    "adjusted_fitness",
+    "fitness_history",
+)
+#: The structural mutations neat-python's innovation tracker numbers.
+MUTATIONS = ("add_connection", "add_node_in", "add_node_out", "initial_connection")
+#: Largest counter a state may hold (keys, generations, innovation numbers).
+MAX_COUNTER = 2**63 - 1
+
+
+class _Genes:
+    """How each value of a gene's row is checked under a config: the key, a
+    connection's innovation number, then each attribute by its kind (float: a finite
+    number within +-:data:`MAX_GENE_VALUE`; bool; string: one of its options)."""
+
+    def __init__(self, config: neat.Config, fields: Fields) -> None:
+        genome_config = config.genome_config
+        self.inputs = set(genome_config.input_keys)
+        self.outputs = list(genome_config.output_keys)
+        self.fields = fields
+        self.kinds: dict[str, dict[str, Any]] = {}
+        for name, kind in (
+            ("node", genome_config.node_gene_type),
+            ("connection", genome_config.connection_gene_type),
+        ):
+            kinds: dict[str, Any] = {}
+            for attribute in kind._gene_attributes:
+                if hasattr(attribute, "min_value_name"):
+                    kinds[attribute.name] = "float"
+                elif hasattr(attribute, "options_name"):
+                    options = list(getattr(genome_config, attribute.options_name) or [])
+                    default = getattr(genome_config, attribute.default_name)
+                    kinds[attribute.name] = {*options, default} - {"random", "none", None}
+                else:
+                    kinds[attribute.name] = "bool"
+            self.kinds[name] = kinds
+
+    def check_value(self, kind: str, field: str, value: Any, path: str) -> None:
+        what = self.kinds[kind].get(field)
+        if what == "float":
+            check_real(value, path, -MAX_GENE_VALUE, MAX_GENE_VALUE)
+        elif what == "bool":
+            if type(value) is not bool:
+                raise field_error(path, f"must be true or false, got {type(value).__name__}")
+        elif isinstance(what, set):
+            if type(value) is not str or value not in what:
+                raise field_error(path, f"must be one of {', '.join(sorted(what))}")
+        else:
+            raise field_error(path, f"is of a gene field {field!r} this gacar does not check")
+
+
+def _check_genome(saved: Any, path: str, genes: _Genes, scored: bool = False) -> int:
+    """A saved genome: its key, fitness (None or a finite number; ``scored``: a number),
+    nodes (unique keys from 0, every output there) and connections (unique pairs of an
+    input or node to a node, innovation numbers from 1). Gives its key."""
+    check_mapping(saved, path, GENOME_KEYS)
+    key = check_count(saved["key"], f"{path}.key", 0, MAX_COUNTER)
+    if saved["fitness"] is not None or scored:
+        check_real(saved["fitness"], f"{path}.fitness")
+    fields = genes.fields
+    nodes: set[int] = set()
+    for i, row in enumerate(check_list(saved["nodes"], f"{path}.nodes")):
+        where = f"{path}.nodes[{i}]"
+        check_list(row, where, len(fields["node"]))
+        for field, value in zip(fields["node"], row, strict=True):
+            if field == "key":
+                node = check_count(value, f"{where}[0]", 0, MAX_COUNTER)
+                if node in nodes:
+                    raise field_error(f"{where}[0]", f"repeats node {node}")
+                nodes.add(node)
+            else:
+                genes.check_value("node", field, value, f"{where}[{fields['node'].index(field)}]")
+    missing = [o for o in genes.outputs if o not in nodes]
+    if missing:
+        raise field_error(f"{path}.nodes", f"lack output node {missing[0]}")
+    links: set[tuple[int, int]] = set()
+    for i, row in enumerate(check_list(saved["connections"], f"{path}.connections")):
+        where = f"{path}.connections[{i}]"
+        check_list(row, where, len(fields["connection"]))
+        for j, (field, value) in enumerate(zip(fields["connection"], row, strict=True)):
+            if field == "key":
+                pair = check_list(value, f"{where}[{j}]", 2)
+                source = pair[0]
+                if type(source) is not int or (source not in genes.inputs and source not in nodes):
+                    raise field_error(
+                        f"{where}[{j}]", f"reads {_shown(source)}, not an input or node"
+                    )
+                if type(pair[1]) is not int or pair[1] not in nodes:
+                    raise field_error(f"{where}[{j}]", f"feeds {_shown(pair[1])}, not a node")
+                link = (source, pair[1])
+                if link in links:
+                    raise field_error(f"{where}[{j}]", f"repeats the connection {link}")
+                links.add(link)
+            elif field == "innovation":
+                check_count(value, f"{where}[{j}]", 1, MAX_COUNTER)
+            else:
+                genes.check_value("connection", field, value, f"{where}[{j}]")
+    return key
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else f"a {type(value).__name__}"
+
+
+def check_state(state: dict, config: neat.Config) -> None:
+    """Every field of NEAT ``state`` checked in one pass under ``config`` (a
+    ``ValueError`` naming the first bad one's path), before neat-python sees it: its
+    genes as :class:`_Genes` says, genome keys unique, the best a member or a scored
+    genome, species of unique keys and counters up to the generation whose members
+    partition the genomes (as ``genome_to_species`` says), the next numbers and the
+    innovation records whole numbers, ancestors of current genomes, and the random state
+    within its generator's domain. Whether the counters are past every number taken and
+    the genomes number ``pop_size`` is :func:`_check_counts`'s, on the restored
+    objects."""
+    generation = check_count(state["generation"], "generation", 0, MAX_COUNTER)
+    if state["gene_fields"] != _fields(config):
+        raise field_error("gene_fields", f"must be this neat-python's, {_fields(config)}")
+    genes = _Genes(config, _fields(config))
+    keys: set[int] = set()
+    for i, saved in enumerate(check_list(state["genomes"], "genomes")):
+        key = _check_genome(saved, f"genomes[{i}]", genes)
+        if key in keys:
+            raise field_error(f"genomes[{i}].key", f"repeats genome {key}")
+        keys.add(key)
+    best = state["best"]
+    if type(best) is dict and set(best) == {"member"}:
+        if type(best["member"]) is not int or best["member"] not in keys:
+            raise field_error("best.member", "must be the key of one of the genomes")
+    elif best is not None:
+        _check_genome(best, "best", genes, scored=True)
+    members: dict[int, int] = {}
+    for i, saved in enumerate(check_list(state["species"], "species")):
+        path = f"species[{i}]"
+        check_mapping(saved, path, SPECIES_KEYS)
+        key = check_count(saved["key"], f"{path}.key", 1, MAX_COUNTER)
+        if key in members.values():
+            raise field_error(f"{path}.key", f"repeats species {key}")
+        for name in ("created", "last_improved"):
+            check_count(saved[name], f"{path}.{name}", 0, generation)
+        _check_genome(saved["representative"], f"{path}.representative", genes)
+        for j, member in enumerate(check_list(saved["members"], f"{path}.members")):
+            if type(member) is not int or member not in keys:
+                raise field_error(f"{path}.members[{j}]", "must be the key of one of the genomes")
+            if member in members:
+                raise field_error(f"{path}.members[{j}]", f"genome {member} is in two species")
+            members[member] = key
+        for name in ("fitness", "adjusted_fitness"):
+            if saved[name] is not None:
+                check_real(saved[name], f"{path}.{name}")
+        for j, value in enumerate(check_list(saved["fitness_history"], f"{path}.fitness_history")):
+            check_real(value, f"{path}.fitness_history[{j}]")
+    if len(members) != len(keys):
+        loose = min(keys - set(members))
+        raise field_error("species", f"leave genome {loose} in no species")
+    pairs = check_list(state["genome_to_species"], "genome_to_species")
+    mapping = {}
+    for i, pair in enumerate(pairs):
+        genome, species = check_list(pair, f"genome_to_species[{i}]", 2)
+        if type(genome) is not int or genome in mapping or members.get(genome) != species:
+            raise field_error(f"genome_to_species[{i}]", "must say each genome's species once")
+        mapping[genome] = species
+    if len(mapping) != len(members):
+        raise field_error("genome_to_species", "must say each genome's species once")
+    check_count(state["next_species"], "next_species", 1, MAX_COUNTER)
+    check_count(state["next_genome"], "next_genome", 1, MAX_COUNTER)
+    if state["next_node"] is not None:
+        check_count(state["next_node"], "next_node", len(genes.outputs), MAX_COUNTER)
+    ancestry: set[int] = set()
+    for i, pair in enumerate(check_list(state["ancestors"], "ancestors")):
+        genome, parents = check_list(pair, f"ancestors[{i}]", 2)
+        if type(genome) is not int or genome < 0 or genome in ancestry:
+            raise field_error(f"ancestors[{i}][0]", "must be a genome key, once")
+        ancestry.add(genome)
+        parents = check_list(parents, f"ancestors[{i}][1]")
+        if len(parents) not in (0, 2):
+            raise field_error(f"ancestors[{i}][1]", "must list no parent or two")
+        for j, parent in enumerate(parents):
+            check_count(parent, f"ancestors[{i}][1][{j}]", 0, MAX_COUNTER)
+    saved = check_mapping(state["innovations"], "innovations", ("counter", "generation"))
+    counter = check_count(saved["counter"], "innovations.counter", 0, MAX_COUNTER)
+    made: set[tuple[int, int, str]] = set()
+    for i, row in enumerate(check_list(saved["generation"], "innovations.generation")):
+        path = f"innovations.generation[{i}]"
+        source, target, mutation, number = check_list(row, path, 4)
+        if type(source) is not int or type(target) is not int or mutation not in MUTATIONS:
+            raise field_error(path, f"must be [node, node, one of {', '.join(MUTATIONS)}, number]")
+        if (source, target, mutation) in made:
+            raise field_error(path, "repeats an innovation of the generation")
+        made.add((source, target, mutation))
+        check_count(number, f"{path}[3]", 1, counter)
+    check_python_random(state["random"], "random")

@@ -5,16 +5,20 @@ neat-python itself refuses unknown keys in every section but ``[DefaultGenome]``
 some bad values with bare exceptions (an ``AssertionError`` for an unknown
 ``initial_connection``) or not until the run (``species_fitness_func``), and accepts
 impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probability of
-2). :func:`load_config` checks those first, then what the cars need: 6 inputs, 2
+2, a NaN ``weight_max_value`` that turns clamping off, a negative ``weight_init_stdev``,
+a ``bias_max_value`` of 1e300 that overflows neat-python's statistics mid-run).
+:func:`load_config` checks those first, then sizes within the caps below (so that no
+config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs, 2
 outputs, feed-forward networks of the activations and aggregation the core computes, and
 the trainer (not a fitness threshold) deciding when a run stops.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import tempfile
-from configparser import ConfigParser, MissingSectionHeaderError
+from configparser import ConfigParser, InterpolationError, MissingSectionHeaderError
 from configparser import Error as ConfigParserError
 from pathlib import Path
 
@@ -24,6 +28,7 @@ from neat.math_util import stat_functions
 
 from gacar import _core
 from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
+from gacar.runs.codec import MAX_TEXT
 
 #: What the cars need of a config: key, section, value.
 REQUIRED = (
@@ -34,6 +39,25 @@ REQUIRED = (
 AGGREGATIONS = ("sum",)
 GENOME = "DefaultGenome"
 
+#: Most genomes a generation (``pop_size``): 133 times the shipped config's 75.
+#: neat-python keeps every gene as a Python object (a ``pop_size`` of 200,000 took
+#: 1.3 GB before the first generation).
+MAX_POP_SIZE = 10_000
+#: Most hidden nodes a genome starts with (``num_hidden``; the shipped config's 0).
+#: ``num_hidden = 100000`` took 2 GB and 40 s before the first generation.
+MAX_HIDDEN = 1_000
+#: Most genes (nodes and connections, all genomes together) the first generation may
+#: start with, counted as if fully connected: the shipped config's is 1,050 (75 genomes
+#: of 2 nodes and 12 links); neat-python makes about 50,000 a second.
+MAX_INITIAL_GENES = 200_000
+#: Largest magnitude of a gene's number settings (``*_min_value``, ``*_max_value``,
+#: ``*_init_mean``, ``*_init_stdev``, ``*_mutate_power``; the shipped config's are at
+#: most 30): genes are float32 values of the core, and neat-python squares their
+#: differences (a ``bias_max_value`` of 1e300 overflows them).
+MAX_GENE_VALUE = 1e6
+#: The ``*_init_type`` values neat-python knows (it tests for these words).
+INIT_TYPES = ("gaussian", "normal", "uniform")
+
 
 class NeatConfigError(ValueError):
     """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
@@ -42,7 +66,17 @@ class NeatConfigError(ValueError):
 
 def load_config(text: str, where: str = "NEAT config") -> neat.Config:
     """neat-python's config from INI ``text``; errors become one :class:`NeatConfigError`
-    line naming the key (``where`` says which file)."""
+    line naming the key (``where`` says which file). A text past
+    :data:`gacar.runs.codec.MAX_TEXT` bytes is refused before it is parsed (a run header
+    holds it)."""
+    if not isinstance(text, str):
+        raise NeatConfigError(f"{where}: a NEAT config is text, got {type(text).__name__}")
+    size = len(text.encode("utf-8", "surrogatepass")) if len(text) > MAX_TEXT // 4 else 0
+    if size > MAX_TEXT:
+        raise NeatConfigError(
+            f"{where}: a NEAT config of {size:,} bytes, more than the {MAX_TEXT:,} a run file "
+            "holds in one text"
+        )
     parser = ConfigParser()
     try:
         parser.read_string(text)
@@ -53,12 +87,80 @@ def load_config(text: str, where: str = "NEAT config") -> neat.Config:
         ) from None
     except ConfigParserError as exc:
         raise NeatConfigError(f"{where}: {' '.join(str(exc).split())}") from None
+    _check_interpolations(parser, where)
     _check_choices(parser, where)
+    _check_sizes(parser, where)
     config = _neat_config(text, parser, where)
     _check_keys(parser, config, where)
     _check_numbers(config, where)
+    _check_gene_numbers(config, where)
     _check_for_the_cars(config, where)
     return config
+
+
+def _check_interpolations(parser: ConfigParser, where: str) -> None:
+    """Every value read as neat-python reads it: a ``%(name)s`` naming no key, or a lone
+    ``%``, named with its key."""
+    for section in parser.sections():
+        for key in parser.options(section):
+            try:
+                parser.get(section, key)
+            except InterpolationError as exc:
+                raw = parser.get(section, key, raw=True)
+                reference = getattr(exc, "reference", None)
+                why = (
+                    f"%({reference})s names no key of [{section}]"
+                    if reference is not None
+                    else str(exc).splitlines()[0]
+                )
+                raise NeatConfigError(
+                    f"{where}: [{section}] {key} = {raw}: {why} (%(key)s stands for another "
+                    "key's value; write %% for a percent sign)"
+                ) from None
+
+
+def _whole_value(parser: ConfigParser, section: str, key: str) -> int | None:
+    """The whole number at ``key``, or None when it is missing or not one (neat-python
+    then names it)."""
+    value = _value(parser, section, key)
+    try:
+        return None if value is None else int(value)
+    except ValueError:
+        return None
+
+
+def _check_sizes(parser: ConfigParser, where: str) -> None:
+    """``pop_size``, ``num_hidden`` and the first generation's genes within their caps
+    (:data:`MAX_POP_SIZE`, :data:`MAX_HIDDEN`, :data:`MAX_INITIAL_GENES`), before
+    neat-python makes any genome."""
+    population = _whole_value(parser, "NEAT", "pop_size")
+    if population is not None and not 1 <= population <= MAX_POP_SIZE:
+        raise NeatConfigError(
+            f"{where}: [NEAT] pop_size must be from 1 to {MAX_POP_SIZE:,} genomes, got "
+            f"{population:,}"
+        )
+    hidden = _whole_value(parser, GENOME, "num_hidden")
+    if hidden is not None and hidden > MAX_HIDDEN:
+        raise NeatConfigError(
+            f"{where}: [{GENOME}] num_hidden must be at most {MAX_HIDDEN:,} nodes a genome "
+            f"starts with, got {hidden:,}"
+        )
+    inputs = _whole_value(parser, GENOME, "num_inputs")
+    outputs = _whole_value(parser, GENOME, "num_outputs")
+    if None in (population, hidden, inputs, outputs):
+        return
+    assert population is not None and hidden is not None  # for the type checker
+    assert inputs is not None and outputs is not None
+    if min(inputs, outputs, hidden) < 0:
+        return  # named by the checks that follow
+    links = inputs * hidden + hidden * outputs + inputs * outputs
+    genes = population * (hidden + outputs + links)
+    if genes > MAX_INITIAL_GENES:
+        raise NeatConfigError(
+            f"{where}: [NEAT] pop_size {population:,} genomes of {hidden:,} hidden nodes "
+            f"([{GENOME}] num_hidden) start with up to {genes:,} genes, more than the "
+            f"{MAX_INITIAL_GENES:,} a first generation may hold"
+        )
 
 
 def _neat_config(text: str, parser: ConfigParser, where: str) -> neat.Config:
@@ -192,6 +294,56 @@ def _check_numbers(config: neat.Config, where: str) -> None:
         least = 1 if key in ("min_species_size", "max_stagnation") else 0
         if getattr(part, key) < least:
             raise NeatConfigError(f"{where}: [{section}] {key} must be at least {least}")
+
+
+def _check_gene_numbers(config: neat.Config, where: str) -> None:
+    """The number settings of every float attribute of the genes (bias, response,
+    weight, ...): finite, within +-:data:`MAX_GENE_VALUE`, spreads and mutation powers not
+    negative, a known ``init_type``; the speciation coefficients finite and not negative,
+    the threshold positive; the enabled flag's added rates probabilities."""
+    genome = config.genome_config
+    attributes = [
+        *genome.node_gene_type._gene_attributes,
+        *genome.connection_gene_type._gene_attributes,
+    ]
+    for attribute in attributes:
+        name = attribute.name
+        if not hasattr(attribute, "min_value_name"):  # not a float attribute
+            continue
+        for item in ("min_value", "max_value", "init_mean", "init_stdev", "mutate_power"):
+            key = f"{name}_{item}"
+            value = getattr(genome, key)
+            low = 0.0 if item in ("init_stdev", "mutate_power") else -MAX_GENE_VALUE
+            if not math.isfinite(value) or not low <= value <= MAX_GENE_VALUE:
+                raise NeatConfigError(
+                    f"{where}: [{GENOME}] {key} must be a number from {low:g} to "
+                    f"{MAX_GENE_VALUE:g}, got {value!r}"
+                )
+        init_type = str(getattr(genome, f"{name}_init_type"))
+        if not any(word in init_type.lower() for word in INIT_TYPES):
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {name}_init_type: {init_type!r} is not one of "
+                f"{', '.join(INIT_TYPES)}"
+            )
+    for key in ("compatibility_disjoint_coefficient", "compatibility_weight_coefficient"):
+        value = getattr(genome, key)
+        if not math.isfinite(value) or not 0.0 <= value <= MAX_GENE_VALUE:
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {key} must be a number from 0 to {MAX_GENE_VALUE:g}, "
+                f"got {value!r}"
+            )
+    for key in ("enabled_rate_to_true_add", "enabled_rate_to_false_add"):
+        value = getattr(genome, key, 0.0)
+        if not 0.0 <= value <= 1.0:
+            raise NeatConfigError(
+                f"{where}: [{GENOME}] {key} must be a probability from 0 to 1, got {value}"
+            )
+    threshold = config.species_set_config.compatibility_threshold
+    if not math.isfinite(threshold) or not threshold > 0:
+        raise NeatConfigError(
+            f"{where}: [DefaultSpeciesSet] compatibility_threshold must be a positive "
+            f"number, got {threshold!r}"
+        )
 
 
 def _check_for_the_cars(config: neat.Config, where: str) -> None:

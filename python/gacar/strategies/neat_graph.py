@@ -1,10 +1,16 @@
 """NEAT genomes as the core's graph networks: compiled once per generation, driven in Rust.
 
 :func:`compile_genome` turns a neat-python genome into the node list the core evaluates
-(:class:`gacar._core.Graphs`): neat-python's own ``FeedForwardNetwork.create`` picks the
-nodes and their order, so the core computes exactly what ``FeedForwardNetwork.activate``
-computes, in float32. Slots ``0 .. inputs`` hold the inputs (neat-python's input keys
-``-1, -2, ...`` in that order), slot ``inputs + k`` the ``k``-th evaluated node.
+(:class:`gacar._core.Graphs`): the nodes neat-python's ``FeedForwardNetwork.create``
+evaluates (those an output needs), in the layers its ``feed_forward_layers`` forms (a
+node after every node it reads), each node reading its links in the genome's order, so
+the core computes exactly what ``FeedForwardNetwork.activate`` computes, in float32.
+Within a layer (nodes that do not read one another, so their order changes no value) the
+nodes go by key, where neat-python takes a set's order. It does so in time linear in the
+genome's size: neat-python's own scans every connection once per layer and per node,
+quadratic in a deep genome's size (12 s for a chain of 5,000 nodes). Slots ``0 ..
+inputs`` hold the inputs (neat-python's input keys ``-1, -2, ...`` in that order), slot
+``inputs + k`` the ``k``-th evaluated node.
 """
 
 from __future__ import annotations
@@ -14,7 +20,6 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-from neat.nn import FeedForwardNetwork
 
 from gacar import _core
 from gacar.networks import DEFAULT_LAYERS
@@ -66,13 +71,17 @@ def compile_genome(genome: Any, config: Any) -> Graph:
             "a feed-forward network needs an acyclic genome (feed_forward = True)"
         )
     genome_config = config.genome_config
-    net = FeedForwardNetwork.create(genome, config)
+    order, incoming = evaluation_order(genome, genome_config.input_keys, genome_config.output_keys)
     slots = {key: k for k, key in enumerate(genome_config.input_keys)}
     nodes: list[Node] = []
-    for key, _act, _agg, bias, response, links in net.node_evals:
-        gene = genome.nodes[key]
-        wired = [(slots[source], float(weight)) for source, weight in links]
-        nodes.append((gene.activation, gene.aggregation, float(bias), float(response), wired))
+    for key in order:
+        gene = genome.nodes.get(key)
+        if gene is None:
+            raise ValueError(f"genome {genome.key} links node {key}, which it does not have")
+        wired = [(slots[source], float(weight)) for source, weight in incoming.get(key, ())]
+        nodes.append(
+            (gene.activation, gene.aggregation, float(gene.bias), float(gene.response), wired)
+        )
         slots[key] = len(slots)
     outputs = []
     for key in genome_config.output_keys:
@@ -81,6 +90,65 @@ def compile_genome(genome: Any, config: Any) -> Graph:
             slots[key] = len(slots)
         outputs.append(slots[key])
     return nodes, outputs
+
+
+def evaluation_order(
+    genome: Any, inputs: list[int], outputs: list[int]
+) -> tuple[list[int], dict[int, list[tuple[int, float]]]]:
+    """The keys of the nodes of acyclic ``genome`` that ``outputs`` need, in the order
+    :func:`compile_genome` evaluates them, and each one's links (source, weight) in the
+    genome's order; in time linear in the genome's size.
+
+    The nodes are neat-python's ``required_for_output`` (those an output reads through
+    enabled connections, not through an input) and its layers are ``feed_forward_layers``'
+    (first the nodes that read nothing, then each node one layer past the last of those it
+    reads), each layer by key."""
+    enabled = [(cg.key, cg.weight) for cg in genome.connections.values() if cg.enabled]
+    is_input = set(inputs)
+    sources: dict[int, list[int]] = {}
+    for (a, b), _ in enabled:
+        sources.setdefault(b, []).append(a)
+    required = set(outputs)
+    stack = list(outputs)
+    while stack:
+        for a in sources.get(stack.pop(), ()):
+            if a not in is_input and a not in required:
+                required.add(a)
+                stack.append(a)
+    incoming: dict[int, list[tuple[int, float]]] = {}
+    readers: dict[int, list[int]] = {}
+    waiting: dict[int, int] = dict.fromkeys(required, 0)
+    for (a, b), weight in enabled:
+        if b in required and (a in required or a in is_input):
+            incoming.setdefault(b, []).append((a, weight))
+            if a in required:
+                readers.setdefault(a, []).append(b)
+                waiting[b] += 1
+    # First the nodes that read nothing (neat-python's bias neurons), then the layers: a
+    # node joins the one after that of its last source (an input's being none).
+    bias = sorted(n for n in required if n not in sources)
+    order = list(bias)
+    layer = sorted(
+        [n for n in required if n in sources and waiting[n] == 0]
+        + _released(bias, readers, waiting)
+    )
+    while layer:
+        order.extend(layer)
+        layer = sorted(_released(layer, readers, waiting))
+    return order, incoming
+
+
+def _released(
+    layer: list[int], readers: dict[int, list[int]], waiting: dict[int, int]
+) -> list[int]:
+    """The nodes whose last unevaluated source is in ``layer``, now evaluated."""
+    released = []
+    for n in layer:
+        for reader in readers.get(n, ()):
+            waiting[reader] -= 1
+            if waiting[reader] == 0:
+                released.append(reader)
+    return released
 
 
 def compile_population(genomes: Iterable[Any], config: Any) -> _core.Graphs:
