@@ -244,7 +244,7 @@ def test_cars_and_vector_envs_past_the_cap(track):
     for n in (MAX_CARS + 1, 2**70):
         with pytest.raises(ValueError, match=f"n must be at most {MAX_CARS:,} cars, got {n}"):
             BatchSim(track, n)
-    with pytest.raises(ValueError, match="n must be >= 1"):
+    with pytest.raises(ValueError, match="n must be 1 to"):
         BatchSim(track, 0)
     from gacar.envs.vector_env import TrackVectorEnv
 

@@ -5,6 +5,7 @@ test_strategy_training)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -157,7 +158,8 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
     ("extra", "message"),
     [
         (["--neat-config", "{bad}"], "bad.ini: Error interpreting config item 'conn_add_prob'"),
-        (["--neat-config", "{missing}"], "cannot read the NEAT config"),
+        (["--neat-config", "{missing}"], "missing.ini: no such NEAT config"),
+        (["--neat-config", "{fifo}"], "fifo.ini: a special file (a device, a pipe)"),
         (["--neat-config", "{good}", "--population", "20"], "must be the NEAT config's pop_size"),
         (["--neat-config", "{good}", "--strategy", "ga"], "--neat-config is the config of"),
     ],
@@ -165,8 +167,9 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
 def test_neat_settings_that_cannot_work_are_one_line_and_no_run(tmp_path, capsys, extra, message):
     (tmp_path / "bad.ini").write_text(neat_text(conn_add_prob="often"))
     (tmp_path / "good.ini").write_text(neat_text())
+    os.mkfifo(tmp_path / "fifo.ini")  # read, it would wait for a writer for ever
     names = {"bad": tmp_path / "bad.ini", "good": tmp_path / "good.ini",
-             "missing": tmp_path / "missing.ini"}  # fmt: skip
+             "missing": tmp_path / "missing.ini", "fifo": tmp_path / "fifo.ini"}  # fmt: skip
     extra = [e.format(**names) for e in extra]
     out = tmp_path / "run"
     args = ["train", "--quiet", "--generations", "2", "--strategy", "neat", *extra,

@@ -313,4 +313,4 @@ def test_gacar_terrain_draws_saves_and_reads_roads_with_rules(tmp_path, capsys):
     assert main(["terrain", "--road", str(road), "--rules"]) == 2
     assert main(["terrain", "--road", str(tmp_path / "missing.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and "not a road file" in err[-1]
+    assert len(err) == 2 and "no such road file" in err[-1]

@@ -9,8 +9,11 @@ import numpy.typing as npt
 __all__ = [
     "ACTIVATIONS",
     "COMMAND_LEVELS",
+    "MAX_CARS",
     "MAX_LAYERS",
     "MAX_LAYER_SIZE",
+    "MAX_RAILS",
+    "MAX_THREADS",
     "MEASUREMENTS",
     "RULE_MEASUREMENTS",
     "SENSOR_CHANNELS",
@@ -38,6 +41,10 @@ COMMAND_LEVELS: int
 #: Most neurons in a layer, and most layers (inputs and outputs included), of a network.
 MAX_LAYER_SIZE: int
 MAX_LAYERS: int
+#: Most rails a Track holds, threads a call takes and cars a BatchSim holds.
+MAX_RAILS: int
+MAX_THREADS: int
+MAX_CARS: int
 
 #: The per-car measurement names a fitness function sees (``Measurements`` has them and
 #: ``steps``).

@@ -24,7 +24,7 @@ from gacar.simulator import check_track, shown
 #: Most cars of one batch (``BatchSim(n=)``, a vector env's ``num_envs``): each holds
 #: about 1.5 KB of the core's state and costs about 15 µs to make, so this many take
 #: 150 MB and a second and a half.
-MAX_CARS = 100_000
+MAX_CARS: int = _core.MAX_CARS
 #: Largest position noise of a start (m, a standard deviation): the core's coordinate
 #: bound, every rail and checkpoint lying within ±10 km of the origin.
 MAX_POSITION_NOISE = 10_000.0

@@ -37,6 +37,7 @@ from typing import Any
 from gacar.checks import is_real
 from gacar.documents import check_format
 from gacar.errors import GacarError
+from gacar.inputs import read_input
 from gacar.rules import RoadRules, tile_rules_dict, tile_rules_from_dict
 from gacar.terrain import MAX_ROADS, SearchStats, Terrain, Tile
 
@@ -149,14 +150,10 @@ def load_road(path: str | Path) -> Road:
     """Reads a road file; anything that is not one raises :class:`RoadFileError` naming
     the file and what is wrong."""
     where = str(path)
-    path = Path(path)
+    raw = read_input(path, "road file", RoadFileError, MAX_ROAD_FILE)
     try:
-        if not path.is_file():
-            raise RoadFileError(f"{where}: not a road file (no such regular file)")
-        if path.stat().st_size > MAX_ROAD_FILE:
-            raise RoadFileError(f"{where}: larger than {MAX_ROAD_FILE} bytes, not a road file")
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise RoadFileError(f"{where}: not a road file ({exc})") from None
     try:
         return Road.from_dict(data, where)

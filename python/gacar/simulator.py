@@ -42,10 +42,10 @@ MEASUREMENTS: tuple[str, ...] = tuple(_core.MEASUREMENTS)
 RULE_MEASUREMENTS: tuple[str, ...] = tuple(_core.RULE_MEASUREMENTS)
 #: Most simulation threads a call takes (``--threads``, a run file's, the API's): the
 #: core starts that many, and a million of them never finish starting.
-MAX_THREADS = 256
+MAX_THREADS: int = _core.MAX_THREADS
 #: Most rails of a track gacar drives: a generated road of the most tiles
 #: (:data:`gacar.terrain.MAX_ROADS`) has about 16,000 at the default 8 chords per turn.
-MAX_RAILS = 100_000
+MAX_RAILS: int = _core.MAX_RAILS
 
 
 def shown(value: object) -> str:

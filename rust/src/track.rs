@@ -365,6 +365,9 @@ pub struct Checkpoint {
     pub score: f64,
 }
 
+/// Most rails a track holds: a generated road of the most tiles has about 16,000.
+pub const MAX_RAILS: usize = 100_000;
+
 /// A track: rails, checkpoints in driving order, the start pose and an optional finish line.
 pub struct Track {
     rails: Vec<[f64; 4]>,
@@ -386,6 +389,12 @@ impl Track {
         start: [f64; 3],
         finish: Option<usize>,
     ) -> Result<Self> {
+        if rails.len() > MAX_RAILS {
+            return Err(InputError::new(format!(
+                "rails must be at most {MAX_RAILS} segments, got {}",
+                rails.len()
+            )));
+        }
         if rails.is_empty() {
             return Err(InputError::new(
                 "rails must hold at least one segment (x1, y1, x2, y2); the track is empty",

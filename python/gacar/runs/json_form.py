@@ -25,6 +25,7 @@ import numpy as np
 
 from gacar.checks import is_whole
 from gacar.documents import check_format
+from gacar.inputs import read_input
 from gacar.runs.codec import (
     ARRAY_EXT,
     DTYPES,
@@ -92,10 +93,7 @@ def _raw_array(value: Any) -> Any:
 def read_run_json(path: str | Path) -> RunContent:
     """Reads a JSON run file; anything malformed raises :class:`RunFileError`."""
     where = str(path)
-    try:
-        text = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise RunFileError(f"{where}: no such JSON run file") from None
+    text = read_input(path, "JSON run file", RunFileError)
     try:
         document = json.loads(text, object_hook=_decode_arrays)
     except RunFileError as exc:

@@ -37,6 +37,7 @@ import neat
 import numpy as np
 
 from gacar import _core
+from gacar.inputs import read_input
 from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import (
     NEAT_DEFAULT_CONFIG,
@@ -155,16 +156,12 @@ class NEAT:
     @classmethod
     def read_config(cls, path: str | Path) -> str:
         """The text of the NEAT config file at ``path``, checked (errors name the file)."""
+        # A regular file of at most what a run header holds in one text (no FIFO waits).
+        raw = read_input(path, "NEAT config", NeatConfigError, MAX_TEXT)
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
             raise NeatConfigError(f"{path}: cannot read the NEAT config ({exc})") from None
-        size = len(text.encode("utf-8"))
-        if size > MAX_TEXT:  # a run header holds the text
-            raise NeatConfigError(
-                f"{path}: a NEAT config of {size:,} bytes, more than the {MAX_TEXT:,} a run "
-                "file holds in one text"
-            )
         try:
             cls.config_of(text)
         except NeatConfigError as exc:

@@ -29,7 +29,25 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Whole {
 
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
         refuse_bool(obj, "a whole number")?;
-        obj.extract::<i64>().map(Whole)
+        obj.extract::<i64>().map(Whole).map_err(|err| {
+            if err.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) {
+                PyValueError::new_err(format!(
+                    "expected a whole number of at most 64 bits, got {}",
+                    short(obj)
+                ))
+            } else {
+                err
+            }
+        })
+    }
+}
+
+/// `obj`'s repr for a message, cut to 40 characters.
+fn short(obj: Borrowed<'_, '_, PyAny>) -> String {
+    let text = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+    match text.char_indices().nth(40) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text,
     }
 }
 

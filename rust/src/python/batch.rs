@@ -21,6 +21,9 @@ use super::track::PyTrack;
 use crate::car::CarConfig;
 use crate::shard::{steps_in, Measurement, Pose, Shard, Status, SNAPSHOT_VALUES};
 
+/// Most cars a `BatchSim` holds.
+pub const MAX_CARS: usize = 100_000;
+
 /// Cars per shard: a batch of more cars is split into shards of this many (the last one
 /// smaller), stepped in parallel. Large enough that a shard's fixed cost per step stays
 /// small, small enough that a few hundred cars already keep every core busy.
@@ -219,9 +222,9 @@ impl PyBatchSim {
     ) -> PyResult<Self> {
         let max_time = max_time.map(|Real(t)| t);
         let Whole(n) = n;
-        if n < 1 {
+        if !(1..=MAX_CARS as i64).contains(&n) {
             return Err(PyValueError::new_err(format!(
-                "n must be >= 1 car, got {n}"
+                "n must be 1 to {MAX_CARS} cars, got {n}"
             )));
         }
         let (car_config, sensor_config) = settings_or_defaults(py, car, sensors)?;

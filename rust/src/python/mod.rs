@@ -36,6 +36,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("COMMAND_LEVELS", crate::car::COMMAND_LEVELS as u32)?;
     m.add("MAX_LAYER_SIZE", crate::network::MAX_LAYER_SIZE)?;
     m.add("MAX_LAYERS", crate::network::MAX_LAYERS)?;
+    m.add("MAX_RAILS", crate::track::MAX_RAILS)?;
+    m.add("MAX_THREADS", simulator::MAX_THREADS)?;
+    m.add("MAX_CARS", batch::MAX_CARS)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
     m.add_function(wrap_pyfunction!(steps_in, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;

@@ -18,12 +18,15 @@ use crate::shard::steps_in;
 pub fn thread_count(threads: Option<Whole>) -> PyResult<Option<usize>> {
     match threads.map(|Whole(n)| n) {
         None => Ok(None),
-        Some(n) if n >= 1 => Ok(Some(n as usize)),
+        Some(n) if (1..=MAX_THREADS as i64).contains(&n) => Ok(Some(n as usize)),
         Some(n) => Err(PyValueError::new_err(format!(
-            "threads must be >= 1, or None for all cores, got {n}"
+            "threads must be 1 to {MAX_THREADS}, or None for all cores, got {n}"
         ))),
     }
 }
+
+/// Most threads a call into the core takes.
+pub const MAX_THREADS: usize = 256;
 
 /// Layer sizes as the network takes them: a negative size becomes 0, which it refuses.
 pub fn layer_sizes(layers: &[Whole]) -> Vec<usize> {
