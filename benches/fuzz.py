@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections import Counter, deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +50,7 @@ def worker(corpus: Path, scratch: Path) -> None:
     writes a progress line now and then and one result line per task to stdout."""
     with contextlib.suppress(ValueError, OSError):  # a reader's memory bomb: MemoryError
         resource.setrlimit(resource.RLIMIT_DATA, (MEMORY, MEMORY))
+    warnings.simplefilter("ignore")  # numpy's casts of hostile values, hypothesis' reprs
     targets = ft.targets(ft.Corpus(corpus))
     out = sys.stdout
     print(json.dumps({"ready": True}), file=out, flush=True)

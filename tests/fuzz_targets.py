@@ -549,7 +549,11 @@ def execute(target: Target, case: Case, path: Path) -> Result:
             "?",
         )
         return Result("traceback", f"{type(exc).__name__} at {at}", f"{exc!r}"[:300])
-    verdict = case.judge(value)
+    try:
+        verdict = case.judge(value)
+    except Exception as exc:  # a reading the judge cannot even compare: flagged
+        verdict = f"silent: the judge failed on what was given back ({type(exc).__name__})"
+        return Result("silent", verdict.partition(": ")[2], f"{verdict}: {exc!r}"[:300])
     outcome, _, category = verdict.partition(": ")
     return Result("silent" if outcome == "silent" else "accepted", category, verdict)
 
@@ -1076,26 +1080,33 @@ def json_value_cases(draw: Any, seed: RunSeed, form: JsonForm) -> Case:
     what = f"JSON run, {where}, {'digests again' if attacker else 'digests kept'}: {edit.text()}"
 
     def judge(got: Any) -> str:
-        values = [pack(got.header), *(pack(r) for r in got.records)]
-        want = [pack(header), *(pack(r) for r in records)]
-        if values == [pack(content.header), *(pack(r) for r in content.records)]:
+        values = _packed([got.header, *got.records])
+        if values is not None and values == _packed([content.header, *content.records]):
             return "accepted: the original's values"
         if not attacker:
             return "silent: a value its digest covers changed and was accepted"
-        if values != want:
+        if values is None or values != _packed([header, *records]):
             return "silent: the loaded run is not the file's records"
         return run_verdict(seed, index, edit, record)
 
     return Case(text, what, judge)
 
 
+def _packed(values: list) -> list[bytes] | None:
+    """Each value's MessagePack bytes, or None where one is not a run file's value."""
+    try:
+        return [pack(v) for v in values]
+    except (ValueError, TypeError, OverflowError):
+        return None
+
+
 @st.composite
 def json_byte_cases(draw: Any, content: Any, raw: bytes) -> Case:
     data, what = edit_bytes(draw, raw)
-    want = [pack(content.header), *(pack(r) for r in content.records)]
+    want = _packed([content.header, *content.records])
 
     def judge(got: Any) -> str:
-        if [pack(got.header), *(pack(r) for r in got.records)] != want:
+        if _packed([got.header, *got.records]) != want:
             return "silent: damaged bytes gave other values and were accepted"
         return "accepted: the original's values"
 
