@@ -89,8 +89,6 @@ def _outcome(corpus: ft.Corpus, target: str, case: ft.Case, tmp_path: Path) -> f
     return ft.execute(chosen, case, tmp_path / f"input{chosen.suffix}")
 
 
-@pytest.mark.xfail(strict=True, reason="load_run accepts any tile_size or road_width in the "
-                   "header terrain of a run whose config generates its terrains")  # fmt: skip
 @pytest.mark.parametrize(("key", "value"), [("tile_size", 200.0), ("road_width", 11.0)])
 def test_a_header_terrain_its_config_does_not_generate_is_refused(corpus, tmp_path, key, value):
     seed = ft.RunSeed.read("ga", corpus.runs["ga"])
@@ -100,8 +98,6 @@ def test_a_header_terrain_its_config_does_not_generate_is_refused(corpus, tmp_pa
     assert result.outcome == "refused", result
 
 
-@pytest.mark.xfail(strict=True, reason="load_road: a 401-digit integer size raises "
-                   "OverflowError, not RoadFileError")  # fmt: skip
 @pytest.mark.parametrize("key", ["tile_size", "road_width", "tolerance"])
 def test_a_huge_integer_in_a_road_file_is_refused(corpus, tmp_path, key):
     text = corpus.road.read_text()

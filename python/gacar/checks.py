@@ -21,5 +21,8 @@ def is_real(value: object) -> bool:
 
 
 def is_finite(value: object) -> bool:
-    """A finite real number, not a bool."""
-    return is_real(value) and math.isfinite(value)  # type: ignore[arg-type]
+    """A finite real number, not a bool (an integer too large for a float is not)."""
+    try:
+        return is_real(value) and math.isfinite(value)  # type: ignore[arg-type]
+    except OverflowError:
+        return False

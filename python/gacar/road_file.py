@@ -34,12 +34,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gacar.checks import is_real
+from gacar.checks import is_finite
 from gacar.documents import check_format
 from gacar.errors import GacarError
 from gacar.inputs import read_input
 from gacar.rules import RoadRules, tile_rules_dict, tile_rules_from_dict
-from gacar.terrain import MAX_ROADS, SearchStats, Terrain, Tile
+from gacar.simulator import shown
+from gacar.terrain import (
+    DEFAULT_ROAD_WIDTH,
+    DEFAULT_TILE_SIZE,
+    MAX_ROADS,
+    SearchStats,
+    Terrain,
+    Tile,
+)
 
 FORMAT = "gacar-road"
 VERSION = 1
@@ -111,10 +119,11 @@ class Road:
                 raise ValueError(f"{at}: {exc}") from None
             rules.append(tile_rules_from_dict(entry, at))
         sizes = {name: data.get(name, default) for name, default in
-                 (("tile_size", 60.0), ("road_width", 12.0), ("tolerance", 2.0))}  # fmt: skip
+                 (("tile_size", DEFAULT_TILE_SIZE), ("road_width", DEFAULT_ROAD_WIDTH),
+                  ("tolerance", RoadRules.tolerance))}  # fmt: skip
         for name, value in sizes.items():
-            if not is_real(value):
-                raise ValueError(f"{where}.{name} must be a number, got {value!r}")
+            if not is_finite(value):
+                raise ValueError(f"{where}.{name} must be a finite number, got {shown(value)}")
         try:
             terrain = Terrain(
                 tiles=tuple(tiles),

@@ -72,6 +72,9 @@ MIN_ROAD_WIDTH = 1.0
 DEFAULT_ROADS = 20
 DEFAULT_STRAIGHT_RATIO = 0.4
 DEFAULT_CANDIDATES = 5000
+#: The tile size and road width (m) of every generated terrain.
+DEFAULT_TILE_SIZE = 60.0
+DEFAULT_ROAD_WIDTH = 12.0
 #: Largest tile accepted (m); the default is 60 m.
 MAX_TILE_SIZE = 10_000.0
 #: Most road tiles, and most tiles laid out by one candidate search (roads x candidates:
@@ -410,8 +413,8 @@ def generate_terrain(
     roads: int = DEFAULT_ROADS,
     straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
     candidates: int = DEFAULT_CANDIDATES,
-    tile_size: float = 60.0,
-    road_width: float = 12.0,
+    tile_size: float = DEFAULT_TILE_SIZE,
+    road_width: float = DEFAULT_ROAD_WIDTH,
 ) -> Terrain:
     """The best of ``candidates`` random roads of ``roads`` tiles (see the module docstring).
 

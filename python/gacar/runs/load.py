@@ -25,7 +25,12 @@ from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.simulator import MAX_THREADS as MAX_THREADS  # most a run file may name (none)
-from gacar.terrain import Terrain, check_generation_args
+from gacar.terrain import (
+    DEFAULT_ROAD_WIDTH,
+    DEFAULT_TILE_SIZE,
+    Terrain,
+    check_generation_args,
+)
 
 #: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
 ARC_SEGMENTS = 8
@@ -168,10 +173,13 @@ def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
     road = config.terrain
     if config.terrains == 1 and config.new_terrains_every == 0:
         return  # a run on one road may drive a terrain of its own
-    generated = (seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
-    found = (stats.seed, len(terrain.tiles), stats.straight_ratio, stats.candidates)
+    generated = (seed64(road.seed), road.roads, road.straight_ratio, road.candidates,
+                 DEFAULT_TILE_SIZE, DEFAULT_ROAD_WIDTH)  # fmt: skip
+    found = (stats.seed, len(terrain.tiles), stats.straight_ratio, stats.candidates,
+             terrain.tile_size, terrain.road_width)  # fmt: skip
     if found != generated or stats.overlaps != 0 or stats.free_candidates < 1:
         raise ValueError(
             "the first training terrain is not one its config's terrain settings generate "
-            f"(seed, roads, straight share, candidates {found}, not {generated})"
+            f"(seed, roads, straight share, candidates, tile size, road width {found}, not "
+            f"{generated})"
         )
