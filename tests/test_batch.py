@@ -74,7 +74,7 @@ def test_partial_reset_and_seeded_start_noise():
         sim.reset(indices=[4])
     with pytest.raises(ValueError, match="start_noise"):
         gacar.BatchSim(corridor(), 1, start_noise=(-1.0, 0.0))
-    with pytest.raises(ValueError, match="n must be >= 1"):
+    with pytest.raises(ValueError, match="n must be 1 to"):
         gacar.BatchSim(corridor(), 0)
 
 

@@ -314,3 +314,20 @@ def test_gacar_terrain_draws_saves_and_reads_roads_with_rules(tmp_path, capsys):
     assert main(["terrain", "--road", str(tmp_path / "missing.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "no such road file" in err[-1]
+
+
+def test_recorded_rays_are_the_rays_with_rule_channels_on(tmp_path):
+    road = load_road(road_file(tmp_path, with_rule(2, stop={"light": [0, 0, 5]}, limit=30)))
+    sensors = gacar.SensorConfig(channels=["speed_limit", "stop_line"])
+    track = road.terrain.track(rules=road.rules)
+    simulator = gacar.Simulator(track, sensors=sensors, layers=(13, 4, 2))
+    genomes = np.random.default_rng(4).uniform(-1, 1, (3, simulator.genome_size))
+    result = simulator.evaluate(genomes.astype(np.float32), 5.0, record=gacar.Record(5, rays=True))
+    assert result.rays.shape[2] == 5
+    probe = gacar.BatchSim(track, 1, sensors=sensors)
+    for car in range(3):
+        n = result.pose_lengths[car]
+        for pose, rays in zip(result.poses[car, :n], result.rays[car, :n], strict=True):
+            # No crossing on this road: what the rays see depends on the pose alone.
+            probe._core.reset(starts=pose[None, :].astype(np.float64), indices=[0])
+            np.testing.assert_allclose(rays, probe.ray_lengths()[0], atol=1e-3)

@@ -57,10 +57,11 @@ RULE_CHANNELS = ("speed_limit", "stop_line")
 RULE_LAYERS = (5 + 1 + 1 + 6, 8, 2)
 
 
-def rule_sensors(settings: RuleSettings | None) -> _core.SensorConfig:
-    """The sensors of a car on roads with rules drawn by ``settings`` (with the
-    :data:`RULE_CHANNELS`), or on roads without (None: the rays and the speed)."""
-    return _core.SensorConfig(channels=None if settings is None else list(RULE_CHANNELS))
+def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
+    """The sensors of a car on roads with rules (drawn by ``settings``, or ``True``):
+    the rays, the speed and the :data:`RULE_CHANNELS`; on roads without (None or
+    ``False``): the rays and the speed."""
+    return _core.SensorConfig(channels=list(RULE_CHANNELS) if settings else None)
 
 
 def road_simulator(

@@ -486,7 +486,7 @@ fn record_pose(run: &mut CarRun, shard: &Shard, i: usize, rays: bool) {
     run.poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
     if rays {
         let at = run.rays.len();
-        run.rays.resize(at + shard.inputs() - 1, 0.0);
+        run.rays.resize(at + shard.rays(), 0.0);
         shard.ray_lengths(i, &mut run.rays[at..]);
     }
 }

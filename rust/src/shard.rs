@@ -299,6 +299,11 @@ impl Shard {
         self.sensors.inputs()
     }
 
+    /// Number of sensor rays of a car (the inputs before the speed).
+    pub fn rays(&self) -> usize {
+        self.sensors.angles.len()
+    }
+
     /// The sensor ray lengths of car `i` in metres (range when nothing is hit): the
     /// rails and, on a road with pedestrians, the pedestrians where they are at the car's
     /// time.

@@ -13,6 +13,13 @@
   checkpoints passed) and ``finish_time`` (s to the finish; ``inf`` until it is reached,
   where the core says NaN: NaN never equals itself, so two equal infos would compare
   unequal, in Gymnasium's determinism checks among others).
+* **Roads with rules** (``rules=gacar.RuleSettings()``, or a ``gacar.Track`` made with
+  rules, as ``gacar.load_road(FILE)`` gives one): every road carries its rules, the
+  observation has the rule channels too (13 values:
+  ``gacar.rules.rule_sensors``), ``info`` the episode's infractions so far
+  (``red_lights``, ``stop_signs``, ``pedestrians_hit``, ``speeding_time``) and a step's
+  reward loses :data:`gacar.fitness.RULE_PENALTIES` times the infractions the step
+  added (a pedestrian hit also ends the episode, as a crash).
 
 The road is chosen by ``terrain``: a seed (default 0) for one generated terrain used in
 every episode; ``None`` for a new terrain every episode, its seed drawn from the env's
@@ -43,7 +50,8 @@ from gacar import _core
 from gacar.batch import BatchSim, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
 from gacar.envs.render import TopDownRenderer, check_render_size
-from gacar.fitness import CRASH_PENALTY
+from gacar.fitness import CRASH_PENALTY, RULE_PENALTIES
+from gacar.rules import RuleSettings, rule_sensors
 from gacar.simulator import shown
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -65,6 +73,12 @@ START_INFO: dict[str, float] = {
 }
 
 
+#: The infractions ``info`` carries on roads with rules, none right after a reset.
+RULE_START_INFO: dict[str, float] = dict.fromkeys(
+    ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time"), 0.0
+)
+
+
 @dataclass(frozen=True)
 class Road:
     """A track to drive and, when it was generated, its terrain (drawn by the renderer)."""
@@ -73,9 +87,10 @@ class Road:
     terrain: Terrain | None = None
 
     @classmethod
-    def of_terrain(cls, terrain: Terrain) -> Road:
-        """``terrain`` as a track whose last checkpoint ends the episode."""
-        return cls(terrain.track(), terrain)
+    def of_terrain(cls, terrain: Terrain, rules: RuleSettings | None = None) -> Road:
+        """``terrain`` as a track whose last checkpoint ends the episode, with the rules
+        ``rules`` draw for it (None: none)."""
+        return cls(terrain.track(rules=None if rules is None else rules.draw(terrain)), terrain)
 
     @cached_property
     def checkpoint_count(self) -> int:
@@ -109,6 +124,8 @@ class EnvSettings:
         car, sensors: core settings (defaults: the paper's car and five rays).
         render_size: side of the square ``rgb_array`` frames, pixels, 32 to
             :data:`gacar.envs.render.MAX_RENDER_SIZE`.
+        rules: road rules drawn on every generated road (:class:`gacar.RuleSettings`;
+            None: none); the default sensors then sense them.
     """
 
     terrain: int | Terrain | _core.Track | None = 0
@@ -122,8 +139,11 @@ class EnvSettings:
     car: _core.CarConfig | None = None
     sensors: _core.SensorConfig | None = None
     render_size: int = 512
+    rules: RuleSettings | None = None
 
     def __post_init__(self) -> None:
+        if not (self.rules is None or isinstance(self.rules, RuleSettings)):
+            raise ValueError(f"rules must be gacar.RuleSettings or None, got {shown(self.rules)}")
         t = self.terrain
         if not (t is None or isinstance(t, Terrain | _core.Track) or (is_whole(t) and t >= 0)):
             raise TypeError(
@@ -143,15 +163,15 @@ class EnvSettings:
         if isinstance(self.terrain, _core.Track):
             return Road(self.terrain)
         if isinstance(self.terrain, Terrain):
-            return Road.of_terrain(self.terrain)
-        return Road.of_terrain(self._generate(int(self.terrain)))
+            return Road.of_terrain(self.terrain, self.rules)
+        return Road.of_terrain(self._generate(int(self.terrain)), self.rules)
 
     def draw_road(self, rng: np.random.Generator) -> Road:
         """A new terrain from seeds drawn from ``rng``; the next seed when one has no
         overlap-free candidate."""
         for _ in range(TERRAIN_TRIES):
             try:
-                return Road.of_terrain(self._generate(int(rng.integers(2**31))))
+                return Road.of_terrain(self._generate(int(rng.integers(2**31))), self.rules)
             except ValueError as error:
                 failure = error
         raise ValueError(
@@ -168,9 +188,31 @@ class EnvSettings:
             candidates=self.candidates,
         )
 
+    @property
+    def ruled(self) -> bool:
+        """Whether the roads have rules: drawn by ``rules``, or on a given ``Track``."""
+        given = isinstance(self.terrain, _core.Track) and self.terrain.rules is not None
+        return self.rules is not None or given
+
+    @property
+    def car_sensors(self) -> _core.SensorConfig:
+        """The cars' sensors: ``sensors``, or the default ones (with the rule channels on
+        roads with rules)."""
+        return self.sensors or rule_sensors(self.ruled)
+
     def batch_sim(self, road: Road, n: int) -> BatchSim:
         """``n`` cars on ``road`` with these car, sensor, lifetime and start settings."""
-        return BatchSim(road.track, n, self.car, self.sensors, self.max_time, self.start_noise)
+        return BatchSim(road.track, n, self.car, self.car_sensors, self.max_time, self.start_noise)
+
+    def start_info(self) -> dict[str, float]:
+        """``info`` right after a reset: :data:`START_INFO`, and no infraction yet on roads
+        with rules."""
+        return {**START_INFO, **RULE_START_INFO} if self.ruled else START_INFO
+
+    def episodes(self, n: int) -> Episodes:
+        """The reward and episode-end keeper of ``n`` cars with these settings."""
+        penalties = dict(RULE_PENALTIES) if self.ruled else {}
+        return Episodes(n, self.checkpoint_reward, self.crash_penalty, penalties)
 
     def renderer(self, road: Road) -> TopDownRenderer:
         """Draws cars with these car and sensor settings on ``road``."""
@@ -180,8 +222,7 @@ class EnvSettings:
 
     def spaces(self) -> tuple[spaces.Box, spaces.Box]:
         """Observation and action space of one car."""
-        rays = len((self.sensors or _core.SensorConfig()).angles)
-        observation = spaces.Box(0.0, 1.0, (rays + 1,), np.float32)
+        observation = spaces.Box(0.0, 1.0, (self.car_sensors.inputs,), np.float32)
         action = spaces.Box(-1.0, 1.0, (2,), np.float32)
         return observation, action
 
@@ -257,16 +298,27 @@ class Episodes:
     is what changed since the previous step.
     """
 
-    def __init__(self, n: int, checkpoint_reward: float, crash_penalty: float) -> None:
+    def __init__(
+        self,
+        n: int,
+        checkpoint_reward: float,
+        crash_penalty: float,
+        penalties: dict[str, float] | None = None,
+    ) -> None:
         self._score = np.zeros(n)
         self._crashed = np.zeros(n, dtype=bool)
         self._checkpoint_reward = checkpoint_reward
         self._crash_penalty = crash_penalty
+        #: Reward per unit of each infraction (roads with rules), and the totals so far.
+        self._penalties = penalties or {}
+        self._broken = {name: np.zeros(n) for name in self._penalties}
 
     def start(self, indices: Sequence[int] | np.ndarray) -> None:
         """Cars ``indices`` begin a new episode."""
         self._score[indices] = 0.0
         self._crashed[indices] = False
+        for totals in self._broken.values():
+            totals[indices] = 0.0
 
     def advance(
         self, measurements: _core.Measurements, done: np.ndarray
@@ -276,6 +328,10 @@ class Episodes:
         score, crashed = measurements.checkpoint_score, measurements.crashed
         crash_step = crashed & ~self._crashed
         rewards = self._checkpoint_reward * (score - self._score) - self._crash_penalty * crash_step
+        for name, penalty in self._penalties.items():
+            now = getattr(measurements, name).astype(np.float64)
+            rewards = rewards + penalty * (now - self._broken[name])
+            self._broken[name] = now
         # Crossing the finish line ends the episode (the last checkpoint, or the finish
         # checkpoint of a user's track): it is the only way a car stops besides a crash.
         terminated = crashed | np.isfinite(measurements.finish_time)
@@ -287,13 +343,17 @@ class Episodes:
 
 def step_info(measurements: _core.Measurements, road: Road) -> dict[str, np.ndarray]:
     """The ``info`` values of every car after a step, arrays ``(n,)`` keyed as
-    :data:`START_INFO`."""
+    :data:`START_INFO` (and :data:`RULE_START_INFO` on a road with rules)."""
     finish_time = measurements.finish_time
-    return {
+    info = {
         "checkpoint_score": measurements.checkpoint_score,
         "progress": measurements.checkpoints_passed / road.checkpoint_count,
         "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
     }
+    if road.track.rules is not None:
+        for name in RULE_START_INFO:
+            info[name] = getattr(measurements, name).astype(np.float64)
+    return info
 
 
 class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -320,7 +380,7 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         self._fixed_road = self.settings.fixed_road()
         self._road = self._fixed_road
         self._sim = None if self._road is None else self.settings.batch_sim(self._road, 1)
-        self._episodes = Episodes(1, self.settings.checkpoint_reward, self.settings.crash_penalty)
+        self._episodes = self.settings.episodes(1)
         self._renderer: TopDownRenderer | None = None
 
     @property
@@ -341,7 +401,7 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         assert self._sim is not None
         observations = start_cars(self._sim, [0], [self.np_random], self.settings.start_noise)
         self._episodes.start([0])
-        return observations[0], dict(START_INFO)
+        return observations[0], dict(self.settings.start_info())
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, float]]:
         """Drives 1/50 s with ``action`` (throttle, steer)."""

@@ -32,9 +32,7 @@ from gacar import _core
 from gacar.batch import MAX_CARS
 from gacar.envs.render import TopDownRenderer
 from gacar.envs.track_env import (
-    START_INFO,
     EnvSettings,
-    Episodes,
     Road,
     checked_actions,
     renderer_for,
@@ -74,9 +72,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._fixed_road = self.settings.fixed_road()
         self._road = self._fixed_road
         self._sim = None if self._road is None else self.settings.batch_sim(self._road, num_envs)
-        self._episodes = Episodes(
-            self.num_envs, self.settings.checkpoint_reward, self.settings.crash_penalty
-        )
+        self._episodes = self.settings.episodes(self.num_envs)
         self._generators: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._renderer: TopDownRenderer | None = None
@@ -105,7 +101,8 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         observations = start_cars(self._sim, every, self._generators, self.settings.start_noise)
         self._episodes.start(every)
         self._autoreset[:] = False
-        info = {key: np.full(self.num_envs, value) for key, value in START_INFO.items()}
+        start = self.settings.start_info()
+        info = {key: np.full(self.num_envs, value) for key, value in start.items()}
         return observations, self._with_masks(info)
 
     def step(
@@ -127,7 +124,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             rewards[restarting] = 0.0
             terminated[restarting] = False
             truncated[restarting] = False
-            for key, value in START_INFO.items():
+            for key, value in self.settings.start_info().items():
                 info[key][restarting] = value
         self._autoreset = terminated | truncated
         return observations, rewards, terminated, truncated, self._with_masks(info)

@@ -386,7 +386,7 @@ impl PyBatchSim {
 
     /// Sensor ray lengths in metres `(n, rays)`, for drawing.
     fn ray_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let rays = self.inputs - 1;
+        let rays = self.shards.first().map_or(0, Shard::rays);
         let mut out = vec![0.0f32; self.n * rays];
         for ((f, i), row) in cars(&self.shards).zip(out.chunks_exact_mut(rays)) {
             f.ray_lengths(i, row);
