@@ -354,6 +354,11 @@ def test_absurd_sizes_are_value_errors_not_aborts():
         )
 
 
+def test_a_negative_layer_size_is_named_as_given():
+    with pytest.raises(ValueError, match=r"layer sizes must be >= 0, got \[6, -1, 2\]"):
+        gacar.genome_size([6, -1, 2])
+
+
 def test_a_car_given_no_steps_does_not_move():
     sim = gacar.Simulator(corridor())
     outputs = np.full((2, 5, 2), gacar.COMMAND_LEVELS, np.int8)

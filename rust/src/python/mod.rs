@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 /// Number of genome values of a network with these layer sizes.
 #[pyfunction]
 fn genome_size(layers: Vec<arrays::Whole>) -> PyResult<usize> {
-    Ok(crate::network::Mlp::new(&simulator::layer_sizes(&layers))?.genome_size())
+    Ok(crate::network::Mlp::new(&simulator::layer_sizes(&layers)?)?.genome_size())
 }
 
 /// Whole simulation steps in `seconds` (rounded to the nearest, at least one): how the

@@ -28,12 +28,16 @@ pub fn thread_count(threads: Option<Whole>) -> PyResult<Option<usize>> {
 /// Most threads a call into the core takes.
 pub const MAX_THREADS: usize = 256;
 
-/// Layer sizes as the network takes them: a negative size becomes 0, which it refuses.
-pub fn layer_sizes(layers: &[Whole]) -> Vec<usize> {
+/// Layer sizes as the network takes them; a negative size is refused as given.
+pub fn layer_sizes(layers: &[Whole]) -> PyResult<Vec<usize>> {
     layers
         .iter()
-        .map(|&Whole(n)| usize::try_from(n).unwrap_or(0))
-        .collect()
+        .map(|&Whole(n)| usize::try_from(n))
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            let given: Vec<i64> = layers.iter().map(|&Whole(n)| n).collect();
+            PyValueError::new_err(format!("layer sizes must be >= 0, got {given:?}"))
+        })
 }
 
 fn recording(pose_every: Option<Whole>, outputs: bool, rays: bool) -> PyResult<Recording> {
@@ -81,7 +85,7 @@ impl PySimulator {
             track.get().inner.clone(),
             car.get().clone(),
             sensors.get().inner.clone(),
-            &layer_sizes(&layers),
+            &layer_sizes(&layers)?,
         )?;
         Ok(Self {
             sim,
