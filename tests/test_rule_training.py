@@ -204,3 +204,20 @@ def test_the_rule_following_driver_obeys_on_unseen_roads():
     plain = test_controller(gacar.hand_written_driver, terrains=6, rules=RuleSettings())
     assert plain.mean_driving_score < report.mean_driving_score
     assert math.isclose(report.max_time, 240.0)
+
+
+def test_the_shares_of_the_rules_are_options_that_imply_rules(tmp_path, capsys):
+    folder = tmp_path / "busy"
+    args = ["train", "--quiet", *SMALL, "--generations", "1", "--lights", "0.5",
+            "--crossings", "1", "--out", str(folder)]  # fmt: skip
+    assert main(args) == 0
+    run = gacar.load_run(folder)
+    assert run.config.terrain.rules == RuleSettings(lights=0.5, crossings=1.0)
+    assert run.config.layers == RULE_LAYERS
+    assert main(["train", "--resume", str(folder), "--generations", "2", "--lights", "0.1"]) == 2
+    assert "drop --lights" in capsys.readouterr().err
+    assert main(["train", "--quiet", *SMALL, "--lights", "2", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "lights must be a share in [0, 1], got 2.0" in err and "\n" not in err
+    assert main(["terrain", "--seed", "3", "--lights", "1", "--stop-signs", "0"]) == 0
+    assert "19 lights" in capsys.readouterr().out  # every entry after the first tile's

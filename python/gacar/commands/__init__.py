@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gacar.config import TerrainSettings
+from gacar.rules import RuleSettings
 from gacar.runs.load import MAX_THREADS  # most simulation threads a command takes
 
 
@@ -45,3 +46,38 @@ def add_road_options(parser: argparse.ArgumentParser, with_defaults: bool = True
         default=road.candidates if with_defaults else None,
         help=f"candidate layouts searched (default: {road.candidates})",
     )
+
+
+#: The shares of a road's rules the CLI sets (:class:`~gacar.rules.RuleSettings` fields).
+RULE_SHARES = ("limit_signs", "lights", "stop_signs", "crossings")
+
+
+def add_rule_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--rules`` (``what`` it does for the command) and the shares of the rules on a
+    road, ``--limit-signs``, ``--lights``, ``--stop-signs``, ``--crossings``, each of which
+    puts rules on the roads too, with :class:`~gacar.rules.RuleSettings`' defaults for
+    the others."""
+    parser.add_argument("--rules", action="store_true", default=None, help=what)
+    defaults = RuleSettings()
+    kinds = {
+        "limit_signs": "tile entries with a speed-limit sign",
+        "lights": "tile entries with a traffic light",
+        "stop_signs": "tile entries with a stop sign",
+        "crossings": "straight tiles with a zebra crossing",
+    }
+    for name in RULE_SHARES:
+        parser.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=float,
+            metavar="SHARE",
+            help=f"share of {kinds[name]}, in [0, 1] (default {getattr(defaults, name)}; "
+            "implies --rules)",
+        )
+
+
+def rule_settings(args: argparse.Namespace) -> RuleSettings | None:
+    """The rules the options ask for (:func:`add_rule_options`), or None for none."""
+    given = {name: getattr(args, name) for name in RULE_SHARES if getattr(args, name) is not None}
+    if not (args.rules or given):
+        return None
+    return RuleSettings(**given)

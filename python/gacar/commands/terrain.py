@@ -7,12 +7,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from gacar.commands import add_road_options
+from gacar.commands import add_road_options, add_rule_options, rule_settings
 from gacar.errors import GacarError
 from gacar.outputs import PNG, ROAD, check_output
 from gacar.road_file import Road, load_road, save_road
 from gacar.roads import SEED_LIMIT, check_seed, seed64
-from gacar.rules import RoadRules, RuleSettings
+from gacar.rules import RoadRules
 from gacar.terrain import Terrain, generate_terrain
 
 
@@ -34,10 +34,9 @@ def register(subparsers: Any) -> None:
         help="draw the terrain from above to FILE: a new file, or with --force an existing "
         "PNG image outside run folders",
     )
-    parser.add_argument(
-        "--rules",
-        action="store_true",
-        help="put road rules on it (speed limits, lights, stop signs, crossings: "
+    add_rule_options(
+        parser,
+        "put road rules on it (speed limits, lights, stop signs, crossings: "
         "gacar.RuleSettings' defaults, drawn from the seed)",
     )
     parser.add_argument(
@@ -68,8 +67,9 @@ def _run(args: argparse.Namespace) -> int:
         check_output(args.png, PNG, option="--png", force=args.force)
     if args.save:
         check_output(args.save, ROAD, option="--save", force=args.force)
+    settings = rule_settings(args)
     if args.road is not None:
-        if args.rules:
+        if settings is not None:
             raise GacarError("--rules draws rules for a generated road; --road has its own")
         road = load_road(args.road)
         terrain, rules = road.terrain, road.rules
@@ -80,7 +80,7 @@ def _run(args: argparse.Namespace) -> int:
             straight_ratio=args.straight,
             candidates=args.candidates,
         )
-        rules = RuleSettings().draw(terrain) if args.rules else RoadRules.none(terrain)
+        rules = RoadRules.none(terrain) if settings is None else settings.draw(terrain)
     print(describe(terrain))
     if args.road is None and seed >= SEED_LIMIT:
         print(f"seed:       {seed} stands for the 64-bit seed {terrain.stats.seed}")

@@ -16,12 +16,12 @@ from typing import Any
 
 from gacar import test_system
 from gacar._core import Graphs
-from gacar.commands import add_road_options, threads_argument
+from gacar.commands import add_road_options, add_rule_options, rule_settings, threads_argument
 from gacar.errors import GacarError
 from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
 from gacar.networks import Network, member
-from gacar.rules import RuleSettings, rule_sensors
+from gacar.rules import rule_sensors
 from gacar.runs.load import load_run
 
 
@@ -57,10 +57,9 @@ def register(subparsers: Any) -> None:
         default=True,
         help="also drive the README's hand-written driver on the same terrains (default: yes)",
     )
-    add(
-        "--rules",
-        action="store_true",
-        help="roads with rules (gacar.RuleSettings' defaults) for a network trained on them: "
+    add_rule_options(
+        parser,
+        "roads with rules (gacar.RuleSettings' defaults) for a network trained on them: "
         "report infractions and the driving score; the baseline obeys the rules",
     )
     add("--json", action="store_true", help="print one JSON object instead of a table")
@@ -84,13 +83,13 @@ def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
 
 def _run(args: argparse.Namespace) -> int:
     genome, layers, description = network_to_test(args.source)
-    rules = RuleSettings() if args.rules else None
+    rules = rule_settings(args)
     inputs = rule_sensors(rules).inputs
     if not isinstance(genome, Graphs) and layers[0] != inputs:
-        wanted = "without --rules" if args.rules else "with --rules"
+        wanted = "without --rules" if rules else "with --rules"
         raise GacarError(
             f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
-            f"roads {'with' if args.rules else 'without'} rules; test it {wanted}"
+            f"roads {'with' if rules else 'without'} rules; test it {wanted}"
         )
     settings = {
         "terrains": args.terrains,
@@ -108,12 +107,12 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if evaluator is not None:
             evaluator.close()
-    driver = test_system.rule_following_driver if args.rules else test_system.hand_written_driver
+    driver = test_system.rule_following_driver if rules else test_system.hand_written_driver
     baseline = test_system.test_controller(driver, **settings) if args.baseline else None
     if args.json:
         document = {"network": description, **report.to_dict()}
         if baseline is not None:
-            name = RULE_BASELINE if args.rules else BASELINE
+            name = RULE_BASELINE if rules else BASELINE
             document["baseline"] = {"driver": name, **baseline.to_dict()}
         print(json.dumps(document, allow_nan=False))
     else:

@@ -13,7 +13,13 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from gacar.commands import add_road_options, threads_argument
+from gacar.commands import (
+    RULE_SHARES,
+    add_road_options,
+    add_rule_options,
+    rule_settings,
+    threads_argument,
+)
 from gacar.commands.plot import CHARTS
 from gacar.config import (
     MODES,
@@ -43,6 +49,7 @@ from gacar.trainer import Trainer
 _NEW_RUN = (
     "paper",
     "rules",
+    *RULE_SHARES,
     "mode",
     "population",
     "strategy",
@@ -97,13 +104,11 @@ def register(subparsers: Any) -> None:
         "terrain, the fittest car exported, no validation (with --mode consistency, "
         "the default, or efficiency)",
     )
-    add(
-        "--rules",
-        action="store_true",
-        default=None,
-        help="roads with rules (speed limits, traffic lights, stop signs, pedestrian "
-        "crossings; gacar.RuleSettings' defaults) for training and validation, cars that "
-        f"sense them ({RULE_LAYERS} networks) and the 'rules' fitness preset",
+    add_rule_options(
+        parser,
+        "roads with rules (speed limits, traffic lights, stop signs, pedestrian crossings; "
+        "gacar.RuleSettings' defaults) for training and validation, cars that sense them "
+        f"({RULE_LAYERS} networks) and the 'rules' fitness preset",
     )
     add(
         "--mode",
@@ -211,9 +216,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """A new run's config: :class:`TrainConfig`'s defaults (``--paper``:
     :meth:`TrainConfig.paper`'s) with the options given."""
     base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
-    if args.rules:
-        kept = {f.name for f in fields(base)} - {"fitness", "layers"}
-        base = TrainConfig.with_rules(**{name: getattr(base, name) for name in kept})
+    rules = rule_settings(args)
+    if rules is not None:
+        kept = {f.name for f in fields(base)} - {"fitness", "layers", "terrain"}
+        terrain = replace(base.terrain, rules=rules)
+        base = TrainConfig.with_rules(terrain=terrain, **{n: getattr(base, n) for n in kept})
     road = base.terrain
 
     def given(value: Any, default: Any) -> Any:
