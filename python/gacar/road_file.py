@@ -151,7 +151,11 @@ def _hand_made(tiles: list[Tile], tile_size: float) -> SearchStats:
 
 
 def save_road(path: str | Path, road: Road) -> None:
-    """Writes ``road`` as a road file."""
+    """Writes ``road`` as a road file; a ``path`` that is a run file, a network file or
+    a file another gacar is writing is refused (:func:`gacar.outputs.refuse_gacar_data`)."""
+    from gacar.outputs import ROAD, refuse_gacar_data  # outputs reads road files' format
+
+    refuse_gacar_data(path, ROAD)
     Path(path).write_text(json.dumps(road.to_dict(), indent=1) + "\n", encoding="utf-8")
 
 

@@ -25,12 +25,13 @@ terrain is the same with or without its rules.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from gacar import _core
+from gacar._core import Track
 from gacar.checks import is_finite, is_real, is_whole
 from gacar.geometry import entry_line, middle_line
 from gacar.simulator import Simulator
@@ -50,11 +51,14 @@ KMH = 3.6
 STOP_SIGN, LIGHT = "stop", "light"
 #: What a car on a road with rules senses of them besides its rays and speed (see
 #: ``gacar.SensorConfig``): the zone's limit and the next stop line.
-RULE_CHANNELS = ("speed_limit", "stop_line")
-#: The network of a driver for roads with rules: the 13 inputs of the rule sensors (5
-#: rays, the speed, the limit, the next stop line's distance and what stands there, one
-#: of 5), a hidden layer, throttle and steer.
-RULE_LAYERS = (5 + 1 + 1 + 6, 8, 2)
+RULE_CHANNELS: tuple[str, ...] = tuple(_core.SENSOR_CHANNELS)
+#: The stop-line kinds of the core's ``Rules.stop_lines`` (their fifth column).
+STOP_SIGN_KIND, LIGHT_KIND, CROSSING_KIND = 0.0, 1.0, 2.0
+#: The infractions a drive on a road with rules is reported by (``info`` of the envs,
+#: the viewer's table): counted ones, then the seconds of speeding.
+REPORTED_INFRACTIONS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time")
+#: The car's top speed (km/h): the highest speed limit a sign can give.
+TOP_SPEED = _core.CarConfig().top_speed * KMH
 
 
 def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
@@ -62,6 +66,18 @@ def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
     the rays, the speed and the :data:`RULE_CHANNELS`; on roads without (None or
     ``False``): the rays and the speed."""
     return _core.SensorConfig(channels=list(RULE_CHANNELS) if settings else None)
+
+
+#: The network of a driver for roads with rules: the 13 inputs of the rule sensors (5
+#: rays, the speed, the limit, the next stop line's distance and what stands there, one
+#: of 5), a hidden layer, throttle and steer.
+RULE_LAYERS = (rule_sensors(True).inputs, 8, 2)
+
+
+def road_track(terrain: Terrain, settings: RuleSettings | None, mid_finish: bool = False) -> Track:
+    """``terrain``'s track with the rules ``settings`` draw for it (None: none)."""
+    rules = None if settings is None else settings.draw(terrain)
+    return terrain.track(mid_finish=mid_finish, rules=rules)
 
 
 def road_simulator(
@@ -72,8 +88,7 @@ def road_simulator(
 ) -> Simulator:
     """A simulator of ``terrain`` with the rules ``settings`` draw for it (None: none),
     its cars sensing them, driving networks of ``layers``."""
-    rules = None if settings is None else settings.draw(terrain)
-    track = terrain.track(mid_finish=mid_finish, rules=rules)
+    track = road_track(terrain, settings, mid_finish)
     return Simulator(track, sensors=rule_sensors(settings), layers=layers)
 
 
@@ -184,14 +199,15 @@ class RoadRules:
                 signs.append([*entry, rules.limit / KMH])
             if isinstance(rules.stop, Light):
                 light = rules.stop
-                lines.append([*entry, 1.0, light.green, light.yellow, light.red, light.offset])
+                timing = [light.green, light.yellow, light.red, light.offset]
+                lines.append([*entry, LIGHT_KIND, *timing])
             elif rules.stop == STOP_SIGN:
-                lines.append([*entry, 0.0, 0.0, 0.0, 0.0, 0.0])
+                lines.append([*entry, STOP_SIGN_KIND, 0.0, 0.0, 0.0, 0.0])
             if rules.crossing:
                 # The crossing is a stop line too, occupied while one of its pedestrians
                 # walks across.
                 line = middle_line(tile, size, width)
-                lines.append([*line, 2.0, len(walkers), len(rules.crossing), 0.0, 0.0])
+                lines.append([*line, CROSSING_KIND, len(walkers), len(rules.crossing), 0.0, 0.0])
                 left_x, left_y, right_x, right_y = middle_line(tile, size, width + 2 * SIDEWALK)
                 for p in rules.crossing:
                     ends = [right_x, right_y, left_x, left_y] if p.from_right else [
@@ -242,7 +258,6 @@ class RuleSettings:
     pedestrian_speed: float = 1.4
     pedestrian_wait: float = 15.0
     tolerance: float = 2.0
-    top_speed: float = field(default=_core.CarConfig().top_speed * KMH, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("limit_signs", "lights", "stop_signs", "crossings"):
@@ -257,9 +272,9 @@ class RuleSettings:
         if not isinstance(self.limits, tuple) or not self.limits:
             raise ValueError(f"limits must be a tuple of one or more km/h, got {self.limits!r}")
         for limit in self.limits:
-            if not (is_real(limit) and (0 < limit <= self.top_speed or limit == math.inf)):
+            if not (is_real(limit) and (0 < limit <= TOP_SPEED or limit == math.inf)):
                 raise ValueError(
-                    f"limits must be > 0 and at most the top speed {self.top_speed:g} km/h "
+                    f"limits must be > 0 and at most the top speed {TOP_SPEED:g} km/h "
                     f"(inf: no limit), got {limit!r}"
                 )
         Light(self.green, self.yellow, self.red)  # checks the durations
@@ -273,7 +288,7 @@ class RuleSettings:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types (``inf`` limits as the string "inf")."""
-        data = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "top_speed"}
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
         data["limits"] = [_limit_text(v) for v in self.limits]
         return data
 
@@ -281,7 +296,7 @@ class RuleSettings:
     def from_dict(cls, data: object) -> RuleSettings:
         """Settings written by :meth:`to_dict`; ValueError naming the field."""
         root = _mapping(data, "rules")
-        known = {f.name for f in fields(cls)} - {"top_speed"}
+        known = {f.name for f in fields(cls)}
         _only(root, known, "rules")
         values = dict(root)
         if "limits" in values:

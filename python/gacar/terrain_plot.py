@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from gacar.figures import png
 from gacar.geometry import road_outlines
+from gacar.rules import CROSSING_KIND, LIGHT_KIND
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -114,12 +115,12 @@ def _draw_rules(ax: Axes, rules: RoadRules, terrain: Terrain) -> None:
         kinds["limit"] = True
     signals = core.signals(0.0)
     for (x1, y1, x2, y2, kind, *_), signal in zip(core.stop_lines, signals, strict=True):
-        if kind == 2:  # a crossing: zebra stripes
+        if kind == CROSSING_KIND:  # zebra stripes
             ax.plot([x1, x2], [y1, y2], color="white", lw=4, ls=(0, (1, 1)), zorder=3)
             kinds["crossing"] = True
             continue
         ax.plot([x1, x2], [y1, y2], color="white", lw=2, solid_capstyle="butt", zorder=3)
-        if kind == 1:
+        if kind == LIGHT_KIND:
             ax.plot(x2, y2, marker="s", ms=6, mfc=LIGHT_COLOURS[signal], mec="black", zorder=5)
             kinds["light"] = True
         else:

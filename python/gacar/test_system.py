@@ -26,7 +26,7 @@ from gacar.batch import BatchSim
 from gacar.driving_score import driving_score
 from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
-from gacar.rules import RuleSettings, rule_sensors
+from gacar.rules import RuleSettings, road_track, rule_sensors
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -401,9 +401,7 @@ def _test_tracks(
     check_generation_args(0, roads, straight_ratio, candidates)  # before any seed is named
     seeds = test_seeds(seed, terrains)
     terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
-    if rules is None:
-        return seeds, [t.track() for t in terrain_list]
-    return seeds, [t.track(rules=rules.draw(t)) for t in terrain_list]
+    return seeds, [road_track(t, rules) for t in terrain_list]
 
 
 def _check_run_args(max_time: object, threads: object) -> None:

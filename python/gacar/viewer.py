@@ -71,6 +71,7 @@ from typing import Any
 import numpy as np
 
 from gacar.outputs import HTML, refuse_gacar_data
+from gacar.rules import REPORTED_INFRACTIONS
 
 #: Where the template ``viewer.html`` takes the JSON data.
 PLACEHOLDER = "__GACAR_REPLAY_DATA__"
@@ -100,7 +101,7 @@ _CAR_KEYS = (
 )
 _CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
 _RULE_KEYS = ("limit_signs", "stop_lines", "pedestrians")
-_INFRACTION_KEYS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time")
+_INFRACTION_KEYS = REPORTED_INFRACTIONS
 # JSON escapes for the characters that could end or confuse the <script> element holding it;
 # they occur in JSON text only inside strings, where the escapes mean the same.
 _SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}

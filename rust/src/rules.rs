@@ -208,11 +208,7 @@ impl Rules {
             Control::StopSign => Signal::Stop,
             Control::Crossing { first, count } => {
                 let walkers = &self.walkers[first as usize..(first + count) as usize];
-                let walking = walkers.iter().any(|w| {
-                    let p = w.position(t);
-                    p != w.from && p != w.to
-                });
-                if walking {
+                if walkers.iter().any(|w| w.walking(t)) {
                     Signal::Occupied
                 } else {
                     Signal::Clear
@@ -228,21 +224,34 @@ impl Walker {
         (self.to - self.from).length() as f64 / self.speed
     }
 
-    /// Where the pedestrian is at time `t` (s).
-    pub fn position(&self, t: f64) -> Vec2 {
+    /// Where in its walk the pedestrian is at time `t`: the side it walks from, the side
+    /// it walks to, and the seconds it has walked (<= 0 while it waits at the start,
+    /// >= the crossing's time once it has arrived).
+    fn phase(&self, t: f64) -> (Vec2, Vec2, f64, f64) {
         let crossing = self.crossing();
         let half = self.wait + crossing;
         let u = (t + self.offset).rem_euclid(2.0 * half);
-        let (start, end, along) = if u < half {
-            (self.from, self.to, u - self.wait)
+        if u < half {
+            (self.from, self.to, u - self.wait, crossing)
         } else {
-            (self.to, self.from, u - half - self.wait)
-        };
+            (self.to, self.from, u - half - self.wait, crossing)
+        }
+    }
+
+    /// Where the pedestrian is at time `t` (s).
+    pub fn position(&self, t: f64) -> Vec2 {
+        let (start, end, along, crossing) = self.phase(t);
         if along <= 0.0 {
             return start;
         }
         let share = (along / crossing).min(1.0) as f32;
         start + (end - start) * share
+    }
+
+    /// Whether the pedestrian is walking across at time `t` (not waiting at a side).
+    pub fn walking(&self, t: f64) -> bool {
+        let (_, _, along, crossing) = self.phase(t);
+        along > 0.0 && along < crossing
     }
 }
 
@@ -440,11 +449,14 @@ impl Rules {
     ) -> Option<(f32, Signal)> {
         let line = self.stop_lines.get(state.next_stop as usize)?;
         let d = distance_to_segment(front, line.a, line.b);
+        if d > range {
+            return None;
+        }
         let signal = match self.signal(line, t) {
             Signal::Stop if state.stopped => Signal::Cleared,
             signal => signal,
         };
-        (d <= range).then_some((d, signal))
+        Some((d, signal))
     }
 
     /// The nearest pedestrian hit by the ray from `origin` along `direction` within

@@ -36,9 +36,10 @@ pub enum Channel {
     /// The zone's speed limit over the car's top speed, at most 1 (1: no limit).
     SpeedLimit,
     /// The next stop line within the sensor range: its distance from the car's front
-    /// over the range (1: none within range), then red, yellow, green and stop sign as
-    /// one-hot values, all zero when no line is within range ("no light" is never green)
-    /// and for a stop sign the car has already stood still at (it may go).
+    /// over the range (1: none within range), then red, yellow, green, stop sign and
+    /// occupied crossing as one-hot values, all zero when no line is within range ("no
+    /// light" is never green), for a stop sign the car has already stood still at (it may
+    /// go) and for a crossing nobody walks on.
     StopLine,
 }
 

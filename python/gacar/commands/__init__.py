@@ -80,4 +80,10 @@ def rule_settings(args: argparse.Namespace) -> RuleSettings | None:
     given = {name: getattr(args, name) for name in RULE_SHARES if getattr(args, name) is not None}
     if not (args.rules or given):
         return None
-    return RuleSettings(**given)
+    try:
+        return RuleSettings(**given)
+    except ValueError as exc:  # named as the options the user typed
+        message = str(exc)
+        for name in RULE_SHARES:
+            message = message.replace(name, f"--{name.replace('_', '-')}")
+        raise ValueError(message) from None

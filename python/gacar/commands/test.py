@@ -17,6 +17,7 @@ from typing import Any
 from gacar import test_system
 from gacar._core import Graphs
 from gacar.commands import add_road_options, add_rule_options, rule_settings, threads_argument
+from gacar.driving_score import PEDESTRIAN_PENALTY, RED_LIGHT_PENALTY, STOP_SIGN_PENALTY
 from gacar.errors import GacarError
 from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
@@ -168,9 +169,9 @@ def _table(
     lines.append("(progress: mean share of checkpoints passed; finish time: mean over completed)")
     if report.rules is not None:
         lines.append(
-            "(driving score: CARLA's form, progress x 0.5 per pedestrian hit x 0.7 per red "
-            "light x 0.8 per stop sign x the share of time within the speed limit; "
-            "infractions: total, per km driven)"
+            f"(driving score: CARLA's form, progress x {PEDESTRIAN_PENALTY} per pedestrian "
+            f"hit x {RED_LIGHT_PENALTY} per red light x {STOP_SIGN_PENALTY} per stop sign x "
+            "the share of time within the speed limit; infractions: total, per km driven)"
         )
     return "\n".join(lines)
 

@@ -51,7 +51,7 @@ from gacar.batch import BatchSim, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
 from gacar.envs.render import TopDownRenderer, check_render_size
 from gacar.fitness import CRASH_PENALTY, RULE_PENALTIES
-from gacar.rules import RuleSettings, rule_sensors
+from gacar.rules import REPORTED_INFRACTIONS, RuleSettings, road_track, rule_sensors
 from gacar.simulator import shown
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -74,9 +74,7 @@ START_INFO: dict[str, float] = {
 
 
 #: The infractions ``info`` carries on roads with rules, none right after a reset.
-RULE_START_INFO: dict[str, float] = dict.fromkeys(
-    ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time"), 0.0
-)
+RULE_START_INFO: dict[str, float] = dict.fromkeys(REPORTED_INFRACTIONS, 0.0)
 
 
 @dataclass(frozen=True)
@@ -90,7 +88,12 @@ class Road:
     def of_terrain(cls, terrain: Terrain, rules: RuleSettings | None = None) -> Road:
         """``terrain`` as a track whose last checkpoint ends the episode, with the rules
         ``rules`` draw for it (None: none)."""
-        return cls(terrain.track(rules=None if rules is None else rules.draw(terrain)), terrain)
+        return cls(road_track(terrain, rules), terrain)
+
+    @cached_property
+    def ruled(self) -> bool:
+        """Whether the road has rules (asked once: the core copies them to answer)."""
+        return self.track.rules is not None
 
     @cached_property
     def checkpoint_count(self) -> int:
@@ -350,7 +353,7 @@ def step_info(measurements: _core.Measurements, road: Road) -> dict[str, np.ndar
         "progress": measurements.checkpoints_passed / road.checkpoint_count,
         "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
     }
-    if road.track.rules is not None:
+    if road.ruled:
         for name in RULE_START_INFO:
             info[name] = getattr(measurements, name).astype(np.float64)
     return info

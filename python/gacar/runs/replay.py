@@ -17,7 +17,7 @@ import numpy as np
 from gacar._core import STEPS_PER_SECOND, Rules
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
-from gacar.rules import KMH, road_simulator
+from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator
 from gacar.runs.load import Run
 from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
@@ -125,10 +125,7 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
         }
         if rules is not None:
             car_data["infractions"] = {
-                "red_lights": int(ev.red_lights[i]),
-                "stop_signs": int(ev.stop_signs[i]),
-                "pedestrians_hit": int(ev.pedestrians_hit[i]),
-                "speeding_time": float(ev.speeding_time[i]),
+                name: getattr(ev, name)[i].item() for name in REPORTED_INFRACTIONS
             }
         cars.append(car_data)
     history = [g.stats for g in run.generations]

@@ -327,6 +327,7 @@ impl PyRules {
                 Signal::Red => 0,
                 Signal::Yellow => 1,
                 Signal::Green => 2,
+                // Cleared is a car's own reading of a stop sign; the road's is Stop.
                 Signal::Stop | Signal::Cleared => 3,
                 Signal::Occupied => 4,
                 Signal::Clear => 5,
