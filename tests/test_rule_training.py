@@ -221,3 +221,23 @@ def test_the_shares_of_the_rules_are_options_that_imply_rules(tmp_path, capsys):
     assert "lights must be a share in [0, 1], got 2.0" in err and "\n" not in err
     assert main(["terrain", "--seed", "3", "--lights", "1", "--stop-signs", "0"]) == 0
     assert "19 lights" in capsys.readouterr().out  # every entry after the first tile's
+
+
+def test_gacar_test_drives_a_users_road_file(rule_run, tmp_path, capsys):
+    road = tmp_path / "road.json"
+    assert main(["terrain", "--seed", "3", "--rules", "--save", str(road)]) == 0
+    capsys.readouterr()
+    assert main(["test", str(rule_run), "--road", str(road), "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["terrains"] == 1 and document["roads"] == 20
+    assert document["rules"] == {"road": gacar.load_road(road).rules.counts()}
+    assert document["baseline"]["driver"].startswith("rule-following")
+    assert 0.0 <= document["mean_driving_score"] <= 1.0
+    assert main(["test", str(rule_run), "--road", str(road), "--rules"]) == 2
+    assert "own rules" in capsys.readouterr().err
+    plain_road = tmp_path / "plain.json"
+    assert main(["terrain", "--seed", "3", "--save", str(plain_road)]) == 0
+    assert main(["test", str(rule_run), "--road", str(plain_road)]) == 2
+    assert "a road without rules" in capsys.readouterr().err
+    report = test_controller(gacar.hand_written_driver, road=gacar.load_road(plain_road))
+    assert report.terrains == 1 and report.rules is None and report.max_time == 120.0

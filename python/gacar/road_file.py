@@ -71,6 +71,11 @@ class Road:
     def __post_init__(self) -> None:
         self.rules.check_road(self.terrain)
 
+    @property
+    def has_rules(self) -> bool:
+        """Whether any rule stands on the road."""
+        return not all(t.empty for t in self.rules.tiles)
+
     def to_dict(self) -> dict[str, Any]:
         """The road file's document."""
         terrain = self.terrain

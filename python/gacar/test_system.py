@@ -26,7 +26,7 @@ from gacar.batch import BatchSim
 from gacar.driving_score import driving_score
 from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
-from gacar.rules import RuleSettings, road_track, rule_sensors
+from gacar.rules import RoadRules, RuleSettings, road_track, rule_sensors
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -38,6 +38,7 @@ from gacar.terrain import (
 
 if TYPE_CHECKING:
     from gacar.evaluators import Evaluator
+    from gacar.road_file import Road
 
 #: Default time limit per terrain, seconds: enough to drive the whole default road.
 MAX_TIME = 120.0
@@ -46,7 +47,7 @@ MAX_TIME = 120.0
 RULES_MAX_TIME = 240.0
 
 
-def time_limit(rules: RuleSettings | None) -> float:
+def time_limit(rules: RuleSettings | RoadRules | None) -> float:
     """The default time limit per terrain of roads with ``rules`` (None: without)."""
     return MAX_TIME if rules is None else RULES_MAX_TIME
 
@@ -167,8 +168,8 @@ class TestReport:
     candidates: int
     max_time: float
     results: tuple[TerrainResult, ...]
-    #: The rules the roads had (None: none).
-    rules: RuleSettings | None = None
+    #: The rules the roads had: the settings that drew them, a road file's own, or None.
+    rules: RuleSettings | RoadRules | None = None
 
     @property
     def terrains(self) -> int:
@@ -227,7 +228,10 @@ class TestReport:
         roads with rules, the driving score and the infractions too)."""
         document = self._plain_dict()
         if self.rules is not None:
-            document["rules"] = self.rules.to_dict()
+            rules = self.rules
+            document["rules"] = (
+                rules.to_dict() if isinstance(rules, RuleSettings) else {"road": rules.counts()}
+            )
             document["mean_driving_score"] = self.mean_driving_score
             document["infractions"] = self.infraction_totals()
             for row, r in zip(document["per_terrain"], self.results, strict=True):
@@ -266,6 +270,7 @@ def test_network(
     threads: int | None = None,
     evaluator: Evaluator | None = None,
     rules: RuleSettings | None = None,
+    road: Road | None = None,
 ) -> TestReport:
     """Drives ``genome`` (float32 of an MLP with ``layers``, laid out as
     :mod:`gacar.simulator` says, or a ``Graphs`` of one graph network, which ignores
@@ -273,8 +278,9 @@ def test_network(
     ``threads`` (default: all cores) and ``evaluator`` (default: this machine, see
     :mod:`gacar.evaluators`) only change the speed. With ``rules`` the terrains carry
     the rules these settings draw for them, the car senses them (its network takes the
-    rule channels' inputs) and the report scores its obedience. ``max_time`` is each
-    drive's limit (None: :func:`time_limit`'s)."""
+    rule channels' inputs) and the report scores its obedience. With ``road`` (a
+    :class:`gacar.Road`, as :func:`gacar.load_road` reads one) it drives that road alone,
+    with its own rules. ``max_time`` is each drive's limit (None: :func:`time_limit`'s)."""
     if isinstance(genome, Graphs):
         if len(genome) != 1:
             raise ValueError(f"test one graph network at a time, got {len(genome)}")
@@ -285,24 +291,19 @@ def test_network(
             raise ValueError(
                 f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}"
             )
-    max_time = time_limit(rules) if max_time is None else max_time
-    seeds, tracks = _test_tracks(
-        terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules
-    )
-    sensors = rule_sensors(rules)
-    simulators = [Simulator(track, sensors=sensors, layers=tuple(layers)) for track in tracks]
+    plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules, road)
+    sensors = rule_sensors(plan.rules is not None)
+    simulators = [Simulator(t, sensors=sensors, layers=tuple(layers)) for t in plan.tracks]
     evaluations = (
-        evaluate_panel(simulators, as_population(genome), max_time, threads=threads)
+        evaluate_panel(simulators, as_population(genome), plan.max_time, threads=threads)
         if evaluator is None
-        else evaluator.evaluate(simulators, as_population(genome), max_time)
+        else evaluator.evaluate(simulators, as_population(genome), plan.max_time)
     )
     results = tuple(
-        _result(s, len(track.checkpoints), e, rules is not None)
-        for s, track, e in zip(seeds, tracks, evaluations, strict=True)
+        _result(s, len(track.checkpoints), e, plan.rules is not None)
+        for s, track, e in zip(plan.seeds, plan.tracks, evaluations, strict=True)
     )
-    return TestReport(
-        seed, roads, float(straight_ratio), candidates, float(max_time), results, rules
-    )
+    return plan.report(results)
 
 
 def test_controller(
@@ -315,17 +316,15 @@ def test_controller(
     max_time: float | None = None,
     threads: int | None = None,
     rules: RuleSettings | None = None,
+    road: Road | None = None,
 ) -> TestReport:
     """Drives a Python ``controller`` (default of ``gacar test``: :func:`hand_written_driver`,
     with ``rules`` :func:`rule_following_driver`) on the terrains :func:`test_network`
     would use with the same arguments. All terrains advance together, one controller call
     per step for every car still driving."""
-    max_time = time_limit(rules) if max_time is None else max_time
-    seeds, tracks = _test_tracks(
-        terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules
-    )
-    sensors = rule_sensors(rules)
-    batches = [BatchSim(track, 1, sensors=sensors, max_time=max_time) for track in tracks]
+    plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules, road)
+    sensors = rule_sensors(plan.rules is not None)
+    batches = [BatchSim(t, 1, sensors=sensors, max_time=plan.max_time) for t in plan.tracks]
     observations = np.concatenate([b.reset() for b in batches])
     final: list[Measurements | None] = [None] * len(batches)
     driving = list(range(len(batches)))
@@ -346,13 +345,11 @@ def test_controller(
                 still.append(k)
         driving = still
     results = tuple(
-        _result(s, len(track.checkpoints), m, rules is not None)
-        for s, track, m in zip(seeds, tracks, final, strict=True)
+        _result(s, len(track.checkpoints), m, plan.rules is not None)
+        for s, track, m in zip(plan.seeds, plan.tracks, final, strict=True)
         if m is not None
     )
-    return TestReport(
-        seed, roads, float(straight_ratio), candidates, float(max_time), results, rules
-    )
+    return plan.report(results)
 
 
 test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test either
@@ -385,7 +382,28 @@ def _result(
     )
 
 
-def _test_tracks(
+@dataclass(frozen=True)
+class _Plan:
+    """What a test drives: the seeds and tracks, the rules on them (the settings that
+    drew them, a road file's own, or None) and the settings the report names."""
+
+    seeds: list[int]
+    tracks: list[Track]
+    rules: RuleSettings | RoadRules | None
+    seed: int
+    roads: int
+    straight_ratio: float
+    candidates: int
+    #: Each drive's time limit (s).
+    max_time: float
+
+    def report(self, results: tuple[TerrainResult, ...]) -> TestReport:
+        """The report of these roads' ``results``."""
+        shape = (self.seed, self.roads, self.straight_ratio, self.candidates)
+        return TestReport(*shape, self.max_time, results, self.rules)
+
+
+def _plan(
     terrains: int,
     seed: int,
     roads: int,
@@ -394,14 +412,28 @@ def _test_tracks(
     max_time: object,
     threads: object,
     rules: RuleSettings | None,
-) -> tuple[list[int], list[Track]]:
-    """The seeds and tracks of a test (after checking its time limit and thread count),
-    the same for a network and for a controller, with the rules ``rules`` draw."""
-    _check_run_args(max_time, threads)
+    road: Road | None,
+) -> _Plan:
+    """The roads of a test (after checking its time limit, None: :func:`time_limit`'s,
+    and thread count), the same for a network and for a controller: ``road`` alone when
+    given (its rules, if it has any, are the test's), else ``terrains`` fresh terrains
+    with the rules ``rules`` draw."""
+    if road is not None and rules is not None:
+        raise ValueError("a road file has its own rules: give rules or a road, not both")
+    ruled = rules if road is None else (road.rules if road.has_rules else None)
+    limit = time_limit(ruled) if max_time is None else max_time
+    _check_run_args(limit, threads)
+    if road is not None:
+        terrain = road.terrain
+        track = terrain.track(rules=ruled)
+        shape = (len(terrain.tiles), terrain.straight_share, terrain.stats.candidates)
+        return _Plan([terrain.stats.seed], [track], ruled, terrain.stats.seed, *shape, float(limit))
     check_generation_args(0, roads, straight_ratio, candidates)  # before any seed is named
     seeds = test_seeds(seed, terrains)
     terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
-    return seeds, [road_track(t, rules) for t in terrain_list]
+    tracks = [road_track(t, rules) for t in terrain_list]
+    shape = (seed, roads, float(straight_ratio), candidates)
+    return _Plan(seeds, tracks, rules, *shape, float(limit))
 
 
 def _check_run_args(max_time: object, threads: object) -> None:

@@ -22,6 +22,7 @@ from gacar.errors import GacarError
 from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.network_file import load_network
 from gacar.networks import Network, member
+from gacar.road_file import load_road
 from gacar.rules import rule_sensors
 from gacar.runs.load import load_run
 
@@ -63,6 +64,13 @@ def register(subparsers: Any) -> None:
         "roads with rules (gacar.RuleSettings' defaults) for a network trained on them: "
         "report infractions and the driving score; the baseline obeys the rules",
     )
+    add(
+        "--road",
+        type=Path,
+        metavar="FILE",
+        help="drive this road file (a user's road, gacar terrain --save) instead of fresh "
+        "terrains, with its own rules (a network sensing rules for a road with rules)",
+    )
     add("--json", action="store_true", help="print one JSON object instead of a table")
     parser.set_defaults(run=_run)
 
@@ -85,8 +93,19 @@ def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
 def _run(args: argparse.Namespace) -> int:
     genome, layers, description = network_to_test(args.source)
     rules = rule_settings(args)
-    inputs = rule_sensors(rules).inputs
+    road = None
+    if args.road is not None:
+        if rules is not None:
+            raise GacarError("--road FILE has its own rules: drop --rules and the shares")
+        road = load_road(args.road)
+    ruled = rules is not None or (road is not None and road.has_rules)
+    inputs = rule_sensors(ruled).inputs
     if not isinstance(genome, Graphs) and layers[0] != inputs:
+        if road is not None:
+            raise GacarError(
+                f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
+                f"{args.road}, a road {'with' if ruled else 'without'} rules"
+            )
         wanted = "without --rules" if rules else "with --rules"
         raise GacarError(
             f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
@@ -101,6 +120,7 @@ def _run(args: argparse.Namespace) -> int:
         "max_time": args.max_time,
         "threads": args.threads,
         "rules": rules,
+        "road": road,
     }
     evaluator = evaluator_from_args(args)
     try:
@@ -108,12 +128,12 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if evaluator is not None:
             evaluator.close()
-    driver = test_system.rule_following_driver if rules else test_system.hand_written_driver
+    driver = test_system.rule_following_driver if ruled else test_system.hand_written_driver
     baseline = test_system.test_controller(driver, **settings) if args.baseline else None
     if args.json:
         document = {"network": description, **report.to_dict()}
         if baseline is not None:
-            name = RULE_BASELINE if rules else BASELINE
+            name = RULE_BASELINE if ruled else BASELINE
             document["baseline"] = {"driver": name, **baseline.to_dict()}
         print(json.dumps(document, allow_nan=False))
     else:
