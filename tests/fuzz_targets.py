@@ -596,7 +596,7 @@ class Tally:
 
 def _signature(what: str) -> str:
     """A silent acceptance's kind: the edit and its field, numbers and values dropped."""
-    head = what.split(":")[0]
+    head = ":".join(what.split(":")[:2])  # where, then the edit and its path
     head = re.sub(r"\[\d+\]", "[n]", head)
     return re.sub(r"\d+", "n", head)[:120]
 
@@ -714,7 +714,7 @@ def run_verdict(seed: RunSeed, index: int, edit: Edit, record: Any) -> str:
     ``index``, 0 the header, edited by ``edit`` into ``record``), else ``silent: ...``."""
     path = edit.path
     top = path[0] if path else None
-    if edit.kind == "set" and same_value(edit.old, edit.new):
+    if edit.kind in ("set", "retype", "flip") and same_value(edit.old, edit.new):
         return "accepted: the same value written another way"
     if index and top == "strategy_state" and path[1:] != ("strategy",):
         return "accepted: needs replay (the search state, checked on resume)"
@@ -951,6 +951,21 @@ def run_value_cases(draw: Any, seeds: list[RunSeed]) -> Case:
     return run_case(seed, index, record, edit, payload)
 
 
+def config_verdict(seed: RunSeed, index: int, edit: Edit, record: Any, config: Any) -> str:
+    """:func:`run_verdict`, after the config read from an edited header (``index`` 0) is
+    checked to be the one it holds: a setting left out takes its default, harmless where
+    that was its value."""
+    if index == 0 and not _float_same(config.to_dict(), _with_defaults(record["config"])):
+        if (
+            edit.kind == "delete"
+            and edit.path[0] == "config"
+            and _float_same(config.to_dict(), _with_defaults(seed.header["config"]))
+        ):
+            return "accepted: a setting left out, its default its value"
+        return "silent: the run's config is not the one its header holds"
+    return run_verdict(seed, index, edit, record)
+
+
 def run_case(
     seed: RunSeed, index: int, record: Any, edit: Edit, payload: bytes | None = None
 ) -> Case:
@@ -964,16 +979,7 @@ def run_case(
     def judge(run: Any) -> str:
         if not _exact_run(run, payloads) or len(run.records) != len(seed.records):
             return "silent: the loaded run is not the file's records"
-        if index == 0 and not _float_same(run.config.to_dict(), _with_defaults(record["config"])):
-            # A setting left out takes its default: harmless where that is its value.
-            if (
-                edit.kind == "delete"
-                and edit.path[0] == "config"
-                and _float_same(run.config.to_dict(), _with_defaults(seed.header["config"]))
-            ):
-                return "accepted: a setting left out, its default its value"
-            return "silent: the run's config is not the one its header holds"
-        return run_verdict(seed, index, edit, record)
+        return config_verdict(seed, index, edit, record, run.config)
 
     return Case(_file(payloads), what + edit.text(), judge)
 
@@ -1014,11 +1020,21 @@ def run_byte_cases(draw: Any, seeds: list[RunSeed]) -> Case:
 # --- the JSON run form -------------------------------------------------------------------
 
 
-def read_json_run(path: Path) -> Any:
+@dataclass
+class JsonRun:
+    """What a JSON run file reads as: its header and records, and the config its header
+    gives."""
+
+    header: dict
+    records: list
+    config: TrainConfig
+
+
+def read_json_run(path: Path) -> JsonRun:
     """``read_run_json``, then the checks ``json_to_msgpack`` makes (``check_run``)."""
     content = read_run_json(path)
-    check_run(content.header, content.records, str(path))
-    return content
+    config, _, _ = check_run(content.header, content.records, str(path))
+    return JsonRun(content.header, content.records, config)
 
 
 @dataclass
@@ -1087,7 +1103,7 @@ def json_value_cases(draw: Any, seed: RunSeed, form: JsonForm) -> Case:
             return "silent: a value its digest covers changed and was accepted"
         if values is None or values != _packed([header, *records]):
             return "silent: the loaded run is not the file's records"
-        return run_verdict(seed, index, edit, record)
+        return config_verdict(seed, index, edit, record, got.config)
 
     return Case(text, what, judge)
 

@@ -143,3 +143,41 @@ def test_a_huge_input_count_in_a_neat_config_is_refused_at_once(corpus, tmp_path
         pytest.fail("over 20 s")
     seconds, memory = done.stdout.split()
     assert float(seconds) < 2 and memory == "False", done.stdout
+
+
+@pytest.mark.xfail(strict=True, reason="load_run accepts unknown keys in the header terrain, "
+                   "its search stats and its tiles")  # fmt: skip
+@pytest.mark.parametrize("where", [(), ("stats",), ("tiles", 0)])
+def test_an_unknown_key_in_a_header_terrain_is_refused(corpus, tmp_path, where):
+    seed = ft.RunSeed.read("ga", corpus.runs["ga"])
+    path = ("terrain", *where)
+    node = ft._at(seed.header, path)
+    header = ft._replaced(seed.header, path, {**node, "fuzz": 0})
+    case = ft.run_case(seed, 0, header, ft.Edit(path, "add", "fuzz", 0))
+    result = _outcome(corpus, "run/values", case, tmp_path)
+    assert result.outcome == "refused", result
+
+
+@pytest.mark.xfail(strict=True, reason="load_run accepts any search distance in the header "
+                   "terrain of a run whose config generates it")  # fmt: skip
+def test_a_header_terrain_search_distance_not_generated_is_refused(corpus, tmp_path):
+    seed = ft.RunSeed.read("ga", corpus.runs["ga"])
+    path = ("terrain", "stats", "distance")
+    old = ft._at(seed.header, path)
+    header = ft._replaced(seed.header, path, old + 1.0)
+    case = ft.run_case(seed, 0, header, ft.Edit(path, "set", old, old + 1.0))
+    result = _outcome(corpus, "run/values", case, tmp_path)
+    assert result.outcome == "refused", result
+
+
+@pytest.mark.xfail(strict=True, reason="load_run takes a boolean for a generation number or "
+                   "a terrain seed (False as 0, True as 1)")  # fmt: skip
+@pytest.mark.parametrize("path", [("generation",), ("terrain_seeds", 0)])
+def test_a_boolean_for_a_record_number_is_refused(corpus, tmp_path, path):
+    seed = ft.RunSeed.read("ga", corpus.runs["ga"])
+    old = ft._at(seed.records[0], path)
+    assert old in (0, 1)
+    record = ft._replaced(seed.records[0], path, bool(old))
+    case = ft.run_case(seed, 1, record, ft.Edit(path, "set", old, bool(old)))
+    result = _outcome(corpus, "run/values", case, tmp_path)
+    assert result.outcome == "refused", result
