@@ -230,7 +230,8 @@ def line(row: dict[str, Any], setting: str) -> str:
     head = f"{row.get('variant', 'baseline'):>16} seed {row.get('seed', '-')!s:>2} {setting:>8}"
     return (
         f"{head}  DS {t['driving_score']:.3f} (min {t['min_driving_score']:.2f})  "
-        f"done {t['completed']:.0%} crash {t['crashed']:.0%}  finish {_fmt_time(t['finish_time'])} s  "
+        f"done {t['completed']:.0%} crash {t['crashed']:.0%}  "
+        f"finish {_fmt_time(t['finish_time'])} s  "
         f"red {t['red_lights']} stop {t['stop_signs']} ped {t['pedestrians_hit']} "
         f"speeding {t['speeding_share']:.1%}  "
         + (f"train {row['wall']:.0f} s life {row['final_lifetime']:.0f}" if "wall" in row else "")
@@ -262,18 +263,18 @@ def table(rows: list[dict[str, Any]], base: dict[str, Any] | None, settings: lis
     return "\n".join(lines)
 
 
-def _cells(name, setting, mine, tests, ds, times) -> str:  # noqa: ANN001
+def _cells(name, setting, mine, tests, ds, times) -> str:
     n = sum(t["terrains"] for t in tests)
     per = {k: sum(t[k] for t in tests) / n for k in ("red_lights", "stop_signs", "pedestrians_hit")}
     walls = [r["wall"] for r in mine]
     return (
         f"| {name} | {setting} | {','.join(str(r['seed']) for r in mine)} | "
-        f"{np.mean(ds):.3f} ({min(ds):.2f}–{max(ds):.2f}) | "
+        f"{np.mean(ds):.3f} ({min(ds):.2f}-{max(ds):.2f}) | "
         f"{np.mean([t['completed'] for t in tests]):.0%} | "
         f"{_fmt_time(float(np.mean(times)) if times else None)} | "
         f"{per['red_lights']:.2f} / {per['stop_signs']:.2f} / {per['pedestrians_hit']:.2f} | "
         f"{np.mean([t['speeding_share'] for t in tests]):.1%} | "
-        f"{np.mean(walls):.0f} ({min(walls):.0f}–{max(walls):.0f}) |"
+        f"{np.mean(walls):.0f} ({min(walls):.0f}-{max(walls):.0f}) |"
     )
 
 

@@ -69,8 +69,8 @@ def test_the_fitness_counts_the_infractions(rule_run):
     run = gacar.load_run(rule_run)
     last = run.generations[-1]
     m = {name: values[0] for name, values in last.measurements.items()}
-    penalties = (-20.0 * m["red_lights"] - 20.0 * m["stop_signs"] - 50.0 * m["pedestrians_hit"]
-                 - m["speeding_time"])  # fmt: skip
+    penalties = (-50.0 * m["red_lights"] - 50.0 * m["stop_signs"] - 100.0 * m["pedestrians_hit"]
+                 - 5.0 * m["speeding_time"])  # fmt: skip
     racing = Fitness.preset("checkpoints-crash+time")(m)
     np.testing.assert_allclose(last.fitness, racing + penalties, rtol=0, atol=1e-9)
 
@@ -174,6 +174,14 @@ def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
 
 
 def test_with_rules_is_the_default_run_on_roads_with_rules():
+    default = TrainConfig.with_rules()
+    assert default.generations == 160 and default.fitness == "rules"
+    assert (default.lifetime.initial, default.lifetime.step) == (240.0, 0.0)
+    from gacar.cli import build_parser
+    from gacar.commands.train import config_from_args
+
+    args = build_parser().parse_args(["train", "--rules"])
+    assert config_from_args(args) == default
     config = TrainConfig.with_rules(generations=7)
     assert config.terrain.rules == RuleSettings()
     assert config.layers == RULE_LAYERS and config.generations == 7

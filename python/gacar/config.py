@@ -258,16 +258,17 @@ class TrainConfig:
 
     @classmethod
     def with_rules(cls, **changes: Any) -> TrainConfig:
-        """gacar's default run on roads with rules: training and validation terrains
-        with :class:`~gacar.rules.RuleSettings`' rules, cars sensing them
-        (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset (the
-        racing fitness less the infractions' penalties); ``changes`` replace any field
-        (a ``terrain`` without rules is given them)."""
+        """gacar's default run on roads with rules (:data:`RULES_RUN`): training and
+        validation terrains with :class:`~gacar.rules.RuleSettings`' rules, cars sensing
+        them (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset
+        (the racing fitness less the infractions' penalties), a lifetime of 240 s from the
+        first generation (a road with rules takes about 100 s to drive) and 160
+        generations; ``changes`` replace any field (a ``terrain`` without rules is given
+        them)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
             terrain = replace(terrain, rules=RuleSettings())
-        settings: dict[str, Any] = {"fitness": "rules", "layers": RULE_LAYERS}
-        return cls(**{**settings, **changes, "terrain": terrain})
+        return cls(**{**RULES_RUN, **changes, "terrain": terrain})
 
     def fitness_function(self) -> Fitness:
         """The fitness this run scores cars with."""
@@ -336,6 +337,15 @@ class TrainConfig:
             raise ValueError(f"train config has unknown keys: {', '.join(sorted(unknown))}")
         return cls(**values)
 
+
+#: What gacar's default run on roads with rules changes from :class:`TrainConfig`'s
+#: defaults besides the terrain's rules (measured in RESULTS.md, "Roads with rules").
+RULES_RUN: dict[str, Any] = {
+    "fitness": "rules",
+    "layers": RULE_LAYERS,
+    "generations": 160,
+    "lifetime": LifetimeSettings(initial=240.0, step=0.0),
+}
 
 #: The search strategies a run can train with (:mod:`gacar.strategies`): the paper's GA,
 #: CMA-ES over the same network's weights, NEAT growing graph networks.

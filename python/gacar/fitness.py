@@ -88,10 +88,12 @@ SPEED_WEIGHT = 1.0
 TIME_BONUS = 5000.0
 
 #: What each infraction costs in the ``rules`` preset (roads with rules): a red light or
-#: a stop sign run costs two turns' apex checkpoints, a pedestrian hit five (it also ends
-#: the run as a crash), each second of speeding one point.
+#: a stop sign run five turns' apex checkpoints, a pedestrian hit ten (it also ends the run
+#: as a crash), each second of speeding five points — measured in RESULTS.md ("Roads with
+#: rules"): 2.5 times these of a first guess (-20, -20, -50, -1) trained better drivers
+#: once the lifetime let cars drive whole roads.
 RULE_PENALTIES: Mapping[str, float] = MappingProxyType(
-    {"red_lights": -20.0, "stop_signs": -20.0, "pedestrians_hit": -50.0, "speeding_time": -1.0}
+    {"red_lights": -50.0, "stop_signs": -50.0, "pedestrians_hit": -100.0, "speeding_time": -5.0}
 )
 
 #: How a car's fitness on the K terrains of a panel becomes its fitness.

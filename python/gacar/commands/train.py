@@ -24,6 +24,7 @@ from gacar.commands.plot import CHARTS
 from gacar.config import (
     MODES,
     PANEL_FITNESS,
+    RULES_RUN,
     STRATEGIES,
     LifetimeSettings,
     TerrainSettings,
@@ -218,7 +219,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
     rules = rule_settings(args)
     if rules is not None:
-        kept = {f.name for f in fields(base)} - {"fitness", "layers", "terrain"}
+        kept = {f.name for f in fields(base)} - {*RULES_RUN, "terrain"}
         terrain = replace(base.terrain, rules=rules)
         base = TrainConfig.with_rules(terrain=terrain, **{n: getattr(base, n) for n in kept})
     road = base.terrain
