@@ -145,8 +145,6 @@ def test_a_huge_input_count_in_a_neat_config_is_refused_at_once(corpus, tmp_path
     assert float(seconds) < 2 and memory == "False", done.stdout
 
 
-@pytest.mark.xfail(strict=True, reason="load_run accepts unknown keys in the header terrain, "
-                   "its search stats and its tiles")  # fmt: skip
 @pytest.mark.parametrize("where", [(), ("stats",), ("tiles", 0)])
 def test_an_unknown_key_in_a_header_terrain_is_refused(corpus, tmp_path, where):
     seed = ft.RunSeed.read("ga", corpus.runs["ga"])
@@ -158,8 +156,6 @@ def test_an_unknown_key_in_a_header_terrain_is_refused(corpus, tmp_path, where):
     assert result.outcome == "refused", result
 
 
-@pytest.mark.xfail(strict=True, reason="load_run accepts any search distance in the header "
-                   "terrain of a run whose config generates it")  # fmt: skip
 def test_a_header_terrain_search_distance_not_generated_is_refused(corpus, tmp_path):
     seed = ft.RunSeed.read("ga", corpus.runs["ga"])
     path = ("terrain", "stats", "distance")
@@ -170,8 +166,6 @@ def test_a_header_terrain_search_distance_not_generated_is_refused(corpus, tmp_p
     assert result.outcome == "refused", result
 
 
-@pytest.mark.xfail(strict=True, reason="load_run takes a boolean for a generation number or "
-                   "a terrain seed (False as 0, True as 1)")  # fmt: skip
 @pytest.mark.parametrize("path", [("generation",), ("terrain_seeds", 0)])
 def test_a_boolean_for_a_record_number_is_refused(corpus, tmp_path, path):
     seed = ft.RunSeed.read("ga", corpus.runs["ga"])

@@ -84,6 +84,11 @@ MAX_SEARCH_TILES = 2_000_000
 
 #: ``format`` tag of :meth:`Terrain.to_dict`, and the version of that layout.
 DICT_FORMAT = "gacar.terrain"
+#: The keys of :meth:`Terrain.to_dict`'s mapping and of its search stats.
+_DICT_KEYS = frozenset({"format", "version", "tile_size", "road_width", "tiles", "stats"})
+_STATS_KEYS = frozenset(
+    {"seed", "straight_ratio", "candidates", "free_candidates", "overlaps", "distance", "seconds"}
+)
 DICT_VERSION = 1
 
 Cell = tuple[int, int]
@@ -241,7 +246,7 @@ class Terrain:
     @classmethod
     def from_dict(cls, data: object) -> Terrain:
         """Rebuild a terrain written by :meth:`to_dict`; ``ValueError`` on malformed input."""
-        root = _mapping(data, "terrain")
+        root = _mapping(data, "terrain", _DICT_KEYS)
         check_format(
             root,
             fmt=DICT_FORMAT,
@@ -252,7 +257,7 @@ class Terrain:
         )
         tiles_data = _value(root, "tiles", list, "a list")
         tiles = tuple(_tile_from_dict(item, i) for i, item in enumerate(tiles_data))
-        stats = _mapping(root.get("stats"), "stats")
+        stats = _mapping(root.get("stats"), "stats", _STATS_KEYS)
         return cls(
             tiles=tiles,
             tile_size=float(_value(root, "tile_size", is_real, "a number")),
@@ -269,10 +274,14 @@ class Terrain:
         )
 
 
-def _mapping(data: object, what: str) -> dict[str, Any]:
-    """``data`` as a dict, or a ValueError naming ``what``."""
+def _mapping(data: object, what: str, keys: frozenset[str] | None = None) -> dict[str, Any]:
+    """``data`` as a dict (holding no key outside ``keys``, when given), or a ValueError
+    naming ``what``."""
     if not isinstance(data, dict):
         raise ValueError(f"{what} must be a mapping, got {type(data).__name__}")
+    unknown = set(map(str, data)) - keys if keys is not None else set()
+    if unknown:
+        raise ValueError(f"{what} holds unknown keys {', '.join(sorted(unknown))}")
     return data
 
 
@@ -291,7 +300,7 @@ def _value(
 
 def _tile_from_dict(item: object, index: int) -> Tile:
     """One tile of :meth:`Terrain.to_dict`'s ``tiles`` list."""
-    tile = _mapping(item, f"tile {index}")
+    tile = _mapping(item, f"tile {index}", frozenset({"label", "cell"}))
     label = _value(tile, "label", str, "a string")
     cell = _value(tile, "cell", list, "a list [x, y]")
     return Tile(label, tuple(cell))

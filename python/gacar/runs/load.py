@@ -12,7 +12,7 @@ replayed from the stats of the generations before it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -182,4 +182,13 @@ def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
             "the first training terrain is not one its config's terrain settings generate "
             f"(seed, roads, straight share, candidates, tile size, road width {found}, not "
             f"{generated})"
+        )
+    # The same search again (cached): its tiles and stats, all but its wall time.
+    expected = seeded_terrain(*generated[:4])
+    if terrain.tiles != expected.tiles or replace(stats, seconds=0.0) != replace(
+        expected.stats, seconds=0.0
+    ):
+        raise ValueError(
+            "the first training terrain is not the one its seed generates (its tiles or "
+            "search stats differ)"
         )

@@ -351,7 +351,7 @@ def _stored_generation(
     population = config.ga.population
     genomes = _genomes(record["genomes"], config, what)
     stats = GenerationStats.from_dict(record["stats"], population)
-    if stats.generation != record["generation"]:
+    if not is_whole(record["generation"]) or stats.generation != record["generation"]:
         raise RunFileError(f"{what}: its stats say generation {stats.generation}")
     if stats.lifetime > MAX_LIFETIME:
         raise RunFileError(f"{what}: lifetime {stats.lifetime!r} s is over {MAX_LIFETIME:g} s")
@@ -365,7 +365,7 @@ def _stored_generation(
     if not np.isfinite(fitness).all():
         raise RunFileError(f"{what}: fitness must be finite")
     seeds = record["terrain_seeds"]
-    if not isinstance(seeds, list) or len(seeds) != terrains:
+    if not isinstance(seeds, list) or len(seeds) != terrains or not all(map(is_whole, seeds)):
         raise RunFileError(f"{what}: terrain_seeds must list its {terrains} terrains")
     if seeds != training_seeds(
         config.terrain.seed, terrains, config.new_terrains_every, stats.generation
