@@ -5,19 +5,17 @@ column per infraction (skipped without Chromium, as the viewer's own browser tes
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from test_viewer import CHROMEDRIVER, CHROMIUM, _pixels, sample_data
+from test_viewer import _pixels, sample_data, viewer_page
 
 from gacar.cli import main
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
-from gacar.viewer import validate_viewer_data, write_viewer
+from gacar.viewer import validate_viewer_data
 
 #: A light cycling green 2 s, yellow 1 s, red 3 s (the sample cars drive 10 s at most).
 LIGHT = [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 1.0, 3.0, 0.0]
@@ -88,24 +86,7 @@ def test_a_rule_runs_replay_page_carries_its_rules_and_infractions(tmp_path):
 
 @pytest.fixture(scope="module")
 def page(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
-    for program in (CHROMIUM, CHROMEDRIVER):
-        if shutil.which(program) is None:
-            pytest.skip(f"{program} is missing (apt-get install chromium chromium-driver)")
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
-        options.add_argument(argument)
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    try:
-        path = Path(tmp_path_factory.mktemp("rule-viewer")) / "replay.html"
-        write_viewer(path, ruled_data())
-        driver.get(path.as_uri())
-        yield driver
-    finally:
-        driver.quit()
+    yield from viewer_page(tmp_path_factory.mktemp("rule-viewer"), ruled_data())
 
 
 def _at(driver: Any, seconds: float) -> np.ndarray:

@@ -213,9 +213,9 @@ def test_validation_keeps_good_data(data: dict[str, Any]) -> None:
 # ---- the page in headless Chromium ---------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def page(tmp_path_factory: pytest.TempPathFactory, data: dict[str, Any]) -> Iterator[Any]:
-    """A headless Chromium showing the viewer of ``data``, freshly loaded."""
+def viewer_page(folder: Path, data: dict[str, Any]) -> Iterator[Any]:
+    """A headless Chromium showing the viewer of ``data`` (written into ``folder``),
+    freshly loaded; the test is skipped without selenium, Chromium or its driver."""
     webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
     for program in (CHROMIUM, CHROMEDRIVER):
         if shutil.which(program) is None:
@@ -229,12 +229,18 @@ def page(tmp_path_factory: pytest.TempPathFactory, data: dict[str, Any]) -> Iter
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     try:
-        path = tmp_path_factory.mktemp("viewer") / "replay.html"
+        path = folder / "replay.html"
         write_viewer(path, data)
         driver.get(path.as_uri())
         yield driver
     finally:
         driver.quit()
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory: pytest.TempPathFactory, data: dict[str, Any]) -> Iterator[Any]:
+    """A headless Chromium showing the viewer of ``data``, freshly loaded."""
+    yield from viewer_page(tmp_path_factory.mktemp("viewer"), data)
 
 
 def _pixels(driver: Any, canvas_id: str) -> np.ndarray:
