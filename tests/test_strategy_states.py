@@ -21,13 +21,12 @@ import sys
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from small_runs import CMAES, NEAT, POPULATION, neat_text, record, same_networks
+from small_runs import POPULATION, neat_text, same_networks
 
 from gacar.cli import main
 from gacar.runs.codec import MAGIC, MAX_TEXT, frame, pack, scan
@@ -55,20 +54,6 @@ SMALL_ARGS = ["--population", "12", "--roads", "5", "--candidates", "100",
               "--validation-terrains", "2"]  # fmt: skip
 
 Change = Callable[[dict], object]
-
-
-@pytest.fixture(scope="module")
-def cmaes_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("cmaes") / "run.msgpack"
-    record(replace(CMAES, generations=2), path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def neat_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("neat") / "run.msgpack"
-    record(replace(NEAT, generations=2), path)
-    return path
 
 
 def tampered(source: Path, folder: Path, change: Change) -> Path:

@@ -35,20 +35,6 @@ SMALL_ARGS = ["--population", "12", "--roads", "5", "--candidates", "100",
               "--validation-terrains", "2", "--generations", "2"]  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def neat_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("neat") / "run.msgpack"
-    record(replace(NEAT, generations=2), path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def cmaes_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("cmaes") / "run.msgpack"
-    record(replace(CMAES, generations=2), path)
-    return path
-
-
 def rewritten(source: Path, target: Path, change: Any, every: bool = False) -> Path:
     """A copy of the run file ``source`` at ``target`` with ``change`` made to the strategy
     state of its last record (of every record with ``every``), checksums valid."""
