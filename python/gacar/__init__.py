@@ -25,6 +25,7 @@ from gacar.batch import BatchSim
 from gacar.config import TrainConfig
 from gacar.envs.registration import register_envs
 from gacar.errors import GacarError, GacarWarning
+from gacar.limit import limit_time
 from gacar.network_file import NetworkFileError, load_network, save_network
 from gacar.road_file import Road, RoadFileError, load_road, save_road
 from gacar.rules import RoadRules, RuleSettings
@@ -78,6 +79,7 @@ __all__ = [
     "generate_terrain",
     "genome_size",
     "hand_written_driver",
+    "limit_time",
     "load_network",
     "load_road",
     "load_run",
