@@ -25,7 +25,7 @@ from gacar.batch import BatchSim
 from gacar.config import TrainConfig
 from gacar.envs.registration import register_envs
 from gacar.errors import GacarError, GacarWarning
-from gacar.limit import limit_time
+from gacar.limit import limit_time, reference_drive
 from gacar.network_file import NetworkFileError, load_network, save_network
 from gacar.road_file import Road, RoadFileError, load_road, save_road
 from gacar.rules import RoadRules, RuleSettings
@@ -83,6 +83,7 @@ __all__ = [
     "load_network",
     "load_road",
     "load_run",
+    "reference_drive",
     "save_network",
     "save_road",
     "test_controller",

@@ -1,0 +1,283 @@
+"""A reference minimum-time drive of a road under the car model's own limits:
+:func:`reference_drive` (CasADi and IPOPT, ``pip install "gacar[optimal]"``).
+
+The method is TUM's minimum-time trajectory (``opt_mintime_traj`` of
+global_racetrajectory_optimization) cut down to gacar's car: a point-mass bicycle in
+curvilinear coordinates along the road's centre line (:mod:`gacar.limit.road_frame`),
+station ``s`` the independent variable.
+
+**States** at each station (every ``step`` m from the start to the finish line): lateral
+offset ``n``, heading error ``xi``, speed ``v``. **Controls** on each interval: the
+commanded acceleration ``a`` (throttle times ``engine_accel``, or brake times
+``brake_accel``) and the path curvature ``k`` (yaw rate over speed). **Dynamics**
+(``kr`` the centre line's curvature, ``sigma`` the car's distance along its path)::
+
+    dsigma/ds = (1 - n kr) / cos xi        dn/ds = (1 - n kr) tan xi
+    dxi/ds    = k dsigma/ds - kr           d(v²)/ds = 2 (a - drag(v) - rolling) dsigma/ds
+
+with the core's drag ``engine_accel v² / top_speed²``, integrated by the trapezoidal
+rule, and each interval's time ``2 dsigma / (v_i + v_i+1)`` (exact for a constant
+acceleration, and finite from rest). **Limits**: ``-brake_accel <= a <= engine_accel``;
+``|k| <= tan(max_steer_angle) / wheelbase``; ``|k| v² <= lateral_grip`` at both ends of an
+interval; every corner of the car's box at least :data:`RAIL_MARGIN` m inside the rails
+the core has (turn rails cut into chords, the road's bend under the box's length
+included, the narrowest rail within half a car length); the start pose at rest; the end
+on the finish line (the last checkpoint). The time is the sum of the intervals'.
+
+:func:`convergence` checks the discretisation: the relative change of the time when the
+step is halved. Solutions are cached per road, car, step and chords (:func:`reference_drive`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gacar._core import CarConfig
+from gacar.errors import GacarError
+from gacar.limit.road_frame import RoadFrame
+from gacar.terrain import Terrain
+
+#: Station spacing of the reference (m): halving it changes a default road's time by
+#: well under 0.2 % (RESULTS.md, "The limit of a road").
+DEFAULT_STEP = 2.0
+#: How far inside the rails the reference keeps the car's corners (m): room for the
+#: planner's tracking error.
+RAIL_MARGIN = 0.15
+#: Slowest speed after the start (m/s), keeping each interval's time finite.
+MIN_SPEED = 0.1
+#: The line that names the extra when CasADi is missing.
+INSTALL_HINT = 'the reference drive needs CasADi: pip install "gacar[optimal]"'
+#: References kept in memory (a 100-road ``gacar test`` and its planner hit each once).
+CACHE_SIZE = 256
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """A minimum-time drive: at each station ``s (N + 1,)``, the car's ``points (N + 1,
+    2)``, ``heading``, ``speed`` (m/s) and ``time`` (s from the start); on each interval,
+    the commanded ``accel`` (m/s², ``(N,)``) and the path ``curvature`` (1/m, + left);
+    ``offset`` and ``heading_error`` in the road's frame; ``step`` (m) the spacing."""
+
+    step: float
+    s: np.ndarray
+    offset: np.ndarray
+    heading_error: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    curvature: np.ndarray
+    points: np.ndarray
+    heading: np.ndarray
+    time: np.ndarray
+
+    @property
+    def total_time(self) -> float:
+        """The time from the start to the finish line (s)."""
+        return float(self.time[-1])
+
+    @property
+    def distance(self) -> np.ndarray:
+        """The car's distance along its path at each station (m)."""
+        moves = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(moves)])
+
+
+def check_casadi() -> Any:
+    """The ``casadi`` module, or a :class:`GacarError` of :data:`INSTALL_HINT`."""
+    try:
+        import casadi
+    except ImportError:
+        raise GacarError(INSTALL_HINT) from None
+    return casadi
+
+
+def reference_drive(
+    terrain: Terrain,
+    car: CarConfig | None = None,
+    step: float = DEFAULT_STEP,
+    arc_segments: int = 8,
+) -> Reference:
+    """The minimum-time drive of ``terrain`` (driven as ``terrain.track(arc_segments)``)
+    by ``car`` (default ``CarConfig()``), stations ``step`` m apart (see the module
+    docstring). Cached: the same road (tiles, sizes, seed and search settings), car,
+    step and chords give back the same :class:`Reference`."""
+    car = car or CarConfig()
+    if not (isinstance(step, int | float) and math.isfinite(step) and 0.05 <= step <= 10):
+        raise ValueError(f"step must be a number of metres from 0.05 to 10, got {step!r}")
+    return _cached(terrain, tuple(car.to_dict().items()), float(step), arc_segments)
+
+
+def convergence(
+    terrain: Terrain, car: CarConfig | None = None, step: float = DEFAULT_STEP
+) -> float:
+    """The relative change of the reference's time when ``step`` is halved."""
+    coarse = reference_drive(terrain, car, step).total_time
+    fine = reference_drive(terrain, car, step / 2).total_time
+    return abs(coarse - fine) / fine
+
+
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _cached(
+    terrain: Terrain, car: tuple[tuple[str, float], ...], step: float, arc_segments: int
+) -> Reference:
+    return solve(RoadFrame(terrain, arc_segments), CarConfig(**dict(car)), step)
+
+
+def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
+    """The minimum-time drive of ``frame``'s road, uncached."""
+    ca = check_casadi()
+    geometry = frame.geometry
+    start = np.array(geometry.start, dtype=float)
+    finish = geometry.checkpoints[-1]
+    s0, n0 = frame.locate(start[:2], 0)
+    s_end, _ = frame.locate((finish[:2] + finish[2:]) / 2, len(frame.terrain.tiles) - 1)
+    intervals = max(2, math.ceil((s_end - s0) / step))
+    stations = np.linspace(s0, s_end, intervals + 1)
+    road = frame.section(stations)
+    xi0 = float(np.angle(np.exp(1j * (start[2] - road.heading[0]))))
+    middle = frame.section((stations[:-1] + stations[1:]) / 2).curvature
+    left, right = _corner_room(road.left, road.right, road.curvature, car, stations[1] - s0)
+    h = float(stations[1] - stations[0])
+
+    states = ca.MX.sym("states", 3, intervals + 1)  # n, xi, v at each station
+    controls = ca.MX.sym("controls", 2, intervals)  # a, k on each interval
+    interval = _interval_function(ca, car, h).map(intervals)
+    defects, time, turn = ca.vertsplit(
+        interval(states[:, :-1], states[:, 1:], controls, ca.DM(middle).T), [0, 3, 4, 6]
+    )
+    corners = _corner_function(ca, car).map(intervals + 1)(states) - ca.DM(
+        np.stack([left, left, right, right])
+    )
+    constraints = [ca.vec(defects), ca.vec(turn), ca.vec(corners)]
+    grip = np.full(2 * intervals, car.lateral_grip)
+    corner_count = 4 * (intervals + 1)
+    lbg = np.concatenate([np.zeros(3 * intervals), -grip, np.full(corner_count, -np.inf)])
+    ubg = np.concatenate([np.zeros(3 * intervals), grip, np.zeros(corner_count)])
+
+    steer = math.tan(car.max_steer_angle) / car.wheelbase
+    lower = {
+        "n": np.full(intervals + 1, -np.inf),
+        "xi": np.full(intervals + 1, -1.2),
+        "v": np.full(intervals + 1, MIN_SPEED),
+        "a": np.full(intervals, -car.brake_accel),
+        "k": np.full(intervals, -steer),
+    }
+    upper = {
+        "n": np.full(intervals + 1, np.inf),
+        "xi": np.full(intervals + 1, 1.2),
+        "v": np.full(intervals + 1, 2 * car.top_speed),
+        "a": np.full(intervals, car.engine_accel),
+        "k": np.full(intervals, steer),
+    }
+    for bounds in (lower, upper):
+        bounds["n"][0], bounds["xi"][0], bounds["v"][0] = n0, xi0, 0.0
+    guess_v = np.minimum(
+        np.sqrt(2 * 0.6 * car.engine_accel * (stations - s0)),
+        np.sqrt(car.lateral_grip * frame.radius) * 0.8,
+    )
+    guess = {
+        "n": np.zeros(intervals + 1),
+        "xi": np.zeros(intervals + 1),
+        "v": np.maximum(guess_v, MIN_SPEED),
+        "a": np.zeros(intervals),
+        "k": middle,
+    }
+    x = ca.vertcat(ca.vec(states), ca.vec(controls))
+    nlp = {"x": x, "f": ca.sum2(time), "g": ca.vertcat(*constraints)}
+    options = {
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": 1e-8,
+        "ipopt.max_iter": 3000,
+    }
+    solver = ca.nlpsol("reference", "ipopt", nlp, options)
+    result = solver(x0=_packed(guess), lbx=_packed(lower), ubx=_packed(upper), lbg=lbg, ubg=ubg)
+    if not solver.stats()["success"]:
+        raise GacarError(
+            f"IPOPT found no minimum-time drive of the road (terrain seed "
+            f"{frame.terrain.stats.seed}): {solver.stats()['return_status']}"
+        )
+    values = np.asarray(result["x"]).ravel()
+    n_opt, xi_opt, v_opt = values[: 3 * (intervals + 1)].reshape(-1, 3).T
+    a_opt, k_opt = values[3 * (intervals + 1) :].reshape(-1, 2).T
+    times = np.asarray(ca.Function("t", [x], [time])(values)).ravel()
+    return Reference(
+        step=h,
+        s=stations,
+        offset=n_opt,
+        heading_error=xi_opt,
+        speed=v_opt,
+        accel=a_opt,
+        curvature=k_opt,
+        points=road.points + road.normals * n_opt[:, None],
+        heading=road.heading + xi_opt,
+        time=np.concatenate([[0.0], np.cumsum(times)]),
+    )
+
+
+def _interval_function(ca: Any, car: CarConfig, h: float) -> Any:
+    """One interval's trapezoidal defects of n, xi and v², its time and its two
+    centripetal accelerations ``k v²``, from the states at both ends, the controls and
+    the centre line's curvature ``kr``."""
+    start, end = ca.SX.sym("start", 3), ca.SX.sym("end", 3)
+    control, kr = ca.SX.sym("control", 2), ca.SX.sym("kr")
+    accel, curvature = control[0], control[1]
+    drag = car.engine_accel / car.top_speed**2
+
+    def rates(state: Any) -> tuple[Any, Any, Any, Any]:
+        n, xi, v = state[0], state[1], state[2]
+        dsigma = (1 - n * kr) / ca.cos(xi)
+        return (
+            dsigma,
+            (1 - n * kr) * ca.tan(xi),
+            curvature * dsigma - kr,
+            2 * (accel - drag * v**2 - car.rolling_resistance) * dsigma,
+        )
+
+    r0, r1 = rates(start), rates(end)
+    defects = ca.vertcat(
+        end[0] - start[0] - h / 2 * (r0[1] + r1[1]),
+        end[1] - start[1] - h / 2 * (r0[2] + r1[2]),
+        end[2] ** 2 - start[2] ** 2 - h / 2 * (r0[3] + r1[3]),
+    )
+    time = h * (r0[0] + r1[0]) / (start[2] + end[2])
+    turn = ca.vertcat(curvature * start[2] ** 2, curvature * end[2] ** 2)
+    return ca.Function("interval", [start, end, control, kr], [ca.vertcat(defects, time, turn)])
+
+
+def _corner_function(ca: Any, car: CarConfig) -> Any:
+    """The lateral offsets of the box's corners at one station: front and rear on the
+    left, then front and rear on the right (a right offset counted positive)."""
+    state = ca.SX.sym("state", 3)
+    n, xi = state[0], state[1]
+    side, along = car.width / 2 * ca.cos(xi), car.length / 2 * ca.sin(xi)
+    corners = ca.vertcat(n + side + along, n + side - along, -n + side + along, -n + side - along)
+    return ca.Function("corners", [state], [corners])
+
+
+def _packed(values: dict[str, np.ndarray]) -> np.ndarray:
+    """Per-name arrays of n, xi, v (stations) and a, k (intervals) in the solver's
+    order: the states station by station, then the controls interval by interval."""
+    states = np.stack([values["n"], values["xi"], values["v"]], axis=1).ravel()
+    return np.concatenate([states, np.stack([values["a"], values["k"]], axis=1).ravel()])
+
+
+def _corner_room(
+    left: np.ndarray, right: np.ndarray, curvature: np.ndarray, car: CarConfig, step: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The most lateral offset a corner of the car's box may take at each station, on
+    the left and on the right: the narrowest rail distance within half a car length,
+    less the road's bend under that half length (a bend pushes the corners outwards)
+    and :data:`RAIL_MARGIN`."""
+    reach = math.ceil(car.length / 2 / step)
+    padded = [np.pad(x, reach, mode="edge") for x in (left, right, curvature)]
+    windows = [np.lib.stride_tricks.sliding_window_view(x, 2 * reach + 1) for x in padded]
+    bend = (car.length / 2) ** 2 / 2
+    room_left = windows[0].min(axis=1) - bend * np.maximum(-windows[2], 0).max(axis=1)
+    room_right = windows[1].min(axis=1) - bend * np.maximum(windows[2], 0).max(axis=1)
+    return room_left - RAIL_MARGIN, room_right - RAIL_MARGIN
