@@ -5,8 +5,10 @@ the core on ``terrains`` roads it has never seen (:func:`gacar.roads.test_seeds`
 the end of the road, and reports how often it completes them, how far it gets, how often
 it crashes and how fast it is. :func:`test_controller` drives any Python controller on
 the same terrains; :func:`hand_written_driver` is the baseline ``gacar test`` reports
-beside the network. The choices (seeds, time limit, what counts as completed) are in
-the README.
+beside the network. :func:`test_planner` drives each road's reference drive there
+(:mod:`gacar.limit`), and :func:`road_limits` gives each road's lower bound and
+reference time, against which every driver's time is a ratio. The choices (seeds,
+time limit, what counts as completed) are in the README.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ import numpy as np
 from gacar._core import CarConfig, Graphs, Measurements, SensorConfig, Track
 from gacar.batch import BatchSim
 from gacar.driving_score import driving_score
+from gacar.limit.bound import limit_time
+from gacar.limit.planner import Planner
+from gacar.limit.reference import DEFAULT_STEP, reference_drive
 from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
 from gacar.rules import RoadRules, RuleSettings, road_track, rule_sensors
@@ -325,11 +330,118 @@ def test_controller(
     plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules, road)
     sensors = rule_sensors(plan.rules is not None)
     batches = [BatchSim(t, 1, sensors=sensors, max_time=plan.max_time) for t in plan.tracks]
+    return plan.report(_drive(plan, batches, lambda cars, seen: controller(seen)))
+
+
+def test_planner(
+    terrains: int = TERRAINS,
+    seed: int = 0,
+    roads: int = DEFAULT_ROADS,
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
+    candidates: int = DEFAULT_CANDIDATES,
+    max_time: float | None = None,
+    threads: int | None = None,
+    road: Road | None = None,
+    step: float = DEFAULT_STEP,
+) -> TestReport:
+    """Drives the planner (:class:`gacar.limit.planner.Planner`) of each road's
+    reference drive (:func:`gacar.reference_drive`, stations ``step`` m apart) on the
+    terrains :func:`test_network` would use, roads without rules only, in the core as
+    every car is driven: what each reference is worth in gacar's physics."""
+    if road is not None and road.has_rules:
+        raise ValueError("the planner drives roads without rules; this road file has rules")
+    plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, None, road)
+    planners = [Planner(reference_drive(t, step=step)) for t in plan.terrains]
+    batches = [BatchSim(t, 1, max_time=plan.max_time) for t in plan.tracks]
+    top_speed = _DEFAULT_CAR.top_speed
+
+    def act(cars: list[int], seen: np.ndarray) -> np.ndarray:
+        return np.stack(
+            [
+                planners[k](batches[k].poses()[0], float(row[SENSOR_INPUTS - 1]) * top_speed)
+                for k, row in zip(cars, seen, strict=True)
+            ]
+        )
+
+    return plan.report(_drive(plan, batches, act))
+
+
+def road_limits(
+    terrains: int = TERRAINS,
+    seed: int = 0,
+    roads: int = DEFAULT_ROADS,
+    straight_ratio: float = DEFAULT_STRAIGHT_RATIO,
+    candidates: int = DEFAULT_CANDIDATES,
+    threads: int | None = None,
+    road: Road | None = None,
+    reference: bool = True,
+    step: float = DEFAULT_STEP,
+) -> Limits:
+    """Each road's lower bound (:func:`gacar.limit_time`) and, with ``reference``, its
+    reference time (:func:`gacar.reference_drive`), for the terrains
+    :func:`test_network` would use."""
+    plan = _plan(terrains, seed, roads, straight_ratio, candidates, None, threads, None, road)
+    return Limits(
+        seeds=tuple(plan.seeds),
+        lower_bounds=tuple(limit_time(t) for t in plan.terrains),
+        references=tuple(reference_drive(t, step=step).total_time for t in plan.terrains)
+        if reference
+        else None,
+    )
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limit of each road of a test: its lower bound and reference time (s; None
+    when not computed)."""
+
+    seeds: tuple[int, ...]
+    lower_bounds: tuple[float, ...]
+    references: tuple[float, ...] | None
+
+    def ratios(self, report: TestReport) -> list[float | None]:
+        """Each road's finishing time in ``report`` over its reference time (None where
+        the road was not completed)."""
+        if self.references is None:
+            raise ValueError("these limits hold no reference times")
+        return [
+            None if r.finish_time is None else r.finish_time / reference
+            for r, reference in zip(report.results, self.references, strict=True)
+        ]
+
+    def mean_ratio(self, report: TestReport) -> float | None:
+        """The mean of :meth:`ratios` over the completed roads (None: none completed)."""
+        ratios = [r for r in self.ratios(report) if r is not None]
+        return float(np.mean(ratios)) if ratios else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The means and every road's values, as plain JSON types."""
+        references = self.references
+        return {
+            "mean_lower_bound": float(np.mean(self.lower_bounds)),
+            "mean_reference": None if references is None else float(np.mean(references)),
+            "per_terrain": [
+                {
+                    "seed": seed,
+                    "lower_bound": bound,
+                    "reference": None if references is None else references[k],
+                }
+                for k, (seed, bound) in enumerate(zip(self.seeds, self.lower_bounds, strict=True))
+            ],
+        }
+
+
+def _drive(
+    plan: _Plan, batches: list[BatchSim], act: Callable[[list[int], np.ndarray], np.ndarray]
+) -> tuple[TerrainResult, ...]:
+    """Drives one car on each of ``batches`` to its end, all advancing together: each
+    step ``act(cars, observations)`` gives the actions ``(len(cars), 2)`` of the cars
+    still driving (indices into ``batches``) from their observations."""
     observations = np.concatenate([b.reset() for b in batches])
     final: list[Measurements | None] = [None] * len(batches)
     driving = list(range(len(batches)))
     while driving:
-        actions = np.asarray(controller(observations[driving]), dtype=np.float32)
+        actions = np.asarray(act(driving, observations[driving]), dtype=np.float32)
         if actions.shape != (len(driving), 2):
             raise ValueError(
                 f"the controller must return actions of shape ({len(driving)}, 2), got "
@@ -344,16 +456,16 @@ def test_controller(
             else:
                 still.append(k)
         driving = still
-    results = tuple(
+    return tuple(
         _result(s, len(track.checkpoints), m, plan.rules is not None)
         for s, track, m in zip(plan.seeds, plan.tracks, final, strict=True)
         if m is not None
     )
-    return plan.report(results)
 
 
 test_network.__test__ = False  # type: ignore[attr-defined]  # not a pytest test either
 test_controller.__test__ = False  # type: ignore[attr-defined]
+test_planner.__test__ = False  # type: ignore[attr-defined]
 
 
 def _result(
@@ -388,6 +500,7 @@ class _Plan:
     drew them, a road file's own, or None) and the settings the report names."""
 
     seeds: list[int]
+    terrains: list[Terrain]
     tracks: list[Track]
     rules: RuleSettings | RoadRules | None
     seed: int
@@ -427,13 +540,21 @@ def _plan(
         terrain = road.terrain
         track = terrain.track(rules=ruled)
         shape = (len(terrain.tiles), terrain.straight_share, terrain.stats.candidates)
-        return _Plan([terrain.stats.seed], [track], ruled, terrain.stats.seed, *shape, float(limit))
+        return _Plan(
+            [terrain.stats.seed],
+            [terrain],
+            [track],
+            ruled,
+            terrain.stats.seed,
+            *shape,
+            float(limit),
+        )
     check_generation_args(0, roads, straight_ratio, candidates)  # before any seed is named
     seeds = test_seeds(seed, terrains)
     terrain_list = _terrains(tuple(seeds), roads, straight_ratio, candidates, threads)
     tracks = [road_track(t, rules) for t in terrain_list]
     shape = (seed, roads, float(straight_ratio), candidates)
-    return _Plan(seeds, tracks, rules, *shape, float(limit))
+    return _Plan(seeds, list(terrain_list), tracks, rules, *shape, float(limit))
 
 
 def _check_run_args(max_time: object, threads: object) -> None:

@@ -31,6 +31,7 @@ step is halved. Solutions are cached per road, car, step and chords (:func:`refe
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -39,7 +40,7 @@ import numpy as np
 
 from gacar._core import CarConfig
 from gacar.errors import GacarError
-from gacar.limit.road_frame import RoadFrame
+from gacar.limit.road_frame import RoadFrame, Section
 from gacar.terrain import Terrain
 
 #: Station spacing of the reference (m): halving it changes a default road's time by
@@ -135,19 +136,19 @@ def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
     finish = geometry.checkpoints[-1]
     s0, n0 = frame.locate(start[:2], 0)
     s_end, _ = frame.locate((finish[:2] + finish[2:]) / 2, len(frame.terrain.tiles) - 1)
-    intervals = max(2, math.ceil((s_end - s0) / step))
-    stations = np.linspace(s0, s_end, intervals + 1)
+    stations = _stations(frame, s0, s_end, step)
+    intervals = len(stations) - 1
     road = frame.section(stations)
     xi0 = float(np.angle(np.exp(1j * (start[2] - road.heading[0]))))
     middle = frame.section((stations[:-1] + stations[1:]) / 2).curvature
-    left, right = _corner_room(road.left, road.right, road.curvature, car, stations[1] - s0)
-    h = float(stations[1] - stations[0])
+    left, right = _corner_room(stations, road, car)
 
     states = ca.MX.sym("states", 3, intervals + 1)  # n, xi, v at each station
     controls = ca.MX.sym("controls", 2, intervals)  # a, k on each interval
-    interval = _interval_function(ca, car, h).map(intervals)
+    interval = _interval_function(ca, car).map(intervals)
+    road_rows = ca.DM(np.stack([middle, np.diff(stations)]))
     defects, time, turn = ca.vertsplit(
-        interval(states[:, :-1], states[:, 1:], controls, ca.DM(middle).T), [0, 3, 4, 6]
+        interval(states[:, :-1], states[:, 1:], controls, road_rows), [0, 3, 4, 6]
     )
     corners = _corner_function(ca, car).map(intervals + 1)(states) - ca.DM(
         np.stack([left, left, right, right])
@@ -207,7 +208,7 @@ def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
     a_opt, k_opt = values[3 * (intervals + 1) :].reshape(-1, 2).T
     times = np.asarray(ca.Function("t", [x], [time])(values)).ravel()
     return Reference(
-        step=h,
+        step=step,
         s=stations,
         offset=n_opt,
         heading_error=xi_opt,
@@ -220,13 +221,26 @@ def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
     )
 
 
-def _interval_function(ca: Any, car: CarConfig, h: float) -> Any:
+def _stations(frame: RoadFrame, start: float, end: float, step: float) -> np.ndarray:
+    """Stations from ``start`` to ``end`` at most ``step`` apart, every tile edge among
+    them: no interval straddles a change of the centre line's curvature."""
+    edges = frame.tile_starts[(frame.tile_starts > start) & (frame.tile_starts < end)]
+    ends = np.concatenate([[start], edges, [end]])
+    pieces = [
+        np.linspace(a, b, max(1, math.ceil((b - a) / step)) + 1)[:-1]
+        for a, b in itertools.pairwise(ends)
+    ]
+    return np.concatenate([*pieces, [end]])
+
+
+def _interval_function(ca: Any, car: CarConfig) -> Any:
     """One interval's trapezoidal defects of n, xi and v², its time and its two
     centripetal accelerations ``k v²``, from the states at both ends, the controls and
-    the centre line's curvature ``kr``."""
+    the road: the centre line's curvature ``kr`` and the interval's length ``h``."""
     start, end = ca.SX.sym("start", 3), ca.SX.sym("end", 3)
-    control, kr = ca.SX.sym("control", 2), ca.SX.sym("kr")
+    control, road = ca.SX.sym("control", 2), ca.SX.sym("road", 2)
     accel, curvature = control[0], control[1]
+    kr, h = road[0], road[1]
     drag = car.engine_accel / car.top_speed**2
 
     def rates(state: Any) -> tuple[Any, Any, Any, Any]:
@@ -247,7 +261,7 @@ def _interval_function(ca: Any, car: CarConfig, h: float) -> Any:
     )
     time = h * (r0[0] + r1[0]) / (start[2] + end[2])
     turn = ca.vertcat(curvature * start[2] ** 2, curvature * end[2] ** 2)
-    return ca.Function("interval", [start, end, control, kr], [ca.vertcat(defects, time, turn)])
+    return ca.Function("interval", [start, end, control, road], [ca.vertcat(defects, time, turn)])
 
 
 def _corner_function(ca: Any, car: CarConfig) -> Any:
@@ -268,16 +282,20 @@ def _packed(values: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def _corner_room(
-    left: np.ndarray, right: np.ndarray, curvature: np.ndarray, car: CarConfig, step: float
+    stations: np.ndarray, road: Section, car: CarConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """The most lateral offset a corner of the car's box may take at each station, on
-    the left and on the right: the narrowest rail distance within half a car length,
-    less the road's bend under that half length (a bend pushes the corners outwards)
-    and :data:`RAIL_MARGIN`."""
-    reach = math.ceil(car.length / 2 / step)
-    padded = [np.pad(x, reach, mode="edge") for x in (left, right, curvature)]
-    windows = [np.lib.stride_tricks.sliding_window_view(x, 2 * reach + 1) for x in padded]
-    bend = (car.length / 2) ** 2 / 2
-    room_left = windows[0].min(axis=1) - bend * np.maximum(-windows[2], 0).max(axis=1)
-    room_right = windows[1].min(axis=1) - bend * np.maximum(windows[2], 0).max(axis=1)
+    the left and on the right: the narrowest rail distance within half a car length
+    and a station, less the road's bend under that half length (a bend pushes the
+    corners outwards) and :data:`RAIL_MARGIN`."""
+    half = car.length / 2
+    reach = half + float(np.diff(stations).max())
+    low = np.searchsorted(stations, stations - reach, side="left")
+    high = np.searchsorted(stations, stations + reach, side="right")
+    bend = half**2 / 2
+    room_left, room_right = np.empty(len(stations)), np.empty(len(stations))
+    for i, (a, b) in enumerate(zip(low, high, strict=True)):
+        curvature = road.curvature[a:b]
+        room_left[i] = road.left[a:b].min() - bend * max(-curvature.min(), 0.0)
+        room_right[i] = road.right[a:b].min() - bend * max(curvature.max(), 0.0)
     return room_left - RAIL_MARGIN, room_right - RAIL_MARGIN
