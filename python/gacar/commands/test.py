@@ -4,7 +4,10 @@ A ``.json`` file is read as a network file (:mod:`gacar.network_file`); anything
 (a run folder or a run file) as a run, whose best network is tested: the one
 ``best_network.json`` holds (the best validated car, or in a run without validation the
 fittest car, the earliest of ties). The README's hand-written driver drives the same
-terrains as the baseline, reported beside the network (``--no-baseline`` skips it).
+terrains as the baseline, reported beside the network (``--no-baseline`` skips it);
+``--baseline planner`` (or ``both``) drives each road's reference drive with the
+planner instead (or as well) and reports each road's limit: its lower bound, its
+reference time, and every driver's time over the reference (:mod:`gacar.limit`).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from gacar.commands import add_road_options, add_rule_options, rule_settings, th
 from gacar.driving_score import PEDESTRIAN_PENALTY, RED_LIGHT_PENALTY, STOP_SIGN_PENALTY
 from gacar.errors import GacarError
 from gacar.evaluators import add_backend_options, evaluator_from_args
+from gacar.limit.reference import check_casadi
 from gacar.network_file import load_network
 from gacar.networks import Network, member
 from gacar.road_file import load_road
@@ -55,10 +59,14 @@ def register(subparsers: Any) -> None:
     add_backend_options(parser)
     add(
         "--baseline",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="also drive the README's hand-written driver on the same terrains (default: yes)",
+        choices=BASELINES,
+        default="hand",
+        help="also drive on the same terrains the README's hand-written driver (hand, the "
+        "default), the planner of each road's reference drive with the road's lower bound "
+        'and reference time (planner; pip install "gacar[optimal]"), or both',
     )
+    add("--no-baseline", dest="baseline", action="store_const", const="none",
+        help="drive the network alone")  # fmt: skip
     add_rule_options(
         parser,
         "roads with rules (gacar.RuleSettings' defaults) for a network trained on them: "
@@ -99,6 +107,11 @@ def _run(args: argparse.Namespace) -> int:
             raise GacarError("--road FILE has its own rules: drop --rules and the shares")
         road = load_road(args.road)
     ruled = rules is not None or (road is not None and road.has_rules)
+    planning = args.baseline in ("planner", "both")
+    if planning:
+        if ruled:
+            raise GacarError(f"--baseline {args.baseline}: the planner drives roads without rules")
+        check_casadi()
     inputs = rule_sensors(ruled).inputs
     if not isinstance(genome, Graphs) and layers[0] != inputs:
         if road is not None:
@@ -119,41 +132,64 @@ def _run(args: argparse.Namespace) -> int:
         "candidates": args.candidates,
         "max_time": args.max_time,
         "threads": args.threads,
-        "rules": rules,
         "road": road,
     }
     evaluator = evaluator_from_args(args)
     try:
-        report = test_system.test_network(genome, layers, **settings, evaluator=evaluator)
+        report = test_system.test_network(
+            genome, layers, **settings, rules=rules, evaluator=evaluator
+        )
     finally:
         if evaluator is not None:
             evaluator.close()
     driver = test_system.rule_following_driver if ruled else test_system.hand_written_driver
-    baseline = test_system.test_controller(driver, **settings) if args.baseline else None
+    columns = {"network": report}
+    if args.baseline in ("hand", "both"):
+        columns["baseline"] = test_system.test_controller(driver, **settings, rules=rules)
+    limits = None
+    if planning:
+        columns["planner"] = test_system.test_planner(**settings)
+        shape = {k: v for k, v in settings.items() if k != "max_time"}
+        limits = test_system.road_limits(**shape)
+    names = {"baseline": RULE_BASELINE if ruled else BASELINE, "planner": PLANNER}
     if args.json:
-        document = {"network": description, **report.to_dict()}
-        if baseline is not None:
-            name = RULE_BASELINE if ruled else BASELINE
-            document["baseline"] = {"driver": name, **baseline.to_dict()}
+        document = {"network": description}
+        for key, column in columns.items():
+            part = column.to_dict()
+            if limits is not None:
+                part["mean_over_reference"] = limits.mean_ratio(column)
+                for row, ratio in zip(part["per_terrain"], limits.ratios(column), strict=True):
+                    row["over_reference"] = ratio
+            if key == "network":
+                document.update(part)
+            else:
+                document[key] = {"driver": names[key], **part}
+        if limits is not None:
+            document["limit"] = limits.to_dict()
         print(json.dumps(document, allow_nan=False))
     else:
-        print(_table(report, description, baseline))
+        print(_table(columns, description, names, limits))
     return 0
 
 
-#: How the baseline is named in the report.
+#: The drivers ``--baseline`` adds beside the network (``none``: ``--no-baseline``).
+BASELINES = ("hand", "planner", "both")
+#: How the baselines are named in the report.
 BASELINE = "hand-written driver (README)"
 RULE_BASELINE = "rule-following hand-written driver (README)"
+PLANNER = "planner of each road's reference drive (gacar.limit)"
 
 
 def _table(
-    report: test_system.TestReport,
+    columns: dict[str, test_system.TestReport],
     description: str,
-    baseline: test_system.TestReport | None = None,
+    names: dict[str, str],
+    limits: test_system.Limits | None = None,
 ) -> str:
-    """The report as an aligned table: one column for the network, one for the baseline."""
+    """The reports as an aligned table, one column each (the network first); with
+    ``limits``, each column's time over the reference and rows for the roads' limits."""
+    report = columns["network"]
     n = report.terrains
-    columns = [report] if baseline is None else [report, baseline]
 
     def completed(r: test_system.TestReport) -> str:
         return f"{r.completion_rate:6.1%} ({sum(x.completed for x in r.results)} of {n})"
@@ -173,20 +209,34 @@ def _table(
         for name in (*test_system.Infractions.KINDS, "speeding_time"):
             unit = " s" if name == "speeding_time" else ""
             cells.append((name.replace("_", " "), _infraction(name, unit)))
-    header = ["", "network"] + ([] if baseline is None else ["baseline"])
-    rows = [header] + [[name, *(cell(r) for r in columns)] for name, cell in cells]
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    if limits is not None:
+        cells.append(("over reference", _over_reference(limits)))
+    header = ["", *columns]
+    rows = [header] + [[name, *(cell(r) for r in columns.values())] for name, cell in cells]
+    if limits is not None:
+        bounds, references = limits.lower_bounds, limits.references or ()
+        rows += [
+            ["lower bound", f"{sum(bounds) / len(bounds):6.2f} s"],
+            ["reference", f"{sum(references) / len(references):6.2f} s"],
+        ]
+    widths = [max(len(row[i]) for row in rows if i < len(row)) for i in range(len(header))]
     lines = [
         f"network   {description}",
-        *([f"baseline  {RULE_BASELINE if report.rules else BASELINE}"] if baseline else []),
+        *(f"{key:<9} {names[key]}" for key in columns if key != "network"),
         f"terrains  {n} (seed {report.seed}, {report.roads} tiles, {report.straight_ratio:.0%} "
         f"straight, best of {report.candidates}, at most {report.max_time:g} s each)",
         "",
     ]
     lines += [
-        "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows
+        "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=False)).rstrip() for row in rows
     ]
     lines.append("(progress: mean share of checkpoints passed; finish time: mean over completed)")
+    if limits is not None:
+        lines.append(
+            "(over reference: mean of each completed road's time over its reference; lower "
+            "bound: no drive is faster;\n reference: minimum time under the car model, "
+            "CasADi/IPOPT; both means over the terrains)"
+        )
     if report.rules is not None:
         lines.append(
             f"(driving score: CARLA's form, progress x {PEDESTRIAN_PENALTY} per pedestrian "
@@ -194,6 +244,16 @@ def _table(
             "the share of time within the speed limit; infractions: total, per km driven)"
         )
     return "\n".join(lines)
+
+
+def _over_reference(limits: test_system.Limits) -> Any:
+    """A table cell: the mean of a report's times over each road's reference."""
+
+    def cell(r: test_system.TestReport) -> str:
+        ratio = limits.mean_ratio(r)
+        return "none completed" if ratio is None else f"{ratio:6.3f}"
+
+    return cell
 
 
 def _infraction(name: str, unit: str) -> Any:
