@@ -28,6 +28,12 @@ Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
           "stop_lines": [[x1, y1, x2, y2, kind, a, b, c, d], ...],  # as gacar.Rules has them
           "pedestrians": [[x1, y1, x2, y2, speed, wait, offset, radius], ...],
         },
+        "reference": {                               # optional: a reference drive
+          "points": [[x, y], ...],                   # at least 2, in driving order
+          "heading": [float, ...],                   # radians, one a point
+          "speed": [float, ...],                     # m/s >= 0, one a point
+          "time": [float, ...],                      # s from the start, non-decreasing
+        },
       },
       "sensor_angles": [float, ...],      # radians from the heading, counter-clockwise positive
       "sensor_range": float,              # metres, > 0
@@ -57,6 +63,10 @@ A car that ran ``steps = round(alive_time / dt)`` steps has ``1 + ceil(steps / p
 poses: pose ``j`` is at time ``min(j * pose_every, steps) * dt``, the first is the start and
 the last is where the car stopped (crash, finish or time-out); the viewer keeps drawing it
 there, faded. Poses and rays are stored to the millimetre, headings to 1e-4 rad.
+
+A terrain's ``reference`` (:func:`reference_data` of a :class:`gacar.limit.Reference`,
+``gacar replay --reference``) is drawn as a line coloured by its speed, with a dashed
+box where the reference drive is at the slider's time.
 """
 
 from __future__ import annotations
@@ -66,12 +76,15 @@ import math
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gacar.outputs import HTML, refuse_gacar_data
 from gacar.rules import REPORTED_INFRACTIONS
+
+if TYPE_CHECKING:
+    from gacar.limit.reference import Reference
 
 #: Where the template ``viewer.html`` takes the JSON data.
 PLACEHOLDER = "__GACAR_REPLAY_DATA__"
@@ -101,6 +114,7 @@ _CAR_KEYS = (
 )
 _CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
 _RULE_KEYS = ("limit_signs", "stop_lines", "pedestrians")
+_REFERENCE_KEYS = ("points", "heading", "speed", "time")
 _INFRACTION_KEYS = REPORTED_INFRACTIONS
 # JSON escapes for the characters that could end or confuse the <script> element holding it;
 # they occur in JSON text only inside strings, where the escapes mean the same.
@@ -161,7 +175,7 @@ def validate_viewer_data(data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _terrain(terrain: Any) -> dict[str, Any]:
-    _keys(terrain, _TERRAIN_KEYS, "terrain", optional=("rules",))
+    _keys(terrain, _TERRAIN_KEYS, "terrain", optional=("rules", "reference"))
     xmin, ymin, xmax, ymax = _numbers(terrain["bounds"], "terrain.bounds", length=4)
     if not (xmin < xmax and ymin < ymax):
         raise ValueError(
@@ -193,7 +207,36 @@ def _terrain(terrain: Any) -> dict[str, Any]:
     }
     if "rules" in terrain:
         checked["rules"] = _rules(terrain["rules"])
+    if "reference" in terrain:
+        checked["reference"] = _reference(terrain["reference"])
     return checked
+
+
+def reference_data(reference: Reference) -> dict[str, Any]:
+    """A terrain's ``reference`` entry (see the module docstring) for ``reference``."""
+    return {
+        "points": reference.points.round(3).tolist(),
+        "heading": reference.heading.round(4).tolist(),
+        "speed": reference.speed.round(3).tolist(),
+        "time": reference.time.round(4).tolist(),
+    }
+
+
+def _reference(reference: Any) -> dict[str, Any]:
+    where = "terrain.reference"
+    _keys(reference, _REFERENCE_KEYS, where)
+    points = _rows(reference["points"], f"{where}.points", 2)
+    if len(points) < 2:
+        raise ValueError(f"{where}.points: expected at least 2 points, got {len(points)}")
+    columns = {
+        key: _numbers(reference[key], f"{where}.{key}", length=len(points))
+        for key in ("heading", "speed", "time")
+    }
+    if min(columns["speed"]) < 0:
+        raise ValueError(f"{where}.speed: expected speeds >= 0")
+    if np.any(np.diff(columns["time"]) < 0):
+        raise ValueError(f"{where}.time: expected times that never decrease")
+    return {"points": points.tolist(), **columns}
 
 
 def _rules(rules: Any) -> dict[str, Any]:

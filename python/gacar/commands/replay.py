@@ -7,6 +7,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gacar.errors import GacarError
+from gacar.limit.reference import check_casadi, reference_drive
 from gacar.outputs import HTML, check_output
 from gacar.runs.folder import run_file
 from gacar.runs.load import load_run
@@ -75,6 +77,12 @@ def register(subparsers: Any) -> None:
         metavar="STEPS",
         help="keep a pose every this many steps for the viewer (default: 5)",
     )
+    parser.add_argument(
+        "--reference",
+        action="store_true",
+        help="draw the road's reference drive (gacar.reference_drive, to the end of the "
+        'road) over it, its line coloured by its speed; pip install "gacar[optimal]"',
+    )
     parser.set_defaults(run=_run)  # fmt: skip
 
 
@@ -86,6 +94,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.html is not None:
         check_output(args.html, HTML, option="--html", force=args.force,
                      home=run_file(args.run_path).parent, owned=VIEWERS)  # fmt: skip
+    if args.reference:
+        check_casadi()
     run = load_run(args.run_path)
     stored = run.generation(args.generation)
     n = stored.stats.generation
@@ -102,8 +112,15 @@ def _run(args: argparse.Namespace) -> int:
     )
     print(f"generation {n}: {len(replay.evaluation)} cars on {terrains} training terrain(s) "
           f"re-simulated {how}; every measurement equals the run file bit for bit")  # fmt: skip
-    from gacar.viewer import write_viewer
+    from gacar.viewer import reference_data, write_viewer
 
-    write_viewer(html, viewer_data(replay))
+    data = viewer_data(replay)
+    if args.reference:
+        if replay.simulator.track.rules is not None:
+            raise GacarError("--reference: the reference drive is for roads without rules")
+        drive = reference_drive(replay.terrain, replay.simulator.car)
+        data["terrain"]["reference"] = reference_data(drive)
+        print(f"reference drive: {drive.total_time:.2f} s")
+    write_viewer(html, data)
     print(f"viewer: {html}")
     return 0
