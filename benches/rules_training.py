@@ -133,6 +133,19 @@ variant("B+pop40+gens240", "population 40, 240 generations", B, population=40,
 variant("default+dense-train", "training and validation roads with TRAIN_DENSE rules",
         train_rules=TRAIN_DENSE)  # fmt: skip
 
+# Behaviour cloning of the rule-following driver first (gacar.imitation; imitate is
+# "rule_following" in TrainConfig.with_rules() from this variant on).
+variant("no-imitation", "random first generation (the defaults before gacar.imitation)",
+        imitate=None)  # fmt: skip
+variant("imitate-only", "the cloned network and its mutants, 1 generation", generations=1)
+variant("imitate-g40", "40 generations", generations=40)
+variant("imitate-g40-fine", "40 generations, mutation scale 0.1", generations=40,
+        ga={"mutation_scale": 0.1})  # fmt: skip
+variant("imitate-g40-tb20k", "40 generations, time bonus 20000/finish time", generations=40,
+        fitness=fitness(-50, -50, -100, -5, time_bonus=20000.0))  # fmt: skip
+variant("imitate-cmaes40", "CMA-ES from the cloned network, sigma 0.05, 40 generations",
+        generations=40, strategy="cmaes", cmaes_sigma=0.05)  # fmt: skip
+
 
 def config_of(name: str, seed: int, extra: dict[str, Any] | None = None) -> TrainConfig:
     """The config of variant ``name`` (with ``extra`` changes on top) for GA ``seed``."""

@@ -175,7 +175,8 @@ def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
 
 def test_with_rules_is_the_default_run_on_roads_with_rules():
     default = TrainConfig.with_rules()
-    assert default.generations == 160 and default.fitness == "rules"
+    assert default.generations == 40 and default.fitness == "rules"
+    assert default.imitate == "rule_following"
     assert (default.lifetime.initial, default.lifetime.step) == (240.0, 0.0)
     from gacar.cli import build_parser
     from gacar.commands.train import config_from_args

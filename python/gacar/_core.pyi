@@ -10,6 +10,7 @@ __all__ = [
     "ACTIVATIONS",
     "COMMAND_LEVELS",
     "MAX_CARS",
+    "MAX_EPOCHS",
     "MAX_LAYERS",
     "MAX_LAYER_SIZE",
     "MAX_RAILS",
@@ -31,7 +32,9 @@ __all__ = [
     "Track",
     "__version__",
     "evaluate_panel",
+    "fit_mlp",
     "genome_size",
+    "mlp_outputs",
     "steps_in",
 ]
 __version__: str
@@ -45,6 +48,8 @@ MAX_LAYERS: int
 MAX_RAILS: int
 MAX_THREADS: int
 MAX_CARS: int
+#: Most passes over the data one ``fit_mlp`` makes.
+MAX_EPOCHS: int
 
 #: The per-car measurement names a fitness function sees (``Measurements`` has them and
 #: ``steps``).
@@ -66,6 +71,26 @@ def genome_size(layers: Sequence[int]) -> int:
 def steps_in(seconds: float) -> int:
     """Whole simulation steps in ``seconds`` (nearest, at least one), as the core counts
     every ``max_time``."""
+
+def mlp_outputs(
+    layers: Sequence[int], genome: npt.NDArray[np.float32], inputs: npt.NDArray[np.float32]
+) -> npt.NDArray[np.float32]:
+    """The outputs ``(N, outputs)`` of the network ``genome`` (an MLP of ``layers``) for
+    each row of ``inputs`` (float32 ``(N, inputs)``), as a car's network computes them."""
+
+def fit_mlp(
+    layers: Sequence[int],
+    genome: npt.NDArray[np.float32],
+    inputs: npt.NDArray[np.float32],
+    targets: npt.NDArray[np.float32],
+    epochs: int,
+    batch: int,
+    learning_rate: float,
+) -> npt.NDArray[np.float32]:
+    """``genome`` fitted to ``targets`` (float32 ``(N, outputs)``) for ``inputs`` (float32
+    ``(N, inputs)``) by least squares: ``epochs`` passes of mini-batch Adam, batches of
+    about ``batch`` rows, step size ``learning_rate``; the same data give the same genome
+    bit for bit on every machine."""
 
 @final
 class Measurements:

@@ -19,6 +19,7 @@ from gacar._core import SensorConfig, genome_size
 from gacar.checks import is_real, is_whole
 from gacar.fitness import PANEL_FITNESS, RULE_TERMS, Fitness
 from gacar.ga import GAConfig
+from gacar.imitation import check_teacher
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
@@ -124,7 +125,12 @@ class TrainConfig:
     ``neat_config``, the text of a neat-python INI file (None: the shipped
     :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, whose text is then put in its place, so
     that the run header holds the config the run used), whose ``pop_size`` must be
-    ``ga.population``; NEAT grows its own networks, so its ``layers`` stay the default."""
+    ``ga.population``; NEAT grows its own networks, so its ``layers`` stay the default.
+
+    ``imitate`` names a teacher (:data:`gacar.imitation.TEACHERS`: ``"hand_written"``,
+    ``"rule_following"``; None: none) that the network is first fitted to by behaviour
+    cloning on the run's training roads; generation 0 is then that network and mutants of
+    it (CMA-ES: its mean), not random genomes (:mod:`gacar.imitation`)."""
 
     mode: str = "racing"
     generations: int = DEFAULT_GENERATIONS
@@ -144,6 +150,7 @@ class TrainConfig:
     strategy: str = "ga"
     cmaes_sigma: float = 0.5
     neat_config: str | None = None
+    imitate: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("fitness", "neat_config"):  # before either is parsed
@@ -153,6 +160,7 @@ class TrainConfig:
                 f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
             )
         self._check_neat()
+        self._check_imitation()
         if not is_real(self.cmaes_sigma) or not 0 < self.cmaes_sigma < math.inf:
             raise ValueError(f"cmaes_sigma must be a positive number, got {self.cmaes_sigma!r}")
         if self.strategy != "cmaes" and self.cmaes_sigma != _LATER_DEFAULTS["cmaes_sigma"]:
@@ -242,6 +250,23 @@ class TrainConfig:
                 f"({size}): give ga=GAConfig(population={size})"
             )
 
+    def _check_imitation(self) -> None:
+        """A run that starts from a teacher (:mod:`gacar.imitation`) trains fixed networks
+        the teacher can drive through: not NEAT's, and the rule-following teacher only on
+        roads with rules (it reads their channels)."""
+        if check_teacher(self.imitate) is None:
+            return
+        if self.strategy == "neat":
+            raise ValueError(
+                "imitate (--imitate) starts the fixed network from a teacher; strategy 'neat' "
+                "grows its own networks: use ga or cmaes"
+            )
+        if self.imitate == "rule_following" and self.terrain.rules is None:
+            raise ValueError(
+                "imitate (--imitate) 'rule_following' reads the rule channels: give terrain "
+                "rules (gacar train --rules) or imitate 'hand_written'"
+            )
+
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
         """The paper's experiment in ``mode`` (``"consistency"`` or ``"efficiency"``):
@@ -262,9 +287,10 @@ class TrainConfig:
         validation terrains with :class:`~gacar.rules.RuleSettings`' rules, cars sensing
         them (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset
         (the racing fitness less the infractions' penalties), a lifetime of 240 s from the
-        first generation (a road with rules takes about 100 s to drive) and 160
-        generations; ``changes`` replace any field (a ``terrain`` without rules is given
-        them)."""
+        first generation (a road with rules takes about 100 s to drive), a first
+        generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`)
+        and 40 generations; ``changes`` replace any field (a ``terrain`` without rules is
+        given them)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
             terrain = replace(terrain, rules=RuleSettings())
@@ -343,8 +369,9 @@ class TrainConfig:
 RULES_RUN: dict[str, Any] = {
     "fitness": "rules",
     "layers": RULE_LAYERS,
-    "generations": 160,
+    "generations": 40,
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
+    "imitate": "rule_following",
 }
 
 #: The search strategies a run can train with (:mod:`gacar.strategies`): the paper's GA,
@@ -352,7 +379,12 @@ RULES_RUN: dict[str, Any] = {
 STRATEGIES = ("ga", "cmaes", "neat")
 
 #: Fields a run header holds only when they differ from these defaults.
-_LATER_DEFAULTS: dict[str, Any] = {"strategy": "ga", "cmaes_sigma": 0.5, "neat_config": None}
+_LATER_DEFAULTS: dict[str, Any] = {
+    "strategy": "ga",
+    "cmaes_sigma": 0.5,
+    "neat_config": None,
+    "imitate": None,
+}
 
 
 def _part(kind: type, name: str, value: Any) -> Any:

@@ -38,6 +38,8 @@ from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, LocalEvaluator
 from gacar.fitness import panel_fitness
+from gacar.imitation import ROADS as IMITATION_ROADS
+from gacar.imitation import TEACHERS, clone_driver, first_population
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import Network, Population, member, size_row
 from gacar.roads import (
@@ -47,7 +49,7 @@ from gacar.roads import (
     training_seeds,
     validation_seeds,
 )
-from gacar.rules import road_simulator
+from gacar.rules import road_simulator, road_track
 from gacar.runs.codec import pack
 from gacar.runs.schema import (
     Generation,
@@ -86,12 +88,17 @@ class Trainer:
         config: TrainConfig,
         terrain: Terrain | None = None,
         evaluator: Evaluator | None = None,
+        *,
+        fresh: bool = True,
     ) -> None:
         """A fresh run of ``config``; ``terrain`` replaces the first training terrain
         (only for a run on one fixed terrain: the road of your own); ``evaluator`` drives
         the generations (default: this machine, ``config.threads``; see
-        :mod:`gacar.evaluators`), which changes the speed, never a result."""
+        :mod:`gacar.evaluators`), which changes the speed, never a result. ``fresh=False``
+        (:meth:`resume`: a stored generation takes the first one's place) skips what
+        only generation 0 needs, the fit to a teacher (``config.imitate``)."""
         self.config = config
+        self._fresh = fresh
         self.evaluator = evaluator
         if terrain is not None and (config.terrains != 1 or config.new_terrains_every != 0):
             raise ValueError("a terrain of your own needs terrains=1 and new_terrains_every=0")
@@ -120,16 +127,31 @@ class Trainer:
         draws from the trainer's generator (so a GA run is what it always was), CMA-ES
         and NEAT from generators of their own."""
         config = self.config
+        start = self._imitation()
         if config.strategy == "cmaes":
             return strategy_class("cmaes")(
                 tuple(config.layers),
                 config.ga.population,
                 config.cmaes_sigma,
                 seed64(config.seed),
+                mean=start,
             )
         if config.strategy == "neat":
             return strategy_class("neat")(config.neat_config, seed64(config.seed))
-        return PaperGA(config.ga, tuple(config.layers), self.rng)
+        first = None if start is None else first_population(start, config.ga, self.rng)
+        return PaperGA(config.ga, tuple(config.layers), self.rng, first)
+
+    def _imitation(self) -> np.ndarray | None:
+        """The network fitted to the run's teacher on its first training roads
+        (:mod:`gacar.imitation`), or None for a run without one."""
+        c = self.config
+        if c.imitate is None or not self._fresh:
+            return None
+        seeds = training_seed_range(c.terrain.seed)[:IMITATION_ROADS]
+        tracks = [road_track(self._terrain(seed), c.terrain.rules) for seed in seeds]
+        teacher = TEACHERS[c.imitate]
+        limit = time_limit(c.terrain.rules)
+        return clone_driver(teacher, tracks, c.layers, c.sensors, seed64(c.seed), limit)
 
     def _terrain(self, seed: int) -> Terrain:
         if self._given is not None:
@@ -249,7 +271,8 @@ class Trainer:
         if generations is not None:
             config = replace(config, generations=generations)
         one_road = config.terrains == 1 and config.new_terrains_every == 0
-        trainer = cls(config, run.terrain if one_road else None, evaluator)
+        given = run.terrain if one_road else None
+        trainer = cls(config, given, evaluator, fresh=not run.generations)
         if trainer.terrain != run.terrain:
             raise GacarError(
                 f"{run.path}: this gacar generates another first training terrain than the "

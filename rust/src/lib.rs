@@ -7,6 +7,7 @@ pub mod car;
 pub mod error;
 pub mod geometry;
 pub mod graph;
+pub mod imitation;
 pub mod network;
 pub mod population;
 #[cfg(test)]

@@ -37,6 +37,7 @@ from gacar.evaluators import (
     add_backend_options,
     evaluator_from_args,
 )
+from gacar.imitation import TEACHERS
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.rules import RULE_LAYERS
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
@@ -56,6 +57,7 @@ _NEW_RUN = (
     "strategy",
     "cmaes_sigma",
     "neat_config",
+    "imitate",
     "seed",
     "terrain_seed",
     "roads",
@@ -138,6 +140,13 @@ def register(subparsers: Any) -> None:
         help="neat-python INI config of a --strategy neat run (default: gacar's, "
         "gacar/strategies/neat_default.ini: 75 cars, 6 inputs, 2 outputs); its pop_size "
         "is the population",
+    )
+    add(
+        "--imitate",
+        choices=[*TEACHERS, "none"],
+        help="start from a network fitted to this hand-written driver on the training "
+        "roads (behaviour cloning, gacar.imitation) instead of random genomes (default: "
+        f"none; --rules: {RULES_RUN['imitate']}); not with --strategy neat",
     )
     add("--seed", type=int, help="seed of the search strategy's random numbers (default: 0)")
     add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
@@ -247,6 +256,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         strategy=strategy,
         cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
         neat_config=neat_config,
+        imitate=base.imitate if args.imitate is None else _teacher(args.imitate),
         fitness=given(args.fitness, base.fitness),
         threads=args.threads,
         record_outputs=bool(args.record_outputs),
@@ -272,6 +282,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             maximum=base.lifetime.maximum,
         ),
     )
+
+
+def _teacher(option: str) -> str | None:
+    """``--imitate``'s value as ``TrainConfig.imitate`` takes it (``none``: None)."""
+    return None if option == "none" else option
 
 
 def run_folder(args: argparse.Namespace) -> Path:

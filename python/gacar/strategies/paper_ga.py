@@ -21,13 +21,27 @@ from gacar.strategies import check_fitness
 
 
 class PaperGA:
-    """The paper's GA with ``config`` over MLPs with ``layers``, drawing from ``rng``."""
+    """The paper's GA with ``config`` over MLPs with ``layers``, drawing from ``rng``;
+    generation 0 is ``first`` when given (a run that starts from a teacher,
+    :func:`gacar.imitation.first_population`), else random genomes."""
 
-    def __init__(self, config: GAConfig, layers: tuple[int, ...], rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        config: GAConfig,
+        layers: tuple[int, ...],
+        rng: np.random.Generator,
+        first: np.ndarray | None = None,
+    ) -> None:
         self.config = config
         self.layers = tuple(layers)
         self.rng = rng
-        self.genomes = config.random_population(rng, genome_size(list(layers)))
+        size = genome_size(list(layers))
+        if first is not None and first.shape != (config.population, size):
+            raise ValueError(
+                f"the first population must have shape ({config.population}, {size}), "
+                f"got {first.shape}"
+            )
+        self.genomes = config.random_population(rng, size) if first is None else first
         self._asked = False
 
     def ask(self) -> np.ndarray:

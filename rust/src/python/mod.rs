@@ -3,6 +3,7 @@
 mod arrays;
 mod batch;
 mod config;
+mod imitation;
 mod results;
 mod simulator;
 mod track;
@@ -42,6 +43,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
     m.add_function(wrap_pyfunction!(steps_in, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::evaluate_panel, m)?)?;
+    m.add_function(wrap_pyfunction!(imitation::mlp_outputs, m)?)?;
+    m.add_function(wrap_pyfunction!(imitation::fit_mlp, m)?)?;
+    m.add("MAX_EPOCHS", crate::imitation::MAX_EPOCHS)?;
     m.add_class::<track::PyTrack>()?;
     m.add_class::<track::PyRules>()?;
     m.add_class::<crate::car::CarConfig>()?;
