@@ -374,36 +374,30 @@ def road_limits(
     candidates: int = DEFAULT_CANDIDATES,
     threads: int | None = None,
     road: Road | None = None,
-    reference: bool = True,
     step: float = DEFAULT_STEP,
 ) -> Limits:
-    """Each road's lower bound (:func:`gacar.limit_time`) and, with ``reference``, its
-    reference time (:func:`gacar.reference_drive`), for the terrains
+    """Each road's lower bound (:func:`gacar.limit_time`) and reference time
+    (:func:`gacar.reference_drive`, stations ``step`` m apart), for the terrains
     :func:`test_network` would use."""
     plan = _plan(terrains, seed, roads, straight_ratio, candidates, None, threads, None, road)
     return Limits(
         seeds=tuple(plan.seeds),
         lower_bounds=tuple(limit_time(t) for t in plan.terrains),
-        references=tuple(reference_drive(t, step=step).total_time for t in plan.terrains)
-        if reference
-        else None,
+        references=tuple(reference_drive(t, step=step).total_time for t in plan.terrains),
     )
 
 
 @dataclass(frozen=True)
 class Limits:
-    """The limit of each road of a test: its lower bound and reference time (s; None
-    when not computed)."""
+    """The limit of each road of a test: its lower bound and reference time (s)."""
 
     seeds: tuple[int, ...]
     lower_bounds: tuple[float, ...]
-    references: tuple[float, ...] | None
+    references: tuple[float, ...]
 
     def ratios(self, report: TestReport) -> list[float | None]:
         """Each road's finishing time in ``report`` over its reference time (None where
         the road was not completed)."""
-        if self.references is None:
-            raise ValueError("these limits hold no reference times")
         return [
             None if r.finish_time is None else r.finish_time / reference
             for r, reference in zip(report.results, self.references, strict=True)
@@ -416,17 +410,13 @@ class Limits:
 
     def to_dict(self) -> dict[str, Any]:
         """The means and every road's values, as plain JSON types."""
-        references = self.references
+        rows = zip(self.seeds, self.lower_bounds, self.references, strict=True)
         return {
             "mean_lower_bound": float(np.mean(self.lower_bounds)),
-            "mean_reference": None if references is None else float(np.mean(references)),
+            "mean_reference": float(np.mean(self.references)),
             "per_terrain": [
-                {
-                    "seed": seed,
-                    "lower_bound": bound,
-                    "reference": None if references is None else references[k],
-                }
-                for k, (seed, bound) in enumerate(zip(self.seeds, self.lower_bounds, strict=True))
+                {"seed": seed, "lower_bound": bound, "reference": reference}
+                for seed, bound, reference in rows
             ],
         }
 

@@ -214,7 +214,7 @@ def _table(
     header = ["", *columns]
     rows = [header] + [[name, *(cell(r) for r in columns.values())] for name, cell in cells]
     if limits is not None:
-        bounds, references = limits.lower_bounds, limits.references or ()
+        bounds, references = limits.lower_bounds, limits.references
         rows += [
             ["lower bound", f"{sum(bounds) / len(bounds):6.2f} s"],
             ["reference", f"{sum(references) / len(references):6.2f} s"],

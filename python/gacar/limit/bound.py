@@ -180,7 +180,13 @@ def funnel(start: np.ndarray, left: np.ndarray, right: np.ndarray, goal: np.ndar
 def full_throttle_time(length: float, car: CarConfig, extent: float = 1000.0) -> float:
     """The first step's time (s) at which full throttle from rest, by the core's speed
     law, has covered ``length`` m, less the float32 rounding of positions within
-    ``extent`` m of the origin (:data:`CORE_SUBSTEPS` half-ulps a step)."""
+    ``extent`` m of the origin (:data:`CORE_SUBSTEPS` half-ulps a step).
+
+    The law's next speed rises with the speed (its slope ``1 - 2 engine_accel v dt /
+    top_speed²`` is positive below the car's top speed), so full throttle's speed bounds
+    every car's, step by step; braking through zero (the core brakes until the speed
+    changes sign) reaches at most ``brake_accel dt`` the other way, which the bound takes
+    from the second step on (the first starts at rest, under the engine)."""
     if not (math.isfinite(length) and length >= 0):
         raise ValueError(f"length must be a finite number of metres >= 0, got {length!r}")
     dt = 1.0 / STEPS_PER_SECOND
@@ -192,6 +198,8 @@ def full_throttle_time(length: float, car: CarConfig, extent: float = 1000.0) ->
         steps += 1
         speed += (engine - engine * speed * abs(speed) / (top * top)) * dt
         speed -= min(rolling * dt, speed)
+        if steps > 1:
+            speed = max(speed, car.brake_accel * dt)
         if speed <= 0:
             raise ValueError(
                 f"a car whose rolling resistance {rolling} m/s² holds it at rest at full "

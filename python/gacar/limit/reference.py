@@ -193,7 +193,7 @@ def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
-        "ipopt.tol": 1e-8,
+        "ipopt.tol": 1e-6,
         "ipopt.max_iter": 3000,
     }
     solver = ca.nlpsol("reference", "ipopt", nlp, options)
