@@ -165,7 +165,7 @@ RULED = {"rules": RuleSettings()}
         ({"layers": (13, 5, 2)}, {}, "6 inputs"),
         ({"strategy": "neat"}, RULED, "neat' does not drive roads with rules"),
         ({}, {"rules": {"lights": -1}}, "lights must be a share"),
-        ({}, {"rules": "busy"}, "RuleSettings or None"),
+        ({}, {"rules": "busy"}, "RuleSettings, RoadRules or None"),
     ],
 )
 def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
@@ -250,3 +250,89 @@ def test_gacar_test_drives_a_users_road_file(rule_run, tmp_path, capsys):
     assert "a road without rules" in capsys.readouterr().err
     report = test_controller(gacar.hand_written_driver, road=gacar.load_road(plain_road))
     assert report.terrains == 1 and report.rules is None and report.max_time == 120.0
+
+
+@pytest.fixture(scope="module")
+def road_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A road file with rules (a hand-edited one: a stop sign put on tile 2) and a
+    3-generation run trained on it alone."""
+    folder = tmp_path_factory.mktemp("road")
+    road = folder / "road.json"
+    assert main(["terrain", "--seed", "5", "--rules", "--roads", "6", "--save", str(road)]) == 0
+    document = json.loads(road.read_text())
+    document["tiles"][2]["stop"] = "stop"
+    road.write_text(json.dumps(document))
+    run = folder / "run"
+    small = ["--population", "12", "--generations", "3", "--lifetime", "30"]
+    assert main(["train", "--quiet", "--road", str(road), *small, "--out", str(run)]) == 0
+    return road, run
+
+
+def test_a_run_trains_on_a_users_road_file_alone_with_its_rules(road_run):
+    road_path, run_path = road_run
+    road, run = gacar.load_road(road_path), gacar.load_run(run_path)
+    assert run.terrain.tiles == road.terrain.tiles
+    assert run.config.terrain.rules == road.rules  # the file's own, not drawn ones
+    assert run.config.terrain.rules.tiles[2].stop == "stop"
+    assert (run.config.terrains, run.config.new_terrains_every) == (1, 0)
+    assert run.config.validation_terrains == 0 and run.config.layers == RULE_LAYERS
+    assert all(g.terrain_seeds == (road.terrain.stats.seed,) for g in run.generations)
+
+
+def test_a_road_run_replays_and_resumes_bit_for_bit(road_run, tmp_path, capsys):
+    road_path, run_path = road_run
+    assert main(["replay", str(run_path), "--generation", "2"]) == 0
+    assert "every measurement equals the run file" in capsys.readouterr().out
+    part = tmp_path / "part"
+    small = ["--population", "12", "--generations", "2", "--lifetime", "30"]
+    assert main(["train", "--quiet", "--road", str(road_path), *small, "--out", str(part)]) == 0
+    assert main(["train", "--quiet", "--resume", str(part), "--generations", "3"]) == 0
+    resumed, whole = scan(part / "run.msgpack"), scan(run_path / "run.msgpack")
+    for a, b in zip(resumed.records, whole.records, strict=True):
+        a["stats"].pop("seconds"), b["stats"].pop("seconds")
+        assert same(a, b)
+
+
+def test_road_rules_that_do_not_fit_the_header_road_are_refused(road_run, tmp_path):
+    result = scan(road_run[1] / "run.msgpack", inflate=False)
+    header = copy.deepcopy(result.header)
+    header["config"]["terrain"]["rules"]["tiles"].pop()
+    with pytest.raises(RunFileError, match="rules for 5 tiles on a road of 6 tiles"):
+        gacar.load_run(_write(tmp_path / "short.msgpack", header, result.records))
+    header = copy.deepcopy(result.header)
+    header["config"]["terrain"]["rules"]["tiles"][1]["stop"] = "yield"
+    with pytest.raises(RunFileError, match=r"tiles\[1\].stop"):
+        gacar.load_run(_write(tmp_path / "yield.msgpack", header, result.records))
+
+
+def test_a_road_without_rules_trains_the_plain_network(tmp_path):
+    road = tmp_path / "plain.json"
+    assert main(["terrain", "--seed", "5", "--roads", "6", "--save", str(road)]) == 0
+    run = tmp_path / "run"
+    small = ["--population", "12", "--generations", "1", "--lifetime", "10"]
+    assert main(["train", "--quiet", "--road", str(road), *small, "--out", str(run)]) == 0
+    loaded = gacar.load_run(run)
+    assert loaded.config.terrain.rules is None and loaded.config.layers == (6, 5, 2)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--rules"], "--road FILE has its own rules"),
+        (["--lights", "0.5"], "--road FILE has its own rules"),
+        (["--terrains", "2"], "drop --terrains"),
+        (["--validation-terrains", "3", "--roads", "9"], "drop --roads, --validation-terrains"),
+    ],
+)
+def test_a_road_run_refuses_what_the_road_sets(road_run, tmp_path, capsys, extra, message):
+    out = tmp_path / "run"
+    assert main(["train", "--road", str(road_run[0]), *extra, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_road_rules_are_only_for_a_run_on_that_road():
+    road = gacar.rules.RoadRules((gacar.rules.TileRules(),) * 3)
+    with pytest.raises(ValueError, match="for a run on that road alone"):
+        TrainConfig.with_rules(terrain=TerrainSettings(rules=road))

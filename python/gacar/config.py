@@ -23,7 +23,7 @@ from gacar.imitation import check_teacher
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
-from gacar.rules import RULE_LAYERS, RuleSettings, rule_sensors
+from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import NEAT_DEFAULT_CONFIG, MissingLibrary, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
@@ -53,13 +53,15 @@ class TerrainSettings:
     """Arguments of :func:`gacar.terrain.generate_terrain` for the training roads:
     ``seed`` is the first training terrain's seed (see :mod:`gacar.roads`), the others
     apply to every training and validation terrain; ``rules`` puts road rules on them,
-    drawn from each terrain's seed (:class:`gacar.rules.RuleSettings`; None: none)."""
+    drawn from each terrain's seed (:class:`gacar.rules.RuleSettings`; None: none), or,
+    for a run on one road of your own (a road file's, ``gacar train --road FILE``), that
+    road's own rules (:class:`gacar.rules.RoadRules`)."""
 
     seed: int = 0
     roads: int = DEFAULT_ROADS
     straight_ratio: float = DEFAULT_STRAIGHT_RATIO
     candidates: int = DEFAULT_CANDIDATES
-    rules: RuleSettings | None = None
+    rules: RuleSettings | RoadRules | None = None
 
     def __post_init__(self) -> None:
         # Checked here, not when the first terrain is generated, so that a bad value is
@@ -72,9 +74,12 @@ class TerrainSettings:
             )
         _whole("terrain candidates", self.candidates, low=1)
         if isinstance(self.rules, dict):  # as a run header holds them
-            object.__setattr__(self, "rules", RuleSettings.from_dict(self.rules))
-        if not (self.rules is None or isinstance(self.rules, RuleSettings)):
-            raise ValueError(f"terrain rules must be RuleSettings or None, got {self.rules!r}")
+            kind = RoadRules if "tiles" in self.rules else RuleSettings
+            object.__setattr__(self, "rules", kind.from_dict(self.rules))
+        if not (self.rules is None or isinstance(self.rules, RuleSettings | RoadRules)):
+            raise ValueError(
+                f"terrain rules must be RuleSettings, RoadRules or None, got {self.rules!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -204,6 +209,13 @@ class TrainConfig:
         if genes > MAX_GENES:
             raise ValueError(
                 f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
+            )
+        if isinstance(self.terrain.rules, RoadRules) and (
+            self.terrains != 1 or self.new_terrains_every != 0 or self.validation_terrains != 0
+        ):
+            raise ValueError(
+                "terrain rules of one road (RoadRules, a road file's) are for a run on that "
+                "road alone: terrains=1, new_terrains_every=0, validation_terrains=0"
             )
         rule_terms = set(self.fitness_function().coefficients) & set(RULE_TERMS)
         if rule_terms and self.terrain.rules is None:

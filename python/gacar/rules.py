@@ -34,7 +34,7 @@ from gacar import _core
 from gacar._core import Track
 from gacar.checks import is_finite, is_real, is_whole
 from gacar.geometry import entry_line, middle_line
-from gacar.simulator import Simulator
+from gacar.simulator import Simulator, shown
 from gacar.terrain import Terrain
 
 #: Spawn key of the rules' random stream (the validation seeds use 1).
@@ -74,20 +74,24 @@ def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
 RULE_LAYERS = (rule_sensors(True).inputs, 8, 2)
 
 
-def road_track(terrain: Terrain, settings: RuleSettings | None, mid_finish: bool = False) -> Track:
-    """``terrain``'s track with the rules ``settings`` draw for it (None: none)."""
-    rules = None if settings is None else settings.draw(terrain)
+def road_track(
+    terrain: Terrain, settings: RuleSettings | RoadRules | None, mid_finish: bool = False
+) -> Track:
+    """``terrain``'s track with the rules ``settings`` draw for it, or with the rules of
+    that road itself (:class:`RoadRules`, a road file's), or none (None)."""
+    rules = settings.draw(terrain) if isinstance(settings, RuleSettings) else settings
     return terrain.track(mid_finish=mid_finish, rules=rules)
 
 
 def road_simulator(
     terrain: Terrain,
-    settings: RuleSettings | None,
+    settings: RuleSettings | RoadRules | None,
     layers: tuple[int, ...],
     mid_finish: bool = False,
 ) -> Simulator:
-    """A simulator of ``terrain`` with the rules ``settings`` draw for it (None: none),
-    its cars sensing them, driving networks of ``layers``."""
+    """A simulator of ``terrain`` with the rules ``settings`` draw for it (or those
+    :class:`RoadRules` of the road itself; None: none), its cars sensing them, driving
+    networks of ``layers``."""
     track = road_track(terrain, settings, mid_finish)
     return Simulator(track, sensors=rule_sensors(settings), layers=layers)
 
@@ -219,6 +223,29 @@ class RoadRules:
             pedestrians=np.array(walkers, dtype=float).reshape(-1, 8),
             tolerance=self.tolerance / KMH,
         )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (a run header's ``terrain.rules`` for a run on one road):
+        ``{"tiles": [...], "tolerance": km/h}``, each tile as :func:`tile_rules_dict`."""
+        return {"tiles": [tile_rules_dict(t) for t in self.tiles], "tolerance": self.tolerance}
+
+    @classmethod
+    def from_dict(cls, data: object, where: str = "rules") -> RoadRules:
+        """Rules written by :meth:`to_dict`; ValueError naming the field."""
+        root = _mapping(data, where)
+        _only(root, {"tiles", "tolerance"}, where)
+        tiles = root.get("tiles")
+        if not isinstance(tiles, list):
+            raise ValueError(f"{where}.tiles must be a list, got {shown(tiles)}")
+        rules = []
+        for k, item in enumerate(tiles):
+            at = f"{where}.tiles[{k}]"
+            _only(_mapping(item, at), {"limit", "stop", "crossing"}, at)
+            rules.append(tile_rules_from_dict(item, at))
+        tolerance = root.get("tolerance", cls.tolerance)
+        if not is_finite(tolerance):
+            raise ValueError(f"{where}.tolerance must be a finite number, got {shown(tolerance)}")
+        return cls(tuple(rules), float(tolerance))
 
     def counts(self) -> dict[str, int]:
         """How many of each kind of rule the road holds."""

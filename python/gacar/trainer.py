@@ -142,12 +142,13 @@ class Trainer:
         return PaperGA(config.ga, tuple(config.layers), self.rng, first)
 
     def _imitation(self) -> np.ndarray | None:
-        """The network fitted to the run's teacher on its first training roads
-        (:mod:`gacar.imitation`), or None for a run without one."""
+        """The network fitted to the run's teacher on its first training roads (on a
+        run's road of its own: that road; :mod:`gacar.imitation`), or None for a run
+        without one."""
         c = self.config
         if c.imitate is None or not self._fresh:
             return None
-        seeds = training_seed_range(c.terrain.seed)[:IMITATION_ROADS]
+        seeds = training_seed_range(c.terrain.seed)[: 1 if self._given else IMITATION_ROADS]
         tracks = [road_track(self._terrain(seed), c.terrain.rules) for seed in seeds]
         teacher = TEACHERS[c.imitate]
         limit = time_limit(c.terrain.rules)

@@ -39,7 +39,8 @@ from gacar.evaluators import (
 )
 from gacar.imitation import TEACHERS
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
-from gacar.rules import RULE_LAYERS
+from gacar.road_file import Road, load_road
+from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import RUN_FILE, RunRecorder, complete_run, run_file, write_run
 from gacar.runs.load import load_run
@@ -58,6 +59,7 @@ _NEW_RUN = (
     "cmaes_sigma",
     "neat_config",
     "imitate",
+    "road",
     "seed",
     "terrain_seed",
     "roads",
@@ -148,6 +150,14 @@ def register(subparsers: Any) -> None:
         "roads (behaviour cloning, gacar.imitation) instead of random genomes (default: "
         f"none; --rules: {RULES_RUN['imitate']}); not with --strategy neat",
     )
+    add(
+        "--road",
+        type=Path,
+        metavar="FILE",
+        help="train on this road file alone (a user's road, gacar terrain --save), with its "
+        "own rules (13-input networks and the --rules defaults for a road with rules); the "
+        "fittest car is exported (no validation roads), as in --paper",
+    )
     add("--seed", type=int, help="seed of the search strategy's random numbers (default: 0)")
     add("--terrain-seed", type=int, help="seed of the first training terrain (default: 0)")
     add_road_options(parser, with_defaults=False)
@@ -222,11 +232,31 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=_run)  # fmt: skip
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
+#: What ``--road FILE`` sets itself: the road is the run's one training terrain.
+_ROAD_SETS = ("terrain_seed", "roads", "straight", "candidates", "terrains",
+              "new_terrains_every", "validation_terrains", "validation_candidates")  # fmt: skip
+
+
+def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -> TrainConfig:
     """A new run's config: :class:`TrainConfig`'s defaults (``--paper``:
-    :meth:`TrainConfig.paper`'s) with the options given."""
+    :meth:`TrainConfig.paper`'s) with the options given; with ``--road``, a run on that
+    road alone (``given_road``, read from the file when not given), with its own rules."""
     base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
-    rules = rule_settings(args)
+    rules: RuleSettings | RoadRules | None = rule_settings(args)
+    if args.road is not None:
+        user_road = given_road or load_road(args.road)
+        if rules is not None:
+            raise GacarError("--road FILE has its own rules: drop --rules and the shares")
+        clashes = [k for k in _ROAD_SETS if getattr(args, k) is not None]
+        if clashes:
+            names = ", ".join("--" + k.replace("_", "-") for k in clashes)
+            raise GacarError(f"--road FILE is the run's one training road; drop {names}")
+        stats = user_road.terrain.stats
+        one_road = {"terrains": 1, "new_terrains_every": 0, "validation_terrains": 0}
+        base = replace(base, **one_road, terrain=TerrainSettings(
+            seed=stats.seed, roads=len(user_road.terrain.tiles),
+            straight_ratio=stats.straight_ratio, candidates=stats.candidates))  # fmt: skip
+        rules = user_road.rules if user_road.has_rules else None
     if rules is not None:
         kept = {f.name for f in fields(base)} - {*RULES_RUN, "terrain"}
         terrain = replace(base.terrain, rules=rules)
@@ -316,8 +346,9 @@ def _trainer(
     holds the run file's lock: nothing is written before every setting has been checked
     and the first generation can start."""
     if args.resume is None:
-        config = config_from_args(args)
-        trainer = Trainer(config, evaluator=evaluator)
+        road = None if args.road is None else load_road(args.road)
+        config = config_from_args(args, road)
+        trainer = Trainer(config, None if road is None else road.terrain, evaluator)
         try:
             return trainer, RunRecorder(trainer, out / RUN_FILE), out
         except RunExistsError:  # a run made since run_folder() looked

@@ -22,6 +22,7 @@ from gacar.geometry import min_arc_segments
 from gacar.lifetime import LifetimeSchedule
 from gacar.network_file import check_genome_size
 from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
+from gacar.rules import RoadRules
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.simulator import MAX_THREADS as MAX_THREADS  # most a run file may name (none)
@@ -171,6 +172,8 @@ def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
     ):
         raise ValueError(f"implausible terrain search stats {stats}")
     road = config.terrain
+    if isinstance(road.rules, RoadRules):
+        road.rules.check_road(terrain)  # a road's own rules fit its tiles
     if config.terrains == 1 and config.new_terrains_every == 0:
         return  # a run on one road may drive a terrain of its own
     generated = (seed64(road.seed), road.roads, road.straight_ratio, road.candidates,
