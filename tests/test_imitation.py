@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from small_runs import SMALL, same_networks
 
 import gacar.trainer
 from gacar import _core
@@ -21,7 +22,6 @@ from gacar.rules import RULE_LAYERS, RuleSettings, road_track, rule_sensors
 from gacar.runs.load import load_run
 from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer
-from small_runs import SMALL, same_networks
 
 #: Short roads for the fits here: 5 tiles, drawn from seeds 100, 101, ...
 ROADS = 5
@@ -163,7 +163,8 @@ def test_a_resumed_imitating_run_equals_the_whole_one_without_fitting_again(
     few_roads, tmp_path, monkeypatch
 ):
     small = ["--quiet", "--population", "12", "--roads", "5", "--candidates", "100",
-             "--validation-terrains", "2", "--lifetime", "6", "--imitate", "hand_written"]  # fmt: skip
+             "--validation-terrains", "2", "--lifetime", "6",
+             "--imitate", "hand_written"]  # fmt: skip
     whole, part = tmp_path / "whole", tmp_path / "part"
     assert main(["train", *small, "--generations", "3", "--out", str(whole)]) == 0
     assert main(["train", *small, "--generations", "2", "--out", str(part)]) == 0
@@ -185,5 +186,6 @@ def test_the_cli_imitates_none_on_request(few_roads, tmp_path):
     out = tmp_path / "run"
     small = ["--population", "12", "--roads", "5", "--candidates", "100", "--lifetime", "6",
              "--validation-terrains", "1", "--generations", "1"]  # fmt: skip
-    assert main(["train", "--quiet", "--rules", "--imitate", "none", *small, "--out", str(out)]) == 0
+    command = ["train", "--quiet", "--rules", "--imitate", "none", *small, "--out", str(out)]
+    assert main(command) == 0
     assert load_run(out).config.imitate is None

@@ -25,6 +25,7 @@ from gacar.fitness import Fitness
 from gacar.rules import RULE_LAYERS, RuleSettings
 from gacar.runs.codec import RunFileError, RunWriter, scan
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS
+from gacar.strategies import NEAT_DEFAULT_CONFIG, neat_default_text
 from gacar.test_system import rule_following_driver, test_controller
 
 SMALL = ["--population", "12", "--roads", "5", "--candidates", "100",
@@ -155,6 +156,8 @@ def test_a_run_without_rules_holds_no_rule_measurements(tmp_path):
 
 
 RULED = {"rules": RuleSettings()}
+#: A NEAT run of the fixed rule network's shape, its genomes of the shipped 6 inputs.
+NEAT6 = {"strategy": "neat", "layers": RULE_LAYERS, "neat_config": NEAT_DEFAULT_CONFIG.read_text()}
 
 
 @pytest.mark.parametrize(
@@ -163,7 +166,8 @@ RULED = {"rules": RuleSettings()}
         ({"fitness": "checkpoint_score=1,red_lights=-5"}, {}, "red_lights are measured on roads"),
         ({"layers": (6, 5, 2)}, RULED, "13 inputs"),
         ({"layers": (13, 5, 2)}, {}, "6 inputs"),
-        ({"strategy": "neat"}, RULED, "neat' does not drive roads with rules"),
+        (NEAT6, RULED, r"num_inputs \(6\) must be the 13 inputs"),
+        ({**NEAT6, "neat_config": neat_default_text(13)}, {}, "layers .* are the fixed network's"),
         ({}, {"rules": {"lights": -1}}, "lights must be a share"),
         ({}, {"rules": "busy"}, "RuleSettings, RoadRules or None"),
     ],
@@ -336,3 +340,20 @@ def test_road_rules_are_only_for_a_run_on_that_road():
     road = gacar.rules.RoadRules((gacar.rules.TileRules(),) * 3)
     with pytest.raises(ValueError, match="for a run on that road alone"):
         TrainConfig.with_rules(terrain=TerrainSettings(rules=road))
+
+
+def test_neat_grows_13_input_graphs_on_roads_with_rules(tmp_path, capsys):
+    pytest.importorskip("neat")
+    assert TrainConfig.with_rules(strategy="neat").imitate is None
+    out = tmp_path / "neat"
+    assert train(out, 2, "--strategy", "neat", "--population", "75") == 0
+    run = gacar.load_run(out)
+    assert run.config.strategy == "neat" and run.config.imitate is None
+    assert "num_inputs = 13" in " ".join(run.config.neat_config.split())
+    graphs = run.generations[-1].genomes
+    assert isinstance(graphs, gacar.Graphs) and graphs.inputs == RULE_LAYERS[0]
+    assert set(run.generations[-1].measurements) == {*MEASUREMENTS, *RULE_MEASUREMENTS}
+    assert main(["replay", str(out), "--generation", "1"]) == 0
+    assert "every measurement equals the run file" in capsys.readouterr().out
+    network = gacar.load_network(out / "best_network.json")
+    assert isinstance(network.genome, gacar.Graphs) and network.genome.inputs == 13

@@ -25,7 +25,7 @@ from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
-from gacar.strategies import NEAT_DEFAULT_CONFIG, MissingLibrary, strategy_class
+from gacar.strategies import MissingLibrary, neat_default_text, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
@@ -128,9 +128,10 @@ class TrainConfig:
     ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
     (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
     ``neat_config``, the text of a neat-python INI file (None: the shipped
-    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, whose text is then put in its place, so
-    that the run header holds the config the run used), whose ``pop_size`` must be
-    ``ga.population``; NEAT grows its own networks, so its ``layers`` stay the default.
+    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, with 13 inputs on roads with rules,
+    whose text is then put in its place, so that the run header holds the config the run
+    used), whose ``pop_size`` must be ``ga.population``; NEAT grows its own networks, so its
+    ``layers`` stay the default (:data:`gacar.rules.RULE_LAYERS` on roads with rules).
 
     ``imitate`` names a teacher (:data:`gacar.imitation.TEACHERS`: ``"hand_written"``,
     ``"rule_following"``; None: none) that the network is first fitted to by behaviour
@@ -235,27 +236,31 @@ class TrainConfig:
             if self.neat_config is not None:
                 raise ValueError(f"neat_config is for strategy 'neat', not {self.strategy!r}")
             return
+        inputs = self.sensors.inputs
         if self.neat_config is None:
-            object.__setattr__(self, "neat_config", NEAT_DEFAULT_CONFIG.read_text())
+            object.__setattr__(self, "neat_config", neat_default_text(inputs))
         if not isinstance(self.neat_config, str):
             raise ValueError(
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
             )
-        if self.terrain.rules is not None:
-            raise ValueError(
-                "strategy 'neat' does not drive roads with rules yet (its genomes have the "
-                f"{DEFAULT_LAYERS[0]} inputs of roads without them); train them with ga or cmaes"
-            )
-        if tuple(self.layers) != DEFAULT_LAYERS:
+        fixed = DEFAULT_LAYERS if self.terrain.rules is None else RULE_LAYERS
+        if tuple(self.layers) != fixed:
             raise ValueError(
                 f"layers {tuple(self.layers)} are the fixed network's: NEAT grows its own "
-                f"(leave them {DEFAULT_LAYERS})"
+                f"(leave them {fixed})"
             )
         try:
             neat = strategy_class("neat")
         except MissingLibrary:
             return
-        size = neat.config_of(self.neat_config).pop_size
+        genomes = neat.config_of(self.neat_config)
+        if genomes.genome_config.num_inputs != inputs:
+            ruled = "with" if self.terrain.rules else "without"
+            raise ValueError(
+                f"the NEAT config's num_inputs ({genomes.genome_config.num_inputs}) must be the "
+                f"{inputs} inputs of the sensors of roads {ruled} rules"
+            )
+        size = genomes.pop_size
         if self.ga.population != size:
             raise ValueError(
                 f"population ({self.ga.population}) must be the NEAT config's pop_size "
@@ -300,13 +305,16 @@ class TrainConfig:
         them (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset
         (the racing fitness less the infractions' penalties), a lifetime of 240 s from the
         first generation (a road with rules takes about 100 s to drive), a first
-        generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`)
-        and 40 generations; ``changes`` replace any field (a ``terrain`` without rules is
-        given them)."""
+        generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`;
+        not for ``strategy="neat"``) and 40 generations; ``changes`` replace any field (a
+        ``terrain`` without rules is given them)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
             terrain = replace(terrain, rules=RuleSettings())
-        return cls(**{**RULES_RUN, **changes, "terrain": terrain})
+        defaults = dict(RULES_RUN)
+        if changes.get("strategy") == "neat":
+            defaults["imitate"] = None  # NEAT grows its own networks from nothing
+        return cls(**{**defaults, **changes, "terrain": terrain})
 
     def fitness_function(self) -> Fitness:
         """The fitness this run scores cars with."""

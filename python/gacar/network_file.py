@@ -59,8 +59,8 @@ from gacar.errors import GacarError
 from gacar.inputs import read_input
 from gacar.networks import (
     COMMAND_OUTPUTS,
+    DRIVER_INPUTS,
     MAX_GRAPH_ITEMS,
-    SENSOR_INPUTS,
     graph_digest,
     graph_document,
 )
@@ -273,9 +273,12 @@ def _graph(document: dict, where: str) -> Graphs:
         )
     if not isinstance(graph, dict) or set(graph) != _GRAPH_KEYS:
         raise NetworkFileError(f"{where}: graph must be a mapping of inputs, outputs and nodes")
-    nodes, outputs = graph["nodes"], graph["outputs"]
-    if graph["inputs"] != SENSOR_INPUTS or type(graph["inputs"]) is not int:
-        raise NetworkFileError(f"{where}: graph inputs must be {SENSOR_INPUTS}, the cars' sensors")
+    nodes, outputs, inputs = graph["nodes"], graph["outputs"], graph["inputs"]
+    if type(inputs) is not int or inputs not in DRIVER_INPUTS:
+        raise NetworkFileError(
+            f"{where}: graph inputs must be {DRIVER_INPUTS[0]} (the cars' sensors) or "
+            f"{DRIVER_INPUTS[1]} (with the rule channels), got {_shown(inputs)}"
+        )
     if not isinstance(outputs, list) or len(outputs) != COMMAND_OUTPUTS:
         raise NetworkFileError(
             f"{where}: graph outputs must list {COMMAND_OUTPUTS} slots (throttle, steer)"
@@ -304,11 +307,11 @@ def _graph(document: dict, where: str) -> Graphs:
                 raise NetworkFileError(
                     f"{at}.links[{j}] must be [slot, weight] with a whole slot, got {_shown(link)}"
                 )
-            if not 0 <= link[0] < SENSOR_INPUTS + k:
+            if not 0 <= link[0] < inputs + k:
                 raise NetworkFileError(
                     f"{at}.links[{j}] reads slot {_shown(link[0])}; node {k} reads only the "
-                    f"{SENSOR_INPUTS} sensors and the nodes before it, slots 0 to "
-                    f"{SENSOR_INPUTS + k - 1} (a graph network is feed-forward, its nodes in "
+                    f"{inputs} inputs and the nodes before it, slots 0 to "
+                    f"{inputs + k - 1} (a graph network is feed-forward, its nodes in "
                     "evaluation order)"
                 )
             _check_number(link[1], f"{at}.links[{j}][1]")
@@ -321,13 +324,13 @@ def _graph(document: dict, where: str) -> Graphs:
                 [(slot, weight) for slot, weight in links],
             )
         )
-    slots = SENSOR_INPUTS + len(nodes)
+    slots = inputs + len(nodes)
     if not all(type(slot) is int and 0 <= slot < slots for slot in outputs):
         raise NetworkFileError(
             f"{where}: graph outputs must be slots 0 to {slots - 1}, got {_shown(outputs)}"
         )
     try:
-        network = Graphs([(specs, outputs)], SENSOR_INPUTS, COMMAND_OUTPUTS)
+        network = Graphs([(specs, outputs)], inputs, COMMAND_OUTPUTS)
     except (ValueError, TypeError, OverflowError) as exc:
         raise NetworkFileError(f"{where}: {exc}") from None
     _check_digest(document, graph_digest(network), where)

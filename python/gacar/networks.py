@@ -33,7 +33,7 @@ from typing import Any, TypeAlias
 
 import numpy as np
 
-from gacar._core import ACTIVATIONS, Graphs
+from gacar._core import ACTIVATIONS, SENSOR_CHANNELS, Graphs, SensorConfig
 
 #: Genome rows ``(P, G)`` or ``P`` graph networks.
 Population: TypeAlias = np.ndarray | Graphs
@@ -44,6 +44,9 @@ Network: TypeAlias = np.ndarray | Graphs
 #: ``SensorConfig()`` and the default layers have them) and the commands (throttle,
 #: steer).
 SENSOR_INPUTS, COMMAND_OUTPUTS = 6, 2
+#: The inputs a driver may read: the sensors alone, or with every rule channel (roads
+#: with rules: :data:`gacar.rules.RULE_LAYERS`).
+DRIVER_INPUTS = (SENSOR_INPUTS, SensorConfig(channels=list(SENSOR_CHANNELS)).inputs)
 #: The paper's fixed network: the sensors, 5 hidden tanh neurons, the commands.
 DEFAULT_LAYERS = (SENSOR_INPUTS, 5, COMMAND_OUTPUTS)
 

@@ -286,7 +286,11 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         strategy=strategy,
         cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
         neat_config=neat_config,
-        imitate=base.imitate if args.imitate is None else _teacher(args.imitate),
+        imitate=_teacher(args.imitate)
+        if args.imitate
+        else None
+        if strategy == "neat"
+        else base.imitate,
         fitness=given(args.fitness, base.fitness),
         threads=args.threads,
         record_outputs=bool(args.record_outputs),

@@ -25,7 +25,6 @@ from gacar.geometry import STRAIGHT_CHECKPOINTS, TURN_SCORES
 from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
 from gacar.networks import (
     COMMAND_OUTPUTS,
-    SENSOR_INPUTS,
     Population,
     graph_arrays,
     graphs_from_arrays,
@@ -442,7 +441,7 @@ def _genomes(genomes: Any, config: TrainConfig, what: str) -> Population:
     population = config.ga.population
     if config.strategy == "neat":
         try:
-            return graphs_from_arrays(genomes, SENSOR_INPUTS, COMMAND_OUTPUTS, population)
+            return graphs_from_arrays(genomes, config.sensors.inputs, COMMAND_OUTPUTS, population)
         except ValueError as exc:
             raise RunFileError(f"{what}: {exc}") from None
     genes = genome_size(config.layers)

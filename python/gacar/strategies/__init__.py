@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import math
+import re
 import traceback
 import warnings
 from collections.abc import Iterator
@@ -31,6 +32,14 @@ S = TypeVar("S", bound="Strategy")
 #: NEAT's shipped config (:mod:`gacar.strategies.neat`): 75 genomes, 6 inputs, 2 outputs,
 #: feed-forward, tanh; here so that a run can read it without neat-python.
 NEAT_DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
+
+
+def neat_default_text(inputs: int) -> str:
+    """The shipped NEAT config's text for genomes of ``inputs`` inputs (6 on roads
+    without rules, 13 with them: :data:`gacar.rules.RULE_LAYERS`)."""
+    text = NEAT_DEFAULT_CONFIG.read_text()
+    return re.sub(r"(?m)^num_inputs(\s*)= *\d+", rf"num_inputs\g<1>= {inputs}", text)
+
 
 #: The strategies that wrap an optional library: module, class, and the extra that
 #: installs the library.

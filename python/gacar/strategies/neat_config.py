@@ -8,8 +8,9 @@ impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probabi
 2, a NaN ``weight_max_value`` that turns clamping off, a negative ``weight_init_stdev``,
 a ``bias_max_value`` of 1e300 that overflows neat-python's statistics mid-run).
 :func:`load_config` checks those first, then sizes within the caps below (so that no
-config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs, 2
-outputs, feed-forward networks of the activations and aggregation the core computes, and
+config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs (13
+on roads with rules), 2 outputs, feed-forward networks of the activations and aggregation
+the core computes, and
 the trainer (not a fitness threshold) deciding when a run stops.
 """
 
@@ -27,14 +28,9 @@ from neat.genome import DefaultGenomeConfig
 from neat.math_util import stat_functions
 
 from gacar import _core
-from gacar.networks import COMMAND_OUTPUTS, SENSOR_INPUTS
+from gacar.networks import COMMAND_OUTPUTS, DRIVER_INPUTS
 from gacar.runs.codec import MAX_TEXT
 
-#: What the cars need of a config: key, section, value.
-REQUIRED = (
-    ("num_inputs", "DefaultGenome", SENSOR_INPUTS),
-    ("num_outputs", "DefaultGenome", COMMAND_OUTPUTS),
-)
 #: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
 AGGREGATIONS = ("sum",)
 GENOME = "DefaultGenome"
@@ -349,12 +345,16 @@ def _check_gene_numbers(config: neat.Config, where: str) -> None:
 def _check_for_the_cars(config: neat.Config, where: str) -> None:
     """What the cars and the trainer need of a config."""
     genome = config.genome_config
-    for key, section, wanted in REQUIRED:
-        if getattr(genome, key) != wanted:
-            raise NeatConfigError(
-                f"{where}: [{section}] {key} must be {wanted} for the cars, "
-                f"got {getattr(genome, key)}"
-            )
+    if genome.num_inputs not in DRIVER_INPUTS:
+        raise NeatConfigError(
+            f"{where}: [{GENOME}] num_inputs must be {DRIVER_INPUTS[0]} (roads without rules) "
+            f"or {DRIVER_INPUTS[1]} (roads with rules) for the cars, got {genome.num_inputs}"
+        )
+    if genome.num_outputs != COMMAND_OUTPUTS:
+        raise NeatConfigError(
+            f"{where}: [{GENOME}] num_outputs must be {COMMAND_OUTPUTS} for the cars, "
+            f"got {genome.num_outputs}"
+        )
     if not config.no_fitness_termination:
         raise NeatConfigError(
             f"{where}: [NEAT] no_fitness_termination must be true: the trainer decides when "
