@@ -98,3 +98,14 @@ def test_full_throttle_time_checks_its_inputs():
         full_throttle_time(float("nan"), car)
     with pytest.raises(ValueError, match="rolling resistance"):
         full_throttle_time(10.0, gacar.CarConfig(rolling_resistance=100.0))
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="terrain must be a"):
+        limit_time("E E E")
+    with pytest.raises(ValueError, match="car must be a"):
+        limit_time(STRAIGHT, car={"width": 2.0})
+    with pytest.raises(ValueError, match="arc_segments"):
+        limit_time(ELBOW, arc_segments=1)
+    with pytest.raises(ValueError, match="narrower than the car"):
+        limit_time(STRAIGHT, gacar.CarConfig(width=12.5))

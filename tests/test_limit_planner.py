@@ -50,3 +50,8 @@ def test_the_planners_commands_are_steps_of_1_127():
 
 def test_quantised_commands_are_clamped():
     assert quantised(np.array([2.0, -0.5])).tolist() == [1.0, np.float32(-64 / 127)]
+
+
+def test_a_planner_needs_a_reference():
+    with pytest.raises(ValueError, match="reference must be"):
+        Planner(np.zeros((3, 2)))

@@ -56,6 +56,10 @@ def test_a_cache_hit_gives_back_the_same_arrays_and_another_car_misses(reference
 def test_bad_steps_are_named():
     with pytest.raises(ValueError, match="step"):
         reference_drive(ROAD, step=0.0)
+    with pytest.raises(ValueError, match="step"):
+        reference_drive(ROAD, step=True)
+    with pytest.raises(ValueError, match="terrain must be"):
+        reference_drive(ROAD.track())
 
 
 def test_without_casadi_one_line_names_the_extra(monkeypatch):

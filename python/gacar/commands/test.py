@@ -153,7 +153,7 @@ def _run(args: argparse.Namespace) -> int:
         limits = test_system.road_limits(**shape)
     names = {"baseline": RULE_BASELINE if ruled else BASELINE, "planner": PLANNER}
     if args.json:
-        document = {"network": description}
+        document: dict[str, Any] = {"network": description}
         for key, column in columns.items():
             part = column.to_dict()
             if limits is not None:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gacar._core import STEPS_PER_SECOND, CarConfig
+from gacar.limit.inputs import checked_car
 from gacar.limit.road_frame import RoadFrame
 from gacar.terrain import Terrain
 
@@ -69,7 +70,7 @@ def lower_bound(
     terrain: Terrain, car: CarConfig | None = None, arc_segments: int = 8
 ) -> LowerBound:
     """The shortest path and :func:`limit_time`'s time of ``terrain``."""
-    car = car or CarConfig()
+    car = checked_car(car)
     path = shortest_path(RoadFrame(terrain, arc_segments), car.width / 2)
     extent = float(np.abs(terrain.bounds).max())
     return LowerBound(path, full_throttle_time(path.length, car, extent))

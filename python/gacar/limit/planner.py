@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from gacar._core import COMMAND_LEVELS, STEPS_PER_SECOND, CarConfig
+from gacar.limit.inputs import checked_car
 from gacar.limit.reference import Reference
 
 #: The tracking law's length scale (m), and its growth with speed (s).
@@ -46,8 +47,13 @@ class Planner:
     docstring). It keeps the last matched point, so one planner drives one car."""
 
     def __init__(self, reference: Reference, car: CarConfig | None = None) -> None:
+        if not isinstance(reference, Reference):
+            raise ValueError(
+                f"reference must be a gacar.limit.Reference (gacar.reference_drive's), got "
+                f"{type(reference).__name__}"
+            )
         self.reference = reference
-        self.car = car or CarConfig()
+        self.car = checked_car(car)
         self._points = reference.points
         self._distance = reference.distance
         self._heading = reference.heading

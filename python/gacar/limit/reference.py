@@ -39,7 +39,9 @@ from typing import Any
 import numpy as np
 
 from gacar._core import CarConfig
+from gacar.checks import is_finite
 from gacar.errors import GacarError
+from gacar.limit.inputs import checked_car, checked_terrain
 from gacar.limit.road_frame import RoadFrame, Section
 from gacar.terrain import Terrain
 
@@ -106,8 +108,9 @@ def reference_drive(
     by ``car`` (default ``CarConfig()``), stations ``step`` m apart (see the module
     docstring). Cached: the same road (tiles, sizes, seed and search settings), car,
     step and chords give back the same :class:`Reference`."""
-    car = car or CarConfig()
-    if not (isinstance(step, int | float) and math.isfinite(step) and 0.05 <= step <= 10):
+    car = checked_car(car)
+    checked_terrain(terrain)
+    if not (is_finite(step) and 0.05 <= step <= 10):
         raise ValueError(f"step must be a number of metres from 0.05 to 10, got {step!r}")
     return _cached(terrain, tuple(car.to_dict().items()), float(step), arc_segments)
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gacar.geometry import _centre_length, _frame, _left, _TileFrame
+from gacar.limit.inputs import checked_terrain
 from gacar.terrain import Terrain
 
 
@@ -53,7 +54,7 @@ class RoadFrame:
     as :meth:`gacar.Terrain.track` cuts them)."""
 
     def __init__(self, terrain: Terrain, arc_segments: int = 8) -> None:
-        self.terrain = terrain
+        self.terrain = checked_terrain(terrain)
         self.arc_segments = arc_segments
         size = terrain.tile_size
         self._frames: list[_TileFrame] = [_frame(tile, size) for tile in terrain.tiles]
@@ -82,7 +83,7 @@ class RoadFrame:
         ):
             count = 1 if frame.turn == 0 else self.arc_segments
             stations.append(np.linspace(start, end, count + 1)[:-1])
-        stations.append([self.length])
+        stations.append(np.array([self.length]))
         return np.concatenate(stations)
 
     def locate(self, point: np.ndarray, tile: int) -> tuple[float, float]:
