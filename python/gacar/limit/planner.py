@@ -63,6 +63,8 @@ class Planner:
         self._index = 0
 
     def __call__(self, pose: np.ndarray, speed: float) -> np.ndarray:
+        """The command ``(throttle, steer)`` (float32, in steps of 1/127) for a car at
+        ``pose`` moving at ``speed``."""
         car, dt = self.car, 1.0 / STEPS_PER_SECOND
         where, lateral, heading_error = self._match(np.asarray(pose, dtype=float))
         ahead = where + speed * dt

@@ -53,6 +53,8 @@ DEFAULT_STEP = 2.0
 RAIL_MARGIN = 0.15
 #: Slowest speed after the start (m/s), keeping each interval's time finite.
 MIN_SPEED = 0.1
+#: Largest heading error (rad, about 70°): the car never drives across the road.
+MAX_HEADING_ERROR = 1.2
 #: The line that names the extra when CasADi is missing.
 INSTALL_HINT = 'the reference drive needs CasADi: pip install "gacar[optimal]"'
 #: References kept in memory (a 100-road ``gacar test`` and its planner hit each once).
@@ -162,34 +164,8 @@ def solve(frame: RoadFrame, car: CarConfig, step: float) -> Reference:
     lbg = np.concatenate([np.zeros(3 * intervals), -grip, np.full(corner_count, -np.inf)])
     ubg = np.concatenate([np.zeros(3 * intervals), grip, np.zeros(corner_count)])
 
-    steer = math.tan(car.max_steer_angle) / car.wheelbase
-    lower = {
-        "n": np.full(intervals + 1, -np.inf),
-        "xi": np.full(intervals + 1, -1.2),
-        "v": np.full(intervals + 1, MIN_SPEED),
-        "a": np.full(intervals, -car.brake_accel),
-        "k": np.full(intervals, -steer),
-    }
-    upper = {
-        "n": np.full(intervals + 1, np.inf),
-        "xi": np.full(intervals + 1, 1.2),
-        "v": np.full(intervals + 1, 2 * car.top_speed),
-        "a": np.full(intervals, car.engine_accel),
-        "k": np.full(intervals, steer),
-    }
-    for bounds in (lower, upper):
-        bounds["n"][0], bounds["xi"][0], bounds["v"][0] = n0, xi0, 0.0
-    guess_v = np.minimum(
-        np.sqrt(2 * 0.6 * car.engine_accel * (stations - s0)),
-        np.sqrt(car.lateral_grip * frame.radius) * 0.8,
-    )
-    guess = {
-        "n": np.zeros(intervals + 1),
-        "xi": np.zeros(intervals + 1),
-        "v": np.maximum(guess_v, MIN_SPEED),
-        "a": np.zeros(intervals),
-        "k": middle,
-    }
+    lower, upper = _variable_bounds(intervals, car, n0, xi0)
+    guess = _initial_guess(stations, middle, car, frame.radius)
     x = ca.vertcat(ca.vec(states), ca.vec(controls))
     nlp = {"x": x, "f": ca.sum2(time), "g": ca.vertcat(*constraints)}
     options = {
@@ -234,6 +210,51 @@ def _stations(frame: RoadFrame, start: float, end: float, step: float) -> np.nda
         for a, b in itertools.pairwise(ends)
     ]
     return np.concatenate([*pieces, [end]])
+
+
+def _variable_bounds(
+    intervals: int, car: CarConfig, n0: float, xi0: float
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The lower and upper bounds of each variable by name: the start pose at rest,
+    speeds from :data:`MIN_SPEED`, heading errors within :data:`MAX_HEADING_ERROR`, the
+    engine and brake, the steering's curvature."""
+    steer = math.tan(car.max_steer_angle) / car.wheelbase
+    nodes, edges = intervals + 1, intervals
+    lower = {
+        "n": np.full(nodes, -np.inf),
+        "xi": np.full(nodes, -MAX_HEADING_ERROR),
+        "v": np.full(nodes, MIN_SPEED),
+        "a": np.full(edges, -car.brake_accel),
+        "k": np.full(edges, -steer),
+    }
+    upper = {
+        "n": np.full(nodes, np.inf),
+        "xi": np.full(nodes, MAX_HEADING_ERROR),
+        "v": np.full(nodes, np.inf),
+        "a": np.full(edges, car.engine_accel),
+        "k": np.full(edges, steer),
+    }
+    for bounds in (lower, upper):
+        bounds["n"][0], bounds["xi"][0], bounds["v"][0] = n0, xi0, 0.0
+    return lower, upper
+
+
+def _initial_guess(
+    stations: np.ndarray, curvature: np.ndarray, car: CarConfig, radius: float
+) -> dict[str, np.ndarray]:
+    """Where IPOPT starts: the centre line, at the speed of a gentle start up to a
+    speed the turns allow, steering along the centre line."""
+    speed = np.minimum(
+        np.sqrt(2 * 0.6 * car.engine_accel * (stations - stations[0])),
+        0.8 * math.sqrt(car.lateral_grip * radius),
+    )
+    return {
+        "n": np.zeros(len(stations)),
+        "xi": np.zeros(len(stations)),
+        "v": np.maximum(speed, MIN_SPEED),
+        "a": np.zeros(len(stations) - 1),
+        "k": curvature,
+    }
 
 
 def _interval_function(ca: Any, car: CarConfig) -> Any:
