@@ -252,6 +252,26 @@ def test_an_exception_cma_raises_inside_tell_is_one_line_with_its_warnings(
     assert "cma cannot take the fitness of generation 0: AssertionError" in line, line
 
 
+def test_a_library_error_in_a_resumed_run_names_its_file_and_keeps_it(
+    tmp_path, capsys, monkeypatch
+):
+    out = tmp_path / "run"
+    command = ["train", "--quiet", *SMALL_ARGS, "--strategy", "cmaes", "--out", str(out)]
+    assert main([*command, "--generations", "2"]) == 0
+    before = (out / "run.msgpack").read_bytes()
+
+    def tell(self: Any, *args: Any, **kwargs: Any) -> None:
+        raise AssertionError
+
+    monkeypatch.setattr(cmaes.cma.CMAEvolutionStrategy, "tell", tell)
+    resume = ["train", "--quiet", "--resume", str(out), "--generations", "4"]
+    line = one_error_line(capsys, resume)
+    assert line.startswith(f"gacar train: error: {out / 'run.msgpack'}: cma cannot take"), line
+    assert "kept in the file" in line
+    assert (out / "run.msgpack").read_bytes() == before
+    assert len(load_run(out).generations) == 2
+
+
 def test_an_exception_cma_raises_inside_ask_is_one_line(monkeypatch):
     strategy = cmaes.CMAES(population=POPULATION)
 

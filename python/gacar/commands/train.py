@@ -45,7 +45,7 @@ from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import RUN_FILE, RunRecorder, complete_run, run_file, write_run
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
-from gacar.strategies import strategy_class
+from gacar.strategies import LibraryError, strategy_class
 from gacar.trainer import Trainer
 
 #: Options that set up a new run; ``--resume`` takes them from the run file instead.
@@ -399,6 +399,11 @@ def _run(args: argparse.Namespace) -> int:
             raise GacarError(
                 f"{exc}; {len(trainer.history)} finished generations are in {recorder.path}, "
                 f"--resume {out} continues"
+            ) from None
+        except LibraryError as exc:  # cma or neat-python failed on the run's own state
+            recorder.discard()
+            raise GacarError(
+                f"{recorder.path}: {exc}; the generations before it are kept in the file"
             ) from None
         except BaseException:
             recorder.discard()  # a new run that failed before its first generation: no file
