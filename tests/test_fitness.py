@@ -77,6 +77,26 @@ def test_the_presets_are_the_papers_five_and_the_rules_one() -> None:
     }
 
 
+#: Every preset's coefficients as released: run headers name presets, and the loader
+#: recomputes stored fitness with them, so these never change (a new weighting is a new
+#: preset name).
+RELEASED = {
+    "displacement": {"displacement": 1.0},
+    "checkpoints": {"checkpoint_score": 1.0},
+    "checkpoints+speed": {"checkpoint_score": 1.0, "average_speed": 1.0},
+    "checkpoints-crash": {"checkpoint_score": 1.0, "crash": -10.0},
+    "checkpoints-crash+time": {"checkpoint_score": 1.0, "crash": -10.0,
+                               "inverse_finish_time": 5000.0},
+    "rules": {"checkpoint_score": 1.0, "crash": -10.0, "inverse_finish_time": 5000.0,
+              "red_lights": -50.0, "stop_signs": -50.0, "pedestrians_hit": -100.0,
+              "speeding_time": -5.0},
+}  # fmt: skip
+
+
+def test_released_presets_keep_their_coefficients() -> None:
+    assert {name: dict(f.coefficients) for name, f in PRESETS.items()} == RELEASED
+
+
 def test_unknown_preset_lists_the_presets() -> None:
     with pytest.raises(ValueError, match=r"'speed'.*checkpoints-crash\+time"):
         Fitness.preset("speed")

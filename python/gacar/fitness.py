@@ -284,7 +284,10 @@ def _accepted_terms() -> str:
     return "accepted terms: " + ", ".join(TERMS)
 
 
-#: The paper's fitness functions by name, see the module docstring.
+#: The paper's fitness functions by name, see the module docstring. A run header names
+#: its preset and the loader recomputes every stored generation's fitness with the
+#: preset's coefficients, so a preset's coefficients never change (tests hold them): a
+#: new weighting is a new name, and older run files keep loading.
 PRESETS: Mapping[str, Fitness] = MappingProxyType(
     {
         "displacement": Fitness({"displacement": 1.0}),
