@@ -357,3 +357,23 @@ def test_neat_grows_13_input_graphs_on_roads_with_rules(tmp_path, capsys):
     assert "every measurement equals the run file" in capsys.readouterr().out
     network = gacar.load_network(out / "best_network.json")
     assert isinstance(network.genome, gacar.Graphs) and network.genome.inputs == 13
+
+
+def test_replay_drives_a_generation_on_a_road_file_and_shows_it(rule_run, road_run, capsys):
+    road_path = road_run[0]
+    assert main(["replay", str(rule_run), "--generation", "1", "--road", str(road_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"12 cars driven on {road_path}" in out and "not checked" in out
+    text = (rule_run / f"replay-1-{road_path.stem}.html").read_text()
+    assert f"driven on {road_path}" in text and '"stop_lines"' in text
+
+
+def test_replay_on_a_road_file_refuses_networks_of_other_inputs(rule_run, tmp_path, capsys):
+    plain = tmp_path / "plain.json"
+    assert main(["terrain", "--seed", "5", "--roads", "6", "--save", str(plain)]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(rule_run), "--road", str(plain)]) == 2
+    err = capsys.readouterr().err
+    assert "networks of 13 inputs, not the 6 of cars on" in err and err.count("\n") == 1
+    assert main(["replay", str(rule_run), "--road", str(plain), "--terrain", "1"]) == 2
+    assert "--terrain picks a training terrain" in capsys.readouterr().err

@@ -1,5 +1,6 @@
 """``gacar replay RUN --generation N|best``: re-simulate a stored generation, check it
-against the run file bit for bit, and write the HTML viewer."""
+against the run file bit for bit, and write the HTML viewer; with ``--road FILE``, drive
+the generation's cars on a road file instead and show that."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ from typing import Any
 from gacar.errors import GacarError
 from gacar.limit.reference import check_casadi, reference_drive
 from gacar.outputs import HTML, check_output
+from gacar.road_file import load_road
 from gacar.runs.folder import run_file
 from gacar.runs.load import load_run
-from gacar.runs.replay import replay_generation, viewer_data
+from gacar.runs.replay import drive_on_road, replay_generation, viewer_data
 
 #: Largest --pose-every (a pose every hour of driving).
 MAX_POSE_EVERY = 180_000
@@ -78,6 +80,14 @@ def register(subparsers: Any) -> None:
         help="keep a pose every this many steps for the viewer (default: 5)",
     )
     parser.add_argument(
+        "--road",
+        type=Path,
+        metavar="FILE",
+        help="drive the generation's cars on this road file (a user's road, gacar terrain "
+        "--save) with its own rules to the end of the road instead, and show that (nothing "
+        "to check it against: no bit check)",
+    )
+    parser.add_argument(
         "--reference",
         action="store_true",
         help="draw the road's reference drive (gacar.reference_drive, to the end of the "
@@ -96,22 +106,34 @@ def _run(args: argparse.Namespace) -> int:
                      home=run_file(args.run_path).parent, owned=VIEWERS)  # fmt: skip
     if args.reference:
         check_casadi()
+    road = None if args.road is None else load_road(args.road)
+    if road is not None and args.terrain != 0:
+        raise GacarError("--terrain picks a training terrain; --road drives the road file")
     run = load_run(args.run_path)
     stored = run.generation(args.generation)
     n = stored.stats.generation
     terrains = len(stored.terrain_seeds)
     suffix = f"-terrain{args.terrain}" if terrains > 1 else ""
+    if road is not None:
+        suffix = f"-{args.road.stem}"
     html = args.html or run.path.parent / f"replay-{n}{suffix}.html"
     if args.html is None:
         check_output(html, HTML, force=args.force, home=run.path.parent, owned=VIEWERS)
-    replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
-    how = (
-        "from the genomes and from the stored outputs"
-        if replay.from_outputs
-        else "from the genomes"
-    )
-    print(f"generation {n}: {len(replay.evaluation)} cars on {terrains} training terrain(s) "
-          f"re-simulated {how}; every measurement equals the run file bit for bit")  # fmt: skip
+    if road is not None:
+        replay = drive_on_road(run, args.generation, road, str(args.road), args.pose_every)
+        done = int(replay.evaluation.completed.sum())
+        print(f"generation {n}: {len(replay.evaluation)} cars driven on {args.road} "
+              f"(not checked: the run never drove it); {done} reached its end")  # fmt: skip
+    else:
+        replay = replay_generation(run, args.generation, args.pose_every, args.terrain)
+        how = (
+            "from the genomes and from the stored outputs"
+            if replay.from_outputs
+            else "from the genomes"
+        )
+        print(f"generation {n}: {len(replay.evaluation)} cars on {terrains} training "
+              f"terrain(s) re-simulated {how}; every measurement equals the run file bit "
+              "for bit")  # fmt: skip
     from gacar.viewer import reference_data, write_viewer
 
     data = viewer_data(replay)

@@ -17,11 +17,13 @@ import numpy as np
 from gacar._core import STEPS_PER_SECOND, Rules
 from gacar.errors import GacarError
 from gacar.geometry import road_outlines
-from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator
+from gacar.road_file import Road
+from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator, rule_sensors
 from gacar.runs.load import Run
 from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
+from gacar.test_system import time_limit
 
 
 class ReplayMismatch(GacarError):
@@ -41,6 +43,8 @@ class Replay:
     evaluation: Evaluation
     from_outputs: bool
     pose_every: int
+    #: The road file driven instead of a training terrain (:func:`drive_on_road`).
+    road_name: str | None = None
 
 
 def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: int = 0) -> Replay:
@@ -89,6 +93,30 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: 
     )
 
 
+def drive_on_road(
+    run: Run, which: int | str, road: Road, road_name: str, pose_every: int = 5
+) -> Replay:
+    """Drives generation ``which``'s networks on ``road`` (a road file's, with its own
+    rules) to the end of the road, at most :func:`gacar.test_system.time_limit` s,
+    recording poses and rays every ``pose_every`` steps: nothing is stored to check it
+    against. A network that senses other channels than cars on that road is a
+    :class:`GacarError` naming both."""
+    stored = run.generation(which)
+    rules = road.rules if road.has_rules else None
+    needed, given = rule_sensors(rules).inputs, run.config.sensors.inputs
+    if needed != given:
+        ruled = "with" if rules else "without"
+        raise GacarError(
+            f"{run.path}: networks of {given} inputs, not the {needed} of cars on "
+            f"{road_name}, a road {ruled} rules"
+        )
+    simulator = road_simulator(road.terrain, rules, run.config.layers)
+    record = Record(pose_every=pose_every, rays=True)
+    evaluation = simulator.evaluate(stored.genomes, time_limit(rules), record=record)
+    return Replay(run, stored, 0, road.terrain, simulator, evaluation, False, pose_every,
+                  road_name)  # fmt: skip
+
+
 def _check(expected: dict[str, np.ndarray], terrain: int, got: Evaluation, how: str) -> None:
     for name in MEASUREMENTS:
         a, b = expected[name][terrain], getattr(got, name)
@@ -107,7 +135,7 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
     """The data the HTML viewer shows (schema in :mod:`gacar.viewer`)."""
     run, stored, ev, terrain = replay.run, replay.stored, replay.evaluation, replay.terrain
     geometry = terrain.geometry()
-    finish = geometry.finish if run.config.mid_finish else None
+    finish = geometry.finish if run.config.mid_finish and replay.road_name is None else None
     rules = replay.simulator.track.rules
     cars = []
     for i in range(len(ev)):
@@ -131,7 +159,9 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
     history = [g.stats for g in run.generations]
     sensors, car = replay.simulator.sensors, replay.simulator.car
     title = f"gacar {run.config.mode} run, generation {stored.stats.generation}"
-    if len(stored.terrain_seeds) > 1:
+    if replay.road_name is not None:
+        title += f", driven on {replay.road_name}"
+    elif len(stored.terrain_seeds) > 1:
         seed = stored.terrain_seeds[replay.terrain_index]
         title += f", training terrain {replay.terrain_index} (seed {seed})"
     terrain_data: dict[str, Any] = {
