@@ -357,6 +357,11 @@ def test_neat_grows_13_input_graphs_on_roads_with_rules(tmp_path, capsys):
     assert "every measurement equals the run file" in capsys.readouterr().out
     network = gacar.load_network(out / "best_network.json")
     assert isinstance(network.genome, gacar.Graphs) and network.genome.inputs == 13
+    assert main(["test", str(out), "--rules", "--terrains", "2", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["terrains"] == 2 and 0.0 <= document["mean_driving_score"] <= 1.0
+    assert main(["test", str(out), "--terrains", "2"]) == 2
+    assert "a network of 13 inputs, not the 6" in capsys.readouterr().err
 
 
 def test_replay_drives_a_generation_on_a_road_file_and_shows_it(rule_run, road_run, capsys):

@@ -289,7 +289,8 @@ def test_network(
     if isinstance(genome, Graphs):
         if len(genome) != 1:
             raise ValueError(f"test one graph network at a time, got {len(genome)}")
-        layers = DEFAULT_LAYERS  # the simulators' MLP shape, unused by a graph
+        # The simulators' MLP shape, unused by a graph but for its inputs.
+        layers = (genome.inputs, *DEFAULT_LAYERS[1:])
     else:
         genome = np.asarray(genome)
         if genome.dtype != np.float32 or genome.ndim != 1:

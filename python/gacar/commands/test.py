@@ -113,15 +113,16 @@ def _run(args: argparse.Namespace) -> int:
             raise GacarError(f"--baseline {args.baseline}: the planner drives roads without rules")
         check_casadi()
     inputs = rule_sensors(ruled).inputs
-    if not isinstance(genome, Graphs) and layers[0] != inputs:
+    reads = genome.inputs if isinstance(genome, Graphs) else layers[0]
+    if reads != inputs:
         if road is not None:
             raise GacarError(
-                f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
+                f"{description}: a network of {reads} inputs, not the {inputs} of cars on "
                 f"{args.road}, a road {'with' if ruled else 'without'} rules"
             )
         wanted = "without --rules" if rules else "with --rules"
         raise GacarError(
-            f"{description}: a network of {layers[0]} inputs, not the {inputs} of cars on "
+            f"{description}: a network of {reads} inputs, not the {inputs} of cars on "
             f"roads {'with' if rules else 'without'} rules; test it {wanted}"
         )
     settings = {
