@@ -153,7 +153,9 @@ def test_a_run_that_imitates_starts_from_the_fitted_network(few_roads):
 
 
 def test_cmaes_starts_its_mean_at_the_fitted_network(few_roads):
-    config = replace(SMALL, imitate="hand_written", strategy="cmaes", generations=1)
+    # A small step size keeps the samples near the mean: the fitted network's drivers.
+    config = replace(SMALL, imitate="hand_written", strategy="cmaes", generations=1,
+                     cmaes_sigma=0.02)  # fmt: skip
     imitating = Trainer(config).step().stats.validation
     plain = Trainer(replace(config, imitate=None)).step().stats.validation
     assert imitating.completed > plain.completed

@@ -69,11 +69,14 @@ def test_a_rule_run_stores_its_rules_infractions_and_driving_scores(rule_run):
 def test_the_fitness_counts_the_infractions(rule_run):
     run = gacar.load_run(rule_run)
     last = run.generations[-1]
-    m = {name: values[0] for name, values in last.measurements.items()}
-    penalties = (-50.0 * m["red_lights"] - 50.0 * m["stop_signs"] - 100.0 * m["pedestrians_hit"]
-                 - 5.0 * m["speeding_time"])  # fmt: skip
-    racing = Fitness.preset("checkpoints-crash+time")(m)
-    np.testing.assert_allclose(last.fitness, racing + penalties, rtol=0, atol=1e-9)
+    per_road = []
+    for k in range(len(last.terrain_seeds)):  # the mean over the generation's roads
+        m = {name: values[k] for name, values in last.measurements.items()}
+        penalties = (-50.0 * m["red_lights"] - 50.0 * m["stop_signs"]
+                     - 100.0 * m["pedestrians_hit"] - 5.0 * m["speeding_time"])  # fmt: skip
+        per_road.append(Fitness.preset("checkpoints-crash+time")(m) + penalties)
+    assert len(per_road) == run.config.terrains == 2
+    np.testing.assert_allclose(last.fitness, np.mean(per_road, axis=0), rtol=0, atol=1e-9)
 
 
 def same(a: object, b: object) -> bool:
@@ -179,8 +182,9 @@ def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
 
 def test_with_rules_is_the_default_run_on_roads_with_rules():
     default = TrainConfig.with_rules()
-    assert default.generations == 40 and default.fitness == "rules"
-    assert default.imitate == "rule_following"
+    assert default.generations == 20 and default.fitness == "rules"
+    assert default.imitate == "rule_following" and default.ga.mutation_scale == 0.2
+    assert (default.terrains, default.validation_terrains) == (2, 20)
     assert (default.lifetime.initial, default.lifetime.step) == (240.0, 0.0)
     from gacar.cli import build_parser
     from gacar.commands.train import config_from_args

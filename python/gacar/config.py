@@ -306,7 +306,9 @@ class TrainConfig:
         (the racing fitness less the infractions' penalties), a lifetime of 240 s from the
         first generation (a road with rules takes about 100 s to drive), a first
         generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`;
-        not for ``strategy="neat"``) and 40 generations; ``changes`` replace any field (a
+        not for ``strategy="neat"``), then 20 generations on 2 new training roads each,
+        mutations of at most 0.2 (``GAConfig(mutation_scale=0.2)``: the fitted network is
+        tuned, not replaced) and 20 validation roads; ``changes`` replace any field (a
         ``terrain`` without rules is given them)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
@@ -389,7 +391,10 @@ class TrainConfig:
 RULES_RUN: dict[str, Any] = {
     "fitness": "rules",
     "layers": RULE_LAYERS,
-    "generations": 40,
+    "generations": 20,
+    "terrains": 2,
+    "validation_terrains": 20,
+    "ga": GAConfig(mutation_scale=0.2),
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
     "imitate": "rule_following",
 }

@@ -40,15 +40,18 @@ from gacar.test_system import Controller, hand_written_driver, rule_following_dr
 TEACHERS: Mapping[str, Controller] = MappingProxyType(
     {"hand_written": hand_written_driver, "rule_following": rule_following_driver}
 )
-#: Training roads the teacher and the network drive to make the data.
-ROADS = 20
+#: Training roads the teacher and the network drive to make the data, and cars on each.
+ROADS, CARS_PER_ROAD = 10, 4
 #: Rounds in which the network drives and the teacher labels (after the teacher's own).
 ROUNDS = 4
 #: Half-width of the uniform jitter added to the teacher's commands, and to the network's
 #: (uniform: plain arithmetic on every machine, where a normal draw calls ``exp``).
 TEACHER_NOISE, STUDENT_NOISE = 0.17, 0.09
+#: A row is kept every this many steps of a drive (at 50 steps a second, consecutive
+#: states are nearly the same: a quarter of them fit as well at a quarter of the cost).
+ROW_EVERY = 4
 #: Each fit: passes over the rows, rows per Adam step, Adam's step size.
-EPOCHS, BATCH, LEARNING_RATE = 20, 256, 3e-3
+EPOCHS, BATCH, LEARNING_RATE = 10, 256, 3e-3
 #: Generation 0's genes before the first fit: ``U(-INIT_SCALE, INIT_SCALE)``.
 INIT_SCALE = 0.5
 #: The spawn key of the jitter's generator: a stream of the run's seed of its own.
@@ -111,25 +114,27 @@ def _drive(
     rng: np.random.Generator,
     noise: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``driver`` on every track at once (one car each, its commands jittered by
-    ``noise``) until each car stops: every observation it met and ``teacher``'s commands
-    for them, float32 rows."""
-    batches = [BatchSim(track, 1, sensors=sensors, max_time=max_time) for track in tracks]
-    seen = np.concatenate([b.reset() for b in batches])
-    driving = list(range(len(batches)))
+    """``driver`` on every track at once (:data:`CARS_PER_ROAD` cars each, each car's
+    commands jittered by ``noise`` on its own, so that they part ways) until every car
+    stops: the observations the running cars met (every :data:`ROW_EVERY`-th step's) and
+    ``teacher``'s commands for them, float32 rows."""
+    batches = [BatchSim(track, CARS_PER_ROAD, sensors=sensors, max_time=max_time)
+               for track in tracks]  # fmt: skip
+    seen = np.stack([b.reset() for b in batches])  # (roads, cars, inputs)
+    running = np.ones(seen.shape[:2], dtype=bool)
     rows = []
-    while driving:
-        rows.append(seen[driving].copy())
-        actions = np.asarray(driver(seen[driving]), dtype=np.float32)
-        jitter = rng.uniform(-noise, noise, actions.shape).astype(np.float32)
-        actions = np.clip(actions + jitter, -1.0, 1.0)
-        still = []
-        for row, k in enumerate(driving):
-            observation, _, done = batches[k].step(actions[row : row + 1])
-            seen[k] = observation[0]
-            if not done[0]:
-                still.append(k)
-        driving = still
+    step = 0
+    while running.any():
+        roads = np.flatnonzero(running.any(axis=1))
+        if step % ROW_EVERY == 0:
+            rows.append(seen[running])
+        step += 1
+        commands = np.asarray(driver(seen[roads].reshape(-1, seen.shape[2])), np.float32)
+        jitter = rng.uniform(-noise, noise, commands.shape).astype(np.float32)
+        commands = np.clip(commands + jitter, -1.0, 1.0).reshape(len(roads), CARS_PER_ROAD, 2)
+        for k, road in enumerate(roads):
+            seen[road], _, done = batches[road].step(commands[k])
+            running[road] = ~done
     observations = np.ascontiguousarray(np.concatenate(rows))
     commands = np.asarray(teacher(observations), dtype=np.float32)
     return observations, np.ascontiguousarray(commands)

@@ -243,6 +243,7 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
     road alone (``given_road``, read from the file when not given), with its own rules."""
     base = TrainConfig.paper(args.mode or "consistency") if args.paper else TrainConfig()
     rules: RuleSettings | RoadRules | None = rule_settings(args)
+    one_road: dict[str, Any] = {}
     if args.road is not None:
         user_road = given_road or load_road(args.road)
         if rules is not None:
@@ -260,7 +261,8 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
     if rules is not None:
         kept = {f.name for f in fields(base)} - {*RULES_RUN, "terrain"}
         terrain = replace(base.terrain, rules=rules)
-        base = TrainConfig.with_rules(terrain=terrain, **{n: getattr(base, n) for n in kept})
+        changes = {**{n: getattr(base, n) for n in kept}, **one_road}  # a road's before RULES_RUN's
+        base = TrainConfig.with_rules(terrain=terrain, **changes)
     road = base.terrain
 
     def given(value: Any, default: Any) -> Any:
