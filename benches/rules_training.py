@@ -134,7 +134,10 @@ variant("default+dense-train", "training and validation roads with TRAIN_DENSE r
         train_rules=TRAIN_DENSE)  # fmt: skip
 
 # Behaviour cloning of the rule-following driver first (gacar.imitation; imitate is
-# "rule_following" in TrainConfig.with_rules() from this variant on).
+# "rule_following" in TrainConfig.with_rules() from here on). The imitate-* rows of
+# RESULTS.md were measured at commit 85abeba, whose defaults differed from today's (the
+# fit on 20 roads x 1 car, every step kept, 20 epochs; 40 generations on 1 road each, 10
+# validation roads, mutation scale 1): these variants change today's defaults instead.
 variant("no-imitation", "random first generation (the defaults before gacar.imitation)",
         imitate=None)  # fmt: skip
 variant("imitate-only", "the cloned network and its mutants, 1 generation", generations=1)
@@ -143,6 +146,12 @@ variant("imitate-g40-fine", "40 generations, mutation scale 0.1", generations=40
         ga={"mutation_scale": 0.1})  # fmt: skip
 variant("imitate-g40-tb20k", "40 generations, time bonus 20000/finish time", generations=40,
         fitness=fitness(-50, -50, -100, -5, time_bonus=20000.0))  # fmt: skip
+variant("imitate-g40-speed1", "40 generations, speeding -1/s", generations=40,
+        fitness=fitness(-50, -50, -100, -1))  # fmt: skip
+variant("imitate-g40-tb20k-speed2",
+        "40 generations, time bonus 20000/finish time, speeding -2/s (a second of speeding "
+        "costs what a second of time does at 100 s)", generations=40,
+        fitness=fitness(-50, -50, -100, -2, time_bonus=20000.0))  # fmt: skip
 variant("imitate-cmaes40", "CMA-ES from the cloned network, sigma 0.05, 40 generations",
         generations=40, strategy="cmaes", cmaes_sigma=0.05)  # fmt: skip
 
