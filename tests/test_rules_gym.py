@@ -92,3 +92,27 @@ def test_the_vector_env_with_rules_steps_like_single_envs_and_pickles():
 def test_bad_rules_are_refused():
     with pytest.raises(ValueError, match=r"rules must be gacar\.RuleSettings"):
         gym.make(TRACK_ENV_ID, rules={"lights": 0.5})
+
+
+def test_frames_draw_the_lights_and_pedestrians_at_the_cars_time():
+    from gacar.envs.render import TopDownRenderer
+
+    rules = gacar.RuleSettings(lights=1.0, stop_signs=0.0, crossings=1.0)
+    terrain = gacar.generate_terrain(3, 8, 0.5, 100)
+    track = gacar.rules.road_track(terrain, rules)
+    renderer = TopDownRenderer(track, terrain, size=256)
+    pose, rays = np.array([*terrain.geometry().start]), np.full(5, 10.0)
+    core = track.rules
+    # Two times 3 s apart: some light and every pedestrian has moved on.
+    assert core.signals(0.0) != core.signals(3.0)
+    first, later = renderer.frame(pose, rays, 0.0), renderer.frame(pose, rays, 3.0)
+    assert not np.array_equal(first, later)
+    assert np.array_equal(renderer.frame(pose, rays, 0.0), first)  # the same time, the same frame
+    plain = TopDownRenderer(gacar.rules.road_track(terrain, None), terrain, size=256)
+    assert np.array_equal(plain.frame(pose, rays, 0.0), plain.frame(pose, rays, 3.0))
+    env = gym.make(TRACK_ENV_ID, rules=rules, render_mode="rgb_array", render_size=128)
+    env.reset(seed=1)
+    for _ in range(5):
+        env.step(np.array([0.5, 0.0], dtype=np.float32))
+    assert env.unwrapped._sim.clock()[0] == pytest.approx(0.1)
+    assert env.render().shape == (128, 128, 3)

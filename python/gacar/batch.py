@@ -141,6 +141,11 @@ class BatchSim:
         """Observations of all cars, float32 ``(n, inputs)`` in [0, 1]."""
         return self._core.observe()
 
+    def clock(self) -> np.ndarray:
+        """Each car's time since its start (s, float64 ``(n,)``): the clock its road's
+        lights and pedestrians run on; a stopped car's clock stops with it."""
+        return self._core.measurements().alive_time
+
     def poses(self) -> np.ndarray:
         """Poses ``(n, 3)``: x, y (m) and heading (rad)."""
         return self._core.poses()

@@ -8,6 +8,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from gacar.figures import png
 from gacar.geometry import road_outlines
 from gacar.rules import CROSSING_KIND, LIGHT_KIND
@@ -15,6 +17,7 @@ from gacar.rules import CROSSING_KIND, LIGHT_KIND
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
+    from gacar._core import Rules
     from gacar.geometry import TrackGeometry
     from gacar.rules import RoadRules
     from gacar.terrain import Terrain
@@ -102,30 +105,49 @@ def _mark_start_and_finish(ax: Axes, geometry: TrackGeometry) -> None:
     )
 
 
-def _draw_rules(ax: Axes, rules: RoadRules, terrain: Terrain) -> None:
-    """Speed-limit signs (their km/h at the road's right edge), stop lines (white, with a
-    light's colour at time 0 or a stop sign's red octagon), zebra crossings and the
-    pedestrians where they are at time 0."""
-    core = rules.core(terrain)
+def draw_rule_marks(ax: Axes, core: Rules, fontsize: float = 6) -> dict[str, bool]:
+    """What of a road's rules stands still: speed-limit signs (their km/h at the road's
+    right edge), stop lines (white, with a stop sign's red octagon) and zebra crossings.
+    Returns which kinds the road has. Lights and pedestrians change with time: their
+    positions are :func:`light_spots` and ``core.pedestrian_positions(t)``. The signs'
+    text is ``fontsize`` points."""
     kinds = {"limit": False, "light": False, "stop": False, "crossing": False}
     sign = {"boxstyle": "circle", "fc": "white", "ec": "#c92a2a", "lw": 1.2}
     for *_, x2, y2, limit in core.limit_signs:
         text = "no limit" if math.isinf(limit) else f"{limit * 3.6:.0f}"
-        ax.annotate(text, (x2, y2), fontsize=6, ha="center", va="center", zorder=5, bbox=sign)
+        ax.annotate(text, (x2, y2), fontsize=fontsize, ha="center", va="center", zorder=5,
+                    bbox=sign)  # fmt: skip
         kinds["limit"] = True
-    signals = core.signals(0.0)
-    for (x1, y1, x2, y2, kind, *_), signal in zip(core.stop_lines, signals, strict=True):
+    for x1, y1, x2, y2, kind, *_ in core.stop_lines:
         if kind == CROSSING_KIND:  # zebra stripes
             ax.plot([x1, x2], [y1, y2], color="white", lw=4, ls=(0, (1, 1)), zorder=3)
             kinds["crossing"] = True
             continue
         ax.plot([x1, x2], [y1, y2], color="white", lw=2, solid_capstyle="butt", zorder=3)
         if kind == LIGHT_KIND:
-            ax.plot(x2, y2, marker="s", ms=6, mfc=LIGHT_COLOURS[signal], mec="black", zorder=5)
             kinds["light"] = True
         else:
             ax.plot(x2, y2, marker="8", ms=7, mfc="#c92a2a", mec="white", zorder=5)
             kinds["stop"] = True
+    return kinds
+
+
+def light_spots(core: Rules) -> tuple[np.ndarray, np.ndarray]:
+    """Where a road's traffic lights stand (``(L, 2)``, at their stop lines' right
+    ends) and the indices of their stop lines, to colour by ``core.signals(t)``."""
+    lines = np.flatnonzero(core.stop_lines[:, 4] == LIGHT_KIND)
+    return core.stop_lines[lines][:, 2:4].reshape(-1, 2), lines
+
+
+def _draw_rules(ax: Axes, rules: RoadRules, terrain: Terrain) -> None:
+    """The rules of ``terrain`` (:func:`draw_rule_marks`), its lights in their colour at
+    time 0 and its pedestrians where they are at time 0."""
+    core = rules.core(terrain)
+    kinds = draw_rule_marks(ax, core)
+    spots, lines = light_spots(core)
+    signals = core.signals(0.0)
+    for (x, y), line in zip(spots, lines, strict=True):
+        ax.plot(x, y, marker="s", ms=6, mfc=LIGHT_COLOURS[signals[line]], mec="black", zorder=5)
     walkers = core.pedestrian_positions(0.0)
     if len(walkers):
         ax.plot(walkers[:, 0], walkers[:, 1], "o", ms=3, mfc=PEDESTRIAN, mec="black", mew=0.4,

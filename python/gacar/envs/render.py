@@ -2,10 +2,12 @@
 
 A frame is square, ``size`` pixels a side, with the whole track fitted in, so that every
 frame of a run has the same shape whatever the terrain (video writers need that): grass,
-the road surface when the track comes from a terrain, the rails, the checkpoint lines,
-then the car body, a ring around it (on a whole terrain the car is only a few pixels
-long) and its sensor rays. The still picture is drawn once; each frame restores it and
-draws only the car and rays on top. A side is 32 to :data:`MAX_RENDER_SIZE` pixels.
+the road surface when the track comes from a terrain, the rails, the checkpoint lines, on
+a road with rules its signs, stop lines and crossings; then its lights (in their colour
+at the car's time) and pedestrians (where they walk then), the car body, a ring around it
+(on a whole terrain the car is only a few pixels long) and its sensor rays. The still
+picture is drawn once; each frame restores it and draws only what moves on top. A side
+is 32 to :data:`MAX_RENDER_SIZE` pixels.
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ from gacar.figures import new_figure
 from gacar.geometry import road_outlines
 from gacar.simulator import check_count
 from gacar.terrain import Terrain
-from gacar.terrain_plot import GRASS, RAIL, ROAD
+from gacar.terrain_plot import (
+    GRASS,
+    LIGHT_COLOURS,
+    PEDESTRIAN,
+    RAIL,
+    ROAD,
+    draw_rule_marks,
+    light_spots,
+)
 
 CHECKPOINT = "#d9c94a"
 CAR = "#e8412c"
@@ -73,6 +83,16 @@ class TopDownRenderer:
             LineCollection(track.checkpoints.reshape(-1, 2, 2), colors=CHECKPOINT, lw=0.4)
         )
         axes.add_collection(LineCollection(track.rails.reshape(-1, 2, 2), colors=RAIL, lw=1.0))
+        self._rules = track.rules
+        self._lights = self._walkers = None
+        if self._rules is not None:
+            draw_rule_marks(axes, self._rules, fontsize=3.5)
+            self._light_spots, self._light_lines = light_spots(self._rules)
+            self._lights = axes.scatter(*self._light_spots.T, s=18, marker="s", ec="black",
+                                        lw=0.5, zorder=5, animated=True)  # fmt: skip
+            self._walkers = Line2D([], [], ls="none", marker="o", ms=3, mfc=PEDESTRIAN,
+                                   mec="black", mew=0.4, zorder=6, animated=True)  # fmt: skip
+            axes.add_line(self._walkers)
         self._rays = LineCollection([], colors=RAY, lw=0.8, animated=True)
         axes.add_collection(self._rays)
         self._body = Polygon(np.zeros((4, 2)), fc=CAR, ec=CAR_EDGE, lw=0.6, animated=True)
@@ -82,9 +102,10 @@ class TopDownRenderer:
         self._canvas.draw()
         self._background = self._canvas.copy_from_bbox(figure.bbox)
 
-    def frame(self, pose: np.ndarray, ray_lengths: np.ndarray) -> np.ndarray:
+    def frame(self, pose: np.ndarray, ray_lengths: np.ndarray, time: float = 0.0) -> np.ndarray:
         """The track with a car at ``pose`` (x, y, heading) and rays of ``ray_lengths`` (m),
-        as a new ``(size, size, 3)`` uint8 array."""
+        as a new ``(size, size, 3)`` uint8 array; on a road with rules its lights and
+        pedestrians as they are at the car's ``time`` (s since its start)."""
         x, y, heading = (float(v) for v in pose)
         forward = np.array([np.cos(heading), np.sin(heading)])
         left = np.array([-forward[1], forward[0]])
@@ -100,6 +121,13 @@ class TopDownRenderer:
         ends = np.stack([x + ray_lengths * np.cos(angles), y + ray_lengths * np.sin(angles)], 1)
         self._rays.set_segments([np.array([(x, y), end]) for end in ends])
         self._canvas.restore_region(self._background)
+        if self._rules is not None and self._lights is not None and self._walkers is not None:
+            signals = self._rules.signals(time)
+            self._lights.set_facecolor([LIGHT_COLOURS[signals[k]] for k in self._light_lines])
+            walkers = self._rules.pedestrian_positions(time)
+            self._walkers.set_data(walkers[:, 0], walkers[:, 1])
+            self._axes.draw_artist(self._lights)
+            self._axes.draw_artist(self._walkers)
         self._axes.draw_artist(self._rays)
         self._axes.draw_artist(self._body)
         self._axes.draw_artist(self._ring)

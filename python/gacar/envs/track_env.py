@@ -422,7 +422,8 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         renderer = renderer_for(self)
         if renderer is None:
             return None
-        return renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0])
+        time = float(self._sim.clock()[0])
+        return renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0], time)
 
     def close(self) -> None:
         """Lets go of the renderer's figure."""

@@ -139,8 +139,10 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         renderer = renderer_for(self)
         if renderer is None:
             return None
-        poses, rays = self._sim.poses(), self._sim.ray_lengths()
-        return tuple(renderer.frame(p, r) for p, r in zip(poses, rays, strict=True))
+        poses, rays, clock = self._sim.poses(), self._sim.ray_lengths(), self._sim.clock()
+        return tuple(
+            renderer.frame(p, r, float(t)) for p, r, t in zip(poses, rays, clock, strict=True)
+        )
 
     def close_extras(self, **kwargs: Any) -> None:
         """Lets go of the renderer's figure."""
