@@ -29,7 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gacar.errors import GacarError
+from gacar.errors import EvaluatorError, GacarError
 from gacar.simulator import (
     MAX_THREADS,
     Evaluation,
@@ -46,10 +46,6 @@ BACKENDS = ("local", "ray")
 
 #: What to print when Ray is asked for but not installed.
 RAY_MISSING = '--backend ray needs Ray, which is not installed: pip install "gacar[ray]"'
-
-
-class EvaluatorError(GacarError):
-    """An evaluator that cannot drive a batch (a cluster that failed it for good)."""
 
 
 class Evaluator(Protocol):

@@ -18,7 +18,7 @@ import stat
 from pathlib import Path
 from typing import IO
 
-from gacar.errors import GacarError
+from gacar.errors import InputRefused
 
 #: What a path that is not a regular file holds, as messages name it.
 FOLDER = "a folder"
@@ -27,10 +27,6 @@ SPECIAL = "a special file (a device, a pipe)"
 # Opening a FIFO without O_NONBLOCK waits for its other end; where the flag is missing
 # (Windows) there are no FIFOs to open.
 _NONBLOCK = getattr(os, "O_NONBLOCK", 0)
-
-
-class InputRefused(GacarError):
-    """A path given to read is not a regular file."""
 
 
 def check_input(path: str | Path, what: str, error: type[Exception] = InputRefused) -> Path:

@@ -55,7 +55,7 @@ import numpy as np
 from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, Graphs, genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
-from gacar.errors import GacarError
+from gacar.errors import NetworkFileError
 from gacar.inputs import read_input
 from gacar.networks import (
     COMMAND_OUTPUTS,
@@ -83,10 +83,6 @@ MAX_INT_DIGITS = 4000
 MAX_GENOME = MAX_GRAPH_ITEMS
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _HEX_DIGEST = re.compile(r"[0-9a-f]{64}")
-
-
-class NetworkFileError(GacarError):
-    """A network file that is not ours, of a newer version, or inconsistent."""
 
 
 @dataclass(frozen=True)

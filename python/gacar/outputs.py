@@ -42,7 +42,7 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import IO
 
-from gacar.errors import GacarError
+from gacar.errors import OutputRefused
 from gacar.network_file import FORMAT as NETWORK_FORMAT
 from gacar.network_file import MAX_BYTES as NETWORK_MAX_BYTES
 from gacar.road_file import FORMAT as ROAD_FORMAT
@@ -77,10 +77,6 @@ _HTML_START = re.compile(rb"\s*(<!--.*?-->\s*)*<(!doctype\s+html|html)[\s>]", re
 _FORMAT_KEY = re.compile(rb'"format"\s*:\s*"([^"\\]{1,64})"')
 _SPACE = b" \t\r\n"
 _BOM = b"\xef\xbb\xbf"
-
-
-class OutputRefused(GacarError):
-    """A command was to write a path that it may not write over."""
 
 
 def identify(path: str | Path) -> str:

@@ -36,7 +36,7 @@ from typing import Any
 
 from gacar.checks import is_finite
 from gacar.documents import check_format
-from gacar.errors import GacarError
+from gacar.errors import RoadFileError
 from gacar.inputs import read_input
 from gacar.rules import RoadRules, tile_rules_dict, tile_rules_from_dict
 from gacar.simulator import shown
@@ -55,10 +55,6 @@ VERSION = 1
 MAX_ROAD_FILE = 16 * 1024 * 1024
 _KEYS = {"format", "version", "tile_size", "road_width", "tolerance", "tiles"}
 _TILE_KEYS = {"label", "cell", "limit", "stop", "crossing"}
-
-
-class RoadFileError(GacarError):
-    """A road file that cannot be read: one line naming the file and what is wrong."""
 
 
 @dataclass(frozen=True)

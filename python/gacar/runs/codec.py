@@ -36,7 +36,12 @@ import numpy as np
 
 from gacar._core import __version__
 from gacar.documents import check_format
-from gacar.errors import GacarError, GacarWarning
+from gacar.errors import (
+    RunExistsError,
+    RunFileError,
+    RunFileWarning,
+    RunLockedError,
+)
 from gacar.inputs import open_input
 
 try:
@@ -83,22 +88,6 @@ MAX_TEXT = 1024 * 1024
 MAX_ITEMS = 1_000_000
 #: Bytes inflated at a time.
 _INFLATE_CHUNK = 1 << 20
-
-
-class RunFileError(GacarError):
-    """A file that is not a gacar run file, of a newer version, or damaged."""
-
-
-class RunFileWarning(GacarWarning):
-    """A run file was cut short; the complete generations before the cut were loaded."""
-
-
-class RunExistsError(RunFileError):
-    """A new run was to be written where a run file already is."""
-
-
-class RunLockedError(RunFileError):
-    """Another writer holds the run file's lock."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from gacar._core import STEPS_PER_SECOND, Rules
-from gacar.errors import GacarError
+from gacar.errors import GacarError, ReplayMismatch
 from gacar.geometry import road_outlines
 from gacar.road_file import Road
 from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator, rule_sensors
@@ -24,10 +24,6 @@ from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
 from gacar.test_system import time_limit
-
-
-class ReplayMismatch(GacarError):
-    """A re-simulation differs from the run file."""
 
 
 @dataclass(frozen=True)

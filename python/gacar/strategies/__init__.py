@@ -25,6 +25,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
+from gacar.errors import LibraryError, MissingLibrary
 from gacar.networks import Population
 
 S = TypeVar("S", bound="Strategy")
@@ -54,10 +55,6 @@ OPTIONAL = {
 #: genomes and ``cma``'s float64 arithmetic hold (1e308 overflows the genomes, 1e-320
 #: is a subnormal float whose inverse is infinite).
 CMAES_SIGMA_RANGE = (1e-6, 1e6)
-
-
-class MissingLibrary(ValueError):
-    """A strategy whose library is not installed: one line naming the extra."""
 
 
 def strategy_class(name: str) -> type:
@@ -258,10 +255,6 @@ def check_python_random(state: Any, path: str) -> None:
     check_count(words[MT_WORDS], f"{path}.words[{MT_WORDS}]", 0, MT_WORDS)
     if state["gauss"] is not None:
         check_real(state["gauss"], f"{path}.gauss")
-
-
-class LibraryError(ValueError):
-    """An exception a strategy's library raised inside ask or tell, as one line."""
 
 
 @contextlib.contextmanager

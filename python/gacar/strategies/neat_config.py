@@ -28,6 +28,7 @@ from neat.genome import DefaultGenomeConfig
 from neat.math_util import stat_functions
 
 from gacar import _core
+from gacar.errors import NeatConfigError
 from gacar.networks import COMMAND_OUTPUTS, DRIVER_INPUTS
 from gacar.runs.codec import MAX_TEXT
 
@@ -53,11 +54,6 @@ MAX_INITIAL_GENES = 200_000
 MAX_GENE_VALUE = 1e6
 #: The ``*_init_type`` values neat-python knows (it tests for these words).
 INIT_TYPES = ("gaussian", "normal", "uniform")
-
-
-class NeatConfigError(ValueError):
-    """A NEAT config file that neat-python (or the cars) cannot use: one line naming the
-    key."""
 
 
 def load_config(text: str, where: str = "NEAT config") -> neat.Config:
