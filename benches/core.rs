@@ -8,11 +8,12 @@ use std::sync::Arc;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use gacar::car::CarConfig;
 use gacar::geometry::Vec2;
+use gacar::near_rails::NearRails;
 use gacar::network::genome_size;
 use gacar::population::{Recording, Simulator};
 use gacar::sensors::SensorConfig;
 use gacar::shard::{Pose, Shard, REGATHER_DISTANCE};
-use gacar::track::{NearRails, Reach, Track};
+use gacar::track::{Reach, Track};
 use rapier2d::math::Pose2;
 
 /// A staircase road: east 60 m, north 60 m, east, north, … (20 pieces), half-width 6 m.

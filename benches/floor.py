@@ -1,11 +1,16 @@
-"""gacar's agent-steps per second against a C floor: the same work done by hand.
+"""gacar's agent-steps per second against two C floors: the same work done by hand.
 
-The floor (``shared/bench/limit_floor.c``, built with ``cc -O3 -march=native``) runs 1000
-agents that each cast 5 rays against 12 rail segments, run a 6-5-2 tanh network and move a
-bicycle model: an estimate of the least one agent-step can cost. In the same run gacar's
-``Simulator.evaluate`` drives 1000 random genomes U(-1, 1) on the default terrain for 30 s
-on one thread and on all threads (agent-steps/s as in ``benches/throughput.py``, median of
-``--repeats``). Without a C compiler or the floor's source the benchmark says so and exits 0.
+The floors (``shared/bench/limit_floor.c`` and ``shared/bench/limit_floor_simd.c``, built
+with ``cc -O3 -march=native``) run 1000 agents that each cast 5 rays against 12 rail
+segments, run a 6-5-2 tanh network and move a bicycle model: the scalar floor as a plain
+loop per agent, the vectorised floor in structure-of-arrays blocks of 8 agents, with the
+crash test (the car's 4 edges against the same segments) and the next checkpoint's
+crossing test besides: two estimates of the least one agent-step can cost. In the same run
+gacar's ``Simulator.evaluate`` drives 1000 random genomes U(-1, 1) on the default terrain
+for 30 s on one thread and on all threads (agent-steps/s as in ``benches/throughput.py``,
+median of ``--repeats``), and each floor is measured ``--repeats`` times too, alternated
+with gacar's runs. Without a C compiler or a floor's source the benchmark says so and
+exits 0.
 
     python benches/floor.py [--repeats 5]
 """
@@ -16,6 +21,7 @@ import argparse
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -26,7 +32,8 @@ from throughput import measure
 import gacar
 from gacar.terrain import generate_terrain
 
-SOURCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "limit_floor.c"
+BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench"
+FLOORS = {"scalar floor (C)": "limit_floor.c", "vectorised floor (C)": "limit_floor_simd.c"}
 AGENTS, SEGMENTS = 1000, 12
 
 
@@ -41,14 +48,13 @@ def floor_rate(binary: Path, steps: int) -> float:
     return float(re.search(r"([\d.]+) agent-steps/s", out).group(1))
 
 
-def measure_floor(compiler: str) -> float:
-    """Builds the floor in a temporary folder and runs it for about one second."""
-    with tempfile.TemporaryDirectory() as folder:
-        binary = Path(folder) / "limit_floor"
-        build = [compiler, "-O3", "-march=native", str(SOURCE), "-o", str(binary), "-lm"]
-        subprocess.run(build, check=True)
-        probe = floor_rate(binary, 20)
-        return floor_rate(binary, max(1, round(probe / AGENTS)))
+def build_floor(compiler: str, source: Path, folder: Path) -> tuple[Path, int]:
+    """Builds a floor in ``folder``; returns the binary and the steps that take about 1 s."""
+    binary = folder / source.stem
+    build = [compiler, "-O3", "-march=native", str(source), "-o", str(binary), "-lm"]
+    subprocess.run(build, check=True)
+    probe = floor_rate(binary, 20)
+    return binary, max(1, round(probe / AGENTS))
 
 
 def main() -> None:
@@ -56,26 +62,38 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     compiler = os.environ.get("CC") or shutil.which("cc")
-    if compiler is None or not SOURCE.is_file():
-        missing = "no C compiler (cc)" if compiler is None else f"{SOURCE} not found"
-        print(f"skipped: {missing}")
+    missing = [name for name in FLOORS.values() if not (BENCH / name).is_file()]
+    if compiler is None or missing:
+        why = "no C compiler (cc)" if compiler is None else f"{BENCH / missing[0]} not found"
+        print(f"skipped: {why}")
         sys.exit(0)
-    floor = measure_floor(compiler)
     sim = gacar.Simulator(generate_terrain(seed=0).track())
-    one, _ = measure(sim, AGENTS, 30.0, 1, args.repeats)
-    every, _ = measure(sim, AGENTS, 30.0, None, args.repeats)
+    rates: dict[str, list[float]] = {label: [] for label in FLOORS}
+    threads = {"gacar, 1 thread": 1, f"gacar, all threads ({os.cpu_count()})": None}
+    rates.update({label: [] for label in threads})
+    with tempfile.TemporaryDirectory() as folder:
+        floors = {
+            label: build_floor(compiler, BENCH / name, Path(folder))
+            for label, name in FLOORS.items()
+        }
+        # Round by round, so that every rate is measured across the same stretch of time.
+        for _ in range(args.repeats):
+            for label, (binary, steps) in floors.items():
+                rates[label].append(floor_rate(binary, steps))
+            for label, count in threads.items():
+                rates[label].append(measure(sim, AGENTS, 30.0, count, 1)[0])
+    median = {label: statistics.median(values) for label, values in rates.items()}
+    scalar, vector = (median[label] for label in FLOORS)
     print(
-        f"{AGENTS} agents; floor: {SEGMENTS} segments per ray; gacar: default terrain, "
-        f"random genomes, 30 s, median of {args.repeats}, {os.cpu_count()} cores"
+        f"{AGENTS} agents; floors: {SEGMENTS} segments per ray; gacar: default terrain, "
+        f"random genomes, 30 s; medians of {args.repeats} alternated rounds, "
+        f"{os.cpu_count()} cores"
     )
-    print("| run | agent-steps/s | / floor |")
-    print("| --- | ---: | ---: |")
-    for label, rate in [
-        ("floor (C)", floor),
-        ("gacar, 1 thread", one),
-        (f"gacar, all threads ({os.cpu_count()})", every),
-    ]:
-        print(f"| {label} | {rate:,.0f} | {rate / floor:.2f} |")
+    print("| run | agent-steps/s | / scalar floor | / vectorised floor |")
+    print("| --- | ---: | ---: | ---: |")
+    for label, rate in median.items():
+        print(f"| {label} | {rate:,.0f} | {rate / scalar:.2f} | {rate / vector:.2f} |")
+    one, every = (median[label] for label in threads)
     print(f"gacar all threads / 1 thread: {every / one:.2f}")
 
 

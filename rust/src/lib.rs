@@ -4,11 +4,14 @@
 //! `python/` (feature `python`) are a thin layer over this crate.
 
 pub mod car;
+pub mod cpu;
 pub mod error;
 pub mod geometry;
 pub mod graph;
+pub mod near_rails;
 pub mod network;
 pub mod population;
+pub mod ray_lanes;
 #[cfg(test)]
 mod rule_tests;
 pub mod rules;

@@ -8,6 +8,7 @@
 
 use nalgebra::DMatrixView;
 
+use crate::cpu;
 use crate::error::{InputError, Result};
 
 /// Largest layer accepted, and most layers: far beyond any useful driver, small enough
@@ -34,6 +35,7 @@ pub fn genome_size(layers: &[usize]) -> usize {
 /// that vectorises, where libm's `tanhf` is a call per neuron. Its error against the exact
 /// tanh is at most [`TANH_MAX_ERROR`] over every finite f32 (the test checks), its result
 /// lies in [-1, 1], it is odd, and NaN stays NaN.
+#[inline(always)]
 pub fn tanh(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     const TINY: f32 = 0.0004;
@@ -176,6 +178,24 @@ impl Brains {
     /// Runs the networks of every block for which `active(block)` holds: each neuron is
     /// `tanh(bias + w_0 x_0 + w_1 x_1 + …)`, summed in that order.
     pub fn forward(&mut self, active: impl Fn(usize) -> bool) {
+        #[cfg(target_arch = "x86_64")]
+        if cpu::has_avx2() {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.forward_avx2(active) };
+        }
+        self.forward_blocks(active);
+    }
+
+    /// [`Self::forward`] compiled for AVX2 ([`cpu`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn forward_avx2(&mut self, active: impl Fn(usize) -> bool) {
+        self.forward_blocks(active);
+    }
+
+    /// [`Self::forward`]'s work, inlined into each of its copies.
+    #[inline(always)]
+    fn forward_blocks(&mut self, active: impl Fn(usize) -> bool) {
         let (g, n_in) = (self.genome_size, self.layers[0]);
         let n_out = self.layers[self.layers.len() - 1];
         let blocks = self.weights.len() / g;
@@ -197,7 +217,9 @@ impl Brains {
                             sum[lane] += weight[lane] * x[lane];
                         }
                     }
-                    *y = sum.map(tanh);
+                    for lane in 0..LANES {
+                        y[lane] = tanh(sum[lane]);
+                    }
                 }
                 std::mem::swap(&mut src, &mut dst);
             }

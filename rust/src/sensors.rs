@@ -22,10 +22,13 @@
 
 use rapier2d::prelude::*;
 
+use crate::cpu;
 use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
+use crate::near_rails::{below, lanes_of, NearRails};
+use crate::ray_lanes;
 use crate::rules::{SPEED_LIMIT_INPUTS, STOP_LINE_INPUTS};
-use crate::track::{NearRails, RailMap};
+use crate::track::RailMap;
 
 /// A group of network inputs beyond the rays and the speed: what a car senses of the
 /// road's rules ([`crate::rules`]). The observation layout is: one value per ray (the
@@ -152,6 +155,38 @@ impl SensorConfig {
         directions: &[Vec2],
         out: &mut [f32],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if cpu::has_avx2() {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.read_avx2(map, near, pose, directions, out) };
+        }
+        self.read_lanes(map, near, pose, directions, out);
+    }
+
+    /// [`Self::read`] compiled for AVX2 ([`cpu`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn read_avx2(
+        &self,
+        map: &RailMap,
+        near: &NearRails,
+        pose: &Pose2,
+        directions: &[Vec2],
+        out: &mut [f32],
+    ) {
+        self.read_lanes(map, near, pose, directions, out);
+    }
+
+    /// [`Self::read`]'s work, inlined into each of its copies.
+    #[inline(always)]
+    fn read_lanes(
+        &self,
+        map: &RailMap,
+        near: &NearRails,
+        pose: &Pose2,
+        directions: &[Vec2],
+        out: &mut [f32],
+    ) {
         for (&direction, slot) in directions.iter().zip(out.iter_mut()) {
             let ray = ray(pose, direction);
             *slot = cast_near(map, near, &ray, self.range)
@@ -196,28 +231,86 @@ fn cast_full(rails: &QueryPipeline, ray: &Ray, range: f32) -> f32 {
 
 /// What [`cast_full`] returns, found among the rails of `near`; `None` when two rails are
 /// hit so close together that the BVH's traversal order decides (see the module doc).
+/// The leaf boxes are tested eight at a time, and the rails whose box the ray enters are
+/// cast by [`ray_lanes::segment_hit`] (parry's arithmetic, parry itself where it takes a
+/// branch of its own), unless the ray runs along an axis, where parry's slab test takes a
+/// branch of its own: then rail by rail, by parry's calls.
+#[inline(always)]
 fn cast_near(map: &RailMap, near: &NearRails, ray: &Ray, range: f32) -> Option<f32> {
-    let (mut first, mut key, mut second) = (f32::INFINITY, f32::INFINITY, f32::INFINITY);
-    near.ray_entries(ray, range, |leaf, entry| {
-        let rail = map.rail(leaf);
-        let hit = rail.segment.cast_ray(&rail.pose, ray, range, true);
-        let Some(hit) = hit.filter(|&hit| hit < range) else {
-            return;
-        };
-        let rail_key = entry.max(hit);
-        if hit < first {
-            second = first;
-            first = hit;
-            key = rail_key;
-        } else if hit == first {
-            key = key.min(rail_key);
-        } else {
-            second = second.min(hit);
+    if ray.dir.x == 0.0 || ray.dir.y == 0.0 {
+        let mut nearest = Nearest::NONE;
+        near.ray_entries(ray, range, |leaf, entry| {
+            nearest = nearest.add(entry, cast_rail(map, leaf, ray, range), range);
+        });
+        return nearest.answer(range);
+    }
+    let local = ray.inverse_transform_by(map.rail_pose());
+    let slabs = ray_lanes::Slabs::new(ray);
+    let mut nearest = Nearest::NONE;
+    for chunk in near.chunks() {
+        let entries = slabs.entries(chunk, range);
+        // The rails come in BVH order, near ones together: most lanes lie off the ray.
+        for l in lanes_of(below(&entries, range)) {
+            let hit = ray_lanes::segment_hit(chunk, l, &local, range)
+                .unwrap_or_else(|| cast_rail(map, chunk.leaves[l], ray, range));
+            nearest = nearest.add(entries[l], hit, range);
         }
-    });
-    if first == f32::INFINITY {
-        Some(range)
-    } else {
-        (second > key).then_some(first)
+    }
+    nearest.answer(range)
+}
+
+/// parry's cast of `ray` on the rail of leaf `leaf`: the hit time, infinity for none.
+fn cast_rail(map: &RailMap, leaf: u32, ray: &Ray, range: f32) -> f32 {
+    let rail = map.rail(leaf);
+    let hit = rail.segment.cast_ray(&rail.pose, ray, range, true);
+    hit.unwrap_or(f32::INFINITY)
+}
+
+/// What decides the BVH's answer among a set of rails (module doc): the least hit
+/// (`first`), the least `max(entry, hit)` of the rails hit there (`key`) and the least hit
+/// beyond `first` (`second`), all infinite while no rail is hit before the range.
+#[derive(Clone, Copy, Debug)]
+struct Nearest {
+    first: f32,
+    key: f32,
+    second: f32,
+}
+
+impl Nearest {
+    /// The empty set's.
+    const NONE: Self = Self {
+        first: f32::INFINITY,
+        key: f32::INFINITY,
+        second: f32::INFINITY,
+    };
+
+    /// The set with one more rail, entered at `entry` and hit at `hit`; a hit at or beyond
+    /// `range` (infinity: no hit) does not count.
+    #[inline(always)]
+    fn add(mut self, entry: f32, hit: f32, range: f32) -> Self {
+        if hit >= range {
+            return self;
+        }
+        let rail_key = entry.max(hit);
+        if hit < self.first {
+            self.second = self.first;
+            self.first = hit;
+            self.key = rail_key;
+        } else if hit == self.first {
+            self.key = self.key.min(rail_key);
+        } else {
+            self.second = self.second.min(hit);
+        }
+        self
+    }
+
+    /// The cast's distance: the range when no rail is hit, `first` when no rail can be
+    /// accepted before a nearest one, `None` when the traversal order could decide.
+    fn answer(self, range: f32) -> Option<f32> {
+        if self.first == f32::INFINITY {
+            Some(range)
+        } else {
+            (self.second > self.key).then_some(self.first)
+        }
     }
 }

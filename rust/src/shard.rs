@@ -27,9 +27,10 @@ use rapier2d::prelude::*;
 use crate::car::CarConfig;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
+use crate::near_rails::NearRails;
 use crate::rules::{stop_line_inputs, Infractions, RuleState};
 use crate::sensors::{world_direction, Channel, SensorConfig};
-use crate::track::{NearRails, RailMap, Reach, Track};
+use crate::track::{RailMap, Reach, Track};
 
 /// Simulator steps per second.
 pub const STEPS_PER_SECOND: u32 = 50;
@@ -421,7 +422,7 @@ impl Shard {
     /// `front_from`, on a road with rules), then tests for a crash, the road's rules and
     /// the time limit; a car that stops is taken out of the simulation.
     fn after_move(&mut self, i: usize, from: Vec2, front_from: Option<Vec2>) {
-        let track = Arc::clone(&self.track);
+        let track = &self.track;
         let body = &self.bodies[self.cars[i].body];
         let to = body.translation();
         let pose = *body.position();

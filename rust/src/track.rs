@@ -12,6 +12,7 @@ use rapier2d::prelude::*;
 
 use crate::error::{require_finite, InputError, Result};
 use crate::geometry::Vec2;
+use crate::near_rails::NearRails;
 use crate::rules::Rules;
 use crate::shard::Pose;
 
@@ -40,6 +41,9 @@ pub struct RailMap {
     bodies: RigidBodySet,
     /// Every rail as the BVH queries see it, indexed by leaf (collider index).
     rails: Vec<Rail>,
+    /// The pose of every rail collider: each is built without one, so all share the
+    /// identity, and a ray is taken into the rails' frame once for all of them.
+    pose: Pose2,
 }
 
 /// One rail as the rail map's scene queries see it: the collider's segment and pose, which
@@ -126,8 +130,22 @@ impl RailMap {
             broad_phase,
             bodies,
             rails: Vec::new(),
+            pose: Pose2::IDENTITY,
         };
         map.rails = map.leaf_rails();
+        let bits = |p: &Pose2| {
+            [
+                p.translation.x,
+                p.translation.y,
+                p.rotation.re,
+                p.rotation.im,
+            ]
+            .map(f32::to_bits)
+        };
+        assert!(
+            map.rails.iter().all(|r| bits(&r.pose) == bits(&map.pose)),
+            "rail colliders must all have the identity pose"
+        );
         map
     }
 
@@ -161,6 +179,11 @@ impl RailMap {
         )
     }
 
+    /// The pose every rail has (the identity): parry casts a ray on a rail in this frame.
+    pub fn rail_pose(&self) -> &Pose2 {
+        &self.pose
+    }
+
     /// The rail of BVH leaf `leaf`.
     pub fn rail(&self, leaf: u32) -> &Rail {
         &self.rails[leaf as usize]
@@ -182,7 +205,7 @@ impl RailMap {
             .filter(|&leaf| {
                 box_distance_squared(&self.rail(leaf).aabb, centre) <= (radius as f64).powi(2)
             });
-        near.fill(centre, leaves.map(|leaf| (leaf, self.rail(leaf).aabb)));
+        near.fill(centre, leaves.map(|leaf| (leaf, self.rail(leaf))));
     }
 
     /// Whether a box `shape` at `pose` touches a rail: the full map's answer, for the tests
@@ -199,159 +222,6 @@ fn box_distance_squared(aabb: &Aabb, point: Vec2) -> f64 {
     let dx = gap(aabb.mins.x, aabb.maxs.x, point.x);
     let dy = gap(aabb.mins.y, aabb.maxs.y, point.y);
     dx * dx + dy * dy
-}
-
-/// `a.max(b)` for numbers that are never NaN (the slab test's), up to the sign of a zero
-/// result, which no comparison sees: a plain comparison, cheaper to vectorise.
-fn larger(a: f32, b: f32) -> f32 {
-    if b > a {
-        b
-    } else {
-        a
-    }
-}
-
-/// `a.min(b)` for numbers that are never NaN, up to the sign of a zero result.
-fn smaller(a: f32, b: f32) -> f32 {
-    if b < a {
-        b
-    } else {
-        a
-    }
-}
-
-/// Lanes of the near-rail box tests: the boxes are padded to a multiple of this with empty
-/// boxes, so that the loops run over whole chunks the compiler can vectorise.
-const LANES: usize = 8;
-
-/// The rails one car can reach, gathered around a centre by [`RailMap::gather`]: their leaf
-/// indices and leaf boxes, the boxes stored coordinate by coordinate (padded to whole
-/// `LANES` chunks with empty boxes that no test accepts).
-#[derive(Clone, Debug, Default)]
-pub struct NearRails {
-    centre: Vec2,
-    leaves: Vec<u32>,
-    min_x: Vec<f32>,
-    min_y: Vec<f32>,
-    max_x: Vec<f32>,
-    max_y: Vec<f32>,
-}
-
-impl NearRails {
-    /// Replaces the set with `rails` (leaf, leaf box), gathered around `centre`.
-    fn fill(&mut self, centre: Vec2, rails: impl Iterator<Item = (u32, Aabb)>) {
-        self.centre = centre;
-        self.leaves.clear();
-        for column in [
-            &mut self.min_x,
-            &mut self.min_y,
-            &mut self.max_x,
-            &mut self.max_y,
-        ] {
-            column.clear();
-        }
-        for (leaf, aabb) in rails {
-            self.leaves.push(leaf);
-            self.push_box(aabb.mins, aabb.maxs);
-        }
-        // Empty boxes (mins above maxs, at infinity): the slab test never enters them.
-        while self.min_x.len() % LANES != 0 {
-            self.push_box(Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-        }
-    }
-
-    fn push_box(&mut self, mins: Vec2, maxs: Vec2) {
-        self.min_x.push(mins.x);
-        self.min_y.push(mins.y);
-        self.max_x.push(maxs.x);
-        self.max_y.push(maxs.y);
-    }
-
-    /// Where the set was gathered.
-    pub fn centre(&self) -> Vec2 {
-        self.centre
-    }
-
-    /// Gathers the set again around `position` unless `position` is within `reach.margin`
-    /// of where it was gathered: the refresh rule that keeps every reachable rail in it.
-    pub fn follow(&mut self, map: &RailMap, position: Vec2, reach: Reach) {
-        if (position - self.centre).length_squared() > reach.margin * reach.margin {
-            map.gather(position, reach.radius, self);
-        }
-    }
-
-    /// The leaf box of entry `k`.
-    fn aabb(&self, k: usize) -> Aabb {
-        Aabb::new(
-            Vec2::new(self.min_x[k], self.min_y[k]),
-            Vec2::new(self.max_x[k], self.max_y[k]),
-        )
-    }
-
-    /// Calls `visit(leaf, entry)` for every rail whose leaf box `ray` enters before
-    /// `range`, with the entry distance: the cost the BVH's best-first ray cast gives the
-    /// leaf (parry's solid slab test, `Aabb::cast_local_ray`), computed with the same
-    /// operations in the same order, eight boxes at a time.
-    pub fn ray_entries(&self, ray: &Ray, range: f32, mut visit: impl FnMut(u32, f32)) {
-        let (o, d) = (ray.origin, ray.dir);
-        if d.x == 0.0 || d.y == 0.0 {
-            // parry takes a branch of its own for a direction along an axis: call it.
-            for (k, &leaf) in self.leaves.iter().enumerate() {
-                match self.aabb(k).cast_local_ray(ray, range, true) {
-                    Some(entry) if entry < range => visit(leaf, entry),
-                    _ => {}
-                }
-            }
-            return;
-        }
-        let inv = Vec2::new(1.0 / d.x, 1.0 / d.y);
-        // parry orders each slab's two distances by swapping them: for a positive inverse
-        // the near side is the box's min side, for a negative one its max side.
-        let (near_x, far_x) = if inv.x > 0.0 {
-            (&self.min_x, &self.max_x)
-        } else {
-            (&self.max_x, &self.min_x)
-        };
-        let (near_y, far_y) = if inv.y > 0.0 {
-            (&self.min_y, &self.max_y)
-        } else {
-            (&self.max_y, &self.min_y)
-        };
-        let chunks = near_x
-            .chunks_exact(LANES)
-            .zip(far_x.chunks_exact(LANES))
-            .zip(near_y.chunks_exact(LANES).zip(far_y.chunks_exact(LANES)));
-        for (c, ((nx, fx), (ny, fy))) in chunks.enumerate() {
-            let mut entries = [f32::INFINITY; LANES];
-            for l in 0..LANES {
-                let t_min = larger(larger(0.0, (nx[l] - o.x) * inv.x), (ny[l] - o.y) * inv.y);
-                let t_max = smaller(smaller(range, (fx[l] - o.x) * inv.x), (fy[l] - o.y) * inv.y);
-                entries[l] = if t_min <= t_max && t_min < range {
-                    t_min
-                } else {
-                    f32::INFINITY
-                };
-            }
-            for (l, &entry) in entries.iter().enumerate() {
-                if entry < range {
-                    visit(self.leaves[c * LANES + l], entry);
-                }
-            }
-        }
-    }
-
-    /// The rails whose leaf box meets `aabb`: the leaves the BVH's shape intersection
-    /// visits (parry's `Aabb::intersects`, the same comparisons).
-    pub fn overlapping(&self, aabb: Aabb) -> impl Iterator<Item = u32> + '_ {
-        (0..self.leaves.len())
-            .filter(move |&k| {
-                self.min_x[k] <= aabb.maxs.x
-                    && self.min_y[k] <= aabb.maxs.y
-                    && self.max_x[k] >= aabb.mins.x
-                    && self.max_y[k] >= aabb.mins.y
-            })
-            .map(move |k| self.leaves[k])
-    }
 }
 
 /// A checkpoint line across the road.
