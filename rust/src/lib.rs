@@ -3,6 +3,7 @@
 //! Free of Python so that `cargo test` and `cargo bench` run without it; the bindings in
 //! `python/` (feature `python`) are a thin layer over this crate.
 
+pub mod body;
 pub mod car;
 pub mod cpu;
 pub mod error;

@@ -1,10 +1,11 @@
-//! A shard: cars driving one track in one rapier world, stepped together.
+//! A shard: cars driving one track, stepped together.
 //!
-//! Each car is a kinematic, velocity-based rapier rigid body. Per step the shard
-//! turns every running car's (throttle, steer) into velocities with the car model,
-//! integrates the poses with the arithmetic of rapier's physics pipeline (`integrate`,
-//! without the pipeline's per-step fixed cost), then scores checkpoint crossings, tests the
-//! car's box against the rails for a crash and checks the time limit.
+//! Each car is a kinematic, velocity-based body ([`Bodies`]: what a rapier rigid body holds
+//! for it). Per step the shard turns every running car's (throttle, steer) into velocities
+//! with the car model, integrates the poses with the arithmetic of rapier's physics
+//! pipeline (eight cars at a time, without the pipeline's per-step fixed cost), then scores
+//! checkpoint crossings, tests the car's box against the rails for a crash and checks the
+//! time limit.
 //!
 //! Cars never interact: their boxes belong to the car interaction group, which only meets
 //! the rails, and they are tested against the track's rails by shape queries rather than
@@ -24,6 +25,7 @@ use rapier2d::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
 
+use crate::body::{Bodies, Integration};
 use crate::car::CarConfig;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
@@ -115,7 +117,6 @@ pub struct Pose {
 }
 
 struct CarState {
-    body: RigidBodyHandle,
     status: Status,
     start: Vec2,
     next_checkpoint: usize,
@@ -130,7 +131,7 @@ struct CarState {
     rules: RuleState,
 }
 
-/// Cars on one track in one rapier world.
+/// Cars on one track, stepped together.
 pub struct Shard {
     track: Arc<Track>,
     car: CarConfig,
@@ -144,10 +145,10 @@ pub struct Shard {
     positions: Vec<Vec2>,
     /// Scratch: every car's front before the current step (on a road with rules).
     fronts: Vec<Vec2>,
-    bodies: RigidBodySet,
-    /// The integration parameters of rapier's physics pipeline, whose integration of a
-    /// kinematic velocity-based body [`integrate`] reproduces.
-    params: IntegrationParameters,
+    /// The cars' bodies, indexed like the cars.
+    bodies: Bodies,
+    /// The integration of rapier's physics pipeline with the simulator's time step.
+    integration: Integration,
 }
 
 impl Measurement {
@@ -204,15 +205,11 @@ impl Shard {
             cars: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             fronts: Vec::new(),
-            bodies: RigidBodySet::new(),
-            params,
+            bodies: Bodies::new(starts.len()),
+            integration: Integration::new(&params),
         };
         for (start, &limit) in starts.iter().zip(step_limits) {
-            let body = shard
-                .bodies
-                .insert(RigidBodyBuilder::kinematic_velocity_based().build());
             shard.cars.push(CarState {
-                body,
                 status: Status::Running,
                 start: Vec2::ZERO,
                 next_checkpoint: 0,
@@ -232,24 +229,23 @@ impl Shard {
     /// Puts car `i` back at `start` with a fresh record and `step_limit` steps to live.
     pub fn place(&mut self, i: usize, start: Pose, step_limit: u32) {
         let state = &mut self.cars[i];
-        let body = &mut self.bodies[state.body];
-        body.set_position(Pose2::new(Vec2::new(start.x, start.y), start.heading), true);
-        body.set_linvel(Vec2::ZERO, true);
-        body.set_angvel(0.0, true);
+        let body = &mut self.bodies;
+        let pose = Pose2::new(Vec2::new(start.x, start.y), start.heading);
+        body.set_pose(i, pose, true);
+        body.set_linvel(i, Vec2::ZERO, true);
+        body.set_angvel(i, 0.0, true);
         // A car allowed no step at all has run out of time before it starts.
         let status = if step_limit == 0 {
             Status::TimedOut
         } else {
             Status::Running
         };
-        body.set_enabled(status == Status::Running);
         let position = Vec2::new(start.x, start.y);
         let mut near = std::mem::take(&mut state.near);
         self.track
             .rail_map()
             .gather(position, self.reach.radius, &mut near);
         *state = CarState {
-            body: state.body,
             status,
             start: position,
             next_checkpoint: 0,
@@ -286,12 +282,11 @@ impl Shard {
 
     /// Current pose of car `i`.
     pub fn pose(&self, i: usize) -> Pose {
-        let body = &self.bodies[self.cars[i].body];
-        let t = body.translation();
+        let pose = self.bodies.pose(i);
         Pose {
-            x: t.x,
-            y: t.y,
-            heading: body.rotation().angle(),
+            x: pose.translation.x,
+            y: pose.translation.y,
+            heading: pose.rotation.angle(),
         }
     }
 
@@ -310,7 +305,7 @@ impl Shard {
     /// time.
     pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
         let state = &self.cars[i];
-        let pose = self.bodies[state.body].position();
+        let pose = &self.bodies.pose(i);
         self.sensors.read(
             self.track.rail_map(),
             &state.near,
@@ -343,8 +338,7 @@ impl Shard {
             *d /= self.sensors.range;
         }
         let state = &self.cars[i];
-        let body = &self.bodies[state.body];
-        let speed = body.linvel().length();
+        let speed = self.bodies.linvel(i).length();
         out[rays] = (speed / self.car.top_speed).min(1.0);
         let mut at = rays + 1;
         for &channel in &self.sensors.channels {
@@ -352,7 +346,7 @@ impl Shard {
                 Channel::SpeedLimit => out[at] = (state.rules.limit / self.car.top_speed).min(1.0),
                 Channel::StopLine => {
                     let line = self.track.rules().and_then(|rules| {
-                        let front = self.front(body.position());
+                        let front = self.front(&self.bodies.pose(i));
                         rules.next_stop_line(
                             &state.rules,
                             front,
@@ -380,35 +374,28 @@ impl Shard {
             if state.status != Status::Running {
                 continue;
             }
-            let body = &mut self.bodies[state.body];
-            let rotation = body.rotation();
+            let pose = self.bodies.pose(i);
             let (velocity, yaw_rate) = self.car.drive(
-                Vec2::new(rotation.re, rotation.im),
-                body.linvel(),
+                Vec2::new(pose.rotation.re, pose.rotation.im),
+                self.bodies.linvel(i),
                 actions[2 * i],
                 actions[2 * i + 1],
                 DT,
             );
-            body.set_linvel(velocity, true);
-            body.set_angvel(yaw_rate, true);
+            self.bodies.set_linvel(i, velocity, true);
+            self.bodies.set_angvel(i, yaw_rate, true);
         }
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
-        before.extend(self.cars.iter().map(|s| self.bodies[s.body].translation()));
+        before.extend((0..self.cars.len()).map(|i| self.bodies.translation(i)));
         let mut fronts = std::mem::take(&mut self.fronts);
         fronts.clear();
         if self.track.rules().is_some() {
-            fronts.extend(
-                self.cars
-                    .iter()
-                    .map(|s| self.front(self.bodies[s.body].position())),
-            );
+            fronts.extend((0..self.cars.len()).map(|i| self.front(&self.bodies.pose(i))));
         }
-        for state in &self.cars {
-            if state.status == Status::Running {
-                integrate(&mut self.bodies[state.body], &self.params);
-            }
-        }
+        let cars = &self.cars;
+        self.bodies
+            .integrate(&self.integration, |i| cars[i].status == Status::Running);
         for (i, &from) in before.iter().enumerate() {
             if self.cars[i].status == Status::Running {
                 self.after_move(i, from, fronts.get(i).copied());
@@ -423,11 +410,11 @@ impl Shard {
     /// the time limit; a car that stops is taken out of the simulation.
     fn after_move(&mut self, i: usize, from: Vec2, front_from: Option<Vec2>) {
         let track = &self.track;
-        let body = &self.bodies[self.cars[i].body];
-        let to = body.translation();
-        let pose = *body.position();
+        let pose = self.bodies.pose(i);
+        let to = pose.translation;
         // On a road with rules: where the front went, and the speed it ended at.
-        let ruled = front_from.map(|from| (from, self.front(&pose), body.linvel().length()));
+        let speed = self.bodies.linvel(i).length();
+        let ruled = front_from.map(|from| (from, self.front(&pose), speed));
         let state = &mut self.cars[i];
         state.steps += 1;
         let moved = (to - from).length() as f64;
@@ -474,10 +461,8 @@ impl Shard {
             state.status = Status::TimedOut;
         }
         if state.status != Status::Running {
-            let body = &mut self.bodies[state.body];
-            body.set_linvel(Vec2::ZERO, false);
-            body.set_angvel(0.0, false);
-            body.set_enabled(false);
+            self.bodies.set_linvel(i, Vec2::ZERO, false);
+            self.bodies.set_angvel(i, 0.0, false);
         }
     }
 
@@ -485,7 +470,7 @@ impl Shard {
     pub fn measurement(&self, i: usize) -> Measurement {
         let state = &self.cars[i];
         let alive_time = seconds(state.steps);
-        let position = self.bodies[state.body].translation();
+        let position = self.bodies.translation(i);
         Measurement {
             checkpoint_score: state.checkpoint_score,
             checkpoints_passed: state.next_checkpoint as u32,
@@ -528,8 +513,8 @@ impl Shard {
     /// distance and worst excess.
     pub fn snapshot(&self, i: usize, out: &mut [f64]) {
         let state = &self.cars[i];
-        let body = &self.bodies[state.body];
-        let (p, v) = (body.position(), body.linvel());
+        let body = &self.bodies;
+        let (p, v) = (body.pose(i), body.linvel(i));
         let status = STATUSES
             .iter()
             .position(|&s| s == state.status)
@@ -543,9 +528,9 @@ impl Shard {
             p.rotation.im as f64,
             v.x as f64,
             v.y as f64,
-            body.angvel() as f64,
-            body.activation().time_since_can_sleep as f64,
-            body.is_sleeping() as u8 as f64,
+            body.angvel(i) as f64,
+            body.still(i) as f64,
+            body.is_sleeping(i) as u8 as f64,
             status as f64,
             state.start.x as f64,
             state.start.y as f64,
@@ -623,16 +608,14 @@ impl Shard {
             Rotation::from_cos_sin_unchecked(f(2), f(3)),
         );
         let state = &mut self.cars[i];
-        let body = &mut self.bodies[state.body];
+        let body = &mut self.bodies;
         if asleep == 1.0 {
-            body.sleep();
+            body.sleep(i);
         } else {
-            body.wake_up(true);
+            body.wake_up(i, true);
         }
-        body.activation_mut().time_since_can_sleep = f(7);
-        store(body, pose, Vec2::new(f(4), f(5)), f(6));
+        body.restore(i, pose, Vec2::new(f(4), f(5)), f(6), f(7));
         state.status = STATUSES[status as usize];
-        body.set_enabled(state.status == Status::Running);
         state.start = Vec2::new(f(10), f(11));
         state.next_checkpoint = next as usize;
         state.checkpoint_score = values[13];
@@ -668,111 +651,6 @@ fn snapshot_refused(values: &[f64]) -> InputError {
     ))
 }
 
-/// Advances a running car's kinematic velocity-based body one step of `params.dt` exactly
-/// as rapier's `PhysicsPipeline::step` does in a world without colliders, joints or other
-/// bodies, bit for bit, without the pipeline's per-step fixed cost:
-///
-/// - sleep: an awake body whose velocities are both exactly zero (squared) accumulates
-///   `dt` of stillness, any other resets it; once still for `time_until_sleep` its
-///   single-body island falls asleep (velocities zeroed) before the solver, and a sleeping
-///   body is not integrated at all (setting a different velocity wakes it);
-/// - the solver's substeps: `num_solver_iterations` substeps of `dt / n`, each adding the
-///   body's (zero) external-force increment, capping the speed at `max_linear_velocity`
-///   and the yaw rate at π/4 per step, then integrating the pose linearized at the centre
-///   of mass;
-/// - the writeback: velocities damped by the body's damping, the pose moved back from
-///   the centre of mass, both stored with their exact bits.
-fn integrate(body: &mut RigidBody, params: &IntegrationParameters) {
-    if body.is_sleeping() {
-        return;
-    }
-    let still = body.linvel().length_squared() == 0.0 && body.angvel() * body.angvel() == 0.0;
-    let activation = body.activation_mut();
-    if still {
-        activation.time_since_can_sleep += params.dt;
-    } else {
-        activation.time_since_can_sleep = 0.0;
-    }
-    if activation.is_eligible_for_sleep() {
-        body.sleep();
-        return;
-    }
-
-    // The cast is a no-op in f64 mode but narrows in f32 mode, as in rapier.
-    #[allow(clippy::unnecessary_cast)]
-    let max_angvel = std::f64::consts::FRAC_PI_4 as f32 * params.inv_dt();
-    let max_linvel = params.max_linear_velocity();
-    let substeps = params.num_solver_iterations;
-    let substep_dt = params.dt / substeps as f32;
-    let local_com = body.local_center_of_mass();
-    let start = body.position().prepend_translation(local_com);
-    let (mut translation, mut rotation) = (start.translation, start.rotation);
-    let (mut linvel, mut angvel) = (body.linvel(), body.angvel());
-    for _ in 0..substeps {
-        // The external-force increment of a kinematic body: exactly +0, which turns a -0
-        // velocity component into +0.
-        linvel += Vec2::ZERO;
-        angvel += 0.0;
-        if max_linvel != f32::MAX {
-            let speed = linvel.length();
-            if speed > max_linvel {
-                linvel *= max_linvel / speed;
-            }
-        }
-        if angvel.abs() > max_angvel {
-            angvel = angvel.signum() * max_angvel;
-        }
-        let turn = angvel * substep_dt;
-        let cos = rotation.re - turn * rotation.im;
-        let sin = rotation.im + turn * rotation.re;
-        rotation = Rotation::from_cos_sin_unchecked(cos, sin);
-        rotation.normalize_mut();
-        translation += linvel * substep_dt;
-    }
-    let linvel = linvel * (1.0 / (1.0 + params.dt * body.linear_damping()));
-    let angvel = angvel * (1.0 / (1.0 + params.dt * body.angular_damping()));
-    let pose = Pose2::from_parts(translation, rotation).prepend_translation(-local_com);
-
-    store(body, pose, linvel, angvel);
-}
-
-/// Stores `pose` and the velocities in `body` with their exact bits, without waking it.
-fn store(body: &mut RigidBody, pose: Pose2, linvel: Vec2, angvel: f32) {
-    // rapier's setters skip a value equal to the current one, but equal floats may differ
-    // in the sign of a zero: then a NaN first forces the exact bits in.
-    let (old_linvel, old_angvel) = (body.linvel(), body.angvel());
-    if linvel == old_linvel && !same_bits(&[linvel.x, linvel.y], &[old_linvel.x, old_linvel.y]) {
-        body.set_linvel(Vec2::NAN, false);
-    }
-    body.set_linvel(linvel, false);
-    if angvel == old_angvel && angvel.to_bits() != old_angvel.to_bits() {
-        body.set_angvel(f32::NAN, false);
-    }
-    body.set_angvel(angvel, false);
-    let bits = |p: &Pose2| {
-        [
-            p.translation.x,
-            p.translation.y,
-            p.rotation.re,
-            p.rotation.im,
-        ]
-    };
-    let (new_bits, old_bits) = (bits(&pose), bits(body.position()));
-    if new_bits != old_bits || !same_bits(&new_bits, &old_bits) {
-        if new_bits == old_bits {
-            body.set_position(Pose2::from_translation(Vec2::NAN), false);
-        }
-        body.set_position(pose, false);
-    }
-}
-
-/// Whether two lists of floats hold the same bits.
-fn same_bits(a: &[f32], b: &[f32]) -> bool {
-    a.iter()
-        .map(|v| v.to_bits())
-        .eq(b.iter().map(|v| v.to_bits()))
-}
-
 /// Whether the car box `shape` at `pose` touches a rail: the answer of the rail map's
 /// `intersect_shape` (the same leaf-box filter, then the same intersection test on the
 /// same relative pose), from the rails of `near`, which must have been gathered within
@@ -799,115 +677,6 @@ mod tests {
             starts,
             &vec![limit; starts.len()],
         )
-    }
-
-    /// `integrate` against rapier's own pipeline, bit for bit: velocities that stop (the
-    /// body falls asleep, then wakes), negative zeros, speeds and yaw rates over rapier's
-    /// caps, over thousands of steps and several bodies.
-    #[test]
-    fn integrate_reproduces_the_physics_pipeline() {
-        let params = IntegrationParameters {
-            dt: DT,
-            ..IntegrationParameters::default()
-        };
-        let mut world = RigidBodySet::new();
-        let mut ours = RigidBodySet::new();
-        let starts = [
-            Pose2::new(Vec2::new(0.0, -0.0), 0.0),
-            Pose2::new(Vec2::new(-3.25, 17.5), 1.0),
-            Pose2::new(Vec2::new(-0.0, 0.0), -2.5),
-        ];
-        let handles: Vec<_> = starts
-            .iter()
-            .map(|&pose| {
-                let body = RigidBodyBuilder::kinematic_velocity_based()
-                    .pose(pose)
-                    .build();
-                (world.insert(body.clone()), ours.insert(body))
-            })
-            .collect();
-        let (mut islands, mut broad_phase, mut narrow_phase) = (
-            IslandManager::new(),
-            BroadPhaseBvh::new(),
-            NarrowPhase::new(),
-        );
-        let (mut colliders, mut impulse_joints, mut multibody_joints) = (
-            ColliderSet::new(),
-            ImpulseJointSet::new(),
-            MultibodyJointSet::new(),
-        );
-        let (mut soft_bodies, mut ccd, mut pipeline) =
-            (SoftBodySet::new(), CCDSolver::new(), PhysicsPipeline::new());
-        let mut seed = 12345u64;
-        let mut random = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
-        let mut slept = false;
-        for step in 0..3000 {
-            for (k, &(a, b)) in handles.iter().enumerate() {
-                // Phases: moving, stopped long enough to sleep, -0 components, over the caps.
-                let phase = (step / 60 + k) % 5;
-                let (v, w) = match phase {
-                    0 => (
-                        Vec2::new(random() * 40.0 - 20.0, random() * 40.0 - 20.0),
-                        random() * 6.0 - 3.0,
-                    ),
-                    1 => (Vec2::ZERO, 0.0),
-                    2 => (Vec2::new(-0.0, random() * 2.0), -0.0),
-                    3 => (
-                        Vec2::new(random() * 900.0 - 450.0, 300.0),
-                        random() * 200.0 - 100.0,
-                    ),
-                    _ => (
-                        Vec2::new(-0.0, -0.0),
-                        if random() < 0.5 { -0.0 } else { 0.0 },
-                    ),
-                };
-                for (set, h) in [(&mut world, a), (&mut ours, b)] {
-                    set[h].set_linvel(v, true);
-                    set[h].set_angvel(w, true);
-                }
-            }
-            pipeline.step(
-                Vec2::ZERO,
-                &params,
-                &mut islands,
-                &mut broad_phase,
-                &mut narrow_phase,
-                &mut world,
-                &mut colliders,
-                &mut impulse_joints,
-                &mut multibody_joints,
-                &mut soft_bodies,
-                &mut ccd,
-                &(),
-                &(),
-            );
-            for &(a, b) in &handles {
-                integrate(&mut ours[b], &params);
-                let (x, y) = (&world[a], &ours[b]);
-                let bits = |r: &RigidBody| {
-                    let p = r.position();
-                    [
-                        p.translation.x,
-                        p.translation.y,
-                        p.rotation.re,
-                        p.rotation.im,
-                        r.linvel().x,
-                        r.linvel().y,
-                        r.angvel(),
-                    ]
-                    .map(f32::to_bits)
-                };
-                assert_eq!(bits(x), bits(y), "step {step}");
-                assert_eq!(x.is_sleeping(), y.is_sleeping(), "step {step}");
-                slept |= x.is_sleeping();
-            }
-        }
-        assert!(slept, "no body fell asleep: the sleep path went untested");
     }
 
     fn east(x: f32) -> Pose {
@@ -1018,7 +787,7 @@ mod tests {
             original.snapshot(i, &mut values);
             copy.restore(i, &values).unwrap();
         }
-        assert!((0..12).any(|i| original.bodies[original.cars[i].body].is_sleeping()));
+        assert!((0..12).any(|i| original.bodies.is_sleeping(i)));
         for t in 300..1500 {
             original.step(&actions(t));
             copy.step(&actions(t));
@@ -1270,7 +1039,7 @@ mod tests {
             }
             for &i in &running {
                 f.ray_lengths(i, &mut near_rays);
-                let pose = f.bodies[f.cars[i].body].position();
+                let pose = &f.bodies.pose(i);
                 f.sensors
                     .read_full(&full, pose, &f.directions, &mut full_rays);
                 assert_eq!(
