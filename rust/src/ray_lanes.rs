@@ -7,9 +7,10 @@
 //! for the slab test, parallel or degenerate lines for the segment), the caller asks
 //! parry itself.
 //!
-//! Measured (BENCHMARKS.md): the segment cast for all eight lanes of a chunk the ray
-//! enters, branch-free, ran slower than for the entered lanes alone; a ray enters few
-//! boxes of a chunk.
+//! Measured (BENCHMARKS.md): a ray enters few boxes of a chunk, and casting on the
+//! entered rails one by one ran faster than a branch-free segment cast over every lane of
+//! each chunk entered, and faster than gathering the entered rails into a chunk of their
+//! own for one branch-free cast.
 
 use rapier2d::math::Real;
 use rapier2d::prelude::*;
