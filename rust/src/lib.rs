@@ -3,13 +3,17 @@
 //! Free of Python so that `cargo test` and `cargo bench` run without it; the bindings in
 //! `python/` (feature `python`) are a thin layer over this crate.
 
+pub mod body;
 pub mod car;
+pub mod cpu;
 pub mod error;
 pub mod geometry;
 pub mod graph;
 pub mod imitation;
+pub mod near_rails;
 pub mod network;
 pub mod population;
+pub mod ray_lanes;
 #[cfg(test)]
 mod rule_tests;
 pub mod rules;
