@@ -5,9 +5,10 @@ A run with ``imitate`` set (:data:`TEACHERS`; ``gacar train --rules`` sets
 the commands of the teacher by DAgger (Ross, Gordon & Bagnell, 2011, "A Reduction of
 Imitation Learning and Structured Prediction to No-Regret Online Learning"):
 
-1. the teacher drives :data:`ROADS` of the run's own training roads, its commands
-   jittered by :data:`TEACHER_NOISE` so that the data hold the way back from small
-   errors, and every state it passes is a row ``(observation, teacher's command)``;
+1. the teacher drives :data:`CARS_PER_ROAD` cars on each of :data:`ROADS` of the run's
+   own training roads, each car's commands jittered by :data:`TEACHER_NOISE` so that the
+   data hold the way back from small errors, and every :data:`ROW_EVERY`-th state it
+   passes is a row ``(observation, teacher's command)``;
 2. the network is fitted to all rows (:func:`gacar._core.fit_mlp`: least squares,
    mini-batch Adam);
 3. for :data:`ROUNDS` rounds, the network fitted so far drives the same roads (jittered
@@ -16,7 +17,8 @@ Imitation Learning and Structured Prediction to No-Regret Online Learning"):
 
 Evolution then starts from the fitted network and mutants of it (:func:`first_population`)
 and takes it on from there: the penalties and the time bonus of the run's fitness, not
-the teacher, decide what it becomes. Measured in RESULTS.md ("Roads with rules").
+the teacher, decide what it becomes. Measured in RESULTS.md ("Roads with rules",
+"Imitation first").
 
 Deterministic: the roads are the run's training seeds, the jitter comes from a generator
 of the run's seed of its own (the GA's draws are untouched), the teacher's arithmetic is
