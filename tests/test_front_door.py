@@ -30,7 +30,17 @@ def test_the_front_door_trains_and_tests_a_network(tmp_path):
     assert report.terrains == 2
 
 
-def test_importing_gacar_loads_no_matplotlib():
-    code = "import sys, gacar; print('matplotlib' in sys.modules)"
+#: Libraries of optional features that neither ``import gacar`` nor loading a run may
+#: import: the charts, NEAT, Ray, CMA-ES, CasADi.
+HEAVY = ("matplotlib", "neat", "ray", "cma", "casadi")
+
+
+def test_importing_gacar_and_loading_a_run_load_no_heavy_library(tmp_path):
+    run = tmp_path / "run"
+    small = ["--quiet", "--generations", "1", "--population", "4", "--roads", "4",
+             "--candidates", "50", "--validation-terrains", "0", "--out", str(run)]  # fmt: skip
+    subprocess.run([sys.executable, "-m", "gacar.cli", "train", *small], check=True)
+    loaded = f"[m for m in {HEAVY} if m in sys.modules]"
+    code = f"import sys, gacar; before = {loaded}; gacar.load_run({str(run)!r}); print(before, {loaded})"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "[] []"
