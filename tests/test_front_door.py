@@ -41,6 +41,6 @@ def test_importing_gacar_and_loading_a_run_load_no_heavy_library(tmp_path):
              "--candidates", "50", "--validation-terrains", "0", "--out", str(run)]  # fmt: skip
     subprocess.run([sys.executable, "-m", "gacar.cli", "train", *small], check=True)
     loaded = f"[m for m in {HEAVY} if m in sys.modules]"
-    code = f"import sys, gacar; before = {loaded}; gacar.load_run({str(run)!r}); print(before, {loaded})"
+    code = f"import sys, gacar; a = {loaded}; gacar.load_run({str(run)!r}); print(a, {loaded})"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[] []"
