@@ -190,7 +190,8 @@ def test_the_paper_flag_is_the_single_road_experiment(tmp_path):
     config = config_from_args(args)
     assert config == TrainConfig.paper("efficiency")
     assert (config.terrains, config.generations, config.validation_terrains) == (1, 330, 0)
-    assert config.lifetime == LifetimeSettings() == TrainConfig().lifetime
+    assert config.lifetime == LifetimeSettings() != TrainConfig().lifetime
+    assert TrainConfig().lifetime == LifetimeSettings(initial=30.0, step=0.0)
     assert config_from_args(parser().parse_args(["train"])) == TrainConfig()
 
 

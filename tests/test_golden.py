@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import gacar
+from gacar.config import LifetimeSettings
 from gacar.simulator import MEASUREMENTS
 
 GOLDEN = {
@@ -36,7 +37,9 @@ def digest(config: gacar.TrainConfig) -> str:
 @pytest.mark.parametrize(
     ("name", "config"),
     [
-        ("default", gacar.TrainConfig(generations=4)),
+        # The default run as it was before issue 20 changed its lifetime: the digest is
+        # about trajectories, not defaults.
+        ("default", gacar.TrainConfig(generations=4, lifetime=LifetimeSettings())),
         ("paper", gacar.TrainConfig.paper(generations=4)),
     ],
 )

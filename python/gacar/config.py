@@ -1,11 +1,12 @@
 """The settings of a training run, validated when built and saved with the run.
 
 ``TrainConfig()`` is gacar's default run, a driver for roads it has never seen: the
-paper's GA, 75 cars and growing lifetime, each generation on a new default terrain
-("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of the road), and the
-network to export picked on held-out validation terrains. ``TrainConfig.paper(mode)`` is
-the paper's own experiment: 330 generations on the single default terrain, the fittest
-car exported.
+paper's GA, 75 cars for 400 generations of a fixed 30 s lifetime, each generation on a
+new default terrain ("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of
+the road), and the network to export picked on held-out validation terrains.
+``TrainConfig.paper(mode)`` is the paper's own experiment: 330 generations on the single
+default terrain with the paper's lifetime (15 s, +5 s after 15 stale generations), the
+fittest car exported.
 RESULTS.md has the measurements behind these defaults.
 """
 
@@ -45,7 +46,10 @@ MAX_TERRAINS = 1000
 #: generation was as reliable as a fixed panel of 4, 8 or 16 at a fraction of the time.
 DEFAULT_TERRAINS = 1
 DEFAULT_NEW_TERRAINS_EVERY = 1
-DEFAULT_GENERATIONS = 80
+#: Issue 20 (RESULTS.md "Closing the gap"): 400 generations of a fixed 30 s lifetime drive
+#: unseen roads closer to their reference drive than 80 generations of the paper's
+#: lifetime growing from 15 s did, within the default run's 120 s.
+DEFAULT_GENERATIONS = 400
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,11 @@ class LifetimeSettings:
         return LifetimeSchedule(self.initial, self.step, self.patience, self.maximum)
 
 
+#: The default run's lifetime: 30 s for every generation (``LifetimeSettings()`` is the
+#: paper's, 15 s growing by 5 s, which ``TrainConfig.paper`` keeps).
+DEFAULT_LIFETIME = LifetimeSettings(initial=30.0, step=0.0)
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A whole training run. ``seed`` fixes the GA's random numbers (and with the
@@ -152,7 +161,7 @@ class TrainConfig:
     validation_terrains: int = 10
     validation_candidates: int = 3
     ga: GAConfig = field(default_factory=GAConfig)
-    lifetime: LifetimeSettings = field(default_factory=LifetimeSettings)
+    lifetime: LifetimeSettings = field(default_factory=lambda: DEFAULT_LIFETIME)
     strategy: str = "ga"
     cmaes_sigma: float = 0.5
     neat_config: str | None = None
@@ -287,11 +296,13 @@ class TrainConfig:
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
         """The paper's experiment in ``mode`` (``"consistency"`` or ``"efficiency"``):
-        330 generations on the single default terrain, the run's best network the
-        fittest car (no validation); ``changes`` replace any other field."""
+        330 generations on the single default terrain with the paper's lifetime
+        (``LifetimeSettings()``: 15 s, +5 s after 15 generations without a rise), the run's
+        best network the fittest car (no validation); ``changes`` replace any other field."""
         settings: dict[str, Any] = {
             "mode": mode,
             "generations": 330,
+            "lifetime": LifetimeSettings(),
             "terrains": 1,
             "new_terrains_every": 0,
             "validation_terrains": 0,
