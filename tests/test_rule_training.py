@@ -375,6 +375,11 @@ def test_replay_drives_a_generation_on_a_road_file_and_shows_it(rule_run, road_r
     assert f"12 cars driven on {road_path}" in out and "not checked" in out
     text = (rule_run / f"replay-1-{road_path.stem}.html").read_text()
     assert f"driven on {road_path}" in text and '"stop_lines"' in text
+    run = gacar.load_run(rule_run)
+    drive = gacar.runs.replay.drive_on_road(run, 1, gacar.load_road(road_path), "road")
+    fitness = run.config.fitness_function()(drive.evaluation.measurements())
+    assert drive.fitness.tobytes() == fitness.tobytes()  # this road's, not the stored one
+    assert drive.fitness.tobytes() != run.generation(1).fitness.tobytes()
 
 
 def test_replay_on_a_road_file_refuses_networks_of_other_inputs(rule_run, tmp_path, capsys):

@@ -42,6 +42,14 @@ class Replay:
     #: The road file driven instead of a training terrain (:func:`drive_on_road`).
     road_name: str | None = None
 
+    @property
+    def fitness(self) -> np.ndarray:
+        """Each car's fitness on what is shown: the stored one on a training terrain, the
+        run's fitness function of this drive on a road file."""
+        if self.road_name is None:
+            return self.stored.fitness
+        return self.run.config.fitness_function()(self.evaluation.measurements())
+
 
 def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: int = 0) -> Replay:
     """Re-simulates generation ``which`` (an index or ``"best"``) on every training
@@ -130,6 +138,7 @@ def _check(expected: dict[str, np.ndarray], terrain: int, got: Evaluation, how: 
 def viewer_data(replay: Replay) -> dict[str, Any]:
     """The data the HTML viewer shows (schema in :mod:`gacar.viewer`)."""
     run, stored, ev, terrain = replay.run, replay.stored, replay.evaluation, replay.terrain
+    fitness = replay.fitness
     geometry = terrain.geometry()
     finish = geometry.finish if run.config.mid_finish and replay.road_name is None else None
     rules = replay.simulator.track.rules
@@ -140,7 +149,7 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
         car_data: dict[str, Any] = {
             "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
             "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
-            "fitness": float(stored.fitness[i]),
+            "fitness": float(fitness[i]),
             "checkpoint_score": float(ev.checkpoint_score[i]),
             "crashed": bool(ev.crashed[i]),
             "finished": bool(np.isfinite(finish_time)),
