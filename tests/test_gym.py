@@ -70,7 +70,8 @@ def test_gacar_imports_and_registers_nothing_without_gymnasium():
     result = subprocess.run(
         [sys.executable, "-c", blocked], capture_output=True, text=True, check=True
     )
-    assert "needs Gymnasium: pip install 'gacar[gym]'" in result.stdout
+    assert 'needs Gymnasium: pip install "gacar[gym]"' in result.stdout
+    assert 'from a clone: pip install ".[gym]"' in result.stdout
 
 
 @pytest.mark.parametrize(

@@ -160,7 +160,7 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
         (["--neat-config", "{bad}"], "bad.ini: Error interpreting config item 'conn_add_prob'"),
         (["--neat-config", "{missing}"], "missing.ini: no such NEAT config"),
         (["--neat-config", "{fifo}"], "fifo.ini: a special file (a device, a pipe)"),
-        (["--neat-config", "{good}", "--population", "20"], "must be the NEAT config's pop_size"),
+        (["--neat-config", "{good}", "--population", "20"], "pop_size (12): give --population 12"),
         (["--neat-config", "{good}", "--strategy", "ga"], "--neat-config is the config of"),
     ],
 )

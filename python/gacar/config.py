@@ -273,7 +273,7 @@ class TrainConfig:
         if self.ga.population != size:
             raise ValueError(
                 f"population ({self.ga.population}) must be the NEAT config's pop_size "
-                f"({size}): give ga=GAConfig(population={size})"
+                f"({size}): give --population {size} (Python: ga=GAConfig(population={size}))"
             )
 
     def _check_imitation(self) -> None:

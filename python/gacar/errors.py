@@ -4,6 +4,12 @@ as one line (exit 2); those that are also ``ValueError`` keep what code that cau
 as ``ValueError`` expects."""
 
 
+def install_hint(extra: str) -> str:
+    """How to install the extra ``extra`` (say ``"cmaes"``), from PyPI and from a clone of
+    the repository, for the line that says a library is missing."""
+    return f'pip install "gacar[{extra}]" (from a clone: pip install ".[{extra}]")'
+
+
 class GacarError(Exception):
     """Base class of gacar's own errors; the CLI prints them as one line."""
 

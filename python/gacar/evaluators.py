@@ -29,7 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gacar.errors import EvaluatorError, GacarError
+from gacar.errors import EvaluatorError, GacarError, install_hint
 from gacar.simulator import (
     MAX_THREADS,
     Evaluation,
@@ -45,7 +45,7 @@ from gacar.simulator import (
 BACKENDS = ("local", "ray")
 
 #: What to print when Ray is asked for but not installed.
-RAY_MISSING = '--backend ray needs Ray, which is not installed: pip install "gacar[ray]"'
+RAY_MISSING = f"--backend ray needs Ray, which is not installed: {install_hint('ray')}"
 
 
 class Evaluator(Protocol):

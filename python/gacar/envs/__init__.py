@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from gacar.envs.registration import TRACK_ENV_ID, register_envs
+from gacar.errors import install_hint
 
 if TYPE_CHECKING:
     from gacar.envs.track_env import EnvSettings, TrackEnv
@@ -40,5 +41,5 @@ def __getattr__(name: str) -> Any:
     except ModuleNotFoundError as error:
         if error.name != "gymnasium":
             raise
-        raise ImportError(f"gacar.envs.{name} needs Gymnasium: pip install 'gacar[gym]'") from error
+        raise ImportError(f"gacar.envs.{name} needs Gymnasium: {install_hint('gym')}") from error
     return getattr(module, name)

@@ -40,7 +40,7 @@ import numpy as np
 
 from gacar._core import CarConfig
 from gacar.checks import is_finite
-from gacar.errors import GacarError
+from gacar.errors import GacarError, install_hint
 from gacar.limit.inputs import checked_car, checked_terrain
 from gacar.limit.road_frame import RoadFrame, Section
 from gacar.terrain import Terrain
@@ -56,7 +56,7 @@ MIN_SPEED = 0.1
 #: Largest heading error (rad, about 70°): the car never drives across the road.
 MAX_HEADING_ERROR = 1.2
 #: The line that names the extra when CasADi is missing.
-INSTALL_HINT = 'the reference drive needs CasADi: pip install "gacar[optimal]"'
+INSTALL_HINT = f"the reference drive needs CasADi: {install_hint('optimal')}"
 #: References kept in memory (a 100-road ``gacar test`` and its planner hit each once).
 CACHE_SIZE = 256
 

@@ -25,7 +25,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from gacar.errors import LibraryError, MissingLibrary
+from gacar.errors import LibraryError, MissingLibrary, install_hint
 from gacar.networks import Population
 
 S = TypeVar("S", bound="Strategy")
@@ -67,8 +67,7 @@ def strategy_class(name: str) -> type:
         if exc.name and exc.name.split(".")[0] == "gacar":
             raise
         raise MissingLibrary(
-            f"strategy {name!r} needs {exc.name}, which is not installed: "
-            f'pip install "gacar[{extra}]"'
+            f"strategy {name!r} needs {exc.name}, which is not installed: {install_hint(extra)}"
         ) from None
 
 
