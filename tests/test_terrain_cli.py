@@ -18,7 +18,7 @@ def test_prints_stats(capsys: pytest.CaptureFixture[str]) -> None:
     assert "seed 3, 12 road tiles (3 straight = 25%, 9 turns)" in out
     assert "300 candidates" in out
     assert "0 overlaps" in out
-    assert "finish at checkpoint" in out
+    assert "finish at the road's end, checkpoint" in out and "mid-track, checkpoint" in out
 
 
 def test_defaults_are_the_papers(capsys: pytest.CaptureFixture[str]) -> None:

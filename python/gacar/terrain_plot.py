@@ -80,7 +80,9 @@ def save_terrain_png(
 
 
 def _mark_start_and_finish(ax: Axes, geometry: TrackGeometry) -> None:
-    """A triangle at the start pose pointing along its heading, and the finish line in red."""
+    """A triangle at the start pose pointing along its heading, the road's end in red (the
+    finish of every mode but efficiency) and the mid-track finish line of efficiency mode
+    (the paper's mode 2) dashed."""
     x, y, heading = geometry.start
     pointing = math.degrees(heading) - 90  # the triangle marker points north unrotated
     ax.plot(
@@ -95,13 +97,16 @@ def _mark_start_and_finish(ax: Axes, geometry: TrackGeometry) -> None:
         label="start",
     )
     x1, y1, x2, y2 = geometry.checkpoints[geometry.finish]
+    middle = f"mid-track finish of --mode efficiency (checkpoint {geometry.finish})"
+    ax.plot([x1, x2], [y1, y2], color="red", lw=2, ls=(0, (2, 1)), label=middle)
+    x1, y1, x2, y2 = geometry.checkpoints[-1]
     ax.plot(
         [x1, x2],
         [y1, y2],
         color="red",
         lw=3,
         solid_capstyle="butt",
-        label=f"finish (checkpoint {geometry.finish})",
+        label=f"end of the road, the finish (checkpoint {len(geometry.checkpoints) - 1})",
     )
 
 

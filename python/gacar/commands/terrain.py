@@ -117,7 +117,8 @@ def describe(terrain: Terrain) -> str:
             f"kept:       {stats.overlaps} overlaps, start to end {stats.distance:.1f} m",
             f"track:      {len(geometry.rails)} rail segments, "
             f"{len(geometry.checkpoints)} checkpoints (total score {geometry.scores.sum():g}), "
-            f"finish at checkpoint {geometry.finish}",
+            f"finish at the road's end, checkpoint {len(geometry.checkpoints) - 1} "
+            f"(--mode efficiency: mid-track, checkpoint {geometry.finish})",
             f"tiles:      {' '.join(tile.label for tile in terrain.tiles)}",
         ]
     )
