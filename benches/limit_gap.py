@@ -35,11 +35,11 @@ from typing import Any
 import numpy as np
 from generalisation import SETTINGS
 from limit_time import KINDS, tile_kinds, tile_times
+from variants import expanded
 
 import gacar
 from gacar import test_system
-from gacar.config import LifetimeSettings, TrainConfig
-from gacar.ga import GAConfig
+from gacar.config import TrainConfig
 from gacar.limit import reference_drive
 from gacar.networks import SENSOR_INPUTS, as_population
 from gacar.roads import test_seeds
@@ -158,21 +158,7 @@ def drive_teachers(count: int, refs: dict[str, Any]) -> None:
 
 def config_of(name: str, seed: int) -> TrainConfig:
     """The config of variant ``name`` for GA ``seed``."""
-    changes = dict(VARIANTS[name][1])
-    population = changes.pop("population", None)
-    ga = changes.pop("ga", None)
-    lifetime = changes.pop("lifetime", None)
-    hidden = changes.pop("hidden", None)
-    if population is not None or ga is not None:
-        changes["ga"] = GAConfig(
-            **{**(ga or {}), **({"population": population} if population else {})}
-        )
-    if lifetime is not None:
-        changes["lifetime"] = LifetimeSettings(**lifetime)
-    if hidden is not None:
-        sizes = (hidden,) if isinstance(hidden, int) else tuple(hidden)
-        changes["layers"] = (SENSOR_INPUTS, *sizes, 2)
-    return TrainConfig(seed=seed, **changes)
+    return TrainConfig(seed=seed, **expanded(VARIANTS[name][1], SENSOR_INPUTS))
 
 
 def setting_shape(setting: str) -> dict[str, Any]:

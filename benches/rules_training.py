@@ -26,11 +26,11 @@ import time
 from typing import Any
 
 import numpy as np
+from variants import expanded
 
 import gacar
-from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
-from gacar.ga import GAConfig
-from gacar.rules import RuleSettings
+from gacar.config import TerrainSettings, TrainConfig
+from gacar.rules import RULE_LAYERS, RuleSettings
 from gacar.test_system import rule_following_driver, test_controller, test_network
 
 #: Denser rules than the preset: twice the lights, stop signs, crossings, more signs.
@@ -160,19 +160,8 @@ def config_of(name: str, seed: int, extra: dict[str, Any] | None = None) -> Trai
     """The config of variant ``name`` (with ``extra`` changes on top) for GA ``seed``."""
     changes = dict(VARIANTS[name][1])
     changes.update(extra or {})
-    population = changes.pop("population", None)
-    lifetime = changes.pop("lifetime", None)
-    hidden = changes.pop("hidden", None)
     train_rules = changes.pop("train_rules", None)
-    ga = changes.pop("ga", None)
-    if population is not None or ga is not None:
-        changes["ga"] = GAConfig(
-            **{**(ga or {}), **({"population": population} if population else {})}
-        )
-    if lifetime is not None:
-        changes["lifetime"] = LifetimeSettings(**lifetime)
-    if hidden is not None:
-        changes["layers"] = (13, *((hidden,) if isinstance(hidden, int) else hidden), 2)
+    changes = expanded(changes, RULE_LAYERS[0])
     if train_rules is not None:
         changes["terrain"] = TerrainSettings(rules=train_rules)
     return TrainConfig.with_rules(seed=seed, **changes)
