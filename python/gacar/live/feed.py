@@ -1,0 +1,236 @@
+"""Following a run file as it grows: :class:`RunFeed` reads what another process (or a
+thread of this one) is writing, never taking the writer's lock and never writing.
+
+Each :meth:`RunFeed.poll` looks at the file's size and modification time; when they
+changed it scans the file again (:func:`gacar.runs.codec.scan`: every checksum, a cut
+last frame being the record the writer is still writing) and checks only the generation
+records it had not checked yet, with the loader's own check
+(:func:`gacar.runs.load.check_generations`) and the lifetime schedule followed from the
+last one, so that following a run of N generations checks each generation once. What it
+gives is a :class:`~gacar.runs.load.Run` as :func:`~gacar.runs.load.load_run` would
+load it at that moment, and the rows the live page draws.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gacar.config import TrainConfig
+from gacar.errors import RunFileError
+from gacar.lifetime import LifetimeSchedule
+from gacar.networks import size_row
+from gacar.runs.codec import scan
+from gacar.runs.folder import is_complete
+from gacar.runs.load import Run, check_generations, read_header, run_file
+from gacar.runs.schema import StoredGeneration
+from gacar.terrain import Terrain
+
+#: Generations whose wall time gives the estimate of the time left.
+ETA_WINDOW = 10
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What a feed knew at one poll: the run so far (None before its header could be
+    read), the page's rows, whether the run has ended, and the error that stopped the
+    reading (a damaged file), if any. ``version`` grows by one at every change."""
+
+    version: int
+    run: Run | None
+    rows: tuple[dict[str, Any], ...]
+    finished: bool
+    error: str | None
+
+
+class RunFeed:
+    """The run file ``path`` (a run folder or its ``run.msgpack``) read as it grows.
+
+    :meth:`poll` is called by one thread (the server's poller); :attr:`snapshot` may be
+    read from any thread. A file that is not a run file, or a damaged one, raises
+    :class:`RunFileError` at the first :meth:`poll` (:meth:`open` says so before a
+    server starts) and is an ``error`` of the snapshot afterwards."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = run_file(path)
+        self._where = str(self.path)
+        self._stamp: tuple[int, int] | None = None
+        self._header: dict[str, Any] | None = None
+        self._schedule: LifetimeSchedule | None = None
+        self._generations: list[StoredGeneration] = []
+        self._rows: list[dict[str, Any]] = []
+        self._config: TrainConfig | None = None
+        self._terrain: Terrain | None = None
+        self._records: list[dict[str, Any]] = []
+        self._end = 0
+        self._lock = threading.Lock()
+        self._snapshot = Snapshot(0, None, (), False, None)
+
+    @classmethod
+    def open(cls, path: str | Path) -> RunFeed:
+        """A feed of ``path`` that has read it once: a missing, foreign or damaged run
+        file is a :class:`RunFileError` here."""
+        feed = cls(path)
+        feed.poll(strict=True)
+        return feed
+
+    @property
+    def snapshot(self) -> Snapshot:
+        """The latest snapshot."""
+        with self._lock:
+            return self._snapshot
+
+    def poll(self, strict: bool = False) -> bool:
+        """Reads what the file gained since the last poll; returns whether the snapshot
+        changed. An unreadable file is an error of the snapshot (``strict``: raised)."""
+        try:
+            changed = self._read()
+        except (RunFileError, OSError) as exc:
+            if strict:
+                raise
+            message = str(exc)
+            if message == self.snapshot.error:
+                return False
+            self._reset()
+            self._publish(error=message)
+            return True
+        finished = bool(self._generations) and self._finished()
+        if changed or finished != self.snapshot.finished or self.snapshot.error:
+            self._publish(finished=finished)
+            return True
+        return False
+
+    def _read(self) -> bool:
+        """Scans the file when its size or time changed; whether generations were added
+        (or the file was read from its start again)."""
+        stat = os.stat(self.path)
+        stamp = (stat.st_size, stat.st_mtime_ns)
+        if stamp == self._stamp:
+            return False
+        result = scan(self.path, inflate=False)
+        self._stamp = stamp
+        reset = result.header != self._header or len(result.records) < len(self._generations)
+        if reset:  # a new file in its place, or one cut back: read from its start
+            self._reset()
+            config, terrain = read_header(result.header, self._where)
+            self._header = result.header
+            self._schedule = config.lifetime.schedule()
+            self._config, self._terrain = config, terrain
+        new = result.records[len(self._generations) :]
+        if new:
+            assert self._schedule is not None
+            schedule = copy.copy(self._schedule)  # followed only when every record passes
+            added = check_generations(new, self._config, self._terrain, self._where, schedule)
+            self._schedule = schedule
+            self._generations += added
+            self._rows += [generation_row(g) for g in added]
+        self._records, self._end = result.records, result.end
+        return reset or bool(new)
+
+    def _reset(self) -> None:
+        self._stamp, self._header, self._schedule = None, None, None
+        self._generations, self._rows = [], []
+
+    def _finished(self) -> bool:
+        """Whether the run has ended: all its generations are in, or the folder holds
+        the summary of as many generations as the file (a run stopped early writes it
+        on its way out)."""
+        count = len(self._generations)
+        return count >= self._config.generations or is_complete(self.path.parent, count)
+
+    def _publish(self, finished: bool = False, error: str | None = None) -> None:
+        run = None
+        if self._header is not None:
+            run = Run(
+                self.path,
+                self._header,
+                self._config,
+                self._terrain,
+                list(self._generations),
+                self._records,
+                self._end,
+            )
+        with self._lock:
+            version = self._snapshot.version + 1
+            self._snapshot = Snapshot(version, run, tuple(self._rows), finished, error)
+
+
+def generation_row(generation: StoredGeneration) -> dict[str, Any]:
+    """What the live page draws of one generation, in plain JSON types (None for NaN):
+    its fitness, lifetime, training finish time, the validation score of the car it
+    would export, its wall time, panel size, and for NEAT the network sizes
+    (:func:`gacar.networks.size_row`)."""
+    s = generation.stats
+    v = s.validation
+    nodes, links, mean_nodes, mean_links = size_row(generation.genomes, s.best_car)
+    row = {
+        "generation": s.generation,
+        "max_fitness": s.max_fitness,
+        "mean_fitness": s.mean_fitness,
+        "lifetime": s.lifetime,
+        "min_finish_time": s.min_finish_time,
+        "finished": s.finished,
+        "crashed": s.crashed,
+        "best_car": s.best_car,
+        "cars": len(generation.fitness),
+        "terrains": len(generation.terrain_seeds),
+        "seconds": s.seconds,
+        "validation_completed": None if v is None else v.completed,
+        "validation_finish_time": None if v is None else v.finish_time,
+        "validation_fitness": None if v is None else v.fitness,
+        "best_nodes": nodes,
+        "best_links": links,
+        "mean_nodes": mean_nodes,
+        "mean_links": mean_links,
+    }
+    return {k: _plain(value) for k, value in row.items()}
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def run_state(snapshot: Snapshot) -> dict[str, Any]:
+    """The state line of the page: generations done of how many, the time left, the
+    generation exported so far (:meth:`~gacar.runs.load.Run.generation` ``"best"``) and
+    its validation score, whether the run ended, and the reading error if any."""
+    run = snapshot.run
+    state: dict[str, Any] = {
+        "version": snapshot.version,
+        "finished": snapshot.finished,
+        "error": snapshot.error,
+        "done": len(snapshot.rows),
+    }
+    if run is None:
+        return state
+    config = run.config
+    state.update(
+        title=f"gacar {config.strategy} run, {config.mode} mode",
+        path=str(run.path),
+        total=config.generations,
+        population=config.ga.population,
+        validation_terrains=config.validation_terrains,
+        neat=config.strategy == "neat",
+    )
+    rows = snapshot.rows
+    left = max(config.generations - len(rows), 0)
+    recent = [r["seconds"] for r in rows[-ETA_WINDOW:]]
+    state["eta_seconds"] = (
+        None if snapshot.finished or not recent else left * sum(recent) / len(recent)
+    )
+    if run.generations:
+        best = run.generation("best").stats
+        state["exported"] = {
+            "generation": best.generation,
+            "car": best.best_car,
+            "fitness": best.max_fitness if best.validation is None else best.validation.fitness,
+            "validation": None if best.validation is None else best.validation.to_dict(),
+        }
+    return state
