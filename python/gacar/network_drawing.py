@@ -43,8 +43,6 @@ CHANNEL_LABELS = {
     "speed_limit": ("speed limit",),
     "stop_line": ("stop line", "red", "yellow", "green", "stop sign", "crossing busy"),
 }
-#: The node kinds of a drawing.
-NODE_KINDS = ("input", "hidden", "output")
 #: Decimals the viewer keeps of a link's weight and a node's value.
 DECIMALS = 4
 

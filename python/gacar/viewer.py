@@ -52,6 +52,13 @@ Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
             "red_lights": int, "stop_signs": int, "pedestrians_hit": int,
             "speeding_time": float,
           },
+          "name": str,                      # optional: the driver ("network", a baseline)
+          "network": {                      # optional: the car's network drawn
+            "nodes": [{"label": str, "kind": "input" | "hidden" | "output",
+                       "layer": int}, ...],          # by slot; layer: the column, >= 0
+            "links": [[source, target, weight], ...],  # node indices, source's layer lower
+            "activations": [[v1, ..., vn], ...],     # every node's value at each pose
+          },
         },
         ...
       ],
@@ -64,6 +71,12 @@ poses: pose ``j`` is at time ``min(j * pose_every, steps) * dt``, the first is t
 the last is where the car stopped (crash, finish or time-out); the viewer keeps drawing it
 there, faded. Poses and rays are stored to the millimetre, headings to 1e-4 rad.
 
+A car's ``network`` (:func:`gacar.network_drawing.drawn_networks`) is drawn beside the
+map while the car is selected: nodes in columns by layer, links coloured by the weight's
+sign and as thick as its size, each node filled by its value at the slider's time (the
+nearest pose's, as the rays); weights and values are stored to 1e-4. A page holds it for a
+few cars only (each pose carries a value per node).
+
 A terrain's ``reference`` (:func:`reference_data` of a :class:`gacar.limit.Reference`,
 ``gacar replay --reference``) is drawn as a line coloured by its speed, with a dashed
 box where the reference drive is at the slider's time.
@@ -71,6 +84,7 @@ box where the reference drive is at the slider's time.
 
 from __future__ import annotations
 
+import html
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -116,6 +130,10 @@ _CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
 _RULE_KEYS = ("limit_signs", "stop_lines", "pedestrians")
 _REFERENCE_KEYS = ("points", "heading", "speed", "time")
 _INFRACTION_KEYS = REPORTED_INFRACTIONS
+_NETWORK_KEYS = ("nodes", "links", "activations")
+_NODE_KEYS = ("label", "kind", "layer")
+#: The kinds of a drawn network's nodes.
+NODE_KINDS = ("input", "hidden", "output")
 # JSON escapes for the characters that could end or confuse the <script> element holding it;
 # they occur in JSON text only inside strings, where the escapes mean the same.
 _SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}
@@ -131,6 +149,18 @@ def render_viewer(data: Mapping[str, Any]) -> str:
         text = text.replace(char, escape)
     template = resources.files("gacar").joinpath("viewer.html").read_text(encoding="utf-8")
     return template.replace(PLACEHOLDER, text)
+
+
+def viewer_iframe(data: Mapping[str, Any], height: int = 640) -> str:
+    """The viewer page of ``data`` inline: an ``<iframe>`` whose ``srcdoc`` is the page
+    (html-escaped), sandboxed to run its scripts only, ``height`` pixels high. What a
+    notebook shows for a run, a replay, a test report or a terrain (``_repr_html_``): no
+    server, no file."""
+    page = html.escape(render_viewer(data), quote=True)
+    return (
+        f'<iframe srcdoc="{page}" sandbox="allow-scripts" title="gacar viewer" '
+        f'style="width: 100%; height: {int(height)}px; border: 0"></iframe>'
+    )
 
 
 def write_viewer(path: str | Path, data: Mapping[str, Any]) -> None:
@@ -257,7 +287,7 @@ def _rules(rules: Any) -> dict[str, Any]:
 
 
 def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict[str, Any]:
-    _keys(car, _CAR_KEYS, where, optional=("infractions",))
+    _keys(car, _CAR_KEYS, where, optional=("infractions", "name", "network"))
     alive_time = _number(car["alive_time"], f"{where}.alive_time")
     if alive_time < 0:
         raise ValueError(f"{where}.alive_time: expected >= 0, got {alive_time}")
@@ -297,7 +327,47 @@ def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict
         }
         speeding = _number(found["speeding_time"], f"{where}.infractions.speeding_time")
         checked["infractions"] = {**counts, "speeding_time": speeding}
+    if "name" in car:
+        if not isinstance(car["name"], str):
+            raise ValueError(f"{where}.name: expected a string, got {type(car['name']).__name__}")
+        checked["name"] = car["name"]
+    if "network" in car:
+        checked["network"] = _network(car["network"], f"{where}.network", len(poses))
     return checked
+
+
+def _network(network: Any, where: str, poses: int) -> dict[str, Any]:
+    """A car's drawn network: nodes, links between them from a lower layer to a higher
+    one, and every node's value at each of the car's ``poses``."""
+    _keys(network, _NETWORK_KEYS, where)
+    nodes = []
+    for i, node in enumerate(_sequence(network["nodes"], f"{where}.nodes")):
+        at = f"{where}.nodes[{i}]"
+        _keys(node, _NODE_KEYS, at)
+        if not isinstance(node["label"], str):
+            raise ValueError(f"{at}.label: expected a string, got {type(node['label']).__name__}")
+        if node["kind"] not in NODE_KINDS:
+            raise ValueError(f"{at}.kind: expected one of {list(NODE_KINDS)}, got {node['kind']!r}")
+        layer = _integer(node["layer"], f"{at}.layer", minimum=0)
+        nodes.append({"label": node["label"], "kind": node["kind"], "layer": layer})
+    if not nodes:
+        raise ValueError(f"{where}.nodes: expected at least one node")
+    links = []
+    for i, (source, target, weight) in enumerate(_rows(network["links"], f"{where}.links", 3)):
+        ends = (source, target)
+        if any(end != int(end) or not 0 <= end < len(nodes) for end in ends):
+            raise ValueError(
+                f"{where}.links[{i}]: expected node indices 0 to {len(nodes) - 1}, got {ends}"
+            )
+        if nodes[int(source)]["layer"] >= nodes[int(target)]["layer"]:
+            raise ValueError(f"{where}.links[{i}]: a link must go to a node of a higher layer")
+        links.append([int(source), int(target), round(float(weight), 4)])
+    activations = _rows(network["activations"], f"{where}.activations", len(nodes))
+    if len(activations) != poses:
+        raise ValueError(
+            f"{where}.activations: expected {poses} rows (one a pose), got {len(activations)}"
+        )
+    return {"nodes": nodes, "links": links, "activations": activations.round(4).tolist()}
 
 
 def _chart(chart: Any) -> dict[str, Any]:

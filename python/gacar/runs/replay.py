@@ -17,6 +17,7 @@ import numpy as np
 from gacar._core import STEPS_PER_SECOND, Rules
 from gacar.errors import GacarError, ReplayMismatch
 from gacar.geometry import road_outlines
+from gacar.network_drawing import drawn_networks
 from gacar.road_file import Road
 from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator, rule_sensors
 from gacar.runs.load import Run
@@ -39,6 +40,8 @@ class Replay:
     evaluation: Evaluation
     from_outputs: bool
     pose_every: int
+    #: Each car's time limit (s): the generation's lifetime, or on a road file the test's.
+    max_time: float
     #: The road file driven instead of a training terrain (:func:`drive_on_road`).
     road_name: str | None = None
 
@@ -49,6 +52,12 @@ class Replay:
         if self.road_name is None:
             return self.stored.fitness
         return self.run.config.fitness_function()(self.evaluation.measurements())
+
+    def _repr_html_(self) -> str:
+        """The viewer of this replay inline, for a notebook (:func:`gacar.viewer.viewer_iframe`)."""
+        from gacar.viewer import viewer_iframe
+
+        return viewer_iframe(viewer_data(self))
 
 
 def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: int = 0) -> Replay:
@@ -94,6 +103,7 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: 
         shown,
         from_outputs,
         pose_every,
+        lifetime,
     )
 
 
@@ -116,9 +126,10 @@ def drive_on_road(
         )
     simulator = road_simulator(road.terrain, rules, run.config.layers)
     record = Record(pose_every=pose_every, rays=True)
-    evaluation = simulator.evaluate(stored.genomes, time_limit(rules), record=record)
+    max_time = time_limit(rules)
+    evaluation = simulator.evaluate(stored.genomes, max_time, record=record)
     return Replay(run, stored, 0, road.terrain, simulator, evaluation, False, pose_every,
-                  road_name)  # fmt: skip
+                  max_time, road_name)  # fmt: skip
 
 
 def _check(expected: dict[str, np.ndarray], terrain: int, got: Evaluation, how: str) -> None:
@@ -135,60 +146,34 @@ def _check(expected: dict[str, np.ndarray], terrain: int, got: Evaluation, how: 
             )
 
 
-def viewer_data(replay: Replay) -> dict[str, Any]:
-    """The data the HTML viewer shows (schema in :mod:`gacar.viewer`)."""
-    run, stored, ev, terrain = replay.run, replay.stored, replay.evaluation, replay.terrain
+#: How many cars of a replay the viewer draws the network of (the fittest): each pose of a
+#: drawn car carries a value per node, so the page holds it for a few only.
+DRAWN_NETWORKS = 5
+
+
+def viewer_data(replay: Replay, drawn: int = DRAWN_NETWORKS) -> dict[str, Any]:
+    """The data the HTML viewer shows (schema in :mod:`gacar.viewer`), with the network of
+    the ``drawn`` fittest cars (the earliest of ties first) and its node values as they
+    drove (:func:`gacar.network_drawing.drawn_networks`)."""
+    run, stored, ev = replay.run, replay.stored, replay.evaluation
     fitness = replay.fitness
-    geometry = terrain.geometry()
-    finish = geometry.finish if run.config.mid_finish and replay.road_name is None else None
-    rules = replay.simulator.track.rules
-    cars = []
-    for i in range(len(ev)):
-        n = int(ev.pose_lengths[i])
-        finish_time = float(ev.finish_time[i])
-        car_data: dict[str, Any] = {
-            "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
-            "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
-            "fitness": float(fitness[i]),
-            "checkpoint_score": float(ev.checkpoint_score[i]),
-            "crashed": bool(ev.crashed[i]),
-            "finished": bool(np.isfinite(finish_time)),
-            "finish_time": finish_time if np.isfinite(finish_time) else None,
-            "alive_time": float(ev.alive_time[i]),
-        }
-        if rules is not None:
-            car_data["infractions"] = {
-                name: getattr(ev, name)[i].item() for name in REPORTED_INFRACTIONS
-            }
-        cars.append(car_data)
+    fittest = np.argsort(-np.asarray(fitness), kind="stable")[:drawn].tolist()
+    networks = drawn_networks(replay.simulator, stored.genomes, fittest, ev, replay.max_time,
+                              replay.pose_every)  # fmt: skip
+    ruled = replay.simulator.track.rules is not None
+    cars = [car_data(ev, i, float(fitness[i]), ruled, networks.get(i)) for i in range(len(ev))]
     history = [g.stats for g in run.generations]
-    sensors, car = replay.simulator.sensors, replay.simulator.car
     title = f"gacar {run.config.mode} run, generation {stored.stats.generation}"
     if replay.road_name is not None:
         title += f", driven on {replay.road_name}"
     elif len(stored.terrain_seeds) > 1:
         seed = stored.terrain_seeds[replay.terrain_index]
         title += f", training terrain {replay.terrain_index} (seed {seed})"
-    terrain_data: dict[str, Any] = {
-        "bounds": list(terrain.bounds),
-        "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(terrain)],
-        "rails": geometry.rails.round(3).tolist(),
-        "checkpoints": geometry.checkpoints.round(3).tolist(),
-        "scores": geometry.scores.tolist(),
-        "start": list(geometry.start),
-        "finish": finish,
-    }
-    if rules is not None:
-        terrain_data["rules"] = rules_data(rules)
+    finish = run.config.mid_finish and replay.road_name is None
     return {
         "title": title,
         "generation": stored.stats.generation,
-        "dt": 1.0 / STEPS_PER_SECOND,
-        "pose_every": replay.pose_every,
-        "terrain": terrain_data,
-        "sensor_angles": [float(a) for a in sensors.angles],
-        "sensor_range": float(sensors.range),
-        "car_size": [float(car.length), float(car.width)],
+        **scene_data(replay.simulator, replay.terrain, replay.pose_every, finish),
         "cars": cars,
         "chart": {
             "generations": [s.generation for s in history],
@@ -196,6 +181,62 @@ def viewer_data(replay: Replay) -> dict[str, Any]:
             "mean_fitness": [s.mean_fitness for s in history],
         },
     }
+
+
+def scene_data(
+    simulator: Simulator, terrain: Terrain, pose_every: int, mid_finish: bool
+) -> dict[str, Any]:
+    """The viewer's entries of what the cars drive (schema in :mod:`gacar.viewer`):
+    ``dt``, ``pose_every``, the ``terrain`` (its rules as ``simulator``'s track has them;
+    the mid-track finish line marked where ``mid_finish``), the sensors and the car."""
+    geometry = terrain.geometry()
+    rules = simulator.track.rules
+    terrain_data: dict[str, Any] = {
+        "bounds": list(terrain.bounds),
+        "roads": [np.asarray(p).round(3).tolist() for p in road_outlines(terrain)],
+        "rails": geometry.rails.round(3).tolist(),
+        "checkpoints": geometry.checkpoints.round(3).tolist(),
+        "scores": geometry.scores.tolist(),
+        "start": list(geometry.start),
+        "finish": geometry.finish if mid_finish else None,
+    }
+    if rules is not None:
+        terrain_data["rules"] = rules_data(rules)
+    sensors, car = simulator.sensors, simulator.car
+    return {
+        "dt": 1.0 / STEPS_PER_SECOND,
+        "pose_every": pose_every,
+        "terrain": terrain_data,
+        "sensor_angles": [float(a) for a in sensors.angles],
+        "sensor_range": float(sensors.range),
+        "car_size": [float(car.length), float(car.width)],
+    }
+
+
+def car_data(
+    ev: Evaluation, i: int, fitness: float, ruled: bool, network: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Car ``i`` of ``ev`` (recorded with poses and rays) as the viewer shows it (schema
+    in :mod:`gacar.viewer`), its infractions where ``ruled`` (a road with rules), with
+    ``network``
+    (:func:`gacar.network_drawing.drawn_networks`' entry) where given."""
+    n = int(ev.pose_lengths[i])
+    finish_time = float(ev.finish_time[i])
+    data: dict[str, Any] = {
+        "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
+        "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
+        "fitness": fitness,
+        "checkpoint_score": float(ev.checkpoint_score[i]),
+        "crashed": bool(ev.crashed[i]),
+        "finished": bool(np.isfinite(finish_time)),
+        "finish_time": finish_time if np.isfinite(finish_time) else None,
+        "alive_time": float(ev.alive_time[i]),
+    }
+    if ruled:
+        data["infractions"] = {name: getattr(ev, name)[i].item() for name in REPORTED_INFRACTIONS}
+    if network is not None:
+        data["network"] = network
+    return data
 
 
 def rules_data(rules: Rules) -> dict[str, Any]:
