@@ -1,7 +1,7 @@
 """The paper's training charts (``fitness.png``, Fig. 9; ``lifetime.png``, Fig. 10b;
-``finish_time.png``, Fig. 13), ``validation.png`` and, for NEAT runs,
-``network_size.png``, drawn from a run's :class:`Progress`; the README says what each
-shows."""
+``finish_time.png``, Fig. 13, or the validation roads' finishing times when no car
+finished a training road), ``validation.png`` and, for NEAT runs, ``network_size.png``,
+drawn from a run's :class:`Progress`; the README says what each shows."""
 
 from __future__ import annotations
 
@@ -70,18 +70,26 @@ def lifetime_chart(run: Progress, path: Path, title: str) -> None:
         ax.grid(alpha=0.3)
 
 
-def finish_time_chart(run: Progress, path: Path, title: str) -> bool:
-    """Minimum finishing time per generation; returns False (and draws nothing) when no
-    car ever finished."""
-    finished = np.isfinite(run.min_finish_time)
-    if not finished.any():
+def finish_time_chart(run: Progress, path: Path, label: str) -> bool:
+    """Finishing times per generation: the minimum on the training roads (Fig. 13) or,
+    in a run whose cars never finish a training road within their lifetime, the mean on
+    the validation roads of each generation's validated car, who drives them to the end
+    (titled and labelled so; the mean over the roads it completed). Returns False (and
+    draws nothing) when no car finished either."""
+    training = np.isfinite(run.min_finish_time)
+    if training.any():
+        shown, times = training, run.min_finish_time
+        ylabel, title = "minimum finishing time (s)", "minimum finishing time, training roads"
+    else:
+        shown, times = np.isfinite(run.validation_finish_time), run.validation_finish_time
+        ylabel = "mean finishing time on validation roads (s)"
+        title = "finishing time, validation roads (no car finished a training road)"
+    if not shown.any():
         return False
     with png(path, **SIZE) as figure:
         ax = figure.add_subplot()
-        ax.plot(
-            run.generation[finished], run.min_finish_time[finished], marker=".", color="tab:purple"
-        )
-        ax.set(xlabel="generation", ylabel="minimum finishing time (s)", title=title)
+        ax.plot(run.generation[shown], times[shown], marker=".", color="tab:purple")
+        ax.set(xlabel="generation", ylabel=ylabel, title=f"{label}: {title}")
         ax.grid(alpha=0.3)
     return True
 
@@ -150,7 +158,7 @@ def draw_charts(run: Progress, folder: Path, label: str) -> list[Path]:
     fitness_chart(run, written[0], f"{label}: fitness")
     lifetime_chart(run, written[1], f"{label}: max lifetime and max fitness")
     finish = folder / "finish_time.png"
-    if finish_time_chart(run, finish, f"{label}: minimum finishing time"):
+    if finish_time_chart(run, finish, label):
         written.append(finish)
     validation = folder / "validation.png"
     if validation_chart(run, validation, f"{label}: training fitness and validation"):

@@ -42,7 +42,14 @@ from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.road_file import Road, load_road
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
-from gacar.runs.folder import RUN_FILE, RunRecorder, complete_run, run_file, write_run
+from gacar.runs.folder import (
+    RUN_FILE,
+    RunRecorder,
+    complete_run,
+    describe_run,
+    run_file,
+    write_run,
+)
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
 from gacar.strategies import LibraryError, strategy_class
@@ -418,31 +425,13 @@ def _run(args: argparse.Namespace) -> int:
         if evaluator is not None:
             evaluator.close()
     summary = write_run(trainer, out, time.perf_counter() - started)
-    first = summary["first_completed_generation"]
-    validation = summary["best_validation"]
-    exported = (
-        ""
-        if validation is None
-        else f"; exported generation {summary['best_generation']}: "
-        f"{validation['completed']:.0%} of {trainer.config.validation_terrains} validation "
-        "terrains completed"
-        + (
-            f" in {validation['finish_time']:.1f} s"
-            if validation["finish_time"] is not None
-            else ""
-        )
-    )
+    count = summary["generations"]
     print(
-        f"{summary['generations']} generation{'' if summary['generations'] == 1 else 's'} in "
-        f"{summary['wall_seconds']:.1f} s"
-        f"{'' if complete else ' (stopped early)'}; "
-        + (
-            f"first finish in training in generation {first}"
-            if first is not None
-            else "no car finished a training road"
-        )
-        + f"; best fitness {summary['best_fitness']:.1f}{exported}; results in {out}"
+        f"{count} generation{'' if count == 1 else 's'} in {summary['wall_seconds']:.1f} s"
+        f"{'' if complete else ' (stopped early)'}; results in {out}"
     )
+    for line in describe_run(summary):
+        print(line)
     return 0 if complete else 130
 
 

@@ -98,25 +98,55 @@ class RunRecorder:
 
 
 def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
-    """The run at a glance."""
+    """The run at a glance, its training roads and its validation roads apart.
+
+    Training cars live at most the lifetime schedule's seconds, often too short for a
+    whole road (a default road takes about 50 s, the default lifetime ends at 30 s), while
+    validation drives each validated car to the end of its road: a run that never
+    finishes a training road may complete every validation road. So the summary says
+    each: ``first_training_finish_generation`` (the first generation with a car at the
+    mode's finish line on a training terrain; ``first_completed_generation`` is its older
+    name, kept for readers of earlier summaries) and ``min_finish_time`` (the shortest of
+    those finishes) for training; ``first_validation_finish_generation`` and
+    ``first_full_validation_generation`` (the first generation whose validated car
+    reached the end of one validation road, of every one) and ``best_validation`` (the
+    exported network's score) for validation. Each is None where nothing happened.
+    """
     history = trainer.history
     finishes = [s.min_finish_time for s in history if math.isfinite(s.min_finish_time)]
     first = next((s.generation for s in history if s.finished > 0), None)
+    scored = [(s.generation, s.validation) for s in history if s.validation is not None]
     return {
         "mode": trainer.config.mode,
         "seed": stored_seed(trainer.config.seed),
         "terrain_seed": stored_seed(trainer.config.terrain.seed),
         "generations": len(history),
         "first_completed_generation": first,
+        "first_training_finish_generation": first,
         "final_lifetime": history[-1].lifetime if history else None,
         "min_finish_time": min(finishes) if finishes else None,
         "best_fitness": trainer.best_fitness if history else None,
         "best_generation": trainer.best_generation if history else None,
         "best_validation": _best_validation(trainer),
+        "first_validation_finish_generation": next((g for g, v in scored if v.completed > 0), None),
+        "first_full_validation_generation": next((g for g, v in scored if v.completed == 1), None),
         "terrains": trainer.config.terrains,
+        "validation_terrains": trainer.config.validation_terrains,
         "agent_steps": sum(s.agent_steps for s in history),
         "wall_seconds": round(wall_seconds, 3),
     }
+
+
+#: Keys summaries gained after their first version: a summary without them, written by
+#: an earlier gacar, is still its run's (:func:`complete_run` leaves it as it is).
+LATER_KEYS = frozenset(
+    {
+        "first_training_finish_generation",
+        "first_validation_finish_generation",
+        "first_full_validation_generation",
+        "validation_terrains",
+    }
+)
 
 
 def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
@@ -125,6 +155,55 @@ def _best_validation(trainer: Trainer) -> dict[str, Any] | None:
         return None
     validation = trainer.history[trainer.best_generation].validation
     return None if validation is None else validation.to_dict()
+
+
+def describe_run(summary: dict[str, Any]) -> list[str]:
+    """What a run achieved, in words, from its :func:`summarize` summary: a line for the
+    training roads and, when the run validates, one for the validation roads, so that a
+    run whose cars never outlive a training road but complete every validation road
+    reads as the run that learned that it is."""
+    first, lifetime = summary["first_training_finish_generation"], summary["final_lifetime"]
+    if first is None:
+        training = (
+            "training roads: no car finished a training road within its lifetime "
+            f"({lifetime:g} s in the last generation)"
+        )
+    else:
+        training = (
+            f"training roads: first finish in generation {first}, "
+            f"fastest {summary['min_finish_time']:.1f} s"
+        )
+    lines = [f"{training}; best fitness {summary['best_fitness']:.1f}"]
+    validation = summary["best_validation"]
+    if validation is not None:
+        lines.append(_validation_words(summary, validation))
+    return lines
+
+
+def _validation_words(summary: dict[str, Any], validation: dict[str, Any]) -> str:
+    """The validation line of :func:`describe_run`."""
+    count = summary["validation_terrains"]
+    one = summary["first_validation_finish_generation"]
+    every = summary["first_full_validation_generation"]
+    if one is None:
+        reached = "none completed yet"
+    elif every is None:
+        reached = f"first one completed in generation {one}, not yet all {count}"
+    elif every == one:
+        reached = f"all {count} first completed in generation {one}"
+    else:
+        reached = f"first one completed in generation {one}, all {count} in generation {every}"
+    exported = f"{validation['completed']:.0%} completed"
+    if validation["finish_time"] is not None:
+        exported += f" in {validation['finish_time']:.1f} s on average"
+    else:
+        exported += f", {validation['progress']:.0%} of the checkpoints passed on average"
+    if "driving_score" in validation:
+        exported += f", driving score {validation['driving_score']:.2f}"
+    return (
+        f"validation roads ({count}, driven to the end): {reached}; exported network "
+        f"(generation {summary['best_generation']}): {exported}"
+    )
 
 
 #: The summary and the exported network of a run folder.
@@ -216,12 +295,14 @@ def _read_summary(path: Path) -> dict[str, Any] | None:
 
 
 def _same_summary(path: Path, summary: dict[str, Any]) -> bool:
-    """Whether ``path`` holds ``summary`` (its wall time aside)."""
+    """Whether ``path`` holds ``summary`` (its wall time aside, and the
+    :data:`LATER_KEYS` that a summary of an earlier gacar lacks)."""
     found = _read_summary(path)
     if found is None:
         return False
     found.pop(WALL_SECONDS, None)
-    return found == {k: v for k, v in summary.items() if k != WALL_SECONDS}
+    older = LATER_KEYS - found.keys()  # a summary of an earlier gacar lacks them
+    return found == {k: v for k, v in summary.items() if k != WALL_SECONDS and k not in older}
 
 
 def _same_network(path: Path, genome: Any, layers: Sequence[int]) -> bool:
