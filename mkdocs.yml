@@ -5,6 +5,12 @@ site_description: Evolve neural-network drivers with a genetic algorithm on proc
 docs_dir: docs
 site_dir: site
 strict: true
+# Every link and its anchor must resolve (strict turns these warnings into errors).
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 
 theme:
   name: material
