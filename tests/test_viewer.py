@@ -22,6 +22,7 @@ import pytest
 
 import gacar
 from gacar.geometry import road_outlines
+from gacar.network_drawing import drawn_networks
 from gacar.terrain import generate_terrain
 from gacar.viewer import PLACEHOLDER, render_viewer, validate_viewer_data, write_viewer
 
@@ -34,8 +35,11 @@ TITLE = "replay test </script><script>window.injected = 1</script> & <!-- done"
 DATA_SCRIPT = re.compile(r'<script type="application/json" id="replay-data">(.*?)</script>', re.S)
 
 
-def sample_data(cars: int = 20, pose_every: int = 5, seed: int = 0) -> dict[str, Any]:
-    """A viewer data dict of random networks driving a small real terrain, as plain lists.
+def sample_data(
+    cars: int = 20, pose_every: int = 5, seed: int = 0, drawn: int = 3
+) -> dict[str, Any]:
+    """A viewer data dict of random networks driving a small real terrain, as plain lists,
+    the networks of the ``drawn`` fittest cars drawn.
 
     Ray lengths come from a BatchSim car placed at each recorded pose; poses and rays are
     rounded as the viewer stores them, so that the data round-trips through the page exactly.
@@ -45,9 +49,11 @@ def sample_data(cars: int = 20, pose_every: int = 5, seed: int = 0) -> dict[str,
     track = terrain.track()
     sim = gacar.Simulator(track)
     genomes = np.random.default_rng(seed).uniform(-1, 1, (cars, sim.genome_size))
-    result = sim.evaluate(
-        genomes.astype(np.float32), 10.0, record=gacar.Record(pose_every=pose_every)
-    )
+    genomes = genomes.astype(np.float32)
+    result = sim.evaluate(genomes, 10.0, record=gacar.Record(pose_every=pose_every))
+    fitness = result.checkpoint_score + 0.1 * result.distance
+    fittest = np.argsort(-fitness, kind="stable")[:drawn].tolist()
+    networks = drawn_networks(sim, genomes, fittest, result, 10.0, pose_every)
     probe = gacar.BatchSim(track, 1, sensors=sim.sensors)
     probe.reset()
     car_list = []
@@ -62,9 +68,10 @@ def sample_data(cars: int = 20, pose_every: int = 5, seed: int = 0) -> dict[str,
         finish_time = float(result.finish_time[k])
         car_list.append(
             {
+                **({"network": networks[k]} if k in networks else {}),
                 "poses": poses.tolist(),
                 "rays": np.round(rays, 3).tolist(),
-                "fitness": float(result.checkpoint_score[k] + 0.1 * result.distance[k]),
+                "fitness": float(fitness[k]),
                 "checkpoint_score": float(result.checkpoint_score[k]),
                 "crashed": bool(result.crashed[k]),
                 "finished": bool(result.completed[k]),
@@ -175,6 +182,9 @@ def _set(path: str, value: Any) -> Callable[[dict[str, Any]], None]:
     return mutate
 
 
+#: The network of the fittest car of :func:`sample_data` (with its default seed).
+NET = "cars.5.network"
+
 BAD = {
     "not a mapping": (lambda d: d.clear(), "data: missing keys"),
     "missing key": (_set("cars.0.fitness", ...), r"cars\[0\]: missing keys \['fitness'\]"),
@@ -194,6 +204,22 @@ BAD = {
     "no cars": (_set("cars", []), "cars: expected at least one car"),
     "chart lengths": (_set("chart.max_fitness", [1.0]), "chart.max_fitness: expected 12"),
     "cars not a list": (_set("cars", "cars"), "cars: expected a list"),
+    "name not a string": (_set("cars.0.name", 7), r"cars\[0\]\.name: expected a string"),
+    "no nodes": (_set(f"{NET}.nodes", []), r"network\.nodes: expected at least one node"),
+    "node kind": (_set(f"{NET}.nodes.3.kind", "bias"), r"nodes\[3\]\.kind: expected one of"),
+    "node label": (_set(f"{NET}.nodes.0.label", None), r"nodes\[0\]\.label: expected a str"),
+    "node layer": (_set(f"{NET}.nodes.0.layer", -1), r"nodes\[0\]\.layer: expected >= 0"),
+    "node key": (_set(f"{NET}.nodes.0.bias", 1.0), r"nodes\[0\]: missing keys \[\], unknown"),
+    "link end": (_set(f"{NET}.links.0", [0, 99, 1.0]), r"links\[0\]: expected node indices"),
+    "link half": (_set(f"{NET}.links.0", [0.5, 7, 1.0]), r"links\[0\]: expected node indices"),
+    "link back": (_set(f"{NET}.links.0", [7, 0, 1.0]), r"links\[0\]: a link must go to"),
+    "weight nan": (_set(f"{NET}.links.1.2", math.nan), r"links\[1\]\[2\]: expected a finite"),
+    "activation rows": (
+        _set(f"{NET}.activations", [[0.0] * 13]),
+        r"activations: expected \d+ rows",
+    ),
+    "activation width": (_set(f"{NET}.activations.0", [0.0]), r"activations\[0\]: expected 13"),
+    "network key": (_set(f"{NET}.bias", []), r"network: missing keys \[\], unknown keys"),
 }
 
 
@@ -306,6 +332,8 @@ def test_play_advances_the_time_slider(page: Any) -> None:
         "arguments[0].value = 0; arguments[0].dispatchEvent(new Event('input'))", slider
     )
     play = page.find_element("id", "play")
+    if "Pause" in play.text:  # still playing since the page opened
+        play.click()
     play.click()
     time.sleep(0.6)
     play.click()  # pause
@@ -348,3 +376,34 @@ def test_selecting_a_car(page: Any, data: dict[str, Any]) -> None:
     ).click().perform()
     assert _selected(page) == f"Car {target}"
     page.save_screenshot("/tmp/gacar_viewer.png")  # for a look by eye
+
+
+def test_the_page_opens_playing(tmp_path: Path, data: dict[str, Any]) -> None:
+    for driver in viewer_page(tmp_path, data):
+        time.sleep(0.5)  # no click
+        assert driver.execute_script("return window.gacarViewer.state.playing")
+        assert int(driver.find_element("id", "time").get_attribute("value")) > 0
+        assert "Pause" in driver.find_element("id", "play").text
+
+
+def test_the_selected_cars_network_is_drawn(page: Any, data: dict[str, Any]) -> None:
+    drawn = [k for k, car in enumerate(data["cars"]) if "network" in car]
+    best = max(range(len(data["cars"])), key=lambda k: data["cars"][k]["fitness"])
+    assert best in drawn and len(drawn) == 3
+    select = "window.gacarViewer.select(arguments[0])"
+    page.execute_script(select, best)
+    canvas = page.find_element("id", "network")
+    # The paper's network: 6 inputs, 5 hidden neurons, 2 outputs; 6 x 5 + 5 x 2 links.
+    assert canvas.get_attribute("data-nodes") == "13"
+    assert canvas.get_attribute("data-links") == "40"
+    assert "13 nodes, 40 links" in page.find_element("id", "network-size").text
+    pixels = _pixels(page, "network")
+    links = _share(pixels, (0x3C, 0xC4, 0x6B)) + _share(pixels, (0xE5, 0x38, 0x3B))
+    assert links > 0 and len(np.unique(pixels.reshape(-1, 3), axis=0)) > 20
+    marked = page.find_elements("css selector", "#car-rows tr.drawn")
+    assert sorted(int(row.find_element("tag name", "td").text) for row in marked) == drawn
+    other = next(k for k in range(len(data["cars"])) if k not in drawn)
+    page.execute_script(select, other)
+    assert canvas.get_attribute("data-nodes") == "0" and not canvas.is_displayed()
+    assert "networks of 3 cars only" in page.find_element("id", "network-note").text
+    page.execute_script(select, best)
