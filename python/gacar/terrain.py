@@ -172,6 +172,14 @@ class Terrain:
         if not isinstance(self.stats, SearchStats):
             raise ValueError(f"stats must be a SearchStats, got {type(self.stats).__name__}")
 
+    def _repr_html_(self) -> str:
+        """The terrain in a notebook: the viewer inline, the hand-written driver driving
+        it to the end (:func:`gacar.road_drives.terrain_drive_data`)."""
+        from gacar.road_drives import terrain_drive_data
+        from gacar.viewer import viewer_iframe
+
+        return viewer_iframe(terrain_drive_data(self))
+
     @property
     def grid_size(self) -> tuple[int, int]:
         """Width and height of the bounding box, in cells."""

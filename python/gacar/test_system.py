@@ -18,7 +18,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -162,8 +162,25 @@ class TerrainResult:
 
 
 @dataclass(frozen=True)
+class TestDrive:
+    """What a test drove, kept with its report to show it driving (:mod:`gacar.road_drives`):
+    the roads, each drive's time limit and the driver, a ``network`` with its ``layers``
+    or a ``controller`` (None for the planner)."""
+
+    __test__ = False  # a domain name, not a pytest test class
+
+    terrains: tuple[Terrain, ...]
+    tracks: tuple[Track, ...]
+    max_time: float
+    network: Network | None = None
+    layers: tuple[int, ...] = DEFAULT_LAYERS
+    controller: Controller | None = None
+
+
+@dataclass(frozen=True)
 class TestReport:
-    """The outcome of a test: the settings, the per-terrain results and their summary."""
+    """The outcome of a test: the settings, the per-terrain results and their summary;
+    in a notebook, the driver on the first road (:meth:`_repr_html_`)."""
 
     __test__ = False  # a domain name, not a pytest test class
 
@@ -175,6 +192,19 @@ class TestReport:
     results: tuple[TerrainResult, ...]
     #: The rules the roads had: the settings that drew them, a road file's own, or None.
     rules: RuleSettings | RoadRules | None = None
+    #: What was driven, to show it again (None: a report made by hand).
+    drove: TestDrive | None = field(default=None, compare=False, repr=False)
+
+    def _repr_html_(self) -> str | None:
+        """The driver on the first road, to the end, in the viewer inline (beside a
+        network, the baseline of :func:`gacar.road_drives.report_data`); None (the plain
+        repr) for a report that did not keep what it drove or of the planner."""
+        from gacar.road_drives import report_data
+        from gacar.viewer import viewer_iframe
+
+        if self.drove is None or (self.drove.network is None and self.drove.controller is None):
+            return None
+        return viewer_iframe(report_data(self))
 
     @property
     def terrains(self) -> int:
@@ -309,7 +339,7 @@ def test_network(
         _result(s, len(track.checkpoints), e, plan.rules is not None)
         for s, track, e in zip(plan.seeds, plan.tracks, evaluations, strict=True)
     )
-    return plan.report(results)
+    return plan.report(results, plan.drive(network=genome, layers=tuple(layers)))
 
 
 def test_controller(
@@ -331,7 +361,8 @@ def test_controller(
     plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules, road)
     sensors = rule_sensors(plan.rules is not None)
     batches = [BatchSim(t, 1, sensors=sensors, max_time=plan.max_time) for t in plan.tracks]
-    return plan.report(_drive(plan, batches, lambda cars, seen: controller(seen)))
+    results = _drive(plan, batches, lambda cars, seen: controller(seen))
+    return plan.report(results, plan.drive(controller=controller))
 
 
 def test_planner(
@@ -364,7 +395,7 @@ def test_planner(
             ]
         )
 
-    return plan.report(_drive(plan, batches, act))
+    return plan.report(_drive(plan, batches, act), plan.drive())
 
 
 def road_limits(
@@ -501,10 +532,15 @@ class _Plan:
     #: Each drive's time limit (s).
     max_time: float
 
-    def report(self, results: tuple[TerrainResult, ...]) -> TestReport:
-        """The report of these roads' ``results``."""
+    def report(self, results: tuple[TerrainResult, ...], drove: TestDrive) -> TestReport:
+        """The report of these roads' ``results``, keeping what ``drove`` them."""
         shape = (self.seed, self.roads, self.straight_ratio, self.candidates)
-        return TestReport(*shape, self.max_time, results, self.rules)
+        return TestReport(*shape, self.max_time, results, self.rules, drove)
+
+    def drive(self, **driver: Any) -> TestDrive:
+        """These roads driven by ``driver`` (:class:`TestDrive`'s network and layers, or
+        controller)."""
+        return TestDrive(tuple(self.terrains), tuple(self.tracks), self.max_time, **driver)
 
 
 def _plan(

@@ -8,12 +8,15 @@ terrains as the baseline, reported beside the network (``--no-baseline`` skips i
 ``--baseline planner`` (or ``both``) drives each road's reference drive with the
 planner instead (or as well) and reports each road's limit: its lower bound, its
 reference time, and every driver's time over the reference (:mod:`gacar.limit`).
+``--html FILE`` writes a viewer page of the network driving one test road to its end,
+its network drawn, the hand-written baseline beside it (:mod:`gacar.road_drives`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +29,7 @@ from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.limit.reference import check_casadi
 from gacar.network_file import load_network
 from gacar.networks import Network, member
+from gacar.outputs import HTML, check_output
 from gacar.road_file import load_road
 from gacar.rules import rule_sensors
 from gacar.runs.load import load_run
@@ -80,6 +84,22 @@ def register(subparsers: Any) -> None:
         "terrains, with its own rules (a network sensing rules for a road with rules)",
     )
     add("--json", action="store_true", help="print one JSON object instead of a table")
+    add(
+        "--html",
+        type=Path,
+        metavar="FILE",
+        help="also write a viewer page of the network driving one of the roads to its end, "
+        "its network drawn, the hand-written baseline beside it (unless --no-baseline); an "
+        "existing HTML page only with --force, never a run's or a network file",
+    )
+    add(
+        "--html-road",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the road the --html page shows, an index into the test's roads (default: 0)",
+    )
+    add("--force", action="store_true", help="write over an existing HTML page given as --html")
     parser.set_defaults(run=_run)
 
 
@@ -99,6 +119,14 @@ def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.html is not None:  # before anything is driven
+        check_output(args.html, HTML, option="--html", force=args.force)
+        roads = 1 if args.road is not None else args.terrains
+        if not 0 <= args.html_road < max(roads, 1):
+            raise GacarError(f"--html-road must be 0 to {roads - 1} (the test's roads), "
+                             f"got {args.html_road}")  # fmt: skip
+    elif args.html_road != 0:
+        raise GacarError("--html-road picks the road of the --html page: give --html FILE")
     genome, layers, description = network_to_test(args.source)
     rules = rule_settings(args)
     road = None
@@ -170,7 +198,22 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(document, allow_nan=False))
     else:
         print(_table(columns, description, names, limits))
+    if args.html is not None:
+        _write_page(args.html, report, args.html_road, "baseline" in columns, args.json)
     return 0
+
+
+def _write_page(
+    html: Path, report: test_system.TestReport, road: int, beside: bool, quiet: bool
+) -> None:
+    """Writes the viewer page of ``report``'s network on its road ``road`` to ``html``,
+    the baseline beside it if ``beside``; says where (on stderr if ``quiet``: stdout is
+    then one JSON object)."""
+    from gacar.road_drives import report_data
+    from gacar.viewer import write_viewer
+
+    write_viewer(html, report_data(report, road, None if beside else {}))
+    print(f"viewer: {html}", file=sys.stderr if quiet else sys.stdout)
 
 
 #: The drivers ``--baseline`` adds beside the network (``none``: ``--no-baseline``).

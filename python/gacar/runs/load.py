@@ -69,6 +69,14 @@ class Run:
             )
         return self.generations[which]
 
+    def _repr_html_(self) -> str:
+        """The run in a notebook: the viewer inline of its best generation on its first
+        training terrain, re-simulated and checked (:func:`gacar.runs.replay.replay_generation`),
+        the fittest cars' networks drawn."""
+        from gacar.runs.replay import replay_generation
+
+        return replay_generation(self, "best")._repr_html_()
+
     def training_terrain(self, seed: int) -> Terrain:
         """The training terrain of ``seed``: the header's own terrain for the first one,
         generated from the config's terrain settings for the others."""

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import STEPS_PER_SECOND, Rules
+from gacar._core import STEPS_PER_SECOND, Measurements, Rules
 from gacar.errors import GacarError, ReplayMismatch
 from gacar.geometry import road_outlines
 from gacar.network_drawing import drawn_networks
@@ -161,7 +161,11 @@ def viewer_data(replay: Replay, drawn: int = DRAWN_NETWORKS) -> dict[str, Any]:
     networks = drawn_networks(replay.simulator, stored.genomes, fittest, ev, replay.max_time,
                               replay.pose_every)  # fmt: skip
     ruled = replay.simulator.track.rules is not None
-    cars = [car_data(ev, i, float(fitness[i]), ruled, networks.get(i)) for i in range(len(ev))]
+    cars = []
+    for i in range(len(ev)):
+        n = int(ev.pose_lengths[i])
+        cars.append(car_data(ev, i, ev.poses[i, :n], ev.rays[i, :n], float(fitness[i]), ruled,
+                             networks.get(i)))  # fmt: skip
     history = [g.stats for g in run.generations]
     title = f"gacar {run.config.mode} run, generation {stored.stats.generation}"
     if replay.road_name is not None:
@@ -214,17 +218,22 @@ def scene_data(
 
 
 def car_data(
-    ev: Evaluation, i: int, fitness: float, ruled: bool, network: dict[str, Any] | None = None
+    ev: Evaluation | Measurements,
+    i: int,
+    poses: np.ndarray,
+    rays: np.ndarray,
+    fitness: float,
+    ruled: bool,
+    network: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Car ``i`` of ``ev`` (recorded with poses and rays) as the viewer shows it (schema
-    in :mod:`gacar.viewer`), its infractions where ``ruled`` (a road with rules), with
-    ``network``
+    """Car ``i`` of ``ev`` as the viewer shows it (schema in :mod:`gacar.viewer`): its
+    recorded ``poses`` and ``rays``, ``fitness``, its measurements and, where ``ruled`` (a
+    road with rules), its infractions; with ``network``
     (:func:`gacar.network_drawing.drawn_networks`' entry) where given."""
-    n = int(ev.pose_lengths[i])
     finish_time = float(ev.finish_time[i])
     data: dict[str, Any] = {
-        "poses": ev.poses[i, :n].astype(float).round(3).tolist(),
-        "rays": ev.rays[i, :n].astype(float).round(3).tolist(),
+        "poses": np.asarray(poses, dtype=float).round(3).tolist(),
+        "rays": np.asarray(rays, dtype=float).round(3).tolist(),
         "fitness": fitness,
         "checkpoint_score": float(ev.checkpoint_score[i]),
         "crashed": bool(ev.crashed[i]),
