@@ -28,6 +28,33 @@ FULL_THROTTLE = np.array([1.0, 0.0], np.float32)
 SMALL_ROAD = {"roads": 3, "candidates": 200}
 
 
+@pytest.fixture
+def window_backend(monkeypatch):
+    """pyplot on matplotlib's "template" backend: figures with a window manager of their
+    own that draws nothing, as a desktop's would (no display needed: with DISPLAY unset
+    its show() neither complains)."""
+    import matplotlib.pyplot as plt
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    previous = plt.get_backend()
+    plt.switch_backend("template")
+    yield plt
+    plt.close("all")
+    plt.switch_backend(previous)
+
+
+@pytest.fixture
+def no_display():
+    """pyplot on the Agg backend, matplotlib's choice where there is no display."""
+    import matplotlib.pyplot as plt
+
+    previous = plt.get_backend()
+    plt.switch_backend("agg")
+    yield plt
+    plt.close("all")
+    plt.switch_backend(previous)
+
+
 def wall_follower(obs: np.ndarray) -> np.ndarray:
     """Steers away from the nearer side, throttle from the front ray: finishes a road."""
     steer = np.clip(3 * (obs[..., 0] + obs[..., 1] - obs[..., 3] - obs[..., 4]), -1, 1)
@@ -83,11 +110,12 @@ def test_gacar_imports_and_registers_nothing_without_gymnasium():
     ],
     ids=["fixed-terrain", "terrain-per-episode", "user-track"],
 )
-def test_gymnasium_env_checker_passes_without_warnings(settings):
-    env = gym.make(TRACK_ENV_ID, render_mode="rgb_array", **settings)
+@pytest.mark.parametrize("camera", ["track", "follow"])
+def test_gymnasium_env_checker_passes_without_warnings(settings, camera, window_backend):
+    env = gym.make(TRACK_ENV_ID, render_mode="rgb_array", render_camera=camera, **settings)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env.unwrapped)
+        check_env(env.unwrapped)  # makes an env of each render mode, "human" too
     env.close()
 
 
@@ -136,7 +164,7 @@ def test_the_lifetime_truncates():
     assert truncated and not terminated and reward == 0.0
 
 
-def test_core_settings_survive_the_copies_gymnasium_makes():
+def test_core_settings_survive_the_copies_gymnasium_makes(window_backend):
     car = gacar.CarConfig(top_speed=30.0)
     sensors = gacar.SensorConfig(angles=[-0.5, 0.0, 0.5], range=25.0)
     env = gym.make(TRACK_ENV_ID, terrain=elbow(), car=car, sensors=sensors, max_time=2.0)
@@ -315,8 +343,17 @@ def test_bad_settings_are_refused():
         TrackEnv(terrain="desert")
     with pytest.raises(ValueError, match="crash_penalty must be a finite number"):
         TrackEnv(terrain=corridor(), crash_penalty=math.nan)
-    with pytest.raises(ValueError, match="render_mode"):
-        TrackEnv(terrain=corridor(), render_mode="human")
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of \['human', 'rgb"):
+        TrackEnv(terrain=corridor(), render_mode="ansi")
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of \['rgb_array'\]"):
+        TrackVectorEnv(2, terrain=corridor(), render_mode="human")
+    with pytest.raises(
+        ValueError, match="render_camera must be one of 'track', 'follow', got 'top'"
+    ):
+        TrackEnv(terrain=corridor(), render_camera="top")
+    for view in (0.0, 4.9, 10_001.0, math.nan, "50", True):
+        with pytest.raises(ValueError, match="render_view must be a number of metres from 5 to"):
+            TrackEnv(terrain=corridor(), render_view=view)
     with pytest.raises(ValueError, match="num_envs"):
         TrackVectorEnv(0, terrain=corridor())
     with pytest.raises(TypeError, match="unexpected keyword"):
@@ -348,6 +385,111 @@ def test_render_without_a_mode_warns_and_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="without a render mode"):
         assert env.render() is None
+
+
+#: A follow camera of 50 m in 500 pixels: 10 pixels a metre.
+FOLLOW = {"render_camera": "follow", "render_view": 50.0, "render_size": 500}
+PIXELS_PER_METRE = 10.0
+
+
+def near(pixels: np.ndarray, colour: str, tolerance: float = 40.0) -> np.ndarray:
+    """Which of ``pixels`` (``(..., 3)`` uint8) are within ``tolerance`` of ``colour``."""
+    from matplotlib.colors import to_rgb
+
+    target = 255 * np.array(to_rgb(colour))
+    return np.linalg.norm(pixels.astype(float) - target, axis=-1) < tolerance
+
+
+def pixel(frame: np.ndarray, centre: np.ndarray, point: np.ndarray) -> tuple[int, int]:
+    """The (row, column) of the follow frame ``frame`` centred on ``centre`` (m) that
+    shows ``point`` (m): x east to the right, y north up."""
+    half = frame.shape[0] / 2
+    column, row = half + PIXELS_PER_METRE * (point - centre) * (1, -1)
+    return int(row), int(column)
+
+
+def test_the_follow_camera_draws_the_car_to_scale_at_the_centre():
+    from gacar.envs.render import CAR, CAR_EDGE
+
+    env = TrackEnv(terrain=corridor(), render_mode="rgb_array", **FOLLOW)
+    env.reset(seed=0)  # at (5, 0) heading east
+    frame = env.render()
+    car = gacar.CarConfig()
+    # A row half a metre left of the car's axis (north), clear of the rays under it.
+    row = pixel(frame, np.array([5.0, 0.0]), np.array([5.0, 0.5]))[0]
+    body = near(frame[row], CAR) | near(frame[row], CAR_EDGE, 60.0)
+    columns = np.flatnonzero(body)
+    assert len(columns) == columns[-1] - columns[0] + 1  # one run of car
+    assert len(columns) == pytest.approx(car.length * PIXELS_PER_METRE, abs=2)
+    assert (columns[0] + columns[-1]) / 2 == pytest.approx(frame.shape[1] / 2, abs=1.5)
+    across = np.flatnonzero(near(frame[:, frame.shape[1] // 2 - 5], CAR))  # 0.5 m back
+    assert len(across) == pytest.approx(car.width * PIXELS_PER_METRE, abs=2)
+
+
+def test_the_follow_camera_shows_every_ray_along_its_direction_to_its_end():
+    from gacar.envs.render import RAY, TopDownRenderer
+
+    renderer = TopDownRenderer(corridor(), size=500, camera="follow", view=50.0)
+    centre, heading = np.array([40.0, 1.0]), 0.6
+    lengths = np.array([4.0, 6.0, 15.0, 9.0, 5.0])
+    frame = renderer.frame(np.array([*centre, heading]), lengths)
+    angles = heading + np.asarray(gacar.SensorConfig().angles)
+    for angle, length in zip(angles, lengths, strict=True):
+        direction = np.array([np.cos(angle), np.sin(angle)])
+        for distance in np.arange(2.6, length - 0.5, 0.25):  # out of the car to the end
+            row, column = pixel(frame, centre, centre + distance * direction)
+            around = frame[row - 1 : row + 2, column - 1 : column + 2]
+            assert near(around, RAY).any(), f"no ray at {distance} m along {angle:.2f} rad"
+        for distance in np.arange(length + 1.0, length + 3.0, 0.25):  # past its end
+            row, column = pixel(frame, centre, centre + distance * direction)
+            assert not near(frame[row, column], RAY), f"a ray past {length} m at {distance}"
+
+
+def test_the_follow_camera_follows_each_car_of_the_vector_env():
+    envs = TrackVectorEnv(2, terrain=corridor(), render_mode="rgb_array", **FOLLOW)
+    envs.reset(seed=0)
+    for _ in range(50):
+        envs.step(np.array([[1.0, 0.0], [0.0, 0.0]]))  # one drives on, one stays
+    moved, stayed = envs.render()
+    single = TrackEnv(terrain=corridor(), render_mode="rgb_array", **FOLLOW)
+    single.reset(seed=0)
+    np.testing.assert_array_equal(stayed, single.render())  # a car at rest, as at the start
+    assert not np.array_equal(moved, stayed)  # the road moved past the car in the centre
+
+
+def test_the_human_window_shows_the_rgb_frames_as_the_env_steps(window_backend):
+    settings = {"terrain": corridor(), **FOLLOW}
+    human = gym.make(TRACK_ENV_ID, render_mode="human", **settings)
+    frames = gym.make(TRACK_ENV_ID, render_mode="rgb_array", **settings)
+    human.reset(seed=0)
+    frames.reset(seed=0)
+    window = human.unwrapped._window
+    assert window.is_open and len(window_backend.get_fignums()) == 1
+    assert window_backend.gcf().canvas.manager.get_window_title() == TRACK_ENV_ID
+    np.testing.assert_array_equal(window.image, frames.render())  # reset drew it
+    for _ in range(10):
+        human.step(FULL_THROTTLE)
+        frames.step(FULL_THROTTLE)
+    np.testing.assert_array_equal(window.image, frames.render())  # step drew it
+    assert human.render() is None
+    window_backend.close("all")  # the user closes the window: the env steps on
+    human.step(FULL_THROTTLE)
+    assert not window.is_open
+    human.close()
+    assert window_backend.get_fignums() == []
+
+
+def test_the_human_mode_without_a_display_says_so_and_draws_nothing(no_display, monkeypatch):
+    from gacar.envs.render import TopDownRenderer
+
+    with pytest.warns(gacar.errors.GacarWarning, match=r'render_mode="human" shows no window'):
+        env = TrackEnv(terrain=corridor(), render_mode="human")
+    monkeypatch.setattr(TopDownRenderer, "frame", None)  # a frame drawn would fail
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (6,) and env.render() is None
+    env.step(FULL_THROTTLE)
+    assert no_display.get_fignums() == []
+    env.close()
 
 
 def test_crossing_a_user_tracks_finish_line_terminates_the_episode():

@@ -9,7 +9,7 @@ import pickle
 
 import numpy as np
 import pytest
-from test_gym import assert_same_step
+from test_gym import assert_same_step, near, window_backend  # noqa: F401 (a fixture)
 
 import gacar
 from gacar.fitness import RULE_PENALTIES
@@ -30,8 +30,8 @@ SETTINGS = {"roads": 6, "candidates": 200, "rules": BUSY, "max_time": 60.0}
 INFRACTIONS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time")
 
 
-def test_the_env_with_rules_passes_gymnasiums_checker():
-    env = gym.make(TRACK_ENV_ID, **SETTINGS)
+def test_the_env_with_rules_passes_gymnasiums_checker(window_backend):  # noqa: F811
+    env = gym.make(TRACK_ENV_ID, render_camera="follow", **SETTINGS)
     assert env.observation_space.shape == (13,)
     check_env(env.unwrapped)
     obs, info = env.reset(seed=3)
@@ -116,3 +116,24 @@ def test_frames_draw_the_lights_and_pedestrians_at_the_cars_time():
         env.step(np.array([0.5, 0.0], dtype=np.float32))
     assert env.unwrapped._sim.clock()[0] == pytest.approx(0.1)
     assert env.render().shape == (128, 128, 3)
+
+
+def test_follow_frames_show_each_light_in_its_colour_at_the_cars_time():
+    from gacar.envs.render import TopDownRenderer
+    from gacar.terrain_plot import LIGHT_COLOURS, light_spots
+
+    rules = gacar.RuleSettings(lights=1.0, stop_signs=0.0, crossings=0.0)
+    terrain = gacar.generate_terrain(3, 8, 0.5, 100)
+    track = gacar.rules.road_track(terrain, rules)
+    renderer = TopDownRenderer(track, terrain, size=400, camera="follow", view=40.0)
+    spots, lines = light_spots(track.rules)
+    (x, y), line = spots[0], lines[0]
+    pose = np.array([x - 6.0, y + 4.0, 0.3])  # the light 6 m east and 4 m south of the car
+    row, column = int(200 + 10 * 4.0), int(200 + 10 * 6.0)  # 10 pixels a metre
+    seen = set()
+    for time in np.arange(0.0, 60.0, 1.5):
+        frame = renderer.frame(pose, np.full(5, 3.0), float(time))
+        signal = track.rules.signals(float(time))[line]
+        assert near(frame[row, column], LIGHT_COLOURS[signal]), f"light {line} at {time} s"
+        seen.add(signal)
+    assert len(seen) >= 2  # the light changed colour and the frames with it

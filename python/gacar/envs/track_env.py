@@ -20,6 +20,12 @@
   (``red_lights``, ``stop_signs``, ``pedestrians_hit``, ``speeding_time``) and a step's
   reward loses :data:`gacar.fitness.RULE_PENALTIES` times the infractions the step
   added (a pedestrian hit also ends the episode, as a crash).
+* **Rendering**: ``render_mode="rgb_array"`` frames from above, ``render_size`` pixels
+  a side, of the whole track (``render_camera="track"``, the default) or of
+  ``render_view`` metres around the car (``render_camera="follow"``: the car to scale,
+  its rays whole, each ending in a dot where it hits); ``render_mode="human"`` shows
+  them in a window, in real time, where there is a display (a warning saying so where
+  there is none).
 
 The road is chosen by ``terrain``: a seed (default 0) for one generated terrain used in
 every episode; ``None`` for a new terrain every episode, its seed drawn from the env's
@@ -49,7 +55,15 @@ from gymnasium.error import ResetNeeded
 from gacar import _core
 from gacar.batch import BatchSim, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
-from gacar.envs.render import TopDownRenderer, check_render_size
+from gacar.envs.registration import TRACK_ENV_ID
+from gacar.envs.render import (
+    DEFAULT_VIEW,
+    TopDownRenderer,
+    check_camera,
+    check_render_size,
+    check_view,
+)
+from gacar.envs.window import FrameWindow
 from gacar.fitness import CRASH_PENALTY, RULE_PENALTIES
 from gacar.rules import REPORTED_INFRACTIONS, RuleSettings, road_track, rule_sensors
 from gacar.simulator import shown
@@ -125,8 +139,15 @@ class EnvSettings:
             :data:`gacar.batch.MAX_POSITION_NOISE` m and
             :data:`gacar.batch.MAX_HEADING_NOISE` rad.
         car, sensors: core settings (defaults: the paper's car and five rays).
-        render_size: side of the square ``rgb_array`` frames, pixels, 32 to
-            :data:`gacar.envs.render.MAX_RENDER_SIZE`.
+        render_size: side of the square frames (``rgb_array`` and the ``human``
+            window), pixels, 32 to :data:`gacar.envs.render.MAX_RENDER_SIZE`.
+        render_camera: what a frame shows: ``"track"`` (default) the whole track, the
+            car a few pixels long in a ring; ``"follow"`` a square of ``render_view``
+            metres around the car, north up, the car drawn to scale and its rays whole.
+        render_view: side of the follow camera's square, metres, from
+            :data:`gacar.envs.render.MIN_VIEW` to :data:`~gacar.envs.render.MAX_VIEW`
+            (default 100: the default 40 m rays whole, a 4.4 m car 22 pixels long in a
+            512-pixel frame).
         rules: road rules drawn on every generated road (:class:`gacar.RuleSettings`;
             None: none); the default sensors then sense them.
     """
@@ -142,6 +163,8 @@ class EnvSettings:
     car: _core.CarConfig | None = None
     sensors: _core.SensorConfig | None = None
     render_size: int = 512
+    render_camera: str = "track"
+    render_view: float = DEFAULT_VIEW
     rules: RuleSettings | None = None
 
     def __post_init__(self) -> None:
@@ -158,6 +181,8 @@ class EnvSettings:
                 raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
         check_start_noise(self.start_noise)  # here, before a per-episode road makes a batch
         check_render_size(self.render_size, "render_size")
+        check_camera(self.render_camera, "render_camera")
+        check_view(self.render_view, "render_view")
 
     def fixed_road(self) -> Road | None:
         """The road of every episode, or ``None`` when each episode draws its own."""
@@ -220,7 +245,13 @@ class EnvSettings:
     def renderer(self, road: Road) -> TopDownRenderer:
         """Draws cars with these car and sensor settings on ``road``."""
         return TopDownRenderer(
-            road.track, road.terrain, size=self.render_size, car=self.car, sensors=self.sensors
+            road.track,
+            road.terrain,
+            size=self.render_size,
+            car=self.car,
+            sensors=self.sensors,
+            camera=self.render_camera,
+            view=self.render_view,
         )
 
     def spaces(self) -> tuple[spaces.Box, spaces.Box]:
@@ -235,7 +266,8 @@ def renderer_for(env: Any) -> TopDownRenderer | None:
     (with Gymnasium's warning) when the env has no render mode."""
     if env.render_mode is None:
         gym.logger.warn(
-            'render() was called without a render mode; make the env with render_mode="rgb_array"'
+            "render() was called without a render mode; make the env with "
+            'render_mode="rgb_array" (or "human" for a window)'
         )
         return None
     if env._sim is None or env._road is None:
@@ -363,11 +395,16 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
     """One car on a gacar road; see the module docstring and :class:`EnvSettings`.
 
     ``render_mode="rgb_array"`` makes :meth:`render` return a top-down ``(S, S, 3)``
-    uint8 frame of the track, the car and its rays.
+    uint8 frame of the track, the car and its rays (``S`` is ``render_size``), through
+    the ``render_camera``: the whole track, or ``"follow"``, ``render_view`` metres
+    around the car, drawn to scale. ``render_mode="human"`` shows those frames in a
+    window (matplotlib's; :mod:`gacar.envs.window`) at every reset and step, in real
+    time; where there is no display to open it on, making the env warns so
+    (:class:`gacar.errors.GacarWarning`) and nothing is drawn.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        "render_modes": ["rgb_array"],
+        "render_modes": ["human", "rgb_array"],
         "render_fps": _core.STEPS_PER_SECOND,
     }
 
@@ -385,6 +422,7 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         self._sim = None if self._road is None else self.settings.batch_sim(self._road, 1)
         self._episodes = self.settings.episodes(1)
         self._renderer: TopDownRenderer | None = None
+        self._window = self._open_window() if render_mode == "human" else None
 
     @property
     def road(self) -> Road | None:
@@ -404,6 +442,8 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         assert self._sim is not None
         observations = start_cars(self._sim, [0], [self.np_random], self.settings.start_noise)
         self._episodes.start([0])
+        if self.render_mode == "human":
+            self.render()
         return observations[0], dict(self.settings.start_info())
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, float]]:
@@ -414,21 +454,44 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         observations, measurements, done = self._sim.step(actions)
         rewards, terminated, truncated = self._episodes.advance(measurements, done)
         info = {key: float(value[0]) for key, value in step_info(measurements, self._road).items()}
+        if self.render_mode == "human":
+            self.render()
         return observations[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self) -> np.ndarray | None:
-        """The current frame for ``render_mode="rgb_array"``; ``None`` (with a warning)
-        without a render mode."""
+        """The current frame for ``render_mode="rgb_array"``; for ``"human"`` the frame
+        shown in the window, returning ``None`` (Gymnasium's convention: reset and step
+        call it); ``None`` (with a warning) without a render mode."""
         renderer = renderer_for(self)
         if renderer is None:
             return None
+        if self.render_mode == "rgb_array":
+            return self._frame(renderer)
+        if self._window is None:  # after unpickling or closing
+            self._window = self._open_window()
+        if self._window.is_open:  # not without a display, nor once the user closed it
+            self._window.show(self._frame(renderer))
+        return None
+
+    def _frame(self, renderer: TopDownRenderer) -> np.ndarray:
+        """The car as it is now, drawn by ``renderer``."""
+        assert self._sim is not None
         time = float(self._sim.clock()[0])
         return renderer.frame(self._sim.poses()[0], self._sim.ray_lengths()[0], time)
 
+    def _open_window(self) -> FrameWindow:
+        """The window of ``render_mode="human"``."""
+        fps = self.metadata["render_fps"]
+        return FrameWindow(self.settings.render_size, fps, TRACK_ENV_ID)
+
     def close(self) -> None:
-        """Lets go of the renderer's figure."""
+        """Lets go of the renderer's figure and closes the window."""
         self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickles everything but the renderer, which is made again on the next render."""
-        return {**self.__dict__, "_renderer": None}
+        """Pickles everything but the renderer and the window, made again on the next
+        render."""
+        return {**self.__dict__, "_renderer": None, "_window": None}

@@ -47,7 +47,9 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """``num_envs`` cars on one road (1 to :data:`gacar.batch.MAX_CARS`); options as
     :class:`~gacar.envs.track_env.EnvSettings`.
 
-    ``render_mode="rgb_array"`` makes :meth:`render` return one top-down frame per sub-env.
+    ``render_mode="rgb_array"`` makes :meth:`render` return one top-down frame per sub-env
+    (with ``render_camera="follow"`` each centred on its sub-env's car). There is no
+    ``"human"`` mode for N cars: a :class:`~gacar.envs.track_env.TrackEnv` shows one.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
