@@ -161,7 +161,7 @@ def describe_run(summary: dict[str, Any]) -> list[str]:
     """What a run achieved, in words, from its :func:`summarize` summary: a line for the
     training roads and, when the run validates, one for the validation roads, so that a
     run whose cars never outlive a training road but complete every validation road
-    reads as the run that learned that it is."""
+    reads as one that learned to drive."""
     first, lifetime = summary["first_training_finish_generation"], summary["final_lifetime"]
     if first is None:
         training = (
