@@ -1,5 +1,6 @@
-"""Shared test set-up: the tests folder importable (small_runs, mutations, tracks), and
-the small recorded CMA-ES and NEAT runs several modules tamper with."""
+"""Shared test set-up: the tests folder importable (small_runs, mutations, tracks), the
+small recorded run several modules read (made once a session), and the small recorded
+CMA-ES and NEAT runs several modules tamper with."""
 
 import sys
 from dataclasses import replace
@@ -9,7 +10,19 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from small_runs import CMAES, NEAT, record
+from small_runs import CMAES, NEAT, RECORDED_RUN, record
+
+from gacar.cli import main
+
+
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The run folder of ``gacar train`` with :data:`small_runs.RECORDED_RUN`, made once
+    a session and shared by every module that reads it: a test that changes it (or
+    writes into it) works on a copy."""
+    folder = tmp_path_factory.mktemp("small-run") / "run"
+    assert main([*RECORDED_RUN, "--out", str(folder)]) == 0
+    return folder
 
 
 @pytest.fixture(scope="module")

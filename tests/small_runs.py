@@ -1,5 +1,6 @@
-"""Small training runs the strategy tests share: a GA run of 12 cars on 5-tile roads, the
-same under CMA-ES and under NEAT (neat-python's shipped config for 12 genomes)."""
+"""Small training runs the tests share: a GA run of 12 cars on 5-tile roads, the same
+under CMA-ES and under NEAT (neat-python's shipped config for 12 genomes), and the
+settings of the small recorded run that conftest's ``small_run`` makes once a session."""
 
 from __future__ import annotations
 
@@ -17,6 +18,16 @@ from gacar.strategies import NEAT_DEFAULT_CONFIG
 from gacar.trainer import Trainer
 
 POPULATION = 12
+
+#: Generations of the small recorded run every module shares (conftest's ``small_run``).
+RECORDED_GENERATIONS = 4
+#: ``gacar train``'s options for it: 12 cars on 5-tile roads, 2 validation roads, every
+#: output recorded (so that its records hold every kind of array), a lifetime growing
+#: from 4 s.
+RECORDED_RUN = ["train", "--quiet", "--generations", str(RECORDED_GENERATIONS),
+                "--population", str(POPULATION), "--roads", "5", "--candidates", "100",
+                "--validation-terrains", "2", "--record-outputs",
+                "--lifetime", "4", "--lifetime-step", "2"]  # fmt: skip
 
 SMALL = TrainConfig(
     generations=5,

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_runs import RECORDED_GENERATIONS
 
 import gacar
 from gacar import simulator
@@ -91,15 +92,6 @@ def python(code: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A small finished run."""
-    folder = tmp_path_factory.mktemp("bounds") / "run"
-    argv = ["train", "--quiet", "--generations", "3", *SMALL, "--out", str(folder)]
-    assert main(argv) == 0
-    return folder
-
-
-@pytest.fixture(scope="module")
 def track() -> gacar.Track:
     return gacar.generate_terrain(seed=1, roads=5, candidates=100).track()
 
@@ -108,7 +100,7 @@ def track() -> gacar.Track:
 
 
 @needs_fifo
-def test_a_fifo_a_device_or_a_folder_given_to_read_is_refused_at_once(tmp_path, run_folder):
+def test_a_fifo_a_device_or_a_folder_given_to_read_is_refused_at_once(tmp_path, small_run):
     fifo_run = tmp_path / "fifo run"
     fifo_run.mkdir()
     os.mkfifo(fifo_run / "run.msgpack")
@@ -175,11 +167,11 @@ def test_check_input_names_what_is_missing_and_reads_within_its_cap(tmp_path):
     assert read_input(big, "NEAT config", max_bytes=101) == b"x" * 101
 
 
-def test_a_regular_file_through_a_symlink_is_read(run_folder, tmp_path):
-    (tmp_path / "link.msgpack").symlink_to(run_folder / "run.msgpack")
-    assert len(load_run(tmp_path / "link.msgpack").generations) == 3
+def test_a_regular_file_through_a_symlink_is_read(small_run, tmp_path):
+    (tmp_path / "link.msgpack").symlink_to(small_run / "run.msgpack")
+    assert len(load_run(tmp_path / "link.msgpack").generations) == RECORDED_GENERATIONS
     assert holds_run(tmp_path / "link.msgpack")
-    (tmp_path / "net.json").symlink_to(run_folder / "best_network.json")
+    (tmp_path / "net.json").symlink_to(small_run / "best_network.json")
     assert load_network(tmp_path / "net.json").layers == (6, 5, 2)
 
 
@@ -323,7 +315,7 @@ def test_complex_actions_are_refused_never_taken_as_their_real_part():
     envs.step(np.zeros((2, 2), np.float32))
 
 
-def test_networks_past_the_cap_are_refused_by_file_and_run(run_folder, tmp_path):
+def test_networks_past_the_cap_are_refused_by_file_and_run(small_run, tmp_path):
     layers = [6, 20_000, 2]  # 180,002 weights and biases
     size = gacar.genome_size(layers)
     assert size > MAX_GENOME
@@ -340,7 +332,7 @@ def test_networks_past_the_cap_are_refused_by_file_and_run(run_folder, tmp_path)
         save_network(tmp_path / "out.json", np.zeros(size, np.float32), tuple(layers))
     assert not (tmp_path / "out.json").exists()
     # A run of such networks: its header is refused, by `gacar test RUN` as by the loader.
-    header = scan(run_folder / "run.msgpack", inflate=False).header
+    header = scan(small_run / "run.msgpack", inflate=False).header
     header = {**header, "config": {**header["config"], "layers": layers}}
     (tmp_path / "big run").mkdir()
     with RunWriter(tmp_path / "big run" / "run.msgpack", header):
@@ -390,11 +382,11 @@ def _summary(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-def test_plot_and_resume_bring_back_a_missing_summary_and_best_network(run_folder, tmp_path):
-    run = Path(shutil.copytree(run_folder, tmp_path / "run"))
+def test_plot_and_resume_bring_back_a_missing_summary_and_best_network(small_run, tmp_path):
+    run = Path(shutil.copytree(small_run, tmp_path / "run"))
     summary, network = run / "summary.json", run / "best_network.json"
     original_summary, original_network = _summary(summary), _summary(network)
-    assert original_network["meta"].pop("run") == str(run_folder)
+    assert original_network["meta"].pop("run") == str(small_run)
     charts = sorted(p.name for p in run.glob("*.png"))
 
     def same(folder: Path) -> None:
@@ -430,23 +422,23 @@ def test_plot_and_resume_bring_back_a_missing_summary_and_best_network(run_folde
     assert resumed.code == 0 and "re-created" not in resumed.out, resumed
 
 
-def test_a_summary_of_fewer_generations_is_brought_up_to_the_run_file(run_folder, tmp_path):
+def test_a_summary_of_fewer_generations_is_brought_up_to_the_run_file(small_run, tmp_path):
     """A kill between closing the run file and writing the summary of a resumed session
     leaves the first session's summary and network: both are written again."""
     short = tmp_path / "short"
     assert main(["train", "--quiet", "--generations", "1", *SMALL, "--out", str(short)]) == 0
-    run = Path(shutil.copytree(run_folder, tmp_path / "run"))
+    run = Path(shutil.copytree(small_run, tmp_path / "run"))
     original = _summary(run / "summary.json")
     shutil.copy(short / "summary.json", run / "summary.json")
     plotted = cli("plot", run, "--out", tmp_path / "charts")
     assert plotted.code == 0, plotted
     found = _summary(run / "summary.json")
-    assert found.pop("wall_seconds") >= 0 and found["generations"] == 3
+    assert found.pop("wall_seconds") >= 0 and found["generations"] == RECORDED_GENERATIONS
     assert found == {k: v for k, v in original.items() if k != "wall_seconds"}
 
 
-def test_plot_leaves_a_run_being_written_to_its_writer(run_folder, tmp_path):
-    run = Path(shutil.copytree(run_folder, tmp_path / "run"))
+def test_plot_leaves_a_run_being_written_to_its_writer(small_run, tmp_path):
+    run = Path(shutil.copytree(small_run, tmp_path / "run"))
     (run / "summary.json").unlink()
     writer = RunWriter.locking(run / "run.msgpack")  # a trainer holds the file
     try:

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from same_bits import assert_same
 from tracks import corridor, elbow, random_genomes
 
 import gacar
@@ -16,17 +17,6 @@ def constant_driver(throttle: float, steer: float) -> np.ndarray:
     genome = np.zeros(gacar.genome_size((6, 5, 2)), dtype=np.float32)
     genome[-2:] = np.arctanh([throttle, steer])
     return genome
-
-
-def assert_same(a: gacar.Evaluation, b: gacar.Evaluation) -> None:
-    """Bit-for-bit equality of every per-car array (NaN equal to NaN)."""
-    for name in (*gacar.MEASUREMENTS, "steps", "poses", "rays", "outputs"):
-        x, y = getattr(a, name), getattr(b, name)
-        if x is None or y is None:
-            assert x is None and y is None, name
-            continue
-        assert x.dtype == y.dtype, name
-        np.testing.assert_array_equal(x.view(np.uint8), y.view(np.uint8), err_msg=name)
 
 
 def test_genome_size_of_the_paper_network():
@@ -300,11 +290,20 @@ def test_car_settings_change_the_run():
     assert slow.distance[0] / 5.0 < 10.0
 
 
-def test_bigger_networks_run():
+def test_bigger_networks_run_and_a_constant_one_drives_as_the_papers_network():
     layers = (6, 8, 8, 2)
     sim = gacar.Simulator(elbow(), layers=layers)
     result = sim.evaluate(random_genomes(10, layers=layers), 3.0)
-    assert len(result) == 10
+    assert len(result) == 10 and np.all(result.steps > 0)
+    # Zero weights and the output biases of a constant command: the deeper network
+    # commands what the paper's network does, so it drives the same, bit for bit.
+    deep = np.zeros(gacar.genome_size(layers), dtype=np.float32)
+    deep[-2:] = np.arctanh([0.8, 0.1])
+    paper = gacar.Simulator(elbow()).evaluate(constant_driver(0.8, 0.1)[None], 8.0)
+    assert_same(sim.evaluate(deep[None], 8.0), paper)
+    assert paper.distance[0] > 0
+    with pytest.raises(ValueError, match=r"shape \(P, 146\) for layers \[6, 8, 8, 2\]"):
+        sim.evaluate(random_genomes(2), 3.0)
 
 
 def test_tracks_and_settings_pickle_and_copy_exactly():

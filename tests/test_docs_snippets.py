@@ -17,11 +17,11 @@ import ast
 import importlib.util
 import re
 import shlex
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import tomllib
 
 import gacar
 from gacar.cli import build_parser
@@ -105,7 +105,7 @@ def test_every_python_block_of_a_page_runs(page, tmp_path, monkeypatch):
         pytest.skip(f"needs {missing}, an optional extra's library")
     namespace: dict[str, object] = {"__name__": "__docs__"}
     for block in mine:
-        exec(compile(block.code, block.where, "exec"), namespace)  # noqa: S102
+        exec(compile(block.code, block.where, "exec"), namespace)
 
 
 def test_the_readme_and_the_guides_hold_python_blocks():

@@ -5,24 +5,15 @@ from __future__ import annotations
 
 import itertools
 import sys
-from dataclasses import fields
 
 import numpy as np
 import pytest
+from same_bits import assert_same
 
 import gacar
 from gacar.cli import main
 from gacar.evaluators import LocalEvaluator, concatenate, make_evaluator, tiles
-from gacar.simulator import Evaluation, Record, Simulator, evaluate_panel
-
-
-def assert_same(a: Evaluation, b: Evaluation) -> None:
-    for f in fields(Evaluation):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if x is None or y is None:
-            assert x is None and y is None, f.name
-        else:
-            np.testing.assert_array_equal(x, y, err_msg=f.name, strict=True)
+from gacar.simulator import Record, Simulator, evaluate_panel
 
 
 def test_chunks_concatenate_to_one_calls_bits_recordings_included():

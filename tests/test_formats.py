@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from small_runs import RECORDED_GENERATIONS
 
 from gacar.cli import main
 from gacar.runs.codec import RunFileError, scan
@@ -28,19 +29,9 @@ from gacar.runs.load import load_run
 
 
 @pytest.fixture(scope="module")
-def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A small run that recorded every output, so that records hold every kind of array."""
-    folder = tmp_path_factory.mktemp("run")
-    argv = ["train", "--quiet", "--generations", "5", "--population", "12", "--roads", "5",
-            "--candidates", "100", "--record-outputs", "--out", str(folder)]  # fmt: skip
-    assert main(argv) == 0
-    return folder
-
-
-@pytest.fixture(scope="module")
-def small_json(run_folder: Path, tmp_path_factory: pytest.TempPathFactory) -> bytes:
+def small_json(small_run: Path, tmp_path_factory: pytest.TempPathFactory) -> bytes:
     """Two generations without outputs as JSON: small enough to fuzz quickly."""
-    run = scan(run_folder / "run.msgpack")
+    run = scan(small_run / "run.msgpack")
     records = [{k: v for k, v in r.items() if not k.startswith("output")} for r in run.records]
     path = tmp_path_factory.mktemp("json") / "small.json"
     write_run_json(path, run.header, records[:2])
@@ -71,9 +62,9 @@ def _same(a: Any, b: Any) -> bool:
     return type(a) is type(b) and a == b
 
 
-def test_json_reads_back_what_messagepack_holds(run_folder, tmp_path):
-    assert msgpack_to_json(run_folder, tmp_path / "run.json") == 5
-    packed = scan(run_folder / "run.msgpack")
+def test_json_reads_back_what_messagepack_holds(small_run, tmp_path):
+    assert msgpack_to_json(small_run, tmp_path / "run.json") == RECORDED_GENERATIONS
+    packed = scan(small_run / "run.msgpack")
     content = read_run_json(tmp_path / "run.json")
     assert _same(content.header, packed.header)
     assert _same(content.records, packed.records)
@@ -81,8 +72,8 @@ def test_json_reads_back_what_messagepack_holds(run_folder, tmp_path):
     assert np.isnan(content.records[0]["measurements"]["finish_time"]).any()
 
 
-def test_arrays_are_nested_lists_of_numbers_in_strict_json(run_folder, tmp_path):
-    msgpack_to_json(run_folder, tmp_path / "run.json", generations=1)
+def test_arrays_are_nested_lists_of_numbers_in_strict_json(small_run, tmp_path):
+    msgpack_to_json(small_run, tmp_path / "run.json", generations=1)
 
     def refuse(token: str) -> None:
         raise AssertionError(f"non-standard JSON token {token}")
@@ -91,27 +82,27 @@ def test_arrays_are_nested_lists_of_numbers_in_strict_json(run_folder, tmp_path)
     genomes = document["generations"][0]["genomes"]["__array__"]
     assert genomes["dtype"] == "<f4" and genomes["shape"] == [12, 47]
     assert len(genomes["data"]) == 12 and all(len(row) == 47 for row in genomes["data"])
-    first = scan(run_folder / "run.msgpack").records[0]["genomes"]
+    first = scan(small_run / "run.msgpack").records[0]["genomes"]
     # float32 written as the float64 of the same value.
     assert genomes["data"][0][0] == float(first[0, 0])
 
 
-def test_converting_back_gives_the_same_messagepack_bytes(run_folder, tmp_path):
-    msgpack_to_json(run_folder / "run.msgpack", tmp_path / "run.json")
-    assert json_to_msgpack(tmp_path / "run.json", tmp_path / "run.msgpack") == 5
-    assert (tmp_path / "run.msgpack").read_bytes() == (run_folder / "run.msgpack").read_bytes()
-    assert len(load_run(tmp_path).generations) == 5
+def test_converting_back_gives_the_same_messagepack_bytes(small_run, tmp_path):
+    msgpack_to_json(small_run / "run.msgpack", tmp_path / "run.json")
+    assert json_to_msgpack(tmp_path / "run.json", tmp_path / "run.msgpack") == RECORDED_GENERATIONS
+    assert (tmp_path / "run.msgpack").read_bytes() == (small_run / "run.msgpack").read_bytes()
+    assert len(load_run(tmp_path).generations) == RECORDED_GENERATIONS
 
 
-def test_the_first_generations_only(run_folder, tmp_path):
-    assert msgpack_to_json(run_folder, tmp_path / "run.json", generations=2) == 2
+def test_the_first_generations_only(small_run, tmp_path):
+    assert msgpack_to_json(small_run, tmp_path / "run.json", generations=2) == 2
     assert [r["generation"] for r in read_run_json(tmp_path / "run.json").records] == [0, 1]
     with pytest.raises(ValueError, match="generations"):
-        msgpack_to_json(run_folder, tmp_path / "other.json", generations=-1)
+        msgpack_to_json(small_run, tmp_path / "other.json", generations=-1)
 
 
-def test_every_array_kind_round_trips_exactly(run_folder, tmp_path):
-    header = scan(run_folder / "run.msgpack").header
+def test_every_array_kind_round_trips_exactly(small_run, tmp_path):
+    header = scan(small_run / "run.msgpack").header
     arrays = {
         "special": np.array([[np.nan, np.inf], [-np.inf, -0.0]], np.float32),
         "tiny": np.array([1e-45, 3.4028235e38, 0.1], np.float32),
@@ -130,8 +121,8 @@ def test_every_array_kind_round_trips_exactly(run_folder, tmp_path):
     assert back["big_endian"].dtype == np.dtype("<f8") and back["big_endian"][0] == 1.5
 
 
-def test_unstorable_values_are_refused_on_writing(run_folder, tmp_path):
-    header = scan(run_folder / "run.msgpack").header
+def test_unstorable_values_are_refused_on_writing(small_run, tmp_path):
+    header = scan(small_run / "run.msgpack").header
     with pytest.raises(ValueError, match="dtype"):
         write_run_json(tmp_path / "a.json", header, [{"generation": 0, "x": np.array(["s"])}])
     with pytest.raises(TypeError, match="cannot store"):
@@ -223,10 +214,11 @@ def test_generation_counts_step_up_to_the_whole_run():
         generation_counts(0, 100)
 
 
-def test_compare_formats_measures_both_formats_at_each_count(run_folder):
-    measurements = compare_formats(run_folder, step=2, repeats=2)
+def test_compare_formats_measures_both_formats_at_each_count(small_run):
+    assert RECORDED_GENERATIONS == 4
+    measurements = compare_formats(small_run, step=3, repeats=2)
     assert [(m.generations, m.format) for m in measurements] == [
-        (n, f) for n in (2, 4, 5) for f in ("MessagePack", "JSON")
+        (n, f) for n in (3, 4) for f in ("MessagePack", "JSON")
     ]
     assert all(
         m.write_seconds > 0 and m.read_seconds > 0 and 1 <= m.tries <= 2 for m in measurements
@@ -236,11 +228,11 @@ def test_compare_formats_measures_both_formats_at_each_count(run_folder):
     assert packed == sorted(packed) and text == sorted(text)
     assert all(t > 2 * p for p, t in zip(packed, text, strict=True))
     # The whole run written again is the run file itself, byte for byte.
-    assert packed[-1] == (run_folder / "run.msgpack").stat().st_size
+    assert packed[-1] == (small_run / "run.msgpack").stat().st_size
 
 
-def test_gacar_formats_prints_the_table_and_draws_fig_8(run_folder, tmp_path, capsys):
-    assert main(["formats", str(run_folder), "--steps", "3", "--repeats", "1",
+def test_gacar_formats_prints_the_table_and_draws_fig_8(small_run, tmp_path, capsys):
+    assert main(["formats", str(small_run), "--steps", "2", "--repeats", "1",
                  "--out", str(tmp_path)]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "MessagePack" in out and "JSON" in out
@@ -249,13 +241,13 @@ def test_gacar_formats_prints_the_table_and_draws_fig_8(run_folder, tmp_path, ca
         assert str(tmp_path / name) in out
     figures = json.loads((tmp_path / "formats.json").read_text())
     assert [(f["generations"], f["format"]) for f in figures] == [
-        (3, "MessagePack"), (3, "JSON"), (5, "MessagePack"), (5, "JSON"),
+        (2, "MessagePack"), (2, "JSON"), (4, "MessagePack"), (4, "JSON"),
     ]  # fmt: skip
 
 
 @pytest.mark.parametrize("option", [["--steps", "0"], ["--repeats", "0"], ["--generations", "0"]])
-def test_gacar_formats_bad_options_exit_2(option, run_folder, capsys):
-    assert main(["formats", str(run_folder), *option]) == 2
+def test_gacar_formats_bad_options_exit_2(option, small_run, capsys):
+    assert main(["formats", str(small_run), *option]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gacar formats: error: ") and err.count("\n") == 1, err
 

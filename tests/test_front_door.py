@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import subprocess
 import sys
 
@@ -9,10 +10,17 @@ import gacar
 
 
 def test_every_public_name_is_importable_from_gacar():
-    for name in gacar.__all__:
-        assert getattr(gacar, name) is not None, name
+    assert len(set(gacar.__all__)) == len(gacar.__all__)
+    namespace: dict[str, object] = {}
+    exec("from gacar import *", namespace)  # an AttributeError names a missing name
+    assert set(gacar.__all__) <= namespace.keys()
+    for name in gacar.__all__:  # classes and functions are gacar's own, not a library's
+        value = getattr(gacar, name)
+        if callable(value):
+            assert value.__module__.split(".")[0] == "gacar", name
     for name in ("generate_terrain", "load_run", "train", "save_network", "load_network"):
         assert name in gacar.__all__
+    assert gacar.__version__ == importlib.metadata.version("gacar")
 
 
 def test_the_front_door_trains_and_tests_a_network(tmp_path):

@@ -61,28 +61,16 @@ from gacar.trainer import Trainer
 MAX_SECONDS = 10.0
 MAX_BYTES = 300 * 1024 * 1024
 SMALL = ["--population", "12", "--roads", "5", "--candidates", "100", "--validation-terrains", "2"]
-GENERATIONS = 4
 
 
 @pytest.fixture(scope="module")
-def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A real run that recorded its outputs, so that its records hold every kind of
-    array, with a lifetime that grows."""
-    folder = tmp_path_factory.mktemp("run")
-    argv = ["train", "--quiet", "--generations", str(GENERATIONS), *SMALL, "--record-outputs",
-            "--lifetime", "4", "--lifetime-step", "2", "--out", str(folder)]  # fmt: skip
-    assert main(argv) == 0
-    return folder
+def raw(small_run: Path) -> bytes:
+    return (small_run / "run.msgpack").read_bytes()
 
 
 @pytest.fixture(scope="module")
-def raw(run_folder: Path) -> bytes:
-    return (run_folder / "run.msgpack").read_bytes()
-
-
-@pytest.fixture(scope="module")
-def original(run_folder: Path) -> Any:
-    return scan(run_folder / "run.msgpack", inflate=False)
+def original(small_run: Path) -> Any:
+    return scan(small_run / "run.msgpack", inflate=False)
 
 
 @pytest.fixture(scope="module")
@@ -198,9 +186,9 @@ def test_a_cut_file_gives_back_only_complete_generations_as_written(raw, origina
             _same_generations(result, original)
 
 
-def test_json_run_files_carry_digests(run_folder, scratch):
+def test_json_run_files_carry_digests(small_run, scratch):
     path = scratch / "run.json"
-    msgpack_to_json(run_folder, path, generations=2)
+    msgpack_to_json(small_run, path, generations=2)
     text = path.read_bytes()
     document = json.loads(text)
     assert set(document["crc32"]) == {"header", "generations"}

@@ -34,18 +34,10 @@ PNG_BYTES = b"\x89PNG\r\n\x1a\n" + b"\x00" * 16
 HTML_BYTES = b"<!DOCTYPE html>\n<html><body>mine</body></html>\n"
 
 
-@pytest.fixture(scope="module")
-def made(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A small real run, made once."""
-    folder = tmp_path_factory.mktemp("made") / "run"
-    assert main([*TRAIN, "--out", str(folder)]) == 0
-    return folder
-
-
 @pytest.fixture
-def run(made: Path, tmp_path: Path) -> Path:
-    """A fresh copy of the run for one test to change."""
-    return Path(shutil.copytree(made, tmp_path / "run", symlinks=True))
+def run(small_run: Path, tmp_path: Path) -> Path:
+    """A fresh copy of the small recorded run for one test to change."""
+    return Path(shutil.copytree(small_run, tmp_path / "run", symlinks=True))
 
 
 class NoWork(AssertionError):

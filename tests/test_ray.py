@@ -14,7 +14,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from test_evaluators import assert_same  # noqa: E402
+from same_bits import assert_same  # noqa: E402
 
 import gacar  # noqa: E402
 from gacar.cli import main  # noqa: E402
