@@ -4,9 +4,12 @@
 the data inlined as JSON in a ``<script type="application/json">`` tag and drawn by vanilla
 JavaScript on canvases (the page is the package resource ``gacar/viewer.html``). It shows
 the terrain from above (fit to the window; drag to pan, wheel to zoom), every car moving
-with play / pause, speed and a time slider, the sensor rays of the selected car (click a car
-or a table row; the fittest car at first), a sortable table of the cars' results and the
-run's fitness chart with this generation marked.
+with play / pause, speed and a time slider (playing from the moment the page opens), the
+sensor rays and the network of the selected car (click a car or a table row; at first the
+fittest car whose network the page holds, else the fittest), a sortable table of the
+cars' results and the run's fitness chart with this generation marked (hidden for a page
+of no run: a test's drive, a terrain). :func:`viewer_iframe` puts the page inline in a
+notebook.
 
 Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
 
