@@ -41,6 +41,9 @@ from gacar.runs.codec import RunFileError, RunWriter, holds_run, scan
 from gacar.runs.load import MAX_THREADS, load_run
 from gacar.simulator import MAX_RAILS, Simulator, evaluate_panel
 
+#: Trains runs and starts gacar in subprocesses: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
 
 #: What any refused input may cost a command, at most; a hang is killed at the timeout.

@@ -30,6 +30,9 @@ from gacar.runs.codec import RunFileError, RunWriter, scan
 from gacar.runs.load import load_run, read_header
 from gacar.runs.schema import GenerationStats, stored_generations
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 BASE = ["train", "--quiet", "--population", "12", "--roads", "5", "--candidates", "100",
         "--validation-terrains", "2", "--lifetime", "20"]  # fmt: skip
 #: Every term, so that every measurement counts.

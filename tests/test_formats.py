@@ -27,6 +27,9 @@ from gacar.runs.json_form import (
 )
 from gacar.runs.load import load_run
 
+#: Reads and writes a trained run many times: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def small_json(small_run: Path, tmp_path_factory: pytest.TempPathFactory) -> bytes:

@@ -14,6 +14,9 @@ from pathlib import Path
 import fuzz_targets as ft
 import pytest
 
+#: Trains runs to fuzz, starts gacar in subprocesses: left out of pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: Inputs in all, split over the readers' value and byte mutations (in worker
 #: processes, so that a crash or a memory bomb is counted, not fatal).
 INPUTS = 1500

@@ -29,6 +29,9 @@ from gacar.terrain import generate_terrain
 from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer, train
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 ROADS = TerrainSettings(seed=3, roads=5, candidates=100)
 PANEL = TrainConfig(
     generations=5,

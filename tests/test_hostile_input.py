@@ -57,6 +57,9 @@ from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation
 from gacar.trainer import Trainer
 
+#: Trains a run and starts gacar in subprocesses: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: What every hostile input may cost a command, at most.
 MAX_SECONDS = 10.0
 MAX_BYTES = 300 * 1024 * 1024

@@ -23,6 +23,9 @@ from gacar.runs.load import load_run
 from gacar.test_system import hand_written_driver, test_controller, test_network
 from gacar.trainer import Trainer
 
+#: Fits networks and trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: Short roads for the fits here: 5 tiles, drawn from seeds 100, 101, ...
 ROADS = 5
 SENSORS = rule_sensors(None)

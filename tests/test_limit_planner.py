@@ -14,6 +14,9 @@ from gacar.limit.planner import quantised
 
 pytest.importorskip("casadi")
 
+#: Solves reference drives: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: A fixed set of 20 short roads, quick to solve and drive.
 ROADS = {"terrains": 20, "roads": 6, "candidates": 200, "seed": 7}
 

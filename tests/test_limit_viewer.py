@@ -17,6 +17,9 @@ from gacar.viewer import reference_data, validate_viewer_data
 
 pytest.importorskip("casadi")
 
+#: Solves reference drives and drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def data() -> dict[str, Any]:

@@ -31,6 +31,9 @@ from gacar.trainer import Trainer
 
 neat_strategy = pytest.importorskip("gacar.strategies.neat")
 
+#: Trains runs and starts gacar in subprocesses: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 
 def write_run_file(path, header: dict, records: list[dict]) -> None:
     """A run file of ``header`` and ``records``, as the trainer writes one."""

@@ -27,6 +27,9 @@ from gacar.runs.formats import CHARTS as FORMAT_CHARTS
 from gacar.runs.json_form import msgpack_to_json
 from gacar.viewer import write_viewer
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 TRAIN = ["train", "--quiet", "--generations", "2", "--population", "12", "--roads", "5",
          "--candidates", "100", "--validation-terrains", "2"]  # fmt: skip
 TERRAIN = ["terrain", "--roads", "5", "--candidates", "100"]

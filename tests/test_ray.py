@@ -24,6 +24,9 @@ from gacar.runs.load import load_run  # noqa: E402
 from gacar.simulator import Graphs, Record, Simulator, evaluate_panel  # noqa: E402
 from gacar.test_system import test_network  # noqa: E402
 
+#: Starts a local Ray and trains on it: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="session")
 def local_ray():

@@ -11,6 +11,9 @@ from gacar.runs.codec import RunWriter, scan
 from gacar.runs.load import load_run
 from gacar.runs.replay import ReplayMismatch, replay_generation, viewer_data
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 TRAIN = ["train", "--quiet", "--generations", "6", "--population", "12", "--roads", "5",
          "--candidates", "100", "--terrain-seed", "1", "--terrains", "4",
          "--new-terrains-every", "2"]  # fmt: skip

@@ -28,6 +28,9 @@ from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS
 from gacar.strategies import NEAT_DEFAULT_CONFIG, neat_default_text
 from gacar.test_system import rule_following_driver, test_controller
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 SMALL = ["--population", "12", "--roads", "5", "--candidates", "100",
          "--validation-terrains", "2", "--lifetime", "6", "--lifetime-step", "0"]  # fmt: skip
 

@@ -17,6 +17,9 @@ from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
 from gacar.viewer import validate_viewer_data
 
+#: Trains a run and drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: A light cycling green 2 s, yellow 1 s, red 3 s (the sample cars drive 10 s at most).
 LIGHT = [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 1.0, 3.0, 0.0]
 RED, GREEN, PEDESTRIAN = (0xE0, 0x31, 0x31), (0x2F, 0xB3, 0x44), (0xFF, 0x8C, 0x1A)

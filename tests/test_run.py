@@ -33,6 +33,9 @@ from gacar.runs.folder import RunRecorder
 from gacar.runs.load import load_run
 from gacar.trainer import Trainer, train
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 SMALL = TrainConfig(
     generations=8,
     terrain=TerrainSettings(seed=1, roads=5, candidates=100),

@@ -48,6 +48,9 @@ neat_config = pytest.importorskip("gacar.strategies.neat_config")
 neat_graph = pytest.importorskip("gacar.strategies.neat_graph")
 neat = pytest.importorskip("neat")
 
+#: Trains runs and starts gacar in subprocesses: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: What any refused input may cost a command, at most.
 MAX_SECONDS = 10.0
 SMALL_ARGS = ["--population", "12", "--roads", "5", "--candidates", "100",

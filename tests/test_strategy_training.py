@@ -20,6 +20,9 @@ from gacar.runs.load import load_run
 from gacar.strategies.paper_ga import PaperGA
 from gacar.trainer import Trainer, train
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(
     ("changes", "message"),

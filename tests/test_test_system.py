@@ -17,6 +17,9 @@ from gacar.roads import test_seeds as terrain_seeds
 from gacar.runs.codec import MAGIC, frame, pack, scan
 from gacar.test_system import TerrainResult, TestReport
 
+#: Trains a run: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 LAYERS = (6, 5, 2)
 #: Terrains like the small training run's, quick to generate and drive.
 SMALL_TERRAINS = {"roads": 5, "candidates": 100}

@@ -19,6 +19,9 @@ from gacar.runs.load import load_run
 from gacar.simulator import Record, Simulator
 from gacar.trainer import Trainer, train
 
+#: Trains runs and starts gacar in subprocesses: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 SMALL = TrainConfig(
     generations=6,
     terrain=TerrainSettings(seed=1, roads=5, candidates=100),

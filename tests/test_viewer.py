@@ -26,6 +26,9 @@ from gacar.network_drawing import drawn_networks
 from gacar.terrain import generate_terrain
 from gacar.viewer import PLACEHOLDER, render_viewer, validate_viewer_data, write_viewer
 
+#: Drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 ROAD_RGB = (0x55, 0x57, 0x5B)

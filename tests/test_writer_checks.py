@@ -31,6 +31,9 @@ from gacar.runs.load import load_run
 from gacar.strategies import neat as neat_strategy
 from gacar.trainer import Trainer
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 SMALL_ARGS = ["--population", "12", "--roads", "5", "--candidates", "100",
               "--validation-terrains", "2", "--generations", "2"]  # fmt: skip
 
