@@ -49,14 +49,15 @@ DECIMALS = 4
 
 def input_labels(sensors: SensorConfig) -> list[str]:
     """The network inputs of cars with ``sensors``, labelled in the core's order: each ray
-    by its angle from the heading (negative: to the right), the speed, the channels'."""
+    by its angle from the heading (negative: to the right), the speed, the channels' (a
+    channel of other inputs than :data:`CHANNEL_LABELS` names, by its name and number)."""
     degrees = [round(math.degrees(angle)) for angle in sensors.angles]
     labels = [f"ray {d:+d}°" if d else "ray 0°" for d in degrees]
     labels.append("speed")
     for channel in sensors.channels:
-        labels += CHANNEL_LABELS[channel]
-    if len(labels) != sensors.inputs:
-        raise ValueError(f"sensors of {sensors.inputs} inputs, {len(labels)} labelled")
+        count = SensorConfig(angles=[0.0], channels=[channel]).inputs - 2  # less ray, speed
+        named = CHANNEL_LABELS.get(channel, ())
+        labels += named if len(named) == count else [f"{channel} {k + 1}" for k in range(count)]
     return labels
 
 
