@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-import tomllib
 
 import gacar
 from gacar.cli import build_parser
@@ -181,6 +180,7 @@ def extras_named(command: list[str]) -> set[str]:
 
 @pytest.mark.parametrize("command", [c for c in _ids("pip") if "install" in c.values[0]])
 def test_every_pip_install_of_the_docs_names_extras_that_exist(command):
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 and later
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     extras = set(pyproject["project"]["optional-dependencies"])
     assert extras_named(command) <= extras, command
