@@ -23,6 +23,9 @@ from gacar.runs.replay import DRAWN_NETWORKS, replay_generation
 from gacar.terrain import generate_terrain
 from gacar.viewer import validate_viewer_data
 
+#: Drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 IFRAME = re.compile(r'^<iframe srcdoc="([^"]*)" sandbox="allow-scripts"[^>]*></iframe>$')
 
 

@@ -16,6 +16,9 @@ from gacar.figures import new_figure
 from gacar.runs.folder import LATER_KEYS, describe_run
 from gacar.runs.load import load_run
 
+#: Trains runs: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: The default run, cut to 14 generations: its cars never outlive a 20-tile training road
 #: (30 s of life, about 50 s of road), while its validated car completes every validation
 #: road from generation 11 on.

@@ -17,6 +17,9 @@ from test_viewer import DATA_SCRIPT, viewer_page
 from gacar.cli import main
 from gacar.viewer import validate_viewer_data
 
+#: Tests trained networks and drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 #: Fewer roads than the default 100, of the default size.
 TERRAINS = ["--terrains", "3"]
 
