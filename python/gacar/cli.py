@@ -21,7 +21,7 @@ from gacar._core import __version__
 from gacar.errors import GacarError, GacarWarning
 
 #: Sub-command modules, in the order ``gacar --help`` lists them.
-COMMANDS = ("train", "terrain", "plot", "replay", "test", "formats")
+COMMANDS = ("train", "watch", "terrain", "plot", "replay", "test", "formats")
 
 
 class _Parser(argparse.ArgumentParser):

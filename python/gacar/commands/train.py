@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from contextlib import ExitStack
 from dataclasses import fields, replace
 from datetime import datetime
 from pathlib import Path
@@ -21,6 +22,12 @@ from gacar.commands import (
     threads_argument,
 )
 from gacar.commands.plot import CHARTS
+from gacar.commands.watch import (
+    add_server_options,
+    live_server,
+    open_page,
+    server_options_given,
+)
 from gacar.config import (
     MODES,
     PANEL_FITNESS,
@@ -38,6 +45,7 @@ from gacar.evaluators import (
     evaluator_from_args,
 )
 from gacar.imitation import TEACHERS
+from gacar.live.feed import RunFeed
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.road_file import Road, load_road
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
@@ -162,7 +170,7 @@ def register(subparsers: Any) -> None:
         type=Path,
         metavar="FILE",
         help="train on this road file alone (a user's road, gacar terrain --save), with its "
-        "own rules (13-input networks and the --rules defaults for a road with rules); the "
+        "own rules (15-input networks and the --rules defaults for a road with rules); the "
         "fittest car is exported (no validation roads), as in --paper",
     )
     add("--seed", type=int, help="seed of the search strategy's random numbers (default: 0)")
@@ -236,6 +244,12 @@ def register(subparsers: Any) -> None:
         help="continue the run in this folder (or run.msgpack) to --generations",
     )
     add("--quiet", action="store_true", help="no progress bar")
+    add(
+        "--watch",
+        action="store_true",
+        help="serve a live page of the run while it trains (gacar watch RUN serves it after)",
+    )
+    add_server_options(parser)
     parser.set_defaults(run=_run)  # fmt: skip
 
 
@@ -385,8 +399,24 @@ def _trainer(
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Trains; with ``--watch`` the live page is served while it does, by a thread of this
+    process: a port in use is refused before any file is written, the server stops when
+    the run has written its last file (the page says "finished"), and nothing of the
+    trainer is shared with it. It only reads the run file, as ``gacar watch`` does, and
+    re-simulates a generation only when a page asks for it, outside the GIL as the
+    trainer's own simulations are, so a second process would add its start-up and a
+    second copy of the run in memory without sparing the trainer anything."""
+    with ExitStack() as watching:
+        return _train(args, watching)
+
+
+def _train(args: argparse.Namespace, watching: ExitStack) -> int:
     started = time.perf_counter()
     out = run_folder(args)
+    if not args.watch and server_options_given(args):
+        raise GacarError(f"{', '.join(server_options_given(args))}: options of --watch")
+    path = out / RUN_FILE if args.resume is None else run_file(args.resume)
+    server = watching.enter_context(live_server(args, RunFeed(path))) if args.watch else None
     evaluator = evaluator_from_args(args)  # before the run file: a dead cluster leaves it be
     try:
         trainer, recorder, out = _trainer(args, evaluator, out)
@@ -400,6 +430,8 @@ def _run(args: argparse.Namespace) -> int:
                 "--generations N trains it on to N"
             )
             return 0
+        if server is not None:
+            open_page(server, args, f"{out} (it stops with the run; gacar watch {out} after)")
         bar = None if args.quiet else _ProgressBar(trainer)
         try:
             complete = trainer.run([recorder] + ([bar] if bar else []))

@@ -27,7 +27,7 @@ from gacar.lifetime import LifetimeSchedule
 from gacar.networks import size_row
 from gacar.runs.codec import scan
 from gacar.runs.folder import is_complete
-from gacar.runs.load import Run, check_generations, read_header, run_file
+from gacar.runs.load import RUN_FILE, Run, check_generations, read_header, run_file
 from gacar.runs.schema import StoredGeneration
 from gacar.terrain import Terrain
 
@@ -108,7 +108,12 @@ class RunFeed:
     def _read(self) -> bool:
         """Scans the file when its size or time changed; whether generations were added
         (or the file was read from its start again)."""
-        stat = os.stat(self.path)
+        try:
+            stat = os.stat(self.path)
+        except (FileNotFoundError, NotADirectoryError):
+            raise RunFileError(
+                f"{self._where}: no such run file (a run folder or its {RUN_FILE})"
+            ) from None
         stamp = (stat.st_size, stat.st_mtime_ns)
         if stamp == self._stamp:
             return False

@@ -25,8 +25,11 @@ import ipaddress
 import json
 import re
 import secrets
+import select
 import socket
 import threading
+import time
+from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -45,9 +48,11 @@ MAX_CONNECTIONS = 16
 MAX_STREAMS = 4
 #: Seconds between the server's looks at the run file.
 POLL_SECONDS = 0.5
-#: Seconds between keep-alive comments on an idle event stream (a closed page's stream
-#: ends at the next one).
+#: Seconds between keep-alive comments on an idle event stream (for proxies and
+#: browsers that drop a silent connection).
 HEARTBEAT_SECONDS = 10.0
+#: Seconds between an event stream's looks at whether its page closed it.
+GONE_SECONDS = 0.25
 #: Socket timeout of a connection (reading a request, writing an answer).
 SOCKET_TIMEOUT = 30.0
 _GENERATION_PATH = re.compile(r"/generation/(\d{1,9})")
@@ -151,14 +156,19 @@ class LiveServer:
         given = query.get("token", [""])
         return len(given) == 1 and secrets.compare_digest(given[0], self.token)
 
-    def wait(self, version: int) -> Snapshot | None:
+    def wait(self, version: int, gone: Callable[[], bool]) -> Snapshot | None:
         """The snapshot once it is newer than ``version`` (at most a heartbeat later
-        the current one); None once the server stops."""
+        the current one); None once the server stops or ``gone()`` (the page closed its
+        stream: looked at every :data:`GONE_SECONDS`)."""
+        deadline = time.monotonic() + self.heartbeat_seconds
         with self.changed:
-            self.changed.wait_for(
-                lambda: self.stopping or self.feed.snapshot.version != version,
-                timeout=self.heartbeat_seconds,
-            )
+            while not (self.stopping or self.feed.snapshot.version != version):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self.changed.wait(min(left, GONE_SECONDS))
+                if gone():
+                    return None
             if self.stopping:
                 return None
         return self.feed.snapshot
@@ -318,12 +328,19 @@ class _Handler(BaseHTTPRequestHandler):
                 else:
                     self.wfile.write(b": alive\n\n")
                     self.wfile.flush()
-                snapshot = live.wait(version)
-            self._event(live.feed.snapshot, sent, stopped=True)
+                snapshot = live.wait(version, self._gone)
+            if live.stopping:
+                self._event(live.feed.snapshot, sent, stopped=True)
         except OSError:  # the page went away (a broken pipe, a reset, a timeout)
             pass
         finally:
             live.streams.release()
+
+    def _gone(self) -> bool:
+        """Whether the page closed its stream (it sends nothing after its request, so
+        its socket turns readable only at its end)."""
+        readable, _, _ = select.select([self.connection], [], [], 0)
+        return bool(readable)
 
     def _event(self, snapshot: Snapshot, sent: int, stopped: bool = False) -> int:
         """Sends the rows from ``sent`` on and the state; returns the rows sent in all."""
