@@ -38,6 +38,9 @@ from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
 from gacar.viewer import render_viewer
 
+#: Trains runs and serves them: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 DATA_SCRIPT = re.compile(r'<script type="application/json" id="replay-data">(.*?)</script>', re.S)
 
 
