@@ -31,6 +31,7 @@ nav:
       - gacar terrain: commands/terrain.md
       - gacar plot: commands/plot.md
       - gacar formats: commands/formats.md
+      - gacar watch: commands/watch.md
       - Output files and overwriting: commands/outputs.md
   - Guides:
       - Training from Python: training.md
