@@ -1,0 +1,196 @@
+"""The live page in headless Chromium (selenium, as the viewer's tests): it follows a run
+that trains while it is open, generation after generation without a reload, says when it
+skips generations, and browses a finished run (a generation picked on the fitness chart,
+a terrain of its panel, two generations side by side). Skipped without selenium,
+Chromium or its driver (Debian: ``apt-get install chromium chromium-driver``)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from growing_runs import GrowingRun
+from small_runs import SMALL
+
+from gacar.live import LiveServer, RunFeed
+from gacar.runs.load import load_run
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+#: Seconds a page waits for what it should show.
+WAIT = 30
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    """A headless Chromium, shared by the module's tests."""
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
+    for program in (CHROMIUM, CHROMEDRIVER):
+        if shutil.which(program) is None:
+            pytest.skip(f"{program} is missing (apt-get install chromium chromium-driver)")
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
+        options.add_argument(argument)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def wait_for(driver: Any, script: str, *args: Any) -> Any:
+    """The value of the JavaScript expression ``script`` once it is truthy."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    return WebDriverWait(driver, WAIT, poll_frequency=0.05).until(
+        lambda d: d.execute_script(f"return {script}", *args)
+    )
+
+
+#: The generations the frames' viewers show, once every frame has loaded one.
+FRAMES = """(() => {
+  const frames = [...document.querySelectorAll('#frames iframe')];
+  const shown = frames.map((f) => f.contentWindow && f.contentWindow.gacarViewer
+    ? f.contentWindow.gacarViewer.data.generation : null);
+  return frames.length && shown.every((g) => g !== null) ? shown : null;
+})()"""
+
+
+def shows(driver: Any, *generations: int) -> None:
+    """Waits until the frames show ``generations``, in order."""
+    wait_for(
+        driver,
+        f"JSON.stringify({FRAMES}) === arguments[0]",
+        json.dumps(generations, separators=(",", ":")),
+    )
+
+
+def test_the_page_follows_a_run_as_it_trains(browser: Any, tmp_path: Path) -> None:
+    run = GrowingRun(SMALL, tmp_path)
+    try:
+        run.step()
+        with LiveServer(RunFeed.open(tmp_path), poll_seconds=0.05) as server:
+            server.start()
+            browser.get(server.url + "&dwell=0")
+            wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
+                     "generation 0 \u00b7 1 of 5 done")  # fmt: skip
+            shows(browser, 0)
+            assert browser.find_element("id", "phase").text == "training"
+            browser.execute_script("window.sameLoad = true")
+            run.step(2)
+            wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
+                     "generation 2 \u00b7 3 of 5 done")  # fmt: skip
+            shows(browser, 2)
+            run.finish()
+            wait_for(browser, "document.getElementById('phase').textContent === 'finished'")
+            shows(browser, 4)
+            assert browser.execute_script("return window.sameLoad") is True  # never reloaded
+            assert browser.execute_script("return window.liveErrors") == []
+    finally:
+        run.finish()
+
+
+def test_the_page_says_it_skips_generations(browser: Any, tmp_path: Path) -> None:
+    run = GrowingRun(SMALL, tmp_path)
+    try:
+        run.step()
+        with LiveServer(RunFeed.open(tmp_path), poll_seconds=0.05) as server:
+            server.start()
+            browser.get(server.url + "&dwell=3")
+            shows(browser, 0)
+            run.step(3)  # much faster than the 3 s a generation stays on the page
+            shows(browser, 3)
+            notice = browser.find_element("id", "notice").text
+            assert "skipped 2 generations (1\u20132)" in notice, notice
+    finally:
+        run.finish()
+
+
+def test_the_page_survives_the_servers_end(browser: Any, small_run: Path) -> None:
+    server = LiveServer(RunFeed.open(small_run), poll_seconds=0.05).start()
+    try:
+        browser.get(server.url)
+        shows(browser, len(load_run(small_run).generations) - 1)
+    finally:
+        server.close()
+    wait_for(browser, "document.getElementById('notice').textContent.includes('gacar watch')")
+    assert browser.find_element("id", "phase").text == "finished"
+
+
+@pytest.fixture
+def browsing(browser: Any, small_run: Path) -> Iterator[Any]:
+    """The page of the finished small run."""
+    with LiveServer(RunFeed.open(small_run), poll_seconds=0.05) as server:
+        server.start()
+        browser.get(server.url)
+        shows(browser, len(load_run(small_run).generations) - 1)
+        yield browser
+
+
+def click_generation(driver: Any, generation: int) -> None:
+    """Clicks the fitness chart where it draws ``generation``."""
+    from selenium.webdriver import ActionChains
+
+    chart = driver.find_element("id", "fitness")
+    count = driver.execute_script("return window.gacarLive.rows.length")
+    left, right = 44, 44  # the chart's margins (PAD in page.html)
+    x = left + generation / (count - 1) * (chart.size["width"] - left - right)
+    offset = x - chart.size["width"] / 2  # selenium offsets from the element's centre
+    ActionChains(driver).move_to_element_with_offset(chart, round(offset), 0).click().perform()
+
+
+def test_the_browser_picks_a_generation_on_the_fitness_chart(
+    browsing: Any, small_run: Path
+) -> None:
+    click_generation(browsing, 1)
+    shows(browsing, 1)
+    assert not browsing.find_element("id", "follow").is_selected()
+    click_generation(browsing, 2)
+    shows(browsing, 2)
+    assert browsing.find_element("id", "generation").get_attribute("value") == "2"
+
+
+def test_the_browser_picks_a_terrain_and_a_car(browsing: Any, small_run: Path) -> None:
+    from selenium.webdriver.support.ui import Select
+
+    terrains = len(load_run(small_run).generations[1].terrain_seeds)
+    click_generation(browsing, 1)
+    shows(browsing, 1)
+    select = Select(browsing.find_element("id", "terrain"))
+    assert [o.text for o in select.options] == [str(k) for k in range(terrains)]
+    if terrains > 1:
+        select.select_by_value(str(terrains - 1))
+        wait_for(
+            browsing,
+            "document.querySelector('#frames iframe').contentWindow.document.title"
+            ".includes(arguments[0])",
+            f"training terrain {terrains - 1}",
+        )
+    car = browsing.find_element("id", "car")
+    car.send_keys("3\n")
+    wait_for(
+        browsing,
+        "document.querySelector('#frames iframe').contentWindow.gacarViewer.state.selected === 3",
+    )
+
+
+def test_the_browser_compares_two_generations_on_one_road(browsing: Any, small_run: Path) -> None:
+    click_generation(browsing, 3)
+    shows(browsing, 3)
+    browsing.find_element("id", "other").send_keys("0")
+    browsing.find_element("id", "compare").click()
+    shows(browsing, 3, 0)
+    cars = browsing.execute_script(
+        "return [...document.querySelectorAll('#frames iframe')]"
+        ".map((f) => f.contentWindow.gacarViewer.data.cars.length)"
+    )
+    assert cars == [1, 1]
+    browsing.find_element("id", "single").click()
+    shows(browsing, 3)
