@@ -91,13 +91,13 @@ from gacar.geometry import STRAIGHT_CHECKPOINTS, TURN_SCORES
 from gacar.network_file import load_network, save_network
 from gacar.networks import graph_document
 from gacar.road_file import Road, load_road, save_road
+from gacar.roads import MAX_TIME as VALIDATION_TIME
 from gacar.roads import seed64, seeded_terrain
 from gacar.rules import RuleSettings
 from gacar.runs.codec import FRAME_BYTES, MAGIC, PackedCodes, frame, pack, scan
 from gacar.runs.json_form import digest, msgpack_to_json, read_run_json
 from gacar.runs.load import check_run, load_run
 from gacar.terrain import MAX_ROADS
-from gacar.test_system import MAX_TIME as VALIDATION_TIME
 
 #: Longest a reader may take over one input (s) before it counts as a hang.
 TIME_LIMIT = 10.0

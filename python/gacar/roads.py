@@ -1,4 +1,5 @@
-"""Which terrains a run trains on, which it validates on, and which ``gacar test`` drives.
+"""Which terrains a run trains on, which it validates on, and which ``gacar test`` drives
+(and how long a drive to the end of a validation or test road may take: :func:`time_limit`).
 
 The three sets never meet, so that a network is always judged on roads it never saw:
 
@@ -26,12 +27,16 @@ store such a seed as given, as a decimal string (:func:`stored_seed`).
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gacar.checks import is_whole
 from gacar.errors import GacarError
 from gacar.terrain import Terrain, generate_terrain
+
+if TYPE_CHECKING:
+    from gacar.rules import RoadRules, RuleSettings
 
 #: Default number of fresh terrains of ``gacar test``.
 TEST_TERRAINS = 100
@@ -47,6 +52,19 @@ TRAINING_SPAN = 2**32
 SEED_LIMIT = 2**64
 #: Largest seed accepted, in bits (a number of 1234 digits).
 MAX_SEED_BITS = 4096
+
+
+#: Default time limit of a drive to the end of a road, seconds (a validation or a test
+#: drive's): enough to drive the whole default road.
+MAX_TIME = 120.0
+#: The same on roads with rules, where speed limits, lights, stop signs and crossings
+#: hold a car up (the rule-following driver needs 78-118 s on default roads).
+RULES_MAX_TIME = 240.0
+
+
+def time_limit(rules: RuleSettings | RoadRules | None) -> float:
+    """The default time limit per terrain of roads with ``rules`` (None: without)."""
+    return MAX_TIME if rules is None else RULES_MAX_TIME
 
 
 def check_seed(name: str, value: object) -> int:

@@ -30,7 +30,9 @@ from gacar.limit.bound import limit_time
 from gacar.limit.planner import Planner
 from gacar.limit.reference import DEFAULT_STEP, reference_drive
 from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
-from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds
+from gacar.roads import MAX_TIME as MAX_TIME  # the time limits a test drives with
+from gacar.roads import RULES_MAX_TIME as RULES_MAX_TIME
+from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds, time_limit
 from gacar.rules import RoadRules, RuleSettings, road_track, rule_sensors
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import (
@@ -44,18 +46,6 @@ from gacar.terrain import (
 if TYPE_CHECKING:
     from gacar.evaluators import Evaluator
     from gacar.road_file import Road
-
-#: Default time limit per terrain, seconds: enough to drive the whole default road.
-MAX_TIME = 120.0
-#: The same on roads with rules, where speed limits, lights, stop signs and crossings
-#: hold a car up (the rule-following driver needs 78-118 s on default roads).
-RULES_MAX_TIME = 240.0
-
-
-def time_limit(rules: RuleSettings | RoadRules | None) -> float:
-    """The default time limit per terrain of roads with ``rules`` (None: without)."""
-    return MAX_TIME if rules is None else RULES_MAX_TIME
-
 
 #: The car and sensors every test drives with.
 _DEFAULT_CAR, _DEFAULT_SENSORS = CarConfig(), SensorConfig()

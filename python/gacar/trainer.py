@@ -45,6 +45,7 @@ from gacar.networks import Network, Population, member, size_row
 from gacar.roads import (
     seed64,
     seeded_terrain,
+    time_limit,
     training_seed_range,
     training_seeds,
     validation_seeds,
@@ -62,7 +63,6 @@ from gacar.simulator import Evaluation, Record, Simulator
 from gacar.strategies import Strategy, portable, restored, strategy_class
 from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
-from gacar.test_system import time_limit
 from gacar.validation import ValidationScore, Validator, best_of
 
 if TYPE_CHECKING:

@@ -19,12 +19,12 @@ from gacar.errors import GacarError, ReplayMismatch
 from gacar.geometry import road_outlines
 from gacar.network_drawing import drawn_networks
 from gacar.road_file import Road
+from gacar.roads import time_limit
 from gacar.rules import KMH, REPORTED_INFRACTIONS, road_simulator, rule_sensors
 from gacar.runs.load import Run
 from gacar.runs.schema import StoredGeneration
 from gacar.simulator import MEASUREMENTS, Evaluation, Record, Simulator, evaluate_panel
 from gacar.terrain import Terrain
-from gacar.test_system import time_limit
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ def drive_on_road(
     run: Run, which: int | str, road: Road, road_name: str, pose_every: int = 5
 ) -> Replay:
     """Drives generation ``which``'s networks on ``road`` (a road file's, with its own
-    rules) to the end of the road, at most :func:`gacar.test_system.time_limit` s,
+    rules) to the end of the road, at most :func:`gacar.roads.time_limit` s,
     recording poses and rays every ``pose_every`` steps: nothing is stored to check it
     against. A network that senses other channels than cars on that road is a
     :class:`GacarError` naming both."""

@@ -29,11 +29,10 @@ from gacar.networks import (
     graph_arrays,
     graphs_from_arrays,
 )
-from gacar.roads import seed64, training_seeds
+from gacar.roads import seed64, time_limit, training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS, Evaluation
 from gacar.terrain import MAX_ROADS
-from gacar.test_system import time_limit
 from gacar.validation import ValidationScore
 
 if TYPE_CHECKING:
