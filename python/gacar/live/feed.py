@@ -2,11 +2,15 @@
 thread of this one) is writing, never taking the writer's lock and never writing.
 
 Each :meth:`RunFeed.poll` looks at the file's size and modification time; when they
-changed it scans the file again (:func:`gacar.runs.codec.scan`: every checksum, a cut
-last frame being the record the writer is still writing) and checks only the generation
-records it had not checked yet, with the loader's own check
-(:func:`gacar.runs.load.check_generations`) and the lifetime schedule followed from the
-last one, so that following a run of N generations checks each generation once. What it
+changed it reads the frames after the last complete one it read, as
+:func:`gacar.runs.codec.scan` reads a file (every checksum, every declared size; a cut
+last frame being the record the writer is still writing, left for the next poll), and
+checks them with the loader's own check (:func:`gacar.runs.load.check_generations`) and
+the lifetime schedule followed from the last one: following a run of N generations reads
+and checks each generation once, never the whole file again (a scan of a 400-generation
+default run takes about half a second). A file that is another one now (another inode,
+shorter, another header) is read whole again; so is one that a frame fails in, so that
+its error names the record as the loader would. What it
 gives is a :class:`~gacar.runs.load.Run` as :func:`~gacar.runs.load.load_run` would
 load it at that moment, and the rows the live page draws.
 """
@@ -23,9 +27,10 @@ from typing import Any
 
 from gacar.config import TrainConfig
 from gacar.errors import RunFileError
+from gacar.inputs import open_input
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import size_row
-from gacar.runs.codec import scan
+from gacar.runs.codec import FRAME_BYTES, MAGIC, _ArrayBudget, _frames, _unpack, check_place, scan
 from gacar.runs.folder import is_complete
 from gacar.runs.load import RUN_FILE, Run, check_generations, read_header, run_file
 from gacar.runs.schema import StoredGeneration
@@ -59,7 +64,6 @@ class RunFeed:
     def __init__(self, path: str | Path) -> None:
         self.path = run_file(path)
         self._where = str(self.path)
-        self._stamp: tuple[int, int] | None = None
         self._header: dict[str, Any] | None = None
         self._schedule: LifetimeSchedule | None = None
         self._generations: list[StoredGeneration] = []
@@ -67,7 +71,10 @@ class RunFeed:
         self._config: TrainConfig | None = None
         self._terrain: Terrain | None = None
         self._records: list[dict[str, Any]] = []
-        self._end = 0
+        self._end = 0  # where the last complete record read ends
+        self._start = b""  # the file's signature and header frame head, as read
+        self._budget = _ArrayBudget()
+        self._stamp: tuple[int, int, int] | None = None
         self._lock = threading.Lock()
         self._snapshot = Snapshot(0, None, (), False, None)
 
@@ -106,19 +113,41 @@ class RunFeed:
         return False
 
     def _read(self) -> bool:
-        """Scans the file when its size or time changed; whether generations were added
-        (or the file was read from its start again)."""
+        """Reads the file when its size or time changed: from its start when it is new
+        (or another file now), else its frames after the last complete one; whether
+        generations were added (or the file was read from its start again)."""
         try:
             stat = os.stat(self.path)
         except (FileNotFoundError, NotADirectoryError):
             raise RunFileError(
                 f"{self._where}: no such run file (a run folder or its {RUN_FILE})"
             ) from None
-        stamp = (stat.st_size, stat.st_mtime_ns)
+        stamp = (stat.st_ino, stat.st_size, stat.st_mtime_ns)
         if stamp == self._stamp:
             return False
-        result = scan(self.path, inflate=False)
+        known = self._header is not None and self._stamp is not None
+        if known and stat.st_ino == self._stamp[0] and stat.st_size >= self._end:
+            try:
+                reset, new = self._continued()
+            except RunFileError:
+                reset, new = self._scanned()  # the damage, named as the loader names it
+        else:
+            reset, new = self._scanned()
         self._stamp = stamp
+        if new:
+            assert self._schedule is not None and self._config is not None
+            schedule = copy.copy(self._schedule)  # followed only when every record passes
+            added = check_generations(new, self._config, self._terrain, self._where, schedule)
+            self._schedule = schedule
+            self._generations += added
+            self._rows += [generation_row(g) for g in added]
+            self._records += new
+        return reset or bool(new)
+
+    def _scanned(self) -> tuple[bool, list[dict[str, Any]]]:
+        """The whole file read (:func:`~gacar.runs.codec.scan`): whether it is another
+        run than the one read so far, and the generation records not read yet."""
+        result = scan(self.path, inflate=False)
         reset = result.header != self._header or len(result.records) < len(self._generations)
         if reset:  # a new file in its place, or one cut back: read from its start
             self._reset()
@@ -126,20 +155,36 @@ class RunFeed:
             self._header = result.header
             self._schedule = config.lifetime.schedule()
             self._config, self._terrain = config, terrain
-        new = result.records[len(self._generations) :]
-        if new:
-            assert self._schedule is not None
-            schedule = copy.copy(self._schedule)  # followed only when every record passes
-            added = check_generations(new, self._config, self._terrain, self._where, schedule)
-            self._schedule = schedule
-            self._generations += added
-            self._rows += [generation_row(g) for g in added]
-        self._records, self._end = result.records, result.end
-        return reset or bool(new)
+        with open_input(self.path, "run file", RunFileError) as file:
+            self._start = file.read(len(MAGIC) + FRAME_BYTES)
+        self._end = result.end
+        self._budget = _ArrayBudget()  # the records' arrays past these count from here
+        return reset, result.records[len(self._generations) :]
+
+    def _continued(self) -> tuple[bool, list[dict[str, Any]]]:
+        """The complete records after the last one read, each frame's checksum checked and
+        its arrays counted as :func:`~gacar.runs.codec.scan` does (a cut last frame is
+        the one being written: left for the next poll); the file's start must be the one
+        read before (else it is read whole again)."""
+        with open_input(self.path, "run file", RunFileError) as file:
+            if file.read(len(MAGIC) + FRAME_BYTES) != self._start:
+                return self._scanned()
+            size = os.fstat(file.fileno()).st_size
+            file.seek(self._end)
+            first = 1 + len(self._records)  # the record index of the next one (header: 0)
+            new = []
+            for k, payload, end in _frames(file, size, self._where):
+                if payload is None:
+                    break
+                record = _unpack(payload, self._budget, self._where, first + k)
+                check_place(record, first + k, self._where)
+                new.append(record)
+                self._end = end
+        return False, new
 
     def _reset(self) -> None:
         self._stamp, self._header, self._schedule = None, None, None
-        self._generations, self._rows = [], []
+        self._generations, self._rows, self._records = [], [], []
 
     def _finished(self) -> bool:
         """Whether the run has ended: all its generations are in, or the folder holds
