@@ -431,7 +431,7 @@ def _train(args: argparse.Namespace, watching: ExitStack) -> int:
             )
             return 0
         if server is not None:
-            open_page(server, args, f"{out} (it stops with the run; gacar watch {out} after)")
+            open_page(server, args, out, f" (while it trains; then: gacar watch {out})")
         bar = None if args.quiet else _ProgressBar(trainer)
         try:
             complete = trainer.run([recorder] + ([bar] if bar else []))

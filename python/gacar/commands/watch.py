@@ -83,10 +83,11 @@ def server_options_given(args: argparse.Namespace) -> list[str]:
     ]
 
 
-def open_page(server: LiveServer, args: argparse.Namespace, what: str) -> None:
-    """Starts ``server``, prints its address and opens it (unless ``--no-browser``)."""
+def open_page(server: LiveServer, args: argparse.Namespace, folder: Path, note: str = "") -> None:
+    """Starts ``server``, prints its address (and ``note``) and opens it in the browser
+    (unless ``--no-browser``)."""
     server.start()
-    print(f"live page of {what}: {server.url}", flush=True)
+    print(f"live page of {folder}: {server.url}{note}", flush=True)
     if not args.no_browser:
         webbrowser.open(server.url)
 
@@ -104,8 +105,7 @@ def _run(args: argparse.Namespace) -> int:
     feed = RunFeed.open(args.run_path)  # a missing, foreign or damaged run: one line
     server = live_server(args, feed)
     try:
-        open_page(server, args, str(feed.path.parent))
-        print("Ctrl-C stops the server", flush=True)
+        open_page(server, args, feed.path.parent, " (Ctrl-C stops it)")
         threading.Event().wait()
     except KeyboardInterrupt:
         pass

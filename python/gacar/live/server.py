@@ -83,6 +83,7 @@ class LiveServer:
         self.streams = threading.BoundedSemaphore(MAX_STREAMS)
         self.changed = threading.Condition()
         self.stopping = False
+        self._unfollow = threading.Event()
         self._threads: list[threading.Thread] = []
         #: The threads handling a request now (each ends with its connection).
         self.handlers: set[threading.Thread] = set()
@@ -105,27 +106,30 @@ class LiveServer:
         return self
 
     def _follow(self) -> None:
-        """Polls the run file; wakes the event streams at each change."""
-        while True:
+        """Polls the run file (this thread alone); wakes the event streams at each change."""
+        while not self._unfollow.is_set():
+            self._poll()
+            self._unfollow.wait(self.poll_seconds)
+
+    def _poll(self) -> None:
+        if self.feed.poll():
             with self.changed:
-                if self.stopping:
-                    return
-            if self.feed.poll():
-                with self.changed:
-                    self.changed.notify_all()
-            with self.changed:
-                self.changed.wait_for(lambda: self.stopping, timeout=self.poll_seconds)
+                self.changed.notify_all()
 
     def close(self) -> None:
         """Reads the run file a last time, sends it to the open pages, then stops."""
-        self.feed.poll()
+        self._unfollow.set()
+        for thread in self._threads:
+            if thread.name.endswith("follow"):
+                thread.join()
+        self._poll()
         with self.changed:
             self.stopping = True
             self.changed.notify_all()
         if self._threads:
             self._httpd.shutdown()
         self._httpd.server_close()
-        for thread in [*self._threads, *list(self.handlers)]:
+        for thread in [*self._threads, *self.handlers.copy()]:
             thread.join(timeout=SOCKET_TIMEOUT)
         self._threads = []
 
