@@ -55,9 +55,9 @@ def test_the_mlp_drawn_has_every_neuron_and_weight() -> None:
 
 def test_rule_inputs_are_labelled() -> None:
     labels = input_labels(rule_sensors(True))
-    assert len(labels) == 15
+    assert len(labels) == 13
     assert labels[6:] == ["speed limit", "stop line", "red", "yellow", "green", "stop sign",
-                          "crossing busy", "next sign", "next limit"]  # fmt: skip
+                          "crossing busy"]  # fmt: skip
 
 
 def test_mlp_node_values_are_the_cores() -> None:

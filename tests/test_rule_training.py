@@ -127,7 +127,7 @@ def test_the_test_system_scores_obedience(rule_run, capsys):
 def test_a_rule_network_is_refused_by_name_without_rules_and_the_other_way(rule_run, capsys):
     assert main(["test", str(rule_run), "--terrains", "2"]) == 2
     err = capsys.readouterr().err.strip()
-    assert f"{RULE_LAYERS[0]} inputs" in err and "--rules" in err and "\n" not in err
+    assert "13 inputs" in err and "--rules" in err and "\n" not in err
     plain = rule_run.parent / "plain"
     assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(plain)]) == 0
     assert main(["test", str(plain), "--rules", "--terrains", "2"]) == 2
@@ -153,21 +153,6 @@ def test_tampered_rule_settings_in_the_header_are_refused(rule_run, tmp_path):
         gacar.load_run(_write(tmp_path / "header.msgpack", header, result.records))
 
 
-def test_version_3_runs_load_without_rules_and_are_refused_with_them(rule_run, tmp_path):
-    result = scan(rule_run / "run.msgpack", inflate=False)
-    header = {**result.header, "version": 3}
-    with pytest.raises(RunFileError, match=r"version 3 run on roads with rules.*sensed 13"):
-        gacar.load_run(_write(tmp_path / "old-rules.msgpack", header, result.records))
-    plain = tmp_path / "plain"
-    assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(plain)]) == 0
-    result = scan(plain / "run.msgpack", inflate=False)
-    assert result.header["version"] == 4
-    old = gacar.load_run(_write(tmp_path / "old.msgpack", {**result.header, "version": 3},
-                                result.records))  # fmt: skip
-    new = gacar.load_run(plain)
-    assert old.generations[0].fitness.tobytes() == new.generations[0].fitness.tobytes()
-
-
 def test_a_run_without_rules_holds_no_rule_measurements(tmp_path):
     assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(tmp_path)]) == 0
     run = gacar.load_run(tmp_path)
@@ -185,14 +170,10 @@ NEAT6 = {"strategy": "neat", "layers": RULE_LAYERS, "neat_config": NEAT_DEFAULT_
     ("changes", "terrain", "message"),
     [
         ({"fitness": "checkpoint_score=1,red_lights=-5"}, {}, "red_lights are measured on roads"),
-        ({"layers": (6, 5, 2)}, RULED, f"{RULE_LAYERS[0]} inputs"),
-        ({"layers": (RULE_LAYERS[0], 5, 2)}, {}, "6 inputs"),
-        (NEAT6, RULED, rf"num_inputs \(6\) must be the {RULE_LAYERS[0]} inputs"),
-        (
-            {**NEAT6, "neat_config": neat_default_text(RULE_LAYERS[0])},
-            {},
-            "layers .* are the fixed network's",
-        ),
+        ({"layers": (6, 5, 2)}, RULED, "13 inputs"),
+        ({"layers": (13, 5, 2)}, {}, "6 inputs"),
+        (NEAT6, RULED, r"num_inputs \(6\) must be the 13 inputs"),
+        ({**NEAT6, "neat_config": neat_default_text(13)}, {}, "layers .* are the fixed network's"),
         ({}, {"rules": {"lights": -1}}, "lights must be a share"),
         ({}, {"rules": "busy"}, "RuleSettings, RoadRules or None"),
     ],
@@ -368,26 +349,26 @@ def test_road_rules_are_only_for_a_run_on_that_road():
         TrainConfig.with_rules(terrain=TerrainSettings(rules=road))
 
 
-def test_neat_grows_graphs_of_the_rule_inputs_on_roads_with_rules(tmp_path, capsys):
+def test_neat_grows_13_input_graphs_on_roads_with_rules(tmp_path, capsys):
     pytest.importorskip("neat")
     assert TrainConfig.with_rules(strategy="neat").imitate is None
     out = tmp_path / "neat"
     assert train(out, 2, "--strategy", "neat", "--population", "75") == 0
     run = gacar.load_run(out)
     assert run.config.strategy == "neat" and run.config.imitate is None
-    assert f"num_inputs = {RULE_LAYERS[0]}" in " ".join(run.config.neat_config.split())
+    assert "num_inputs = 13" in " ".join(run.config.neat_config.split())
     graphs = run.generations[-1].genomes
     assert isinstance(graphs, gacar.Graphs) and graphs.inputs == RULE_LAYERS[0]
     assert set(run.generations[-1].measurements) == {*MEASUREMENTS, *RULE_MEASUREMENTS}
     assert main(["replay", str(out), "--generation", "1"]) == 0
     assert "every measurement equals the run file" in capsys.readouterr().out
     network = gacar.load_network(out / "best_network.json")
-    assert isinstance(network.genome, gacar.Graphs) and network.genome.inputs == RULE_LAYERS[0]
+    assert isinstance(network.genome, gacar.Graphs) and network.genome.inputs == 13
     assert main(["test", str(out), "--rules", "--terrains", "2", "--json"]) == 0
     document = json.loads(capsys.readouterr().out)
     assert document["terrains"] == 2 and 0.0 <= document["mean_driving_score"] <= 1.0
     assert main(["test", str(out), "--terrains", "2"]) == 2
-    assert f"a network of {RULE_LAYERS[0]} inputs, not the 6" in capsys.readouterr().err
+    assert "a network of 13 inputs, not the 6" in capsys.readouterr().err
 
 
 def test_replay_drives_a_generation_on_a_road_file_and_shows_it(rule_run, road_run, capsys):
@@ -410,8 +391,6 @@ def test_replay_on_a_road_file_refuses_networks_of_other_inputs(rule_run, tmp_pa
     capsys.readouterr()
     assert main(["replay", str(rule_run), "--road", str(plain)]) == 2
     err = capsys.readouterr().err
-    assert (
-        f"networks of {RULE_LAYERS[0]} inputs, not the 6 of cars on" in err and err.count("\n") == 1
-    )
+    assert "networks of 13 inputs, not the 6 of cars on" in err and err.count("\n") == 1
     assert main(["replay", str(rule_run), "--road", str(plain), "--terrain", "1"]) == 2
     assert "--terrain picks a training terrain" in capsys.readouterr().err

@@ -262,9 +262,7 @@ def test_sensor_channels_add_their_inputs_and_bad_ones_are_named():
     sensors = gacar.SensorConfig(channels=["speed_limit", "stop_line"])
     assert sensors.channels == ["speed_limit", "stop_line"]
     assert sensors.inputs == 13 and gacar.SensorConfig().inputs == 6
-    assert list(_core.SENSOR_CHANNELS) == ["speed_limit", "stop_line", "limit_ahead"]
-    assert gacar.SensorConfig(channels=["limit_ahead"]).inputs == 8
-    assert gacar.rules.rule_sensors(True).inputs == 15 == gacar.rules.RULE_LAYERS[0]
+    assert list(_core.SENSOR_CHANNELS) == ["speed_limit", "stop_line"]
     with pytest.raises(ValueError, match="sensor channels are"):
         gacar.SensorConfig(channels=["horn"])
     with pytest.raises(ValueError, match="twice"):

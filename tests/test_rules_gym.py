@@ -13,7 +13,6 @@ from test_gym import assert_same_step, near, window_backend  # noqa: F401 (a fix
 
 import gacar
 from gacar.fitness import RULE_PENALTIES
-from gacar.rules import RULE_LAYERS
 from gacar.test_system import rule_following_driver
 
 gym = pytest.importorskip("gymnasium")
@@ -33,10 +32,10 @@ INFRACTIONS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time")
 
 def test_the_env_with_rules_passes_gymnasiums_checker(window_backend):  # noqa: F811
     env = gym.make(TRACK_ENV_ID, render_camera="follow", **SETTINGS)
-    assert env.observation_space.shape == (RULE_LAYERS[0],)
+    assert env.observation_space.shape == (13,)
     check_env(env.unwrapped)
     obs, info = env.reset(seed=3)
-    assert obs.shape == (RULE_LAYERS[0],) and all(info[name] == 0.0 for name in INFRACTIONS)
+    assert obs.shape == (13,) and all(info[name] == 0.0 for name in INFRACTIONS)
     env.close()
 
 
@@ -49,7 +48,7 @@ def test_the_reward_pays_for_each_infraction_the_step_adds(tmp_path):
     path.write_text(json.dumps({"format": "gacar-road", "version": 1, "tiles": tiles}))
     road = gacar.load_road(path)
     env = gym.make(TRACK_ENV_ID, terrain=road.terrain.track(rules=road.rules), max_time=60.0)
-    assert env.observation_space.shape == (RULE_LAYERS[0],)
+    assert env.observation_space.shape == (13,)
     _, info = env.reset(seed=0)
     before = {name: 0.0 for name in INFRACTIONS}
     score = 0.0

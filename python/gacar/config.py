@@ -137,7 +137,7 @@ class TrainConfig:
     ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
     (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
     ``neat_config``, the text of a neat-python INI file (None: the shipped
-    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, with 15 inputs on roads with rules,
+    :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, with 13 inputs on roads with rules,
     whose text is then put in its place, so that the run header holds the config the run
     used), whose ``pop_size`` must be ``ga.population``; NEAT grows its own networks, so its
     ``layers`` stay the default (:data:`gacar.rules.RULE_LAYERS` on roads with rules).

@@ -42,7 +42,6 @@ OUTPUT_LABELS = ("throttle", "steer")
 CHANNEL_LABELS = {
     "speed_limit": ("speed limit",),
     "stop_line": ("stop line", "red", "yellow", "green", "stop sign", "crossing busy"),
-    "limit_ahead": ("next sign", "next limit"),
 }
 #: Decimals the viewer keeps of a link's weight and a node's value.
 DECIMALS = 4

@@ -50,8 +50,7 @@ KMH = 3.6
 #: Kinds of stop line.
 STOP_SIGN, LIGHT = "stop", "light"
 #: What a car on a road with rules senses of them besides its rays and speed (see
-#: ``gacar.SensorConfig``): the zone's limit, the next stop line and the next speed-limit
-#: sign.
+#: ``gacar.SensorConfig``): the zone's limit and the next stop line.
 RULE_CHANNELS: tuple[str, ...] = tuple(_core.SENSOR_CHANNELS)
 #: The stop-line kinds of the core's ``Rules.stop_lines`` (their fifth column).
 STOP_SIGN_KIND, LIGHT_KIND, CROSSING_KIND = 0.0, 1.0, 2.0
@@ -69,10 +68,9 @@ def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
     return _core.SensorConfig(channels=list(RULE_CHANNELS) if settings else None)
 
 
-#: The network of a driver for roads with rules: the 15 inputs of the rule sensors (5
+#: The network of a driver for roads with rules: the 13 inputs of the rule sensors (5
 #: rays, the speed, the limit, the next stop line's distance and what stands there, one
-#: of 5, the next speed-limit sign's distance and limit), a hidden layer, throttle and
-#: steer.
+#: of 5), a hidden layer, throttle and steer.
 RULE_LAYERS = (rule_sensors(True).inputs, 8, 2)
 
 

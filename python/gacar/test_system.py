@@ -75,14 +75,13 @@ STOP_MARGIN = 2.0
 
 
 def rule_following_driver(observations: np.ndarray) -> np.ndarray:
-    """The README's rule on roads with rules, for a batch of the 15 inputs of cars that
-    sense them (:func:`gacar.rules.rule_sensors`: the rays, the speed and the
-    :data:`~gacar.rules.RULE_CHANNELS`; the default car and sensors): it steers as
-    :func:`hand_written_driver` does and caps its speed at the least of the zone's limit
-    (less a margin under the tolerance), what lets it reach the next sign's limit (less
-    that margin) at the sign, and what lets it stop :data:`STOP_MARGIN` m before a red
-    light, a yellow one it can still stop for, a stop sign it has not yet stood still at
-    or a crossing someone walks on (braking :data:`PLANNED_BRAKING` m/s²)."""
+    """The README's rule on roads with rules, for a batch of the 12 inputs of cars that
+    sense them (``SensorConfig(channels=["speed_limit", "stop_line"])``, the default
+    car and sensors): it steers as :func:`hand_written_driver` does and caps its speed at
+    the least of the zone's limit (less a margin under the tolerance), what lets it stop
+    :data:`STOP_MARGIN` m before a red light, a yellow one it can still stop for, a stop
+    sign it has not yet stood still at or a crossing someone walks on (braking
+    :data:`PLANNED_BRAKING` m/s²)."""
     observations = np.asarray(observations)
     if observations.shape[1] != SENSOR_INPUTS + RULE_INPUTS:
         raise ValueError(
@@ -94,13 +93,13 @@ def rule_following_driver(observations: np.ndarray) -> np.ndarray:
     speed = observations[:, 5] * top
     limit = observations[:, 6] * top
     line, red, yellow, _, stop, occupied = (observations[:, 7 + k] for k in range(6))
-    sign, ahead = observations[:, 13], observations[:, 14] * top
     gap = np.maximum(line * reach - STOP_MARGIN, 0.0)
     # Yellow: stop whenever full braking still stops the front before the line.
     can_stop = speed**2 / (2 * _DEFAULT_CAR.brake_accel) <= line * reach
     halt = (red > 0) | (stop > 0) | (occupied > 0) | ((yellow > 0) & can_stop)
-    cruise = np.minimum(limit, np.sqrt(ahead**2 + 2 * PLANNED_BRAKING * sign * reach)) - 0.3
-    target = np.where(halt, np.minimum(cruise, np.sqrt(2 * PLANNED_BRAKING * gap)), cruise)
+    target = np.where(
+        halt, np.minimum(limit - 0.3, np.sqrt(2 * PLANNED_BRAKING * gap)), limit - 0.3
+    )
     throttle = np.minimum(base[:, 0], 0.5 * (target - speed))
     return np.clip(np.stack([throttle, base[:, 1]], axis=1), -1.0, 1.0).astype(np.float32)
 

@@ -302,51 +302,6 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
     assert_eq!(&inputs[6..], &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
 }
 
-#[test]
-fn the_limit_ahead_channel_reads_the_next_sign_within_range_else_the_zone() {
-    let sensors = SensorConfig {
-        channels: vec![Channel::LimitAhead],
-        ..SensorConfig::default()
-    };
-    assert_eq!(sensors.inputs(), 6 + 2);
-    let rules = Rules::new(
-        vec![limit(20.0, 10.0), limit(100.0, f32::INFINITY)],
-        vec![],
-        vec![],
-        0.0,
-    )
-    .unwrap();
-    let mut f = ruled(rules, sensors.clone(), &[east(5.0)], 50 * 30);
-    let mut inputs = vec![0.0; 8];
-    f.observe(0, &mut inputs);
-    // The 10 m/s sign 20 - 7.2 m ahead of the front.
-    assert!((inputs[6] - (20.0 - 5.0 - HALF_LENGTH) / 40.0).abs() < 1e-6);
-    assert_eq!(inputs[7], 10.0 / 25.0);
-    // Past it, the end of the limits not yet within range: the zone's own limit.
-    while f.pose(0).x + HALF_LENGTH < 30.0 {
-        f.step(&[0.5, 0.0]);
-    }
-    f.observe(0, &mut inputs);
-    assert_eq!(&inputs[6..], &[1.0, 10.0 / 25.0]);
-    // The end of the limits within range: no limit ahead (1).
-    while f.pose(0).x + HALF_LENGTH < 70.0 {
-        f.step(&[0.5, 0.0]);
-    }
-    f.observe(0, &mut inputs);
-    assert!(inputs[6] < 1.0);
-    assert_eq!(inputs[7], 1.0);
-    // A road without rules: nothing ahead, no limit.
-    let plain = Shard::new(
-        Arc::new(corridor(200.0)),
-        CarConfig::default(),
-        sensors,
-        &[east(5.0)],
-        &[10],
-    );
-    plain.observe(0, &mut inputs);
-    assert_eq!(&inputs[6..], &[1.0, 1.0]);
-}
-
 fn every_rule() -> Rules {
     let walker = Walker {
         from: Vec2::new(140.0, -4.5),

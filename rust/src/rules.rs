@@ -37,10 +37,6 @@ pub const SPEED_LIMIT_INPUTS: usize = 1;
 /// sensor range, then one of red, yellow, green, stop sign, occupied crossing (all zero:
 /// none within range, a stop sign already stood still at, a crossing nobody walks on).
 pub const STOP_LINE_INPUTS: usize = 6;
-/// Network inputs of the limit-ahead channel: the distance to the next speed-limit sign
-/// over the sensor range, then its limit (or the zone's, none within range) over the top
-/// speed.
-pub const LIMIT_AHEAD_INPUTS: usize = 2;
 
 /// A light's cycle: green, then yellow, then red (seconds each), shifted by `offset`
 /// seconds: at a car's time `t` the light is where its cycle is at `t + offset`.
@@ -463,19 +459,6 @@ impl Rules {
         Some((d, signal))
     }
 
-    /// The next speed-limit sign within `range` of the car's front, as `(distance,
-    /// limit)` (the limit infinite at the end of the limits).
-    pub fn next_limit_sign(
-        &self,
-        state: &RuleState,
-        front: Vec2,
-        range: f32,
-    ) -> Option<(f32, f32)> {
-        let sign = self.limits.get(state.next_limit as usize)?;
-        let d = distance_to_segment(front, sign.a, sign.b);
-        (d <= range).then_some((d, sign.limit))
-    }
-
     /// The nearest pedestrian hit by the ray from `origin` along `direction` within
     /// `range` at time `t`, as a distance in units of `direction` (like a parry cast);
     /// `range` when none is.
@@ -502,22 +485,6 @@ impl Rules {
             })
             .map(|(w, _)| w)
     }
-}
-
-/// Writes the limit-ahead channel ([`LIMIT_AHEAD_INPUTS`] values) of a car in a zone of
-/// `zone_limit` that sees `sign` (from [`Rules::next_limit_sign`]) with sensors of
-/// `range`: the distance over the range (1: none within range), then the sign's limit,
-/// or the zone's when none is within range, over `top_speed`, at most 1.
-pub fn limit_ahead_inputs(
-    sign: Option<(f32, f32)>,
-    zone_limit: f32,
-    range: f32,
-    top_speed: f32,
-    out: &mut [f32],
-) {
-    let (distance, limit) = sign.map_or((1.0, zone_limit), |(d, limit)| (d / range, limit));
-    out[0] = distance;
-    out[1] = (limit / top_speed).min(1.0);
 }
 
 /// Writes the stop-line channel ([`STOP_LINE_INPUTS`] values) of a car that sees

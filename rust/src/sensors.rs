@@ -27,7 +27,7 @@ use crate::error::{InputError, Result};
 use crate::geometry::Vec2;
 use crate::near_rails::{below, lanes_of, NearRails};
 use crate::ray_lanes;
-use crate::rules::{LIMIT_AHEAD_INPUTS, SPEED_LIMIT_INPUTS, STOP_LINE_INPUTS};
+use crate::rules::{SPEED_LIMIT_INPUTS, STOP_LINE_INPUTS};
 use crate::track::RailMap;
 
 /// A group of network inputs beyond the rays and the speed: what a car senses of the
@@ -44,23 +44,17 @@ pub enum Channel {
     /// light" is never green), for a stop sign the car has already stood still at (it may
     /// go) and for a crossing nobody walks on.
     StopLine,
-    /// The next speed-limit sign within the sensor range: its distance from the car's
-    /// front over the range (1: none within range), then its limit over the top speed, at
-    /// most 1 (1: the end of the limits), or the zone's own limit when no sign is within
-    /// range — so that a driver can slow down before a lower limit starts, not after.
-    LimitAhead,
 }
 
 impl Channel {
     /// The channels' names, in [`Channel`] order.
-    pub const NAMES: [&'static str; 3] = ["speed_limit", "stop_line", "limit_ahead"];
+    pub const NAMES: [&'static str; 2] = ["speed_limit", "stop_line"];
 
     /// The channel of a name in [`Self::NAMES`].
     pub fn named(name: &str) -> Result<Self> {
         match name {
             "speed_limit" => Ok(Self::SpeedLimit),
             "stop_line" => Ok(Self::StopLine),
-            "limit_ahead" => Ok(Self::LimitAhead),
             _ => Err(InputError::new(format!(
                 "sensor channels are {}, got {name:?}",
                 Self::NAMES.join(", ")
@@ -78,7 +72,6 @@ impl Channel {
         match self {
             Self::SpeedLimit => SPEED_LIMIT_INPUTS,
             Self::StopLine => STOP_LINE_INPUTS,
-            Self::LimitAhead => LIMIT_AHEAD_INPUTS,
         }
     }
 }

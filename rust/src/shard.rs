@@ -30,7 +30,7 @@ use crate::car::CarConfig;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
 use crate::near_rails::NearRails;
-use crate::rules::{limit_ahead_inputs, stop_line_inputs, Infractions, RuleState};
+use crate::rules::{stop_line_inputs, Infractions, RuleState};
 use crate::sensors::{world_direction, Channel, SensorConfig};
 use crate::track::{RailMap, Reach, Track};
 
@@ -355,14 +355,6 @@ impl Shard {
                         )
                     });
                     stop_line_inputs(line, self.sensors.range, &mut out[at..]);
-                }
-                Channel::LimitAhead => {
-                    let sign = self.track.rules().and_then(|rules| {
-                        let front = self.front(&self.bodies.pose(i));
-                        rules.next_limit_sign(&state.rules, front, self.sensors.range)
-                    });
-                    let (range, top) = (self.sensors.range, self.car.top_speed);
-                    limit_ahead_inputs(sign, state.rules.limit, range, top, &mut out[at..]);
                 }
             }
             at += channel.inputs();

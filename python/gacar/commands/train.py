@@ -170,7 +170,7 @@ def register(subparsers: Any) -> None:
         type=Path,
         metavar="FILE",
         help="train on this road file alone (a user's road, gacar terrain --save), with its "
-        "own rules (15-input networks and the --rules defaults for a road with rules); the "
+        "own rules (13-input networks and the --rules defaults for a road with rules); the "
         "fittest car is exported (no validation roads), as in --paper",
     )
     add("--seed", type=int, help="seed of the search strategy's random numbers (default: 0)")

@@ -15,7 +15,7 @@
   unequal, in Gymnasium's determinism checks among others).
 * **Roads with rules** (``rules=gacar.RuleSettings()``, or a ``gacar.Track`` made with
   rules, as ``gacar.load_road(FILE)`` gives one): every road carries its rules, the
-  observation has the rule channels too (15 values:
+  observation has the rule channels too (13 values:
   ``gacar.rules.rule_sensors``), ``info`` the episode's infractions so far
   (``red_lights``, ``stop_signs``, ``pedestrians_hit``, ``speeding_time``) and a step's
   reward loses :data:`gacar.fitness.RULE_PENALTIES` times the infractions the step

@@ -50,21 +50,11 @@ except ImportError:  # pragma: no cover - Windows: runs are written without a lo
     fcntl = None  # type: ignore[assignment]
 
 FORMAT = "gacar-run"
-VERSION = 4
+VERSION = 3
 #: Version 1 (gacar 0.1) stored one terrain's measurements per generation; version 2
 #: (gacar 0.2) came from a core whose networks and sensors rounded differently, so its
-#: runs do not replay here: both refused. Version 3 runs without rules replay as they
-#: did; those on roads with rules are refused (:data:`RULES_SINCE`).
+#: runs do not replay here: both refused.
 OLDEST_VERSION = 3
-#: The first version whose cars on roads with rules sense the next speed-limit sign
-#: (the ``limit_ahead`` channel: 15 inputs, not 13).
-RULES_SINCE = 4
-#: What a refused older run on roads with rules is told.
-RULES_TOO_OLD = (
-    f"a version {RULES_SINCE - 1} run on roads with rules, whose cars sensed 13 inputs; "
-    f"this gacar's sense 15 (version {RULES_SINCE}: the next speed-limit sign too), so its "
-    "runs would not replay here: train the run again, or read it with the gacar that wrote it"
-)
 #: What a refused older run file (or JSON run file) is told.
 TOO_OLD = (
     "was written by gacar 0.2 or older, whose core drove the cars with other arithmetic "

@@ -23,7 +23,7 @@ from gacar.lifetime import LifetimeSchedule
 from gacar.network_file import check_genome_size
 from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
 from gacar.rules import RoadRules
-from gacar.runs.codec import RULES_SINCE, RULES_TOO_OLD, RunFileError, scan, warn_if_truncated
+from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.simulator import MAX_THREADS as MAX_THREADS  # most a run file may name (none)
 from gacar.terrain import (
@@ -139,8 +139,6 @@ def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrai
     for key in ("gacar_version", "created"):
         if not isinstance(header[key], str):
             raise RunFileError(f"{where}: bad header ({key} must be a string)")
-    if _is_old_rule_run(header):
-        raise RunFileError(f"{where}: {RULES_TOO_OLD}")
     try:
         config = TrainConfig.from_dict(header["config"])
         if config.threads is not None and config.threads > MAX_THREADS:
@@ -154,18 +152,6 @@ def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrai
     except (ValueError, TypeError, AttributeError, OverflowError, RecursionError) as exc:
         raise RunFileError(f"{where}: bad header ({exc})") from None
     return config, terrain
-
-
-def _is_old_rule_run(header: dict[str, Any]) -> bool:
-    """Whether a header is of a run on roads with rules older than :data:`RULES_SINCE`."""
-    version, config = header["version"], header["config"]
-    terrain = config.get("terrain") if isinstance(config, dict) else None
-    return (
-        is_whole(version)
-        and version < RULES_SINCE
-        and isinstance(terrain, dict)
-        and terrain.get("rules") is not None
-    )
 
 
 def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:

@@ -37,7 +37,7 @@ NEAT_DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 
 def neat_default_text(inputs: int) -> str:
     """The shipped NEAT config's text for genomes of ``inputs`` inputs (6 on roads
-    without rules, 15 with them: :data:`gacar.rules.RULE_LAYERS`)."""
+    without rules, 13 with them: :data:`gacar.rules.RULE_LAYERS`)."""
     text = NEAT_DEFAULT_CONFIG.read_text()
     return re.sub(r"(?m)^num_inputs(\s*)= *\d+", rf"num_inputs\g<1>= {inputs}", text)
 

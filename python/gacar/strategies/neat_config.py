@@ -8,7 +8,7 @@ impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probabi
 2, a NaN ``weight_max_value`` that turns clamping off, a negative ``weight_init_stdev``,
 a ``bias_max_value`` of 1e300 that overflows neat-python's statistics mid-run).
 :func:`load_config` checks those first, then sizes within the caps below (so that no
-config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs (15
+config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs (13
 on roads with rules), 2 outputs, feed-forward networks of the activations and aggregation
 the core computes, and
 the trainer (not a fitness threshold) deciding when a run stops.
