@@ -42,6 +42,7 @@ from gacar.imitation import ROADS as IMITATION_ROADS
 from gacar.imitation import TEACHERS, clone_driver, first_population
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import Network, Population, member, size_row
+from gacar.random_state import numpy_state, portable_state
 from gacar.roads import (
     seed64,
     seeded_terrain,
@@ -55,8 +56,6 @@ from gacar.runs.codec import pack
 from gacar.runs.schema import (
     Generation,
     GenerationStats,
-    numpy_state,
-    portable_state,
     record_measurements,
 )
 from gacar.simulator import Evaluation, Record, Simulator

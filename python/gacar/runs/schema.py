@@ -29,6 +29,7 @@ from gacar.networks import (
     graph_arrays,
     graphs_from_arrays,
 )
+from gacar.random_state import is_portable_state
 from gacar.roads import seed64, time_limit, training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS, Evaluation
@@ -777,44 +778,10 @@ _FRESH = {"growths": 0, "stale_generations": 0, "best": None, "frozen": False}
 
 
 def _check_rng_state(state: object, what: str) -> None:
-    """Refuses a GA generator state other than one :func:`portable_state` writes of a
-    PCG64 generator."""
-    ok = (
-        isinstance(state, dict)
-        and set(state) == {"bit_generator", "state", "has_uint32", "uinteger"}
-        and state["bit_generator"] == "PCG64"
-        and isinstance(state["state"], dict)
-        and set(state["state"]) == {"state", "inc"}
-        and all(_is_u128(v) for v in state["state"].values())
-        and int(state["state"]["inc"]) % 2 == 1
-        and type(state["has_uint32"]) is int
-        and state["has_uint32"] in (0, 1)
-        and type(state["uinteger"]) is int
-        and 0 <= state["uinteger"] < 2**32
-    )
-    if ok:
-        try:
-            _PROBE.state = numpy_state(state)  # type: ignore[arg-type]
-        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
-            ok = False
-    if not ok:
+    """Refuses a GA generator state other than one
+    :func:`~gacar.random_state.portable_state` writes of a PCG64 generator."""
+    if not is_portable_state(state):
         raise RunFileError(f"{what}: bad random generator state")
-
-
-#: A generator states are tried on (its own state is never used).
-_PROBE = np.random.PCG64(0)
-
-
-def _is_u128(value: object) -> bool:
-    """The decimal digits of a number below 2**128, as :func:`portable_state` writes it."""
-    return (
-        isinstance(value, str)
-        and 0 < len(value) <= 39
-        and value.isascii()
-        and value.isdigit()
-        and (value == "0" or value[0] != "0")
-        and int(value) < 2**128
-    )
 
 
 _FLOAT32, _FLOAT64, _INT64, _INT8 = map(np.dtype, ("<f4", "<f8", "<i8", "|i1"))
@@ -833,15 +800,3 @@ def _array(
     if not isinstance(value, np.ndarray) or value.dtype != dtype or value.shape != shape:
         raise RunFileError(f"{what}: {key} must be a {dtype} array of shape {shape}")
     return value
-
-
-def portable_state(rng: np.random.Generator) -> dict:
-    """The generator's state with its 128-bit integers as decimal strings, so that
-    MessagePack and JSON can hold it."""
-    state = rng.bit_generator.state
-    return {**state, "state": {k: str(v) for k, v in state["state"].items()}}
-
-
-def numpy_state(state: dict) -> dict:
-    """Inverse of :func:`portable_state`."""
-    return {**state, "state": {k: int(v) for k, v in state["state"].items()}}

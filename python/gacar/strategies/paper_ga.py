@@ -16,7 +16,7 @@ import numpy as np
 
 from gacar._core import genome_size
 from gacar.ga import GAConfig
-from gacar.runs.schema import numpy_state, portable_state
+from gacar.random_state import numpy_state, portable_state
 from gacar.strategies import check_fitness
 
 
