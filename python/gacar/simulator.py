@@ -155,7 +155,7 @@ class Evaluation:
 
     def measurements(self) -> dict[str, np.ndarray]:
         """The per-car measurements by name, the infractions too, for fitness functions
-        (the run file keeps what :func:`gacar.runs.schema.record_measurements` says)."""
+        (the run file keeps what :func:`gacar.generations.record_measurements` says)."""
         return {name: getattr(self, name) for name in (*MEASUREMENTS, *RULE_MEASUREMENTS)}
 
     def __len__(self) -> int:

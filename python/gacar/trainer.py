@@ -38,6 +38,7 @@ from gacar.config import TrainConfig
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, LocalEvaluator
 from gacar.fitness import panel_fitness
+from gacar.generations import Generation, GenerationStats, evaluated_stats, record_measurements
 from gacar.imitation import ROADS as IMITATION_ROADS
 from gacar.imitation import TEACHERS, clone_driver, first_population
 from gacar.lifetime import LifetimeSchedule
@@ -53,12 +54,7 @@ from gacar.roads import (
 )
 from gacar.rules import road_simulator, road_track
 from gacar.runs.codec import pack
-from gacar.runs.schema import (
-    Generation,
-    GenerationStats,
-    record_measurements,
-)
-from gacar.simulator import Evaluation, Record, Simulator
+from gacar.simulator import Record, Simulator
 from gacar.strategies import Strategy, portable, restored, strategy_class
 from gacar.strategies.paper_ga import PaperGA
 from gacar.terrain import Terrain
@@ -215,7 +211,9 @@ class Trainer:
         fitness = panel_fitness(per_terrain, self.config.panel_fitness)
         validation = self._validate(fitness)
         seconds = time.perf_counter() - started
-        stats = _stats(self.generation, lifetime, fitness, evaluations, validation, seconds)
+        stats = evaluated_stats(
+            self.generation, lifetime, fitness, evaluations, validation, seconds
+        )
         self.schedule.update(stats.max_fitness, stats.finished > 0)
         genomes, rng_state = self.genomes, portable_state(self.rng)
         self._record(stats, genomes)
@@ -335,36 +333,6 @@ def _record_state(strategy: Strategy) -> dict:
     header's config gives back, so that a run file stores it once."""
     settings = strategy.settings()
     return {k: v for k, v in strategy.state().items() if k not in settings}
-
-
-def _stats(
-    generation: int,
-    lifetime: float,
-    fitness: np.ndarray,
-    evaluations: Sequence[Evaluation],
-    validation: ValidationScore | None,
-    seconds: float,
-) -> GenerationStats:
-    """The stats of a generation from its fitness and its drives on every terrain."""
-    finish_times = np.concatenate([e.finish_time for e in evaluations])
-    finished = np.isfinite(finish_times)
-    best = int(np.argmax(fitness))
-    return GenerationStats(
-        generation=generation,
-        lifetime=lifetime,
-        max_fitness=float(fitness[best]),
-        mean_fitness=float(fitness.mean()),
-        median_fitness=float(np.median(fitness)),
-        best_index=best,
-        completed=sum(int(e.completed.sum()) for e in evaluations),
-        finished=int(finished.sum()),
-        crashed=sum(int(e.crashed.sum()) for e in evaluations),
-        min_finish_time=float(finish_times[finished].min()) if finished.any() else math.nan,
-        max_checkpoints=max(int(e.checkpoints_passed.max()) for e in evaluations),
-        agent_steps=sum(e.agent_steps for e in evaluations),
-        validation=validation,
-        seconds=seconds,
-    )
 
 
 def train(config: TrainConfig, callbacks: Sequence[Callback] = ()) -> Trainer:

@@ -57,7 +57,7 @@ class Run:
 
     def generation(self, which: int | str) -> StoredGeneration:
         """Generation ``which`` (an index, or ``"best"``: the one the run exported its
-        best network from, see :meth:`~gacar.runs.schema.GenerationStats.rank`)."""
+        best network from, see :meth:`~gacar.generations.GenerationStats.rank`)."""
         if not self.generations:
             raise RunFileError(f"{self.path}: holds no complete generation")
         if which == "best":

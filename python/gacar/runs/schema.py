@@ -12,15 +12,18 @@ and lifetime follow from them. Every check runs over all generations at once.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gacar._core import COMMAND_LEVELS, STEPS_PER_SECOND, genome_size, steps_in
-from gacar.checks import is_real, is_whole
+from gacar.checks import is_whole
 from gacar.config import TrainConfig
+from gacar.generations import STATS_MEASUREMENTS, GenerationStats, generation_stats
+from gacar.generations import Generation as Generation  # the evaluated generation, recorded
+from gacar.generations import record_measurements as record_measurements
 from gacar.geometry import STRAIGHT_CHECKPOINTS, TURN_SCORES
 from gacar.lifetime import MAX_LIFETIME, LifetimeSchedule
 from gacar.networks import (
@@ -32,7 +35,6 @@ from gacar.networks import (
 from gacar.random_state import is_portable_state
 from gacar.roads import seed64, time_limit, training_seeds
 from gacar.runs.codec import PackedCodes, RunFileError
-from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS, Evaluation
 from gacar.terrain import MAX_ROADS
 from gacar.validation import ValidationScore
 
@@ -57,127 +59,6 @@ MEASUREMENT_DTYPES = {
     "speeding_distance": np.dtype("<f8"),
     "speeding_excess": np.dtype("<f8"),
 }
-
-
-def record_measurements(config: TrainConfig) -> tuple[str, ...]:
-    """The measurements a run's records hold: the infractions too on roads with rules
-    (a run without them keeps the records it always had)."""
-    return MEASUREMENTS + (RULE_MEASUREMENTS if config.terrain.rules is not None else ())
-
-
-@dataclass(frozen=True)
-class GenerationStats:
-    """What a generation achieved. Counts are over every (car, training terrain) drive:
-    ``finished`` those that reached the mode's finish line (the end of the road, or the
-    mid-track line in mode 2), ``completed`` those that passed the last checkpoint,
-    ``crashed`` those that touched a rail; ``min_finish_time`` is the shortest of those
-    finishes (NaN without finishers), ``max_checkpoints`` the most checkpoints one drive
-    passed. ``validation`` is the best validated car of the generation (None when the
-    run has no validation terrains)."""
-
-    generation: int
-    lifetime: float
-    max_fitness: float
-    mean_fitness: float
-    median_fitness: float
-    best_index: int
-    completed: int
-    finished: int
-    crashed: int
-    min_finish_time: float
-    max_checkpoints: int
-    agent_steps: int
-    validation: ValidationScore | None
-    #: Wall time of the evaluation; not part of equality (it is not a result).
-    seconds: float = field(compare=False)
-
-    @property
-    def best_car(self) -> int:
-        """The car this generation would export: its best validated car, or without
-        validation its fittest."""
-        return self.best_index if self.validation is None else self.validation.index
-
-    def rank(self) -> tuple:
-        """Larger is a better generation to export from: by the validation score when the
-        run validates, else by the max fitness; the earlier generation wins ties."""
-        if self.validation is not None:
-            return (*self.validation.key(), -self.generation)
-        return (self.max_fitness, -self.generation)
-
-    def to_dict(self) -> dict:
-        """Plain JSON types; NaN becomes None."""
-        data = {
-            k: None if isinstance(v, float) and math.isnan(v) else v
-            for k, v in asdict(self).items()
-        }
-        data["validation"] = None if self.validation is None else self.validation.to_dict()
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict, population: int) -> GenerationStats:
-        """Inverse of :meth:`to_dict`; a missing, unknown or mistyped field, or a car
-        index outside ``population``, is a ValueError."""
-        if not isinstance(data, dict):
-            raise ValueError(f"generation stats must be a mapping, got {type(data).__name__}")
-        values = {}
-        for name, kind in _STATS_FIELDS:
-            if name not in data:
-                raise ValueError(f"generation stats lack {name!r}")
-            value = data[name]
-            if name == "validation":
-                if value is not None:
-                    value = ValidationScore.from_dict(value, population)
-            elif kind == "int":
-                if not (type(value) is int or is_whole(value)) or value < 0:
-                    raise ValueError(f"generation stats: {name} must be a count, got {value!r}")
-            elif value is None:
-                value = math.nan
-            elif not (type(value) is float or is_real(value)):
-                raise ValueError(f"generation stats: {name} must be a number, got {value!r}")
-            values[name] = value
-        if set(data) - set(values):
-            raise ValueError(
-                f"generation stats have unknown keys {sorted(set(data) - set(values))}"
-            )
-        if not (math.isfinite(values["lifetime"]) and values["lifetime"] > 0):
-            raise ValueError(f"generation stats: bad lifetime {values['lifetime']!r}")
-        if values["best_index"] >= population:
-            raise ValueError(
-                f"generation stats: best_index must be a car 0 to {population - 1}, "
-                f"got {values['best_index']}"
-            )
-        return cls(**values)
-
-
-#: (name, type) of every field of the stats, in order.
-_STATS_FIELDS = tuple((f.name, f.type) for f in fields(GenerationStats))
-
-
-@dataclass(frozen=True)
-class Generation:
-    """One evaluated generation: its genomes, their fitness, its training terrains'
-    seeds with one :class:`Evaluation` per terrain, and the state a resumed run restarts
-    from (the GA generator's state before it bred the next generation, and the lifetime
-    schedule's state after this one)."""
-
-    stats: GenerationStats
-    #: Genome rows, or a NEAT run's graph networks.
-    genomes: Population
-    fitness: np.ndarray
-    terrain_seeds: tuple[int, ...]
-    evaluations: tuple[Evaluation, ...]
-    rng_state: dict
-    lifetime_state: dict
-    #: The search strategy's state after it heard this generation's fitness (None for
-    #: the paper's GA, whose state is the generator's and the genomes).
-    strategy_state: dict | None = None
-    #: The measurements its record holds (:func:`record_measurements`).
-    names: tuple[str, ...] = MEASUREMENTS
-
-    def measurements(self) -> dict[str, np.ndarray]:
-        """Every measurement of :attr:`names` as a ``(terrains, P)`` array, terrains in
-        panel order."""
-        return {name: np.stack([getattr(e, name) for e in self.evaluations]) for name in self.names}
 
 
 @dataclass(frozen=True)
@@ -688,26 +569,18 @@ def _check_stats(
     where: str,
 ) -> None:
     """Refuses stats that are not the ones the trainer computes from the arrays they go
-    with (``panels``: :func:`_panels`), every generation at once."""
+    with (``panels``: :func:`_panels`), every generation at once, with the trainer's own
+    :func:`~gacar.generations.generation_stats`."""
     fitness = np.stack([g.fitness for g in generations])  # (N, P)
-    finish = panels["finish_time"]
-    done = np.isfinite(finish)
-    rows = np.arange(len(generations))
-    best = fitness.argmax(axis=1)
+    expected = generation_stats(fitness, {name: panels[name] for name in STATS_MEASUREMENTS})
+    # No finisher (NaN) compares as infinity, as a stored NaN does below.
+    fastest = expected["min_finish_time"]
+    expected["min_finish_time"] = np.where(np.isnan(fastest), np.inf, fastest)
+    # The mean and median within a rounding of the trainer's (a JSON form's decimals).
+    near = {name: expected.pop(name) for name in ("mean_fitness", "median_fitness")}
     ranked = np.sort(fitness, axis=1)
     population = fitness.shape[1]
-    median = (ranked[:, (population - 1) // 2] + ranked[:, population // 2]) / 2
-    expected = {
-        "best_index": best,
-        "max_fitness": fitness[rows, best],
-        "completed": np.count_nonzero(panels["completed"], axis=(1, 2)),
-        "crashed": np.count_nonzero(panels["crashed"], axis=(1, 2)),
-        "finished": np.count_nonzero(done, axis=(1, 2)),
-        "max_checkpoints": panels["checkpoints_passed"].max(axis=(1, 2)),
-        "min_finish_time": np.where(done, finish, np.inf).min(axis=(1, 2)),
-    }
     tolerance = 1e-9 * (1.0 + np.maximum(np.abs(ranked[:, 0]), np.abs(ranked[:, -1])))
-    near = {"mean_fitness": fitness.sum(axis=1) / population, "median_fitness": median}
     for name, values in (*expected.items(), *near.items()):
         stored = np.array([getattr(g.stats, name) for g in generations], dtype=values.dtype)
         infinite = np.isinf(stored) if name == "min_finish_time" else False
