@@ -334,26 +334,3 @@ def make_evaluator(
     if backend == "ray":
         return RayEvaluator(address, cpus_per_task=check_threads(threads) or 1)
     raise GacarError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-
-
-def add_backend_options(parser: Any) -> None:
-    """Adds ``--backend`` and ``--ray-address`` to a command's parser."""
-    parser.add_argument(
-        "--backend",
-        choices=list(BACKENDS),
-        default="local",
-        help="where cars are driven: local (this machine's cores, default) or ray (a Ray "
-        'cluster; pip install "gacar[ray]"); changes the speed, never a result',
-    )
-    parser.add_argument(
-        "--ray-address",
-        metavar="ADDR",
-        help="the Ray cluster of --backend ray (default: start a local Ray)",
-    )
-
-
-def evaluator_from_args(args: Any) -> Evaluator | None:
-    """The evaluator of ``--backend``/``--ray-address`` (None: the local default)."""
-    if args.backend == "local" and args.ray_address is None:
-        return None
-    return make_evaluator(args.backend, args.ray_address, args.threads)

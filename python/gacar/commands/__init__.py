@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gacar.config import TerrainSettings
+from gacar.evaluators import BACKENDS, Evaluator, make_evaluator
 from gacar.rules import RuleSettings
 from gacar.runs.load import MAX_THREADS  # most simulation threads a command takes
 
@@ -87,3 +88,26 @@ def rule_settings(args: argparse.Namespace) -> RuleSettings | None:
         for name in RULE_SHARES:
             message = message.replace(name, f"--{name.replace('_', '-')}")
         raise ValueError(message) from None
+
+
+def add_backend_options(parser: argparse.ArgumentParser) -> None:
+    """Adds ``--backend`` and ``--ray-address`` to a command's parser."""
+    parser.add_argument(
+        "--backend",
+        choices=list(BACKENDS),
+        default="local",
+        help="where cars are driven: local (this machine's cores, default) or ray (a Ray "
+        'cluster; pip install "gacar[ray]"); changes the speed, never a result',
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="the Ray cluster of --backend ray (default: start a local Ray)",
+    )
+
+
+def evaluator_from_args(args: argparse.Namespace) -> Evaluator | None:
+    """The evaluator of ``--backend``/``--ray-address`` (None: the local default)."""
+    if args.backend == "local" and args.ray_address is None:
+        return None
+    return make_evaluator(args.backend, args.ray_address, args.threads)

@@ -22,10 +22,16 @@ from typing import Any
 
 from gacar import test_system
 from gacar._core import Graphs
-from gacar.commands import add_road_options, add_rule_options, rule_settings, threads_argument
+from gacar.commands import (
+    add_backend_options,
+    add_road_options,
+    add_rule_options,
+    evaluator_from_args,
+    rule_settings,
+    threads_argument,
+)
 from gacar.driving_score import PEDESTRIAN_PENALTY, RED_LIGHT_PENALTY, STOP_SIGN_PENALTY
 from gacar.errors import GacarError
-from gacar.evaluators import add_backend_options, evaluator_from_args
 from gacar.limit.reference import check_casadi
 from gacar.network_file import load_network
 from gacar.networks import Network, member

@@ -16,8 +16,10 @@ from typing import Any
 
 from gacar.commands import (
     RULE_SHARES,
+    add_backend_options,
     add_road_options,
     add_rule_options,
+    evaluator_from_args,
     rule_settings,
     threads_argument,
 )
@@ -38,12 +40,7 @@ from gacar.config import (
     TrainConfig,
 )
 from gacar.errors import GacarError
-from gacar.evaluators import (
-    Evaluator,
-    EvaluatorError,
-    add_backend_options,
-    evaluator_from_args,
-)
+from gacar.evaluators import Evaluator, EvaluatorError
 from gacar.imitation import TEACHERS
 from gacar.live.feed import RunFeed
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
