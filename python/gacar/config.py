@@ -26,7 +26,7 @@ from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
-from gacar.strategies import MissingLibrary, neat_default_text, strategy_class
+from gacar.strategies import STRATEGIES, MissingLibrary, neat_default_text, strategy_class
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
 
 #: Most genes a population may hold (400 MB of float32).
@@ -133,7 +133,7 @@ class TrainConfig:
     then the shortest mean finishing time (0 validation terrains: the fittest car of the
     run, the earliest of ties, as in the paper).
 
-    ``strategy`` is the search (:data:`STRATEGIES`): ``"ga"`` the paper's GA with ``ga``,
+    ``strategy`` is the search (:data:`gacar.strategies.STRATEGIES`): ``"ga"`` the paper's GA with ``ga``,
     ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
     (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
     ``neat_config``, the text of a neat-python INI file (None: the shipped
@@ -409,10 +409,6 @@ RULES_RUN: dict[str, Any] = {
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
     "imitate": "rule_following",
 }
-
-#: The search strategies a run can train with (:mod:`gacar.strategies`): the paper's GA,
-#: CMA-ES over the same network's weights, NEAT growing graph networks.
-STRATEGIES = ("ga", "cmaes", "neat")
 
 #: Fields a run header holds only when they differ from these defaults.
 _LATER_DEFAULTS: dict[str, Any] = {

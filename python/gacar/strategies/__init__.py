@@ -48,6 +48,9 @@ OPTIONAL = {
     "cmaes": ("gacar.strategies.cmaes", "CMAES", "cmaes"),
     "neat": ("gacar.strategies.neat", "NEAT", "neat"),
 }
+#: The search strategies a run can train with: the paper's GA (:mod:`.paper_ga`), CMA-ES
+#: over the same network's weights, NEAT growing graph networks.
+STRATEGIES = ("ga", *OPTIONAL)
 
 
 #: The step sizes CMA-ES starts from (``cmaes_sigma``, ``--cmaes-sigma``): far past any
