@@ -1,4 +1,4 @@
-"""The module-level imports of ``python/gacar`` form no cycle.
+"""The module-level imports of ``python/gacar`` form no cycle and never go up a layer.
 
 ``gacar/__init__`` is the front door that imports everything, so an inner module that
 imported it back (``from gacar import X``) would only work thanks to the order of the
@@ -15,6 +15,68 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "gacar"
+
+#: The package's layers, lowest first: each imports only from itself and those before it.
+LAYERS = ("core", "simulation", "terrain", "learning", "storage", "commands and pages")
+
+#: The layer of each module; an entry for a package covers its modules too (the longest
+#: entry that names a module or one of its packages wins).
+MODULE_LAYERS = {
+    # The compiled core and the groundwork every layer shares, knowing nothing of cars:
+    # the errors, value checks, safe file input, format envelopes, a run file's bytes.
+    "gacar._core": "core",
+    "gacar.errors": "core",
+    "gacar.checks": "core",
+    "gacar.inputs": "core",
+    "gacar.documents": "core",
+    "gacar.runs.codec": "core",
+    "gacar.random_state": "core",
+    # Cars and networks driven by the core, here or on a Ray cluster.
+    "gacar.networks": "simulation",
+    "gacar.simulator": "simulation",
+    "gacar.batch": "simulation",
+    "gacar.driving_score": "simulation",
+    "gacar.evaluators": "simulation",
+    # Roads: their geometry, generation, seeds, rules, road files and reference drives.
+    "gacar.geometry": "terrain",
+    "gacar.terrain": "terrain",
+    "gacar.roads": "terrain",
+    "gacar.rules": "terrain",
+    "gacar.road_file": "terrain",
+    "gacar.limit": "terrain",
+    # Training: what a run is, how it searches, scores, validates and is tested.
+    "gacar.fitness": "learning",
+    "gacar.ga": "learning",
+    "gacar.lifetime": "learning",
+    "gacar.validation": "learning",
+    "gacar.strategies": "learning",
+    "gacar.imitation": "learning",
+    "gacar.test_system": "learning",
+    "gacar.config": "learning",
+    "gacar.generations": "learning",
+    "gacar.trainer": "learning",
+    # Saved runs and networks: their records, checks, loading and writing.
+    "gacar.network_file": "storage",
+    "gacar.runs": "storage",
+    # What a person uses: the CLI and its output folders, the pictures, the pages (the
+    # viewer, the live page, a replayed run's and a format comparison's), Gymnasium, and
+    # the front door that gathers every public name.
+    "gacar": "commands and pages",
+    "gacar.cli": "commands and pages",
+    "gacar.commands": "commands and pages",
+    "gacar.outputs": "commands and pages",
+    "gacar.runs.folder": "commands and pages",
+    "gacar.runs.formats": "commands and pages",
+    "gacar.runs.replay": "commands and pages",
+    "gacar.charts": "commands and pages",
+    "gacar.figures": "commands and pages",
+    "gacar.terrain_plot": "commands and pages",
+    "gacar.network_drawing": "commands and pages",
+    "gacar.road_drives": "commands and pages",
+    "gacar.viewer": "commands and pages",
+    "gacar.live": "commands and pages",
+    "gacar.envs": "commands and pages",
+}
 
 
 def module_files(package: Path) -> dict[str, Path]:
@@ -99,6 +161,70 @@ def find_cycle(graph: Mapping[str, set[str]]) -> list[str] | None:
         if node not in done and (cycle := visit(node)):
             return cycle
     return None
+
+
+def layer_of(module: str, layers: Mapping[str, str]) -> str | None:
+    """The layer of ``module``: that of the longest entry of ``layers`` naming it or one
+    of its packages (None: no entry does)."""
+    parts = module.split(".")
+    for end in range(len(parts), 0, -1):
+        if (found := layers.get(".".join(parts[:end]))) is not None:
+            return found
+    return None
+
+
+def upward_imports(
+    graph: Mapping[str, set[str]], layers: Mapping[str, str], order: Sequence[str] = LAYERS
+) -> list[str]:
+    """Every import of ``graph`` that goes up a layer (``order`` lowest first), as
+    ``"module (layer) -> target (its layer)"``, sorted."""
+    rank = {layer: k for k, layer in enumerate(order)}
+    found = []
+    for module, targets in graph.items():
+        mine = layer_of(module, layers)
+        for target in targets:
+            theirs = layer_of(target, layers)
+            if mine is not None and theirs is not None and rank[theirs] > rank[mine]:
+                found.append(f"{module} ({mine}) -> {target} ({theirs})")
+    return sorted(found)
+
+
+def test_every_module_has_a_layer():
+    graph = import_graph(PACKAGE)
+    assert set(MODULE_LAYERS.values()) == set(LAYERS)
+    assert sorted(set(MODULE_LAYERS) - set(graph)) == []  # each entry names a module
+    assert [name for name in sorted(graph) if layer_of(name, MODULE_LAYERS) is None] == []
+
+
+def test_no_module_level_import_goes_up_a_layer():
+    assert upward_imports(import_graph(PACKAGE), MODULE_LAYERS) == []
+
+
+def test_an_upward_import_is_caught():
+    layers = {"p.low": "core", "p.mid": "learning", "p.top": "commands and pages", "p": "core"}
+    graph = {"p.low": {"p.mid"}, "p.mid": {"p.low"}, "p.top": {"p.mid", "p.low"}, "p.low.x": {"p"}}
+    assert layer_of("p.low.x", layers) == "core" and layer_of("q", layers) is None
+    assert upward_imports(graph, layers) == ["p.low (core) -> p.mid (learning)"]
+    assert upward_imports(graph, layers, order=LAYERS[::-1]) == [
+        "p.mid (learning) -> p.low (core)",
+        "p.top (commands and pages) -> p.low (core)",
+        "p.top (commands and pages) -> p.mid (learning)",
+    ]
+
+
+def test_an_upward_import_planted_in_gacar_is_caught(tmp_path):
+    """A copy of the package whose simulator imports the trainer fails the layer check,
+    and only on that import (the copy's other imports are the package's own)."""
+    copy = tmp_path / "gacar"
+    for path in module_files(PACKAGE).values():
+        target = copy / path.relative_to(PACKAGE)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
+    simulator = copy / "simulator.py"
+    simulator.write_text(simulator.read_text() + "\nfrom gacar.trainer import Trainer\n")
+    assert upward_imports(import_graph(copy), MODULE_LAYERS) == [
+        "gacar.simulator (simulation) -> gacar.trainer (learning)"
+    ]
 
 
 def test_the_module_level_imports_of_gacar_form_no_cycle():
