@@ -133,9 +133,10 @@ class TrainConfig:
     then the shortest mean finishing time (0 validation terrains: the fittest car of the
     run, the earliest of ties, as in the paper).
 
-    ``strategy`` is the search (:data:`gacar.strategies.STRATEGIES`): ``"ga"`` the paper's GA with ``ga``,
-    ``"cmaes"`` CMA-ES over the same network's weights from step size ``cmaes_sigma``
-    (``ga.population`` candidates), ``"neat"`` NEAT growing graph networks under
+    ``strategy`` is the search (:data:`~gacar.strategies.STRATEGIES`): ``"ga"`` the
+    paper's GA with ``ga``, ``"cmaes"`` CMA-ES over the same network's weights from step
+    size ``cmaes_sigma`` (``ga.population`` candidates), ``"neat"`` NEAT growing graph
+    networks under
     ``neat_config``, the text of a neat-python INI file (None: the shipped
     :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, with 13 inputs on roads with rules,
     whose text is then put in its place, so that the run header holds the config the run
