@@ -19,6 +19,9 @@ from small_runs import SMALL
 from gacar.live import LiveServer, RunFeed
 from gacar.runs.load import load_run
 
+#: Trains runs, serves them and drives a browser: left out of the fast loop, pytest -m "not slow".
+pytestmark = pytest.mark.slow
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 #: Seconds a page waits for what it should show.
