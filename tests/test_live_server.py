@@ -26,7 +26,7 @@ import pytest
 from growing_runs import GrowingRun
 from small_runs import RECORDED_RUN, SMALL
 
-import gacar.runs.folder
+import gacar.runs.recorder
 import gacar.terrain
 import gacar.trainer
 from gacar.cli import main
@@ -392,7 +392,7 @@ class _Clock:
 def _train_on_a_clock(args: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
     for module in (gacar.trainer, gacar.terrain):  # a clock each: the page's terrains aside
         monkeypatch.setattr(module, "time", _Clock())
-    monkeypatch.setattr(gacar.runs.folder, "datetime", _Clock.datetime)
+    monkeypatch.setattr(gacar.runs.recorder, "datetime", _Clock.datetime)
     assert main(args) == 0
 
 
