@@ -1,9 +1,9 @@
 """Training wall time with ``gacar train --watch`` against without: the same config run
 plain, watched with no page open, watched with a page that follows the run as the live
-page does (each generation on screen for at least its dwell, ``DWELL`` s, the page's
-default floor), and watched with a page that asks for every latest generation as soon as
-the last one arrived (``dwell=0``, the worst case: the server re-simulates generation
-after generation beside the training).
+page does (each generation on screen for its dwell, its lifetime within 5 to 30 s, as
+page.html's ``dwellOf``), and watched with a page that asks for every latest generation
+as soon as the one before arrived (``dwell=0``, the worst case: the server re-simulates
+generation after generation beside the training).
 
 Each row is the median of ``--repeats`` runs, the wall time ``gacar train`` reports in
 its ``summary.json`` (set-up, training and its files); a run is ``gacar train --quiet``
@@ -29,32 +29,35 @@ import threading
 import time
 from pathlib import Path
 
-#: Seconds the live page keeps a generation on screen at least (page.html's dwellOf floor).
-DWELL = 5.0
+#: Seconds the live page keeps a generation on screen: its lifetime, within these.
+DWELL = (5.0, 30.0)
 VARIANTS = {
     "plain": (False, None),
     "--watch, no page": (True, None),
-    f"--watch, a page following (dwell {DWELL:g} s)": (True, DWELL),
-    "--watch, a page asking for every generation (dwell 0)": (True, 0.0),
+    "--watch, a page following (its dwell: the lifetime, 5 to 30 s)": (True, DWELL),
+    "--watch, a page asking for every generation (dwell 0)": (True, (0.0, 0.0)),
 }
 _URL = re.compile(rb"http://127\.0\.0\.1:(\d+)/\?token=(\S+)")
 
 
-def follow(port: int, token: str, dwell: float, pages: list[float]) -> None:
+def follow(port: int, token: str, dwell: tuple[float, float], pages: list[float]) -> None:
     """A page: the event stream, and the latest generation's replay page whenever the
-    one shown has been on screen ``dwell`` s (the seconds each took go to ``pages``)."""
+    one shown has been on screen its lifetime, within ``dwell`` (the seconds each page
+    took go to ``pages``)."""
     stream = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
     stream.request("GET", f"/events?token={token}")
     response = stream.getresponse()
-    shown, since, latest = -1, 0.0, -1
+    shown, since, lifetimes = -1, 0.0, []
     try:
         for line in response.fp:
             if line.startswith(b"data: "):
                 data = json.loads(line[6:])
-                latest = data["state"]["done"] - 1
+                lifetimes[data["from"] :] = [row["lifetime"] for row in data["rows"]]
                 if data["stopped"]:
                     return
-            if latest > shown and time.monotonic() - since >= dwell:
+            latest = len(lifetimes) - 1
+            wait = min(dwell[1], max(dwell[0], lifetimes[shown])) if shown >= 0 else 0.0
+            if latest > shown and time.monotonic() - since >= wait:
                 began = time.monotonic()
                 page = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
                 page.request("GET", f"/generation/{latest}?token={token}")
@@ -68,7 +71,7 @@ def follow(port: int, token: str, dwell: float, pages: list[float]) -> None:
         stream.close()
 
 
-def train(generations: int, watch: bool, dwell: float | None) -> tuple[float, int]:
+def train(generations: int, watch: bool, dwell: tuple[float, float] | None) -> tuple[float, int]:
     """The wall time of one ``gacar train`` run and the replay pages its page fetched."""
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "run"
