@@ -75,45 +75,49 @@ def shows(driver: Any, *generations: int) -> None:
     )
 
 
-def test_the_page_follows_a_run_as_it_trains(browser: Any, tmp_path: Path) -> None:
+@pytest.fixture
+def growing(tmp_path: Path) -> Iterator[tuple[GrowingRun, LiveServer]]:
+    """A run training in the test, its first generation in, and its live server."""
     run = GrowingRun(SMALL, tmp_path)
     try:
         run.step()
         with LiveServer(RunFeed.open(tmp_path), poll_seconds=0.05) as server:
-            server.start()
-            browser.get(server.url + "&dwell=0")
-            wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
-                     "generation 0 \u00b7 1 of 5 done")  # fmt: skip
-            shows(browser, 0)
-            assert browser.find_element("id", "phase").text == "training"
-            browser.execute_script("window.sameLoad = true")
-            run.step(2)
-            wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
-                     "generation 2 \u00b7 3 of 5 done")  # fmt: skip
-            shows(browser, 2)
-            run.finish()
-            wait_for(browser, "document.getElementById('phase').textContent === 'finished'")
-            shows(browser, 4)
-            assert browser.execute_script("return window.sameLoad") is True  # never reloaded
-            assert browser.execute_script("return window.liveErrors") == []
+            yield run, server.start()
     finally:
         run.finish()
 
 
-def test_the_page_says_it_skips_generations(browser: Any, tmp_path: Path) -> None:
-    run = GrowingRun(SMALL, tmp_path)
-    try:
-        run.step()
-        with LiveServer(RunFeed.open(tmp_path), poll_seconds=0.05) as server:
-            server.start()
-            browser.get(server.url + "&dwell=3")
-            shows(browser, 0)
-            run.step(3)  # much faster than the 3 s a generation stays on the page
-            shows(browser, 3)
-            notice = browser.find_element("id", "notice").text
-            assert "skipped 2 generations (1\u20132)" in notice, notice
-    finally:
-        run.finish()
+def test_the_page_follows_a_run_as_it_trains(
+    browser: Any, growing: tuple[GrowingRun, LiveServer]
+) -> None:
+    run, server = growing
+    browser.get(server.url + "&dwell=0")
+    wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
+             "generation 0 \u00b7 1 of 5 done")  # fmt: skip
+    shows(browser, 0)
+    assert browser.find_element("id", "phase").text == "training"
+    browser.execute_script("window.sameLoad = true")
+    run.step(2)
+    wait_for(browser, "document.getElementById('state').textContent.includes(arguments[0])",
+             "generation 2 \u00b7 3 of 5 done")  # fmt: skip
+    shows(browser, 2)
+    run.finish()
+    wait_for(browser, "document.getElementById('phase').textContent === 'finished'")
+    shows(browser, 4)
+    assert browser.execute_script("return window.sameLoad") is True  # never reloaded
+    assert browser.execute_script("return window.liveErrors") == []
+
+
+def test_the_page_says_it_skips_generations(
+    browser: Any, growing: tuple[GrowingRun, LiveServer]
+) -> None:
+    run, server = growing
+    browser.get(server.url + "&dwell=3")
+    shows(browser, 0)
+    run.step(3)  # much faster than the 3 s a generation stays on the page
+    shows(browser, 3)
+    notice = browser.find_element("id", "notice").text
+    assert "skipped 2 generations (1\u20132)" in notice, notice
 
 
 def test_the_page_survives_the_servers_end(browser: Any, small_run: Path) -> None:
