@@ -30,6 +30,9 @@ MODULE_LAYERS = {
     "gacar.inputs": "core",
     "gacar.documents": "core",
     "gacar.runs.codec": "core",
+    "gacar.runs.arrays": "core",
+    "gacar.runs.frames": "core",
+    "gacar.runs.writer": "core",
     "gacar.random_state": "core",
     # Cars and networks driven by the core, here or on a Ray cluster.
     "gacar.networks": "simulation",

@@ -23,8 +23,8 @@ import pytest
 from small_runs import CMAES, NEAT, SMALL, neat_text, record, same_networks
 
 from gacar.cli import main
-from gacar.runs import codec
-from gacar.runs import folder as run_folder
+from gacar.runs import arrays, codec
+from gacar.runs import recorder as run_recorder
 from gacar.runs.codec import MAGIC, MAX_TEXT, RunFileError, frame, pack, scan
 from gacar.runs.folder import RunRecorder
 from gacar.runs.load import load_run
@@ -194,8 +194,8 @@ def test_a_refused_first_generation_leaves_no_file(tmp_path, capsys, monkeypatch
         record_["fitness"] = record_["fitness"] + 1.0  # no longer its stats' fitness
         return record_
 
-    real = run_folder.generation_record
-    monkeypatch.setattr(run_folder, "generation_record", damaged)
+    real = run_recorder.generation_record
+    monkeypatch.setattr(run_recorder, "generation_record", damaged)
     out = tmp_path / "run"
     assert main(["train", "--quiet", *SMALL_ARGS, "--out", str(out)]) == 2
     assert "generation 0 is not written" in one_line(capsys)
@@ -311,7 +311,7 @@ def test_the_genome_counter_check_runs_on_every_genuine_state():
 
 
 def test_a_checking_writer_keeps_to_the_readers_file_budget_and_order(tmp_path, monkeypatch):
-    monkeypatch.setattr(codec, "MAX_FILE_ARRAY_BYTES", 3000)  # the reader's limit too
+    monkeypatch.setattr(arrays, "MAX_FILE_ARRAY_BYTES", 3000)  # the reader's limit too
     header = {"format": "gacar-run", "version": codec.VERSION, "gacar_version": "",
               "config": {}, "terrain": {}, "created": ""}  # fmt: skip
     seen: list[int] = []

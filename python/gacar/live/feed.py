@@ -30,8 +30,9 @@ from gacar.errors import RunFileError
 from gacar.inputs import open_input
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import size_row
-from gacar.runs.codec import FRAME_BYTES, MAGIC, _ArrayBudget, _frames, _unpack, check_place, scan
+from gacar.runs.arrays import ArrayBudget
 from gacar.runs.folder import is_complete
+from gacar.runs.frames import FRAME_BYTES, MAGIC, check_place, iter_frames, scan, unpack_record
 from gacar.runs.load import RUN_FILE, Run, check_generations, read_header, run_file
 from gacar.runs.schema import StoredGeneration
 from gacar.terrain import Terrain
@@ -73,7 +74,7 @@ class RunFeed:
         self._records: list[dict[str, Any]] = []
         self._end = 0  # where the last complete record read ends
         self._start = b""  # the file's signature and header frame head, as read
-        self._budget = _ArrayBudget()
+        self._budget = ArrayBudget()
         self._stamp: tuple[int, int, int] | None = None
         self._lock = threading.Lock()
         self._snapshot = Snapshot(0, None, (), False, None)
@@ -158,7 +159,7 @@ class RunFeed:
         with open_input(self.path, "run file", RunFileError) as file:
             self._start = file.read(len(MAGIC) + FRAME_BYTES)
         self._end = result.end
-        self._budget = _ArrayBudget()  # the records' arrays past these count from here
+        self._budget = ArrayBudget()  # the records' arrays past these count from here
         return reset, result.records[len(self._generations) :]
 
     def _continued(self) -> tuple[bool, list[dict[str, Any]]]:
@@ -173,10 +174,10 @@ class RunFeed:
             file.seek(self._end)
             first = 1 + len(self._records)  # the record index of the next one (header: 0)
             new = []
-            for k, payload, end in _frames(file, size, self._where):
+            for k, payload, end in iter_frames(file, size, self._where):
                 if payload is None:
                     break
-                record = _unpack(payload, self._budget, self._where, first + k)
+                record = unpack_record(payload, self._budget, self._where, first + k)
                 check_place(record, first + k, self._where)
                 new.append(record)
                 self._end = end
