@@ -12,6 +12,9 @@ preset                     fitness
 ``checkpoints-crash``      checkpoint_score - CRASH_PENALTY · crash (mode 1, consistency)
 ``checkpoints-crash+time`` mode 1 + TIME_BONUS · inverse_finish_time (mode 2, efficiency;
                            cars are removed when they reach the mid-track finish line)
+``rules``                  mode 2 + RULE_PENALTIES · infractions (roads with rules)
+``rules+time``             ``rules`` with RULES_TIME_BONUS · inverse_finish_time instead
+                           (the default of ``gacar train --rules``)
 =========================  ===========================================================
 
 A user can also give their own coefficients as text, ``"checkpoint_score=1,crash=-15"``.
@@ -32,11 +35,13 @@ from types import MappingProxyType
 import numpy as np
 
 from gacar.checks import is_real
+from gacar.simulator import RULE_MEASUREMENTS
 
 __all__ = [
     "CRASH_PENALTY",
     "PANEL_FITNESS",
     "PRESETS",
+    "RULES_TIME_BONUS",
     "RULE_PENALTIES",
     "RULE_TERMS",
     "SPEED_WEIGHT",
@@ -67,9 +72,8 @@ TERMS: Mapping[str, str] = MappingProxyType(
         "speeding_excess": "the worst m/s over the speed limit (roads with rules)",
     }
 )
-#: The terms only roads with rules measure.
-RULE_TERMS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding_time",
-              "speeding_distance", "speeding_excess")  # fmt: skip
+#: The terms only roads with rules measure: the core's infractions.
+RULE_TERMS = RULE_MEASUREMENTS
 
 #: What a crash costs in modes 1 and 2. The paper only says "a high penalty". Ten is the
 #: apex score of a turn's checkpoint parabola (1 … 10 … 1): a crash wipes out about one
@@ -95,6 +99,14 @@ TIME_BONUS = 5000.0
 RULE_PENALTIES: Mapping[str, float] = MappingProxyType(
     {"red_lights": -50.0, "stop_signs": -50.0, "pedestrians_hit": -100.0, "speeding_time": -5.0}
 )
+
+#: The finishing-time bonus of the ``rules+time`` preset, ``35000 / time``: at a road's
+#: 100 s a second saved is worth 3.5 points, against 5 for a second of speeding, so that
+#: evolution keeps the rule-following driver's pace instead of trading it for margin —
+#: measured in RESULTS.md ("Roads with rules", "Time pressure"): with the ``rules``
+#: preset's 5000 the network finished 5-9 % slower than the rule-following driver, with
+#: 35000 2-3 % slower at a driving score as good.
+RULES_TIME_BONUS = 35000.0
 
 #: How a car's fitness on the K terrains of a panel becomes its fitness.
 PANEL_FITNESS = ("mean", "min")
@@ -306,6 +318,14 @@ PRESETS: Mapping[str, Fitness] = MappingProxyType(
                 "checkpoint_score": 1.0,
                 "crash": -CRASH_PENALTY,
                 "inverse_finish_time": TIME_BONUS,
+                **RULE_PENALTIES,
+            }
+        ),
+        "rules+time": Fitness(
+            {
+                "checkpoint_score": 1.0,
+                "crash": -CRASH_PENALTY,
+                "inverse_finish_time": RULES_TIME_BONUS,
                 **RULE_PENALTIES,
             }
         ),
