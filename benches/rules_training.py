@@ -152,17 +152,28 @@ variant("imitate-g40-tb20k-speed2",
         "40 generations, time bonus 20000/finish time, speeding -2/s (a second of speeding "
         "costs what a second of time does at 100 s)", generations=40,
         fitness=fitness(-50, -50, -100, -2, time_bonus=20000.0))  # fmt: skip
-# Time pressure on today's defaults (the imitate-g40-* rows: 40 generations on 1 road each).
-variant("tb20k", "time bonus 20000/finish time", fitness=fitness(-50, -50, -100, -5, time_bonus=20000.0))
-variant("tb50k", "time bonus 50000/finish time", fitness=fitness(-50, -50, -100, -5, time_bonus=50000.0))
+variant("rules-5k", "the rules preset (time bonus 5000/finish time), the default before rules+time",
+        fitness="rules")  # fmt: skip
+# Time pressure (RESULTS.md "Time pressure"): tb35k is the rules+time preset, the default now.
+variant("tb20k", "time bonus 20000/finish time",
+        fitness=fitness(-50, -50, -100, -5, time_bonus=20000.0))  # fmt: skip
+variant("tb50k", "time bonus 50000/finish time",
+        fitness=fitness(-50, -50, -100, -5, time_bonus=50000.0))  # fmt: skip
 variant("tb50k-speed10", "time bonus 50000/finish time, speeding -10/s",
         fitness=fitness(-50, -50, -100, -10, time_bonus=50000.0))  # fmt: skip
-variant("tb35k", "time bonus 35000/finish time", fitness=fitness(-50, -50, -100, -5, time_bonus=35000.0))
+variant("tb35k", "time bonus 35000/finish time",
+        fitness=fitness(-50, -50, -100, -5, time_bonus=35000.0))  # fmt: skip
 variant("tb50k-speed7", "time bonus 50000/finish time, speeding -7/s",
         fitness=fitness(-50, -50, -100, -7, time_bonus=50000.0))  # fmt: skip
 variant("tb100k-speed10", "time bonus 100000/finish time, speeding -10/s",
         fitness=fitness(-50, -50, -100, -10, time_bonus=100000.0))  # fmt: skip
-variant("tb100k", "time bonus 100000/finish time", fitness=fitness(-50, -50, -100, -5, time_bonus=100000.0))
+variant("tb100k", "time bonus 100000/finish time",
+        fitness=fitness(-50, -50, -100, -5, time_bonus=100000.0))  # fmt: skip
+variant("imitate-only-h16", "the cloned network of 16 hidden neurons, 1 generation", generations=1,
+        hidden=16)  # fmt: skip
+variant("h16", "layers (13, 16, 2)", hidden=16)
+variant("h16-tb50k", "layers (13, 16, 2), time bonus 50000/finish time", hidden=16,
+        fitness=fitness(-50, -50, -100, -5, time_bonus=50000.0))  # fmt: skip
 variant("imitate-cmaes40", "CMA-ES from the cloned network, sigma 0.05, 40 generations",
         generations=40, strategy="cmaes", cmaes_sigma=0.05)  # fmt: skip
 

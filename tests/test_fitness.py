@@ -54,7 +54,7 @@ def test_presets_score_the_cars(preset: str, expected: list[float]) -> None:
     assert values.tolist() == pytest.approx(expected)
 
 
-def test_the_presets_are_the_papers_five_and_the_rules_one() -> None:
+def test_the_presets_are_the_papers_five_and_the_rules_two() -> None:
     assert list(PRESETS) == [
         "displacement",
         "checkpoints",
@@ -62,10 +62,13 @@ def test_the_presets_are_the_papers_five_and_the_rules_one() -> None:
         "checkpoints-crash",
         "checkpoints-crash+time",
         "rules",
+        "rules+time",
     ]
     rules = dict(PRESETS["rules"].coefficients)
     racing = dict(PRESETS["checkpoints-crash+time"].coefficients)
     assert rules == {**racing, **RULE_PENALTIES}
+    timed = dict(PRESETS["rules+time"].coefficients)
+    assert timed == {**rules, "inverse_finish_time": 35000.0}
     assert all(value < 0 for value in RULE_PENALTIES.values())
     assert TIME_BONUS == 5000.0
     assert CRASH_PENALTY > 0
@@ -90,6 +93,9 @@ RELEASED = {
     "rules": {"checkpoint_score": 1.0, "crash": -10.0, "inverse_finish_time": 5000.0,
               "red_lights": -50.0, "stop_signs": -50.0, "pedestrians_hit": -100.0,
               "speeding_time": -5.0},
+    "rules+time": {"checkpoint_score": 1.0, "crash": -10.0, "inverse_finish_time": 35000.0,
+                   "red_lights": -50.0, "stop_signs": -50.0, "pedestrians_hit": -100.0,
+                   "speeding_time": -5.0},
 }  # fmt: skip
 
 

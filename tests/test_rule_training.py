@@ -59,7 +59,7 @@ def test_a_rule_run_stores_its_rules_infractions_and_driving_scores(rule_run):
     run = gacar.load_run(rule_run)
     assert run.config.terrain.rules == RuleSettings()
     assert run.config.layers == RULE_LAYERS
-    assert run.config.fitness == "rules"
+    assert run.config.fitness == "rules+time"
     assert run.header["config"]["terrain"]["rules"] == RuleSettings().to_dict()
     for generation in run.generations:
         assert set(generation.measurements) == {*MEASUREMENTS, *RULE_MEASUREMENTS}
@@ -185,7 +185,7 @@ def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
 
 def test_with_rules_is_the_default_run_on_roads_with_rules():
     default = TrainConfig.with_rules()
-    assert default.generations == 20 and default.fitness == "rules"
+    assert default.generations == 20 and default.fitness == "rules+time"
     assert default.imitate == "rule_following" and default.ga.mutation_scale == 0.2
     assert (default.terrains, default.validation_terrains) == (2, 20)
     assert (default.lifetime.initial, default.lifetime.step) == (240.0, 0.0)

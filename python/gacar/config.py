@@ -314,8 +314,9 @@ class TrainConfig:
     def with_rules(cls, **changes: Any) -> TrainConfig:
         """gacar's default run on roads with rules (:data:`RULES_RUN`): training and
         validation terrains with :class:`~gacar.rules.RuleSettings`' rules, cars sensing
-        them (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules`` fitness preset
-        (the racing fitness less the infractions' penalties), a lifetime of 240 s from the
+        them (:data:`~gacar.rules.RULE_LAYERS` networks), the ``rules+time`` fitness preset
+        (the racing fitness less the infractions' penalties, its time bonus 35000 / time:
+        :data:`gacar.fitness.RULES_TIME_BONUS`), a lifetime of 240 s from the
         first generation (a road with rules takes about 100 s to drive), a first
         generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`;
         not for ``strategy="neat"``), then 20 generations on 2 new training roads each,
@@ -401,7 +402,7 @@ class TrainConfig:
 #: What gacar's default run on roads with rules changes from :class:`TrainConfig`'s
 #: defaults besides the terrain's rules (measured in RESULTS.md, "Roads with rules").
 RULES_RUN: dict[str, Any] = {
-    "fitness": "rules",
+    "fitness": "rules+time",
     "layers": RULE_LAYERS,
     "generations": 20,
     "terrains": 2,
