@@ -267,6 +267,27 @@ def test_rails_past_the_cap_are_refused_where_a_track_is_driven(track, monkeypat
     assert MAX_RAILS >= 16_000  # a road of the most tiles (1000) at 8 chords per turn
 
 
+def test_rails_that_overlap_in_too_many_pairs_are_refused_before_the_map_is_built():
+    # 4,500 rails through one point: every pair of their boxes overlaps (10,122,750 pairs,
+    # past the cap), which rapier's broad phase would keep; one fewer rail is below it.
+    def star(n: int) -> np.ndarray:
+        angle = np.linspace(0.0, np.pi, n, endpoint=False)
+        ends = np.stack([np.cos(angle), np.sin(angle)], axis=1) * 50.0
+        return np.concatenate([-ends, ends], axis=1)
+
+    cap = gacar._core.MAX_RAIL_OVERLAPS
+    assert cap == 10_000_000
+    pairs = 4500 * 4499 // 2
+    line = np.array([[0.0, -60.0, 1.0, -60.0]])
+
+    def track(rails: np.ndarray) -> gacar.Track:
+        return gacar.Track(rails=rails, checkpoints=line, scores=[1.0], start=[0.0, -55.0, 0.0])
+
+    with pytest.raises(ValueError, match=f"bounding boxes of {pairs} pairs of rails overlap"):
+        track(star(4500))
+    assert len(track(star(4472)).rails) == 4472  # 9,997,156 pairs
+
+
 def test_render_sizes_past_the_cap(track):
     from gacar.envs.render import TopDownRenderer
     from gacar.envs.track_env import EnvSettings

@@ -14,6 +14,7 @@ __all__ = [
     "MAX_LAYERS",
     "MAX_LAYER_SIZE",
     "MAX_RAILS",
+    "MAX_RAIL_OVERLAPS",
     "MAX_THREADS",
     "MEASUREMENTS",
     "RULE_MEASUREMENTS",
@@ -46,6 +47,9 @@ MAX_LAYER_SIZE: int
 MAX_LAYERS: int
 #: Most rails a Track holds, threads a call takes and cars a BatchSim holds.
 MAX_RAILS: int
+#: Most pairs of a Track's rails whose bounding boxes overlap (building the rail map keeps
+#: each pair: 100,000 crossing rails would take gigabytes).
+MAX_RAIL_OVERLAPS: int
 MAX_THREADS: int
 MAX_CARS: int
 #: Most passes over the data one ``fit_mlp`` makes.

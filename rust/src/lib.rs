@@ -12,6 +12,7 @@ pub mod graph;
 pub mod imitation;
 pub mod near_rails;
 pub mod network;
+pub mod overlaps;
 pub mod population;
 pub mod ray_lanes;
 #[cfg(test)]

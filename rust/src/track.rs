@@ -13,6 +13,7 @@ use rapier2d::prelude::*;
 use crate::error::{require_finite, InputError, Result};
 use crate::geometry::Vec2;
 use crate::near_rails::NearRails;
+use crate::overlaps::{overlapping_pairs, MAX_OVERLAPS};
 use crate::rules::Rules;
 use crate::shard::Pose;
 
@@ -289,6 +290,14 @@ impl Track {
         require_on_map("rails", rails.as_flattened())?;
         require_on_map("checkpoints", checkpoint_lines.as_flattened())?;
         require_on_map("start", &start[..2])?;
+        let pairs = overlapping_pairs(&rails);
+        if pairs > MAX_OVERLAPS {
+            return Err(InputError::new(format!(
+                "rails must overlap little: the bounding boxes of {pairs} pairs of rails \
+                 overlap, at most {MAX_OVERLAPS} may (building the rail map keeps each pair; \
+                 a road's rails touch only their neighbours)"
+            )));
+        }
         if let Some(f) = finish {
             if f >= checkpoint_lines.len() {
                 return Err(InputError::new(format!(

@@ -38,6 +38,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_LAYER_SIZE", crate::network::MAX_LAYER_SIZE)?;
     m.add("MAX_LAYERS", crate::network::MAX_LAYERS)?;
     m.add("MAX_RAILS", crate::track::MAX_RAILS)?;
+    m.add("MAX_RAIL_OVERLAPS", crate::overlaps::MAX_OVERLAPS)?;
     m.add("MAX_THREADS", simulator::MAX_THREADS)?;
     m.add("MAX_CARS", batch::MAX_CARS)?;
     m.add_function(wrap_pyfunction!(genome_size, m)?)?;
