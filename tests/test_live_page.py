@@ -1,17 +1,20 @@
 """The live page in headless Chromium (selenium, as the viewer's tests): it follows a run
 that trains while it is open, generation after generation without a reload, says when it
 skips generations, and browses a finished run (a generation picked on the fitness chart,
-a terrain of its panel, two generations side by side). Skipped without selenium,
+a terrain of its panel, two generations side by side, the exported network and the
+baseline driving a validation road to its end). Skipped without selenium,
 Chromium or its driver (Debian: ``apt-get install chromium chromium-driver``)."""
 
 from __future__ import annotations
 
 import json
 import shutil
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from growing_runs import GrowingRun
 from small_runs import SMALL
@@ -201,3 +204,70 @@ def test_the_browser_compares_two_generations_on_one_road(browsing: Any, small_r
     assert cars == [1, 1]
     browsing.find_element("id", "single").click()
     shows(browsing, 3)
+
+
+#: For each point (x, y) of the road, how many of the 5 x 5 pixels around it on the
+#: viewer's canvas are in the colour ``arguments[1]`` (a car's box is filled in the colour
+#: of its state; the selected car's rays, 1.5 px wide, may cross another car).
+CAR_PIXELS = """(() => {
+  const viewer = document.querySelector('#frames iframe').contentWindow;
+  const canvas = viewer.document.getElementById('track'), ctx = canvas.getContext('2d');
+  const ratio = canvas.width / canvas.clientWidth;
+  return arguments[0].map(([x, y]) => {
+    const [px, py] = viewer.gacarViewer.toScreen(x, y);
+    const [cx, cy] = [Math.round(px * ratio), Math.round(py * ratio)];
+    const pixels = ctx.getImageData(cx - 2, cy - 2, 5, 5).data;
+    let count = 0;
+    for (let i = 0; i < pixels.length; i += 4) {
+      if (arguments[1].every((value, c) => pixels[i + c] === value)) count += 1;
+    }
+    return count;
+  });
+})()"""
+#: The viewer's colour of a running car (COLOR.running in viewer.html): #ffd23f.
+RUNNING_RGB = [0xFF, 0xD2, 0x3F]
+
+
+def test_the_exported_network_and_the_baseline_drive_a_validation_road(
+    browsing: Any, small_run: Path
+) -> None:
+    from selenium.webdriver.support.ui import Select
+
+    assert [o.text for o in Select(browsing.find_element("id", "road")).options] == ["0", "1"]
+    Select(browsing.find_element("id", "road")).select_by_value("1")
+    browsing.find_element("id", "drive").click()
+    viewer = "document.querySelector('#frames iframe').contentWindow.gacarViewer"
+    title = wait_for(browsing, f"{viewer} && {viewer}.data.title")
+    assert "validation road 1 of 2" in title
+    assert not browsing.find_element("id", "follow").is_selected()
+    data = browsing.execute_script(f"return {viewer}.data")
+    assert [car["name"] for car in data["cars"]] == ["network", "hand-written driver"]
+    # It plays on open: the clock moves by itself.
+    start = browsing.execute_script(f"return {viewer}.state.time")
+    assert browsing.execute_script(f"return {viewer}.state.playing")
+    wait_for(browsing, f"{viewer}.state.time > arguments[0]", start)
+    # Both cars drawn: paused at the recorded pose where, both still running, they are
+    # furthest apart (neither centre under the other car's box), the view zoomed on them
+    # (a car 40 px long), the pixels around each car's centre are in the running colour.
+    interval = data["dt"] * data["pose_every"]
+    network, hand = (np.array(car["poses"]) for car in data["cars"])
+    running = min(car["alive_time"] for car in data["cars"]) - interval
+    poses = min(len(network), len(hand), int(running / interval))
+    apart = np.linalg.norm(network[:poses, :2] - hand[:poses, :2], axis=1)
+    k = int(apart.argmax())
+    assert apart[k] > np.hypot(*data["car_size"]) / 2 + 0.5
+    frame = "document.querySelector('#frames iframe').contentDocument"
+    browsing.execute_script(
+        f"""if ({viewer}.state.playing) {frame}.getElementById('play').click();
+        Object.assign({viewer}.state.view, {{ scale: 9, cx: arguments[1], cy: arguments[2] }});
+        const slider = {frame}.getElementById('time');
+        slider.value = arguments[0]; slider.dispatchEvent(new Event('input'));""",
+        k * data["pose_every"],
+        *((network[k, :2] + hand[k, :2]) / 2).tolist(),
+    )
+    time.sleep(0.2)
+    centres = [network[k, :2].tolist(), hand[k, :2].tolist()]
+    counts = browsing.execute_script(f"return {CAR_PIXELS}", centres, RUNNING_RGB)
+    assert counts == [25, 25]
+    browsing.find_element("id", "single").click()
+    shows(browsing, len(load_run(small_run).generations) - 1)

@@ -1,6 +1,7 @@
 """The live page's server and feed (gacar.live): the token and Host checks, routes, bounded
 connections that leave no thread or file behind, a run file read as it grows (a cut last
-frame tolerated), the replay pages against gacar replay's own, and the commands
+frame tolerated), the replay pages against gacar replay's own, the exported network and
+the baseline on a validation road against gacar.road_drives' page, and the commands
 (``gacar watch``, ``gacar train --watch``), a watched run's file byte for byte an
 unwatched one's."""
 
@@ -33,9 +34,16 @@ from gacar.cli import main
 from gacar.errors import RunFileError
 from gacar.live import LiveServer, RunFeed
 from gacar.live.server import MAX_CONNECTIONS
+from gacar.network_file import load_network
+from gacar.networks import as_population
+from gacar.road_drives import drive_data
+from gacar.roads import seeded_terrain, training_seed_range, validation_seeds
 from gacar.runs.codec import FRAME_BYTES, MAGIC
+from gacar.runs.folder import BEST_NETWORK
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation, viewer_data
+from gacar.test_system import MAX_TIME, hand_written_driver
+from gacar.validation import Validator
 from gacar.viewer import render_viewer
 
 #: Trains runs and serves them: left out of the fast loop, pytest -m "not slow".
@@ -98,6 +106,11 @@ def test_a_path_outside_the_routes_is_404(served: LiveServer) -> None:
     assert status == 404 and b"no generation 99" in body
     assert request(served, signed(served, "/generation/0?terrain=5"))[0] == 404
     assert request(served, signed(served, "/compare?a=0&terrain=0"))[0] == 404
+    status, body = request(served, signed(served, "/drive?terrain=2"))  # it validates on 2
+    assert status == 404 and body == b"no validation road 2 in the run (it has 0 to 1)\n"
+    for bad in ("-1", "x", "1&terrain=0"):
+        status, body = request(served, signed(served, f"/drive?terrain={bad}"))
+        assert status == 404 and b"terrain must be a whole number from 0" in body, bad
 
 
 def test_the_state_holds_every_generation_of_the_run(served: LiveServer, small_run: Path) -> None:
@@ -138,6 +151,35 @@ def test_a_comparison_drives_both_exported_cars_on_the_first_ones_road(
         assert data["cars"][0]["poses"][0][:2] == pytest.approx(list(start[:2]), abs=1e-3)
         assert "generation 0's training terrain 0" in data["title"]
     assert sides["a"]["terrain"] == sides["b"]["terrain"]
+
+
+def test_a_drive_is_the_exported_network_and_the_baseline_on_a_validation_road(
+    served: LiveServer, small_run: Path
+) -> None:
+    """The page of ``/drive?terrain=K`` is gacar.road_drives' page of the network the run
+    exported (its best_network.json) and the hand-written driver on the run's validation
+    road K; those roads are the validator's: on them the network scores what the run
+    stored for it."""
+    run = load_run(small_run)
+    seed = run.config.terrain.seed
+    seeds = validation_seeds(seed, 2, training_seed_range(seed))
+    t = run.config.terrain
+    terrains = [seeded_terrain(s, t.roads, t.straight_ratio, t.candidates) for s in seeds]
+    exported = load_network(small_run / BEST_NETWORK)
+    stored = run.generation("best").stats.validation
+    validator = Validator(terrains, exported.layers, MAX_TIME)
+    rescored = validator.score(as_population(exported.genome), [stored.fitness], [0])[0]
+    assert (rescored.completed, rescored.progress) == (stored.completed, stored.progress)
+    for k, terrain in enumerate(terrains):
+        status, body = request(served, signed(served, f"/drive?terrain={k}"))
+        page = body.decode()
+        title = json.loads(DATA_SCRIPT.search(page)[1])["title"]
+        assert status == 200 and f"validation road {k} of 2 (seed {seeds[k]})" in title
+        drivers = {"hand-written driver": hand_written_driver}
+        expected = drive_data(
+            terrain, terrain.track(), MAX_TIME, title, exported.genome, exported.layers, drivers
+        )
+        assert page == render_viewer(expected)
 
 
 def _events(server: LiveServer, last: str | None = None) -> tuple[socket.socket, Any]:

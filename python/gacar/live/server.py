@@ -16,7 +16,9 @@ line as JSON; ``/events`` the same as Server-Sent Events, one event each time th
 file gains a generation (or the run ends), from where a reconnecting page left off
 (``Last-Event-ID``); ``/generation/N?terrain=K`` the replay viewer of generation N on
 training terrain K; ``/compare?a=N&b=M&terrain=K&side=a|b`` one side of two
-generations' exported cars on one road (:mod:`gacar.live.views`).
+generations' exported cars on one road; ``/drive?terrain=K`` the exported network so far
+and the baseline beside it on validation road K, each to the road's end
+(:mod:`gacar.live.views`).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from gacar.errors import GacarError, ReplayMismatch
 from gacar.live.feed import RunFeed, Snapshot, run_state
-from gacar.live.views import PageCache, comparison_page, generation_page
+from gacar.live.views import PageCache, comparison_page, drive_page, generation_page
 
 #: The default interface: this machine only.
 LOCALHOST = "127.0.0.1"
@@ -285,6 +287,8 @@ class _Handler(BaseHTTPRequestHandler):
                 self._generation(int(match[1]), query)
             elif url.path == "/compare":
                 self._compare(query)
+            elif url.path == "/drive":
+                self._drive(query)
             else:
                 self._text(HTTPStatus.NOT_FOUND, f"not found: {url.path[:80]}")
         except ReplayMismatch as exc:
@@ -308,6 +312,17 @@ class _Handler(BaseHTTPRequestHandler):
         side = query.get("side", ["a"])[0]
         key = ("compare", run.header["created"], a, b, terrain, side)
         page = live.pages.get(key, lambda: comparison_page(run, a, b, terrain, side))
+        self._send(HTTPStatus.OK, "text/html; charset=utf-8", page.encode())
+
+    def _drive(self, query: dict[str, list[str]]) -> None:
+        """The exported network so far and the baseline on validation road ``terrain``:
+        made again only once another generation is exported."""
+        live = self.server.live
+        run = _run_of(live.feed.snapshot)
+        terrain = _whole(query, "terrain", 0)
+        exported = run.generation("best").stats
+        key = ("drive", run.header["created"], exported.generation, exported.best_car, terrain)
+        page = live.pages.get(key, lambda: drive_page(run, terrain))
         self._send(HTTPStatus.OK, "text/html; charset=utf-8", page.encode())
 
     def _events(self) -> None:

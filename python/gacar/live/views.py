@@ -6,8 +6,12 @@ A generation's page is today's replay viewer (:func:`gacar.viewer.render_viewer`
 :func:`gacar.runs.replay.viewer_data`) of :func:`gacar.runs.replay.replay_generation`,
 checked against the run file. A comparison drives two generations' exported cars on one
 road (a training terrain of the first) to its end, as ``gacar replay --road`` drives a
-road file. Pages are made one at a time (a page costs a
-generation's simulation) and the last few are kept.
+road file. A drive shows the run's exported network so far and the baseline ``gacar test``
+drives beside it (:func:`gacar.road_drives.baseline`) on one of the run's validation roads
+(those its trainer validates on), each to the end of the road, in one viewer page
+(:func:`gacar.road_drives.drive_data`, as ``gacar test --html`` shows a test road).
+Pages are made one at a time (a page costs a generation's simulation) and the last few
+are kept.
 """
 
 from __future__ import annotations
@@ -18,10 +22,14 @@ from collections.abc import Callable
 from typing import Any
 
 from gacar.errors import GacarError
+from gacar.networks import member
+from gacar.road_drives import NETWORK, baseline, drive_data
 from gacar.road_file import Road
-from gacar.rules import RoadRules, RuleSettings
+from gacar.roads import seeded_terrain, time_limit, training_seed_range, validation_seeds
+from gacar.rules import RoadRules, RuleSettings, road_track
 from gacar.runs.load import Run
 from gacar.runs.replay import drive_on_road, replay_generation, viewer_data
+from gacar.terrain import Terrain
 from gacar.viewer import render_viewer
 
 #: Steps between recorded poses in the live pages (as ``gacar replay``'s default).
@@ -53,6 +61,49 @@ def comparison_page(run: Run, first: int, second: int, terrain: int, side: str) 
     data = viewer_data(drive_on_road(run, shown, road, name, POSE_EVERY))
     data["cars"] = [data["cars"][(a if side == "a" else b).stats.best_car]]
     return render_viewer(data)
+
+
+def drive_page(run: Run, road: int) -> str:
+    """The viewer of the run's exported network so far (the best validated car of
+    :meth:`~gacar.runs.load.Run.generation` ``"best"``, the one ``best_network.json``
+    holds) and the baseline beside it (the hand-written driver, or on roads with rules
+    the rule-following one) driving validation road ``road`` of the run to its end, at
+    most the validation's time limit each; a road the run does not validate on, or a run
+    with no generation yet, is a :class:`GacarError`."""
+    seeds = validation_road_seeds(run)
+    if not 0 <= road < len(seeds):
+        have = f"0 to {len(seeds) - 1}" if seeds else "none: it trained with validation_terrains=0"
+        raise GacarError(f"no validation road {road} in the run (it has {have})")
+    best = run.generation("best")
+    car = best.stats.best_car
+    terrain = validation_terrain(run, seeds[road])
+    rules = run.config.terrain.rules
+    track = road_track(terrain, rules)
+    drivers = baseline(track.rules is not None)
+    limit = time_limit(rules)
+    title = (
+        f"gacar {run.config.mode} run: the exported {NETWORK} (generation "
+        f"{best.stats.generation}, car {car}) and the {', '.join(drivers)} on validation road "
+        f"{road} of {len(seeds)} (seed {seeds[road]}) to the end, at most {limit:g} s"
+    )
+    network = member(best.genomes, car)
+    return render_viewer(
+        drive_data(terrain, track, limit, title, network, run.config.layers, drivers, POSE_EVERY)
+    )
+
+
+def validation_road_seeds(run: Run) -> list[int]:
+    """The seeds of the run's validation roads, as its trainer's validator draws them
+    (:func:`gacar.roads.validation_seeds`, apart from every seed it may train on)."""
+    config = run.config
+    seed = config.terrain.seed
+    return validation_seeds(seed, config.validation_terrains, training_seed_range(seed))
+
+
+def validation_terrain(run: Run, seed: int) -> Terrain:
+    """The validation road of ``seed``, generated from the run's terrain settings."""
+    t = run.config.terrain
+    return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
 
 
 def training_road(run: Run, seed: int) -> Road:
