@@ -1,7 +1,8 @@
 """The live training page: ``gacar train --watch`` and ``gacar watch RUN`` serve a local
 web page that follows a run as it trains (its charts growing, the latest generation's
 cars driving) and browses a finished one (any generation, terrain and car, two
-generations side by side).
+generations side by side, the exported network and the baseline driving a validation
+road to its end).
 
 The page only reads the run file (:class:`~gacar.live.feed.RunFeed`); the cars it shows
 are re-simulated from the stored genomes (:mod:`gacar.live.views`), so watching changes
