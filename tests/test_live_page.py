@@ -8,7 +8,6 @@ Chromium or its driver (Debian: ``apt-get install chromium chromium-driver``).""
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 import pytest
 from growing_runs import GrowingRun
 from small_runs import SMALL
+from test_viewer import headless_chromium
 
 from gacar.live import LiveServer, RunFeed
 from gacar.runs.load import load_run
@@ -25,8 +25,6 @@ from gacar.runs.load import load_run
 #: Trains runs, serves them and drives a browser: left out of the fast loop, pytest -m "not slow".
 pytestmark = pytest.mark.slow
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"
 #: Seconds a page waits for what it should show.
 WAIT = 30
 
@@ -34,17 +32,7 @@ WAIT = 30
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     """A headless Chromium, shared by the module's tests."""
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
-    for program in (CHROMIUM, CHROMEDRIVER):
-        if shutil.which(program) is None:
-            pytest.skip(f"{program} is missing (apt-get install chromium chromium-driver)")
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
-        options.add_argument(argument)
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver = headless_chromium()
     try:
         yield driver
     finally:

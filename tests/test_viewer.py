@@ -242,9 +242,9 @@ def test_validation_keeps_good_data(data: dict[str, Any]) -> None:
 # ---- the page in headless Chromium ---------------------------------------------------------
 
 
-def viewer_page(folder: Path, data: dict[str, Any]) -> Iterator[Any]:
-    """A headless Chromium showing the viewer of ``data`` (written into ``folder``),
-    freshly loaded; the test is skipped without selenium, Chromium or its driver."""
+def headless_chromium() -> Any:
+    """A headless Chromium (1400 by 900 pixels, its console log kept); the test is skipped
+    without selenium, Chromium or its driver. The caller quits it."""
     webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
     for program in (CHROMIUM, CHROMEDRIVER):
         if shutil.which(program) is None:
@@ -256,7 +256,13 @@ def viewer_page(folder: Path, data: dict[str, Any]) -> Iterator[Any]:
     for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
         options.add_argument(argument)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+
+
+def viewer_page(folder: Path, data: dict[str, Any]) -> Iterator[Any]:
+    """A headless Chromium showing the viewer of ``data`` (written into ``folder``),
+    freshly loaded; the test is skipped without selenium, Chromium or its driver."""
+    driver = headless_chromium()
     try:
         path = folder / "replay.html"
         write_viewer(path, data)
