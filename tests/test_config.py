@@ -7,6 +7,8 @@ import pytest
 from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
+from gacar.roads import seed64
+from gacar.terrain import MAX_ROADS, MAX_SEARCH_TILES, generate_terrain
 
 
 def _cli_error(tmp_path, capsys, *args: str) -> str:
@@ -75,6 +77,26 @@ def test_terrain_settings_name_the_terrain():
         TerrainSettings(seed=-1)
     with pytest.raises(ValueError, match="terrain roads"):
         TerrainSettings(roads=True)
+
+
+def test_terrain_settings_generate_their_terrains():
+    settings = TerrainSettings(seed=4, roads=6, straight_ratio=0.5, candidates=50)
+    terrain = settings.terrain_of(9)
+    assert terrain == generate_terrain(9, 6, 0.5, 50)  # the seed given, not the settings'
+    assert terrain.tiles != generate_terrain(4, 6, 0.5, 50).tiles
+    huge = 2**64 + 5  # stands for 64 bits of its entropy, as every terrain seed does
+    assert settings.terrain_of(huge).tiles == generate_terrain(seed64(huge), 6, 0.5, 50).tiles
+
+
+def test_terrain_settings_the_generator_refuses_are_named_before_any_terrain():
+    TerrainSettings(roads=MAX_ROADS, candidates=1).check_generation()
+    too_many = TerrainSettings(
+        roads=MAX_ROADS + 1, candidates=1
+    )  # a setting the generator alone bounds
+    with pytest.raises(ValueError, match=f"roads must be an integer >= 1 and <= {MAX_ROADS}"):
+        too_many.check_generation()
+    with pytest.raises(ValueError, match="roads x candidates must be at most"):
+        TerrainSettings(roads=1000, candidates=MAX_SEARCH_TILES).check_generation()
 
 
 def test_a_saved_config_with_bad_parts_is_refused_naming_the_part():

@@ -23,11 +23,25 @@ from gacar.ga import GAConfig
 from gacar.imitation import check_teacher
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
-from gacar.roads import MAX_VALIDATION_TERRAINS, check_seed, read_seed, stored_seed, training_seeds
+from gacar.roads import (
+    MAX_VALIDATION_TERRAINS,
+    check_seed,
+    read_seed,
+    seed64,
+    seeded_terrain,
+    stored_seed,
+    training_seeds,
+)
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
 from gacar.strategies import STRATEGIES, MissingLibrary, neat_default_text, strategy_class
-from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO
+from gacar.terrain import (
+    DEFAULT_CANDIDATES,
+    DEFAULT_ROADS,
+    DEFAULT_STRAIGHT_RATIO,
+    Terrain,
+    check_generation_args,
+)
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -84,6 +98,19 @@ class TerrainSettings:
             raise ValueError(
                 f"terrain rules must be RuleSettings, RoadRules or None, got {self.rules!r}"
             )
+
+    def terrain_of(self, seed: int) -> Terrain:
+        """The terrain of ``seed`` generated with these settings' tile count, straight
+        ratio and candidates (:func:`gacar.roads.seeded_terrain`; without rules, which
+        :func:`gacar.rules.road_track` puts on its track): a training or validation
+        terrain of a run with these settings."""
+        return seeded_terrain(seed, self.roads, self.straight_ratio, self.candidates)
+
+    def check_generation(self) -> None:
+        """ValueError when :func:`gacar.terrain.generate_terrain` would refuse these
+        settings (past its most tiles, or tiles times candidates), before any terrain
+        is generated from them (a run file's header is checked so)."""
+        check_generation_args(seed64(self.seed), self.roads, self.straight_ratio, self.candidates)
 
 
 @dataclass(frozen=True)

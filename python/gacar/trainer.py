@@ -46,7 +46,6 @@ from gacar.networks import Network, Population, member, size_row
 from gacar.random_state import numpy_state, portable_state
 from gacar.roads import (
     seed64,
-    seeded_terrain,
     time_limit,
     training_seed_range,
     training_seeds,
@@ -152,8 +151,7 @@ class Trainer:
     def _terrain(self, seed: int) -> Terrain:
         if self._given is not None:
             return self._given
-        t = self.config.terrain
-        return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
+        return self.config.terrain.terrain_of(seed)
 
     def _validator(self) -> Validator | None:
         config = self.config

@@ -21,17 +21,12 @@ from gacar.config import TrainConfig
 from gacar.geometry import min_arc_segments
 from gacar.lifetime import LifetimeSchedule
 from gacar.network_file import check_genome_size
-from gacar.roads import SEED_LIMIT, seed64, seeded_terrain
+from gacar.roads import SEED_LIMIT, seed64
 from gacar.rules import RoadRules
 from gacar.runs.codec import RunFileError, scan, warn_if_truncated
 from gacar.runs.schema import StoredGeneration, stored_generations
 from gacar.simulator import MAX_THREADS as MAX_THREADS  # most a run file may name (none)
-from gacar.terrain import (
-    DEFAULT_ROAD_WIDTH,
-    DEFAULT_TILE_SIZE,
-    Terrain,
-    check_generation_args,
-)
+from gacar.terrain import DEFAULT_ROAD_WIDTH, DEFAULT_TILE_SIZE, Terrain
 
 #: Chords per turn rail of the tracks a run drives (:meth:`Terrain.track`'s default).
 ARC_SEGMENTS = 8
@@ -82,8 +77,7 @@ class Run:
         generated from the config's terrain settings for the others."""
         if seed == seed64(self.config.terrain.seed):
             return self.terrain
-        t = self.config.terrain
-        return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
+        return self.config.terrain.terrain_of(seed)
 
 
 def run_file(path: str | Path) -> Path:
@@ -145,8 +139,7 @@ def read_header(header: dict[str, Any], where: str) -> tuple[TrainConfig, Terrai
             raise ValueError(f"threads must be 1 to {MAX_THREADS}, got {config.threads}")
         # A run's networks are what `gacar test RUN` drives and its best network file holds.
         check_genome_size(config.layers)
-        road = config.terrain
-        check_generation_args(seed64(road.seed), road.roads, road.straight_ratio, road.candidates)
+        config.terrain.check_generation()
         terrain = Terrain.from_dict(header["terrain"])
         _check_terrain(terrain, config)
     except (ValueError, TypeError, AttributeError, OverflowError, RecursionError) as exc:
@@ -195,7 +188,7 @@ def _check_terrain(terrain: Terrain, config: TrainConfig) -> None:
             f"{generated})"
         )
     # The same search again (cached): its tiles and stats, all but its wall time.
-    expected = seeded_terrain(*generated[:4])
+    expected = road.terrain_of(generated[0])
     if terrain.tiles != expected.tiles or replace(stats, seconds=0.0) != replace(
         expected.stats, seconds=0.0
     ):
