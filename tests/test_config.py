@@ -90,9 +90,7 @@ def test_terrain_settings_generate_their_terrains():
 
 def test_terrain_settings_the_generator_refuses_are_named_before_any_terrain():
     TerrainSettings(roads=MAX_ROADS, candidates=1).check_generation()
-    too_many = TerrainSettings(
-        roads=MAX_ROADS + 1, candidates=1
-    )  # a setting the generator alone bounds
+    too_many = TerrainSettings(roads=MAX_ROADS + 1, candidates=1)  # the generator's bound
     with pytest.raises(ValueError, match=f"roads must be an integer >= 1 and <= {MAX_ROADS}"):
         too_many.check_generation()
     with pytest.raises(ValueError, match="roads x candidates must be at most"):
