@@ -32,7 +32,7 @@ import numpy as np
 from gacar._core import Graphs, SensorConfig, mlp_outputs
 from gacar.batch import BatchSim
 from gacar.errors import ReplayMismatch
-from gacar.networks import Network, Population, member
+from gacar.networks import Genome, Population, member
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS, Evaluation, Simulator
 
 #: What the network's outputs command, in order.
@@ -61,7 +61,7 @@ def input_labels(sensors: SensorConfig) -> list[str]:
     return labels
 
 
-def network_graph(network: Network, layers: Sequence[int], sensors: SensorConfig) -> dict[str, Any]:
+def network_graph(network: Genome, layers: Sequence[int], sensors: SensorConfig) -> dict[str, Any]:
     """``network`` (a genome row of an MLP of ``layers``, or a ``Graphs`` of one, which
     ignores ``layers``) for cars with ``sensors``, as the viewer draws it:
     ``{"nodes": [{"label", "kind", "layer"}, ...], "links": [[source, target, weight],
@@ -144,7 +144,7 @@ def _layer_slices(genome: np.ndarray, layers: Sequence[int]) -> list[tuple[np.nd
     return slices
 
 
-def node_values(network: Network, layers: Sequence[int], inputs: np.ndarray) -> np.ndarray:
+def node_values(network: Genome, layers: Sequence[int], inputs: np.ndarray) -> np.ndarray:
     """Every node's value, float32 ``(N, nodes)`` by slot (the inputs first), for each row
     of ``inputs`` ``(N, inputs)``, as the core computes them when the network drives."""
     inputs = np.ascontiguousarray(inputs, dtype=np.float32)
@@ -162,7 +162,7 @@ def node_values(network: Network, layers: Sequence[int], inputs: np.ndarray) -> 
     return np.concatenate(columns, axis=1)
 
 
-def output_slots(network: Network, layers: Sequence[int]) -> list[int]:
+def output_slots(network: Genome, layers: Sequence[int]) -> list[int]:
     """The slots of ``network``'s outputs (throttle, steer)."""
     if isinstance(network, Graphs):
         return list(network.graph(0)[1])

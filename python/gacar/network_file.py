@@ -61,6 +61,7 @@ from gacar.networks import (
     COMMAND_OUTPUTS,
     DRIVER_INPUTS,
     MAX_GRAPH_ITEMS,
+    Genome,
     graph_digest,
     graph_document,
 )
@@ -91,7 +92,7 @@ class Network:
     ``Graphs`` of one (layers ``()``, activation ``"graph"``: each node names its own),
     and the metadata."""
 
-    genome: np.ndarray | Graphs
+    genome: Genome
     layers: tuple[int, ...]
     activation: str = "tanh"
     meta: dict[str, Any] = field(default_factory=dict)
@@ -99,7 +100,7 @@ class Network:
 
 def save_network(
     path: str | Path,
-    genome: np.ndarray | Graphs,
+    genome: Genome,
     layers: tuple[int, ...],
     meta: dict | None = None,
 ) -> None:

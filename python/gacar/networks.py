@@ -37,8 +37,10 @@ from gacar._core import ACTIVATIONS, SENSOR_CHANNELS, Graphs, SensorConfig
 
 #: Genome rows ``(P, G)`` or ``P`` graph networks.
 Population: TypeAlias = np.ndarray | Graphs
-#: One genome row ``(G,)`` or a ``Graphs`` of one.
-Network: TypeAlias = np.ndarray | Graphs
+#: One car's genome: a genome row ``(G,)`` of an MLP's weights and biases, or a
+#: ``Graphs`` of one graph network (a NEAT genome). A network file's whole contents (the
+#: genome with its layers and metadata) are a :class:`gacar.network_file.Network`.
+Genome: TypeAlias = np.ndarray | Graphs
 
 #: What a run's networks read and give: the sensors (5 rays and the speed, as
 #: ``SensorConfig()`` and the default layers have them) and the commands (throttle,
@@ -69,7 +71,7 @@ _DTYPES = {
 _KEYS = tuple(_DTYPES)
 
 
-def member(population: Population, index: int) -> Network:
+def member(population: Population, index: int) -> Genome:
     """Network ``index`` of ``population`` (a copy)."""
     if isinstance(population, Graphs):
         return population.select([index])
@@ -83,12 +85,12 @@ def members(population: Population, indices: list[int]) -> Population:
     return population[indices]
 
 
-def as_population(network: Network) -> Population:
+def as_population(network: Genome) -> Population:
     """One network as a population of one, to evaluate."""
     return network if isinstance(network, Graphs) else network[None, :]
 
 
-def identity(network: Network) -> bytes:
+def identity(network: Genome) -> bytes:
     """Bytes that are equal exactly when two networks compute the same (same numbers, same
     structure): what validation remembers a scored network by."""
     if isinstance(network, Graphs):

@@ -20,7 +20,7 @@ from gacar._core import SensorConfig, Track
 from gacar.batch import BatchSim
 from gacar.errors import GacarError
 from gacar.network_drawing import drawn_networks
-from gacar.networks import DEFAULT_LAYERS, Network, as_population
+from gacar.networks import DEFAULT_LAYERS, Genome, as_population
 from gacar.rules import rule_sensors
 from gacar.runs.replay import car_data, scene_data
 from gacar.simulator import Record, Simulator
@@ -63,7 +63,7 @@ def drive_data(
     track: Track,
     max_time: float,
     title: str,
-    network: Network | None = None,
+    network: Genome | None = None,
     layers: tuple[int, ...] = DEFAULT_LAYERS,
     controllers: Mapping[str, Controller] | None = None,
     pose_every: int = POSE_EVERY,

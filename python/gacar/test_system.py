@@ -29,7 +29,7 @@ from gacar.driving_score import driving_score
 from gacar.limit.bound import limit_time
 from gacar.limit.planner import Planner
 from gacar.limit.reference import DEFAULT_STEP, reference_drive
-from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Network, as_population
+from gacar.networks import DEFAULT_LAYERS, SENSOR_INPUTS, Genome, as_population
 from gacar.roads import MAX_TIME as MAX_TIME  # the time limits a test drives with
 from gacar.roads import RULES_MAX_TIME as RULES_MAX_TIME
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds, time_limit
@@ -162,7 +162,7 @@ class TestDrive:
     terrains: tuple[Terrain, ...]
     tracks: tuple[Track, ...]
     max_time: float
-    network: Network | None = None
+    network: Genome | None = None
     layers: tuple[int, ...] = DEFAULT_LAYERS
     controller: Controller | None = None
 
@@ -284,7 +284,7 @@ class TestReport:
 
 
 def test_network(
-    genome: Network,
+    genome: Genome,
     layers: Sequence[int] = DEFAULT_LAYERS,
     terrains: int = TERRAINS,
     seed: int = 0,

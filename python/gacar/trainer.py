@@ -42,7 +42,7 @@ from gacar.generations import Generation, GenerationStats, evaluated_stats, reco
 from gacar.imitation import ROADS as IMITATION_ROADS
 from gacar.imitation import TEACHERS, clone_driver, first_population
 from gacar.lifetime import LifetimeSchedule
-from gacar.networks import Network, Population, member, size_row
+from gacar.networks import Genome, Population, member, size_row
 from gacar.random_state import numpy_state, portable_state
 from gacar.roads import (
     seed64,
@@ -111,7 +111,7 @@ class Trainer:
         #: Per generation, the nodes and links of its exported car's graph network and
         #: their population means (NaN for genome rows): :func:`gacar.networks.size_row`.
         self.network_sizes: list[tuple[float, float, float, float]] = []
-        self.best_genome: Network | None = None
+        self.best_genome: Genome | None = None
         self.best_fitness = -math.inf
         self.best_generation = -1
         self._best_rank: tuple | None = None

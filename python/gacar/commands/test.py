@@ -34,7 +34,7 @@ from gacar.driving_score import PEDESTRIAN_PENALTY, RED_LIGHT_PENALTY, STOP_SIGN
 from gacar.errors import GacarError
 from gacar.limit.reference import check_casadi
 from gacar.network_file import load_network
-from gacar.networks import Network, member
+from gacar.networks import Genome, member
 from gacar.outputs import HTML, check_output
 from gacar.road_file import load_road
 from gacar.rules import rule_sensors
@@ -109,7 +109,7 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=_run)
 
 
-def network_to_test(source: Path) -> tuple[Network, tuple[int, ...], str]:
+def network_to_test(source: Path) -> tuple[Genome, tuple[int, ...], str]:
     """The network (a genome, or a graph network), layer sizes and a description of what
     ``source`` names."""
     if source.suffix.lower() == ".json":
