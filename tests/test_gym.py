@@ -199,7 +199,7 @@ def test_seeding_reproduces_terrain_start_and_episode():
         plain = [
             tuple(x.tolist() if isinstance(x, np.ndarray) else x for x in t) for t in transitions
         ]
-        return env.road.track.rails, plain
+        return env.track.rails, plain
 
     rails_a, run_a = episode(7)
     rails_b, run_b = episode(7)
@@ -210,7 +210,7 @@ def test_seeding_reproduces_terrain_start_and_episode():
     # Unseeded resets continue the seeded generator: a new terrain each episode.
     env.reset(seed=7)
     env.reset()
-    assert not np.array_equal(env.road.track.rails, rails_a)
+    assert not np.array_equal(env.track.rails, rails_a)
 
 
 def test_the_start_noise_moves_the_start_and_the_seed_picks_it():
@@ -295,19 +295,32 @@ def test_the_vector_env_follows_the_vector_api():
     envs.close()
 
 
+def test_an_env_shows_the_track_it_drives_and_the_terrain_it_came_from():
+    drawing = TrackEnv(terrain=None, **SMALL_ROAD)
+    assert drawing.track is None and drawing.terrain is None  # nothing drawn before a reset
+    drawing.reset(seed=2)
+    assert len(drawing.terrain.tiles) == SMALL_ROAD["roads"]
+    np.testing.assert_array_equal(drawing.track.rails, drawing.terrain.track().rails)
+    given = corridor()
+    on_track = TrackEnv(terrain=given)
+    assert on_track.track is given and on_track.terrain is None  # a Track has no terrain
+    envs = TrackVectorEnv(2, terrain=4, **SMALL_ROAD)
+    assert envs.terrain == gacar.generate_terrain(4, **SMALL_ROAD)
+
+
 def test_the_vector_env_draws_one_terrain_per_reset_for_all_cars():
     envs = TrackVectorEnv(4, terrain=None, max_time=0.5, **SMALL_ROAD)
     with pytest.raises(gym.error.ResetNeeded):
         envs.step(np.zeros((4, 2)))
     envs.reset(seed=3)
-    rails = envs.road.track.rails
+    rails = envs.track.rails
     for _ in range(30):  # every car times out and autoresets: the terrain stays
         envs.step(np.zeros((4, 2)))
-    np.testing.assert_array_equal(envs.road.track.rails, rails)
+    np.testing.assert_array_equal(envs.track.rails, rails)
     envs.reset(seed=3)
-    np.testing.assert_array_equal(envs.road.track.rails, rails)
+    np.testing.assert_array_equal(envs.track.rails, rails)
     envs.reset()
-    assert not np.array_equal(envs.road.track.rails, rails)
+    assert not np.array_equal(envs.track.rails, rails)
 
 
 @pytest.mark.parametrize(

@@ -35,7 +35,7 @@ episode ends at the end of the road, not at the mid-track finish line of the pap
 "efficiency" mode.
 
 This module also holds what the vector environment shares with the single one
-(:class:`EnvSettings`, :class:`Road`, :class:`Episodes`), so that both compute
+(:class:`EnvSettings`, :class:`EpisodeTrack`, :class:`Episodes`), so that both compute
 transitions with the same code.
 """
 
@@ -92,21 +92,22 @@ RULE_START_INFO: dict[str, float] = dict.fromkeys(REPORTED_INFRACTIONS, 0.0)
 
 
 @dataclass(frozen=True)
-class Road:
-    """A track to drive and, when it was generated, its terrain (drawn by the renderer)."""
+class EpisodeTrack:
+    """What an episode drives: its track (:class:`gacar.Track`, any rules on it) and, when
+    it was made from a terrain, that terrain (drawn by the renderer)."""
 
     track: _core.Track
     terrain: Terrain | None = None
 
     @classmethod
-    def of_terrain(cls, terrain: Terrain, rules: RuleSettings | None = None) -> Road:
+    def of_terrain(cls, terrain: Terrain, rules: RuleSettings | None = None) -> EpisodeTrack:
         """``terrain`` as a track whose last checkpoint ends the episode, with the rules
         ``rules`` draw for it (None: none)."""
         return cls(road_track(terrain, rules), terrain)
 
     @cached_property
     def ruled(self) -> bool:
-        """Whether the road has rules (asked once: the core copies them to answer)."""
+        """Whether the track has rules (asked once: the core copies them to answer)."""
         return self.track.rules is not None
 
     @cached_property
@@ -184,22 +185,22 @@ class EnvSettings:
         check_camera(self.render_camera, "render_camera")
         check_view(self.render_view, "render_view")
 
-    def fixed_road(self) -> Road | None:
-        """The road of every episode, or ``None`` when each episode draws its own."""
+    def fixed_track(self) -> EpisodeTrack | None:
+        """The track of every episode, or ``None`` when each episode draws its own."""
         if self.terrain is None:
             return None
         if isinstance(self.terrain, _core.Track):
-            return Road(self.terrain)
+            return EpisodeTrack(self.terrain)
         if isinstance(self.terrain, Terrain):
-            return Road.of_terrain(self.terrain, self.rules)
-        return Road.of_terrain(self._generate(int(self.terrain)), self.rules)
+            return EpisodeTrack.of_terrain(self.terrain, self.rules)
+        return EpisodeTrack.of_terrain(self._generate(int(self.terrain)), self.rules)
 
-    def draw_road(self, rng: np.random.Generator) -> Road:
+    def draw_track(self, rng: np.random.Generator) -> EpisodeTrack:
         """A new terrain from seeds drawn from ``rng``; the next seed when one has no
         overlap-free candidate."""
         for _ in range(TERRAIN_TRIES):
             try:
-                return Road.of_terrain(self._generate(int(rng.integers(2**31))), self.rules)
+                return EpisodeTrack.of_terrain(self._generate(int(rng.integers(2**31))), self.rules)
             except ValueError as error:
                 failure = error
         raise ValueError(
@@ -228,9 +229,11 @@ class EnvSettings:
         roads with rules)."""
         return self.sensors or rule_sensors(self.ruled)
 
-    def batch_sim(self, road: Road, n: int) -> BatchSim:
-        """``n`` cars on ``road`` with these car, sensor, lifetime and start settings."""
-        return BatchSim(road.track, n, self.car, self.car_sensors, self.max_time, self.start_noise)
+    def batch_sim(self, episode: EpisodeTrack, n: int) -> BatchSim:
+        """``n`` cars on ``episode``'s track with these car, sensor, lifetime and start
+        settings."""
+        track = episode.track
+        return BatchSim(track, n, self.car, self.car_sensors, self.max_time, self.start_noise)
 
     def start_info(self) -> dict[str, float]:
         """``info`` right after a reset: :data:`START_INFO`, and no infraction yet on roads
@@ -242,11 +245,11 @@ class EnvSettings:
         penalties = dict(RULE_PENALTIES) if self.ruled else {}
         return Episodes(n, self.checkpoint_reward, self.crash_penalty, penalties)
 
-    def renderer(self, road: Road) -> TopDownRenderer:
-        """Draws cars with these car and sensor settings on ``road``."""
+    def renderer(self, episode: EpisodeTrack) -> TopDownRenderer:
+        """Draws cars with these car and sensor settings on ``episode``'s track."""
         return TopDownRenderer(
-            road.track,
-            road.terrain,
+            episode.track,
+            episode.terrain,
             size=self.render_size,
             car=self.car,
             sensors=self.sensors,
@@ -270,10 +273,10 @@ def renderer_for(env: Any) -> TopDownRenderer | None:
             'render_mode="rgb_array" (or "human" for a window)'
         )
         return None
-    if env._sim is None or env._road is None:
+    if env._sim is None or env._episode is None:
         raise ResetNeeded("call reset() before render()")
     if env._renderer is None:
-        env._renderer = env.settings.renderer(env._road)
+        env._renderer = env.settings.renderer(env._episode)
     return env._renderer
 
 
@@ -376,16 +379,17 @@ class Episodes:
         return rewards, terminated, truncated
 
 
-def step_info(measurements: _core.Measurements, road: Road) -> dict[str, np.ndarray]:
-    """The ``info`` values of every car after a step, arrays ``(n,)`` keyed as
-    :data:`START_INFO` (and :data:`RULE_START_INFO` on a road with rules)."""
+def step_info(measurements: _core.Measurements, episode: EpisodeTrack) -> dict[str, np.ndarray]:
+    """The ``info`` values of every car after a step on ``episode``'s track, arrays
+    ``(n,)`` keyed as :data:`START_INFO` (and :data:`RULE_START_INFO` on a track with
+    rules)."""
     finish_time = measurements.finish_time
     info = {
         "checkpoint_score": measurements.checkpoint_score,
-        "progress": measurements.checkpoints_passed / road.checkpoint_count,
+        "progress": measurements.checkpoints_passed / episode.checkpoint_count,
         "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
     }
-    if road.ruled:
+    if episode.ruled:
         for name in RULE_START_INFO:
             info[name] = getattr(measurements, name).astype(np.float64)
     return info
@@ -417,27 +421,33 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.settings = EnvSettings(**settings)
         self.observation_space, self.action_space = self.settings.spaces()
-        self._fixed_road = self.settings.fixed_road()
-        self._road = self._fixed_road
-        self._sim = None if self._road is None else self.settings.batch_sim(self._road, 1)
+        self._fixed_track = self.settings.fixed_track()
+        self._episode = self._fixed_track
+        self._sim = None if self._episode is None else self.settings.batch_sim(self._episode, 1)
         self._episodes = self.settings.episodes(1)
         self._renderer: TopDownRenderer | None = None
         self._window = self._open_window() if render_mode == "human" else None
 
     @property
-    def road(self) -> Road | None:
-        """The road of the current episode (``None`` before the first reset of an env that
+    def track(self) -> _core.Track | None:
+        """The track of the current episode (``None`` before the first reset of an env that
         draws a terrain per episode)."""
-        return self._road
+        return None if self._episode is None else self._episode.track
+
+    @property
+    def terrain(self) -> Terrain | None:
+        """The terrain the current episode's track was made from (``None`` for a given
+        ``Track``, or before the first reset of an env that draws a terrain per episode)."""
+        return None if self._episode is None else self._episode.terrain
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, float]]:
         """Starts an episode: a new terrain first if ``terrain=None``; ``options`` unused."""
         super().reset(seed=seed)
-        if self._fixed_road is None:
-            self._road = self.settings.draw_road(self.np_random)
-            self._sim = self.settings.batch_sim(self._road, 1)
+        if self._fixed_track is None:
+            self._episode = self.settings.draw_track(self.np_random)
+            self._sim = self.settings.batch_sim(self._episode, 1)
             self._renderer = None
         assert self._sim is not None
         observations = start_cars(self._sim, [0], [self.np_random], self.settings.start_noise)
@@ -448,12 +458,13 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, float]]:
         """Drives 1/50 s with ``action`` (throttle, steer)."""
-        if self._sim is None or self._road is None:
+        if self._sim is None or self._episode is None:
             raise ResetNeeded("call reset() before step()")
         actions = checked_actions(action, (2,))[np.newaxis]
         observations, measurements, done = self._sim.step(actions)
         rewards, terminated, truncated = self._episodes.advance(measurements, done)
-        info = {key: float(value[0]) for key, value in step_info(measurements, self._road).items()}
+        values = step_info(measurements, self._episode)
+        info = {key: float(value[0]) for key, value in values.items()}
         if self.render_mode == "human":
             self.render()
         return observations[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), info

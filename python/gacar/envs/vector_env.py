@@ -33,7 +33,6 @@ from gacar.batch import MAX_CARS
 from gacar.envs.render import TopDownRenderer
 from gacar.envs.track_env import (
     EnvSettings,
-    Road,
     checked_actions,
     renderer_for,
     start_cars,
@@ -41,6 +40,7 @@ from gacar.envs.track_env import (
     step_info,
 )
 from gacar.simulator import check_count
+from gacar.terrain import Terrain
 
 
 class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -71,18 +71,25 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.single_observation_space, self.single_action_space = self.settings.spaces()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._fixed_road = self.settings.fixed_road()
-        self._road = self._fixed_road
-        self._sim = None if self._road is None else self.settings.batch_sim(self._road, num_envs)
+        self._fixed_track = self.settings.fixed_track()
+        self._episode = self._fixed_track
+        episode = self._episode
+        self._sim = None if episode is None else self.settings.batch_sim(episode, num_envs)
         self._episodes = self.settings.episodes(self.num_envs)
         self._generators: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._renderer: TopDownRenderer | None = None
 
     @property
-    def road(self) -> Road | None:
-        """The road all cars drive (``None`` before the first reset when ``terrain=None``)."""
-        return self._road
+    def track(self) -> _core.Track | None:
+        """The track all cars drive (``None`` before the first reset when ``terrain=None``)."""
+        return None if self._episode is None else self._episode.track
+
+    @property
+    def terrain(self) -> Terrain | None:
+        """The terrain that track was made from (``None`` for a given ``Track``, or before
+        the first reset when ``terrain=None``)."""
+        return None if self._episode is None else self._episode.terrain
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -94,9 +101,9 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._generators = [seeding.np_random(seed + i)[0] for i in range(self.num_envs)]
         elif not self._generators:
             self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
-        if self._fixed_road is None:
-            self._road = self.settings.draw_road(self.np_random)
-            self._sim = self.settings.batch_sim(self._road, self.num_envs)
+        if self._fixed_track is None:
+            self._episode = self.settings.draw_track(self.np_random)
+            self._sim = self.settings.batch_sim(self._episode, self.num_envs)
             self._renderer = None
         assert self._sim is not None
         every = np.arange(self.num_envs)
@@ -112,7 +119,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Drives every running car 1/50 s with its row of ``actions (N, 2)`` and restarts
         the sub-envs that ended in the previous step."""
-        if self._sim is None or self._road is None:
+        if self._sim is None or self._episode is None:
             raise ResetNeeded("call reset() before step()")
         checked = checked_actions(actions, (self.num_envs, 2))
         restarting = np.flatnonzero(self._autoreset)
@@ -120,7 +127,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         starts = start_poses(self._sim, generators, self.settings.start_noise)
         observations, measurements, done = self._sim.step(checked, restarting, starts)
         rewards, terminated, truncated = self._episodes.advance(measurements, done)
-        info = step_info(measurements, self._road)
+        info = step_info(measurements, self._episode)
         if restarting.size:
             self._episodes.start(restarting)
             rewards[restarting] = 0.0
