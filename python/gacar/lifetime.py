@@ -96,7 +96,7 @@ class LifetimeSchedule:
         return MAX_LIFETIME if self.maximum is None else self.maximum
 
     def update(self, max_fitness: float, completed: bool) -> float:
-        """Record a finished generation and return the lifetime for the next one.
+        """Takes a finished generation into account and returns the lifetime for the next one.
 
         Args:
             max_fitness: the highest fitness of the generation (finite).

@@ -197,7 +197,9 @@ class Trainer:
         return self.generation >= self.config.generations
 
     def step(self) -> Generation:
-        """Evaluates the current generation, records it and breeds the next one."""
+        """Evaluates the current generation, adds it to the history and breeds the next one
+        (the run file is written by whoever hears the :class:`Generation` it returns:
+        :class:`gacar.runs.recorder.RunRecorder`)."""
         lifetime = self.schedule.lifetime
         seeds = self.panel_seeds(self.generation)
         started = time.perf_counter()
@@ -214,7 +216,7 @@ class Trainer:
         )
         self.schedule.update(stats.max_fitness, stats.finished > 0)
         genomes, rng_state = self.genomes, portable_state(self.rng)
-        self._record(stats, genomes)
+        self._remember(stats, genomes)
         self._breed(fitness)
         return Generation(
             stats,
@@ -235,7 +237,7 @@ class Trainer:
         order = np.argsort(-fitness, kind="stable")[: self.config.validation_candidates]
         return best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
 
-    def _record(self, stats: GenerationStats, genomes: Population) -> None:
+    def _remember(self, stats: GenerationStats, genomes: Population) -> None:
         """Adds a generation to the history and the best-so-far."""
         rank = stats.rank()
         if self._best_rank is None or rank > self._best_rank:
@@ -277,7 +279,7 @@ class Trainer:
         if not run.generations:
             return trainer
         for stored in run.generations:
-            trainer._record(stored.stats, stored.genomes)
+            trainer._remember(stored.stats, stored.genomes)
         last = run.generations[-1]
         trainer.schedule = LifetimeSchedule.from_dict(last.lifetime_state)
         trainer.rng.bit_generator.state = numpy_state(last.rng_state)
