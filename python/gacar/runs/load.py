@@ -118,7 +118,7 @@ def check_generations(
     after the header that gave ``config`` and ``terrain``, checked as a loaded run's are,
     ``schedule`` the lifetime schedule as it stood before the first of them (followed in
     place): the loader's check, and the writer's of each record before it is appended
-    (:class:`gacar.runs.folder.RunRecorder`)."""
+    (:class:`gacar.runs.recorder.RunRecorder`)."""
     return stored_generations(records, config, where, schedule, terrain)
 
 
