@@ -7,7 +7,6 @@ from __future__ import annotations
 import html
 import json
 import re
-import time
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +97,12 @@ def test_a_terrain_shows_the_hand_written_driver_on_it() -> None:
     assert data["terrain"]["bounds"] == list(terrain.bounds)
 
 
+#: True once the viewer has drawn its map and started playing.
+DRAWN = """const canvas = document.getElementById("track");
+           return Boolean(window.gacarViewer && canvas && canvas.width > 1
+                          && window.gacarViewer.state.time > 0);"""
+
+
 @pytest.mark.parametrize("what", ["run", "terrain"])
 def test_the_inline_page_renders_in_chromium(runs, tmp_path: Path, what: str) -> None:
     displayed = runs["neat"] if what == "run" else generate_terrain(seed=4, roads=6, candidates=100)
@@ -107,7 +112,9 @@ def test_the_inline_page_renders_in_chromium(runs, tmp_path: Path, what: str) ->
     for driver in viewer_page(tmp_path, data):  # a browser; the notebook loaded in it
         driver.get(notebook.as_uri())
         driver.switch_to.frame(driver.find_element("tag name", "iframe"))
-        time.sleep(0.5)
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        WebDriverWait(driver, 30).until(lambda d: d.execute_script(DRAWN))
         assert driver.execute_script("return window.viewerErrors") == []
         severe = [entry for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
         assert severe == []

@@ -6,7 +6,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import time
 from pathlib import Path
 from typing import Any
 
@@ -68,9 +67,15 @@ def test_the_page_shows_the_network_and_the_baseline_to_the_end(tested) -> None:
     assert "network" not in baseline
 
 
+#: True once the viewer has started playing.
+STARTED = "return Boolean(window.gacarViewer && window.gacarViewer.state.time > 0)"
+
+
 def test_the_page_opens_playing_the_network(tested, tmp_path: Path) -> None:
     for driver in viewer_page(tmp_path, tested[1]):
-        time.sleep(0.4)
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        WebDriverWait(driver, 30).until(lambda d: d.execute_script(STARTED))
         assert driver.execute_script("return window.viewerErrors") == []
         assert driver.execute_script("return window.gacarViewer.state.playing")
         assert driver.find_element("id", "selected-title").text == "Car 0 · network"

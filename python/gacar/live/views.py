@@ -25,7 +25,7 @@ from gacar.errors import GacarError
 from gacar.networks import member
 from gacar.road_drives import NETWORK, baseline, drive_data
 from gacar.road_file import Road
-from gacar.roads import seeded_terrain, time_limit, training_seed_range, validation_seeds
+from gacar.roads import time_limit, training_seed_range, validation_seeds
 from gacar.rules import RoadRules, RuleSettings, road_track
 from gacar.runs.load import Run
 from gacar.runs.replay import drive_on_road, replay_generation, viewer_data
@@ -102,8 +102,7 @@ def validation_road_seeds(run: Run) -> list[int]:
 
 def validation_terrain(run: Run, seed: int) -> Terrain:
     """The validation road of ``seed``, generated from the run's terrain settings."""
-    t = run.config.terrain
-    return seeded_terrain(seed, t.roads, t.straight_ratio, t.candidates)
+    return run.config.terrain.terrain_of(seed)
 
 
 def training_road(run: Run, seed: int) -> Road:
