@@ -46,7 +46,6 @@ impl Integration {
 /// are padded to whole [`LANES`] chunks.
 #[derive(Clone, Debug, Default)]
 pub struct Bodies {
-    len: usize,
     x: Vec<f32>,
     y: Vec<f32>,
     cos: Vec<f32>,
@@ -64,7 +63,6 @@ impl Bodies {
     pub fn new(n: usize) -> Self {
         let padded = n.div_ceil(LANES) * LANES;
         Self {
-            len: n,
             x: vec![0.0; padded],
             y: vec![0.0; padded],
             cos: vec![1.0; padded],
@@ -167,7 +165,7 @@ impl Bodies {
         (self.cos[i], self.sin[i]) = (pose.rotation.re, pose.rotation.im);
     }
 
-    /// Advances every body `i` for which `live(i)` holds one step, exactly as rapier's
+    /// Advances every body of `live` (indices) one step, exactly as rapier's
     /// `PhysicsPipeline::step` does in a world without colliders, joints or other bodies:
     ///
     /// - sleep: an awake body whose velocities are both exactly zero (squared) accumulates
@@ -180,7 +178,7 @@ impl Bodies {
     ///   linearized at the centre of mass (the body's origin: it has no collider);
     /// - the writeback: velocities damped by the body's damping (rapier's default, 0), the
     ///   pose moved back from the centre of mass.
-    pub fn integrate(&mut self, step: &Integration, live: impl Fn(usize) -> bool) {
+    pub fn integrate(&mut self, step: &Integration, live: &[usize]) {
         #[cfg(target_arch = "x86_64")]
         if cpu::has_avx2() {
             // SAFETY: the CPU has AVX2.
@@ -192,7 +190,7 @@ impl Bodies {
     /// [`Self::integrate`] compiled for AVX2 ([`cpu`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn integrate_avx2(&mut self, step: &Integration, live: impl Fn(usize) -> bool) {
+    unsafe fn integrate_avx2(&mut self, step: &Integration, live: &[usize]) {
         self.integrate_chunks(step, live);
     }
 
@@ -200,13 +198,14 @@ impl Bodies {
     /// bodies are gathered eight at a time into a [`Chunk`], integrated side by side and
     /// written back.
     #[inline(always)]
-    fn integrate_chunks(&mut self, step: &Integration, live: impl Fn(usize) -> bool) {
+    fn integrate_chunks(&mut self, step: &Integration, live: &[usize]) {
         let mut next = 0;
         loop {
             let (mut at, mut count) = ([0; LANES], 0);
-            while count < LANES && next < self.len {
-                if live(next) && !self.asleep[next] {
-                    at[count] = next;
+            while count < LANES && next < live.len() {
+                let i = live[next];
+                if !self.asleep[i] {
+                    at[count] = i;
                     count += 1;
                 }
                 next += 1;
@@ -357,6 +356,7 @@ mod tests {
             })
             .collect();
         let mut ours = Bodies::new(starts.len());
+        let every: Vec<usize> = (0..starts.len()).collect();
         let handles: Vec<_> = starts
             .iter()
             .enumerate()
@@ -429,7 +429,7 @@ mod tests {
                 &(),
                 &(),
             );
-            ours.integrate(&integration, |_| true);
+            ours.integrate(&integration, &every);
             for (k, &a) in handles.iter().enumerate() {
                 let x = &world[a];
                 let bits = |p: &Pose2, v: Vec2, w: f32| {

@@ -38,7 +38,12 @@ pub fn code(output: f32) -> i8 {
     if output.is_nan() {
         return 0;
     }
-    (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() as i8
+    let scaled = output.clamp(-1.0, 1.0) * COMMAND_LEVELS;
+    // `scaled.round()` (half away from zero) without libm's call: for |scaled| <= 127 the
+    // truncation toward zero and the remainder are exact.
+    let whole = scaled as i32;
+    let rest = scaled - whole as f32;
+    (whole + i32::from(rest >= 0.5) - i32::from(rest <= -0.5)) as i8
 }
 
 /// The command a car acts on for a driver output: [`code`]`(output) / COMMAND_LEVELS`
@@ -163,6 +168,35 @@ impl CarConfig {
         }
         Ok(())
     }
+}
+
+/// A car model ready to drive: its parameters and the tangent of the front wheels' angle
+/// for every steering command, computed once with the very expression a step would
+/// evaluate (`(steer * max_steer_angle).tan()`), so that a step looks the tangent up
+/// instead of calling libm's `tanf` (the same bits: a command is one of 255 values).
+#[derive(Clone, Debug)]
+pub struct CarModel {
+    config: CarConfig,
+    /// `tangents[code + 127]`: the tangent of command [`code`]'s steering angle.
+    tangents: [f32; 255],
+}
+
+impl CarModel {
+    /// The model of a car with these (validated) parameters.
+    pub fn new(config: CarConfig) -> Self {
+        let levels = COMMAND_LEVELS as i32;
+        let mut tangents = [0.0; 255];
+        for (slot, code) in tangents.iter_mut().zip(-levels..=levels) {
+            let steer = code as f32 / COMMAND_LEVELS;
+            *slot = (steer * config.max_steer_angle).tan();
+        }
+        Self { config, tangents }
+    }
+
+    /// The car's parameters.
+    pub fn config(&self) -> &CarConfig {
+        &self.config
+    }
 
     /// The next linear velocity (world frame) and yaw rate of a car heading along the unit
     /// vector `forward` at `velocity`, driven by `throttle` and `steer` (made [`command`]s)
@@ -175,29 +209,30 @@ impl CarConfig {
         steer: f32,
         dt: f32,
     ) -> (Vec2, f32) {
+        let car = &self.config;
         let throttle = command(throttle);
-        let steer = command(steer);
+        let tangent = self.tangents[(i32::from(code(steer)) + COMMAND_LEVELS as i32) as usize];
         let left = Vec2::new(-forward.y, forward.x);
         let mut speed = velocity.dot(forward);
         let mut slip = velocity.dot(left);
 
         let pushes_along = speed == 0.0 || (throttle > 0.0) == (speed > 0.0);
         let push = if pushes_along {
-            self.engine_accel
+            car.engine_accel
         } else {
-            self.brake_accel
+            car.brake_accel
         };
-        let drag = self.engine_accel * speed * speed.abs() / (self.top_speed * self.top_speed);
+        let drag = car.engine_accel * speed * speed.abs() / (car.top_speed * car.top_speed);
         speed += (throttle * push - drag) * dt;
-        speed -= speed.signum() * (self.rolling_resistance * dt).min(speed.abs());
-        speed = speed.max(-self.reverse_speed);
+        speed -= speed.signum() * (car.rolling_resistance * dt).min(speed.abs());
+        speed = speed.max(-car.reverse_speed);
 
-        let grip = self.lateral_grip * dt;
+        let grip = car.lateral_grip * dt;
         slip -= slip.clamp(-grip, grip);
 
-        let mut yaw_rate = -speed * (steer * self.max_steer_angle).tan() / self.wheelbase;
+        let mut yaw_rate = -speed * tangent / car.wheelbase;
         if speed != 0.0 {
-            let limit = self.lateral_grip / speed.abs();
+            let limit = car.lateral_grip / speed.abs();
             yaw_rate = yaw_rate.clamp(-limit, limit);
         }
         (forward * speed + left * slip, yaw_rate)
@@ -211,9 +246,10 @@ mod tests {
     const DT: f32 = 1.0 / 50.0;
 
     fn run(car: &CarConfig, throttle: f32, steer: f32, steps: usize) -> (Vec2, f32) {
+        let model = CarModel::new(car.clone());
         let (mut v, mut w, mut h) = (Vec2::ZERO, 0.0, 0.0f32);
         for _ in 0..steps {
-            (v, w) = car.drive(Vec2::new(h.cos(), h.sin()), v, throttle, steer, DT);
+            (v, w) = model.drive(Vec2::new(h.cos(), h.sin()), v, throttle, steer, DT);
             h += w * DT;
         }
         (v, w)
@@ -263,6 +299,20 @@ mod tests {
         for k in -127..=127 {
             let level = k as f32 / COMMAND_LEVELS;
             assert_eq!(command(level), level, "not idempotent at {k}");
+        }
+    }
+
+    #[test]
+    fn codes_round_half_away_from_zero_as_f32_round_does() {
+        let halves = (-254..=254).map(|k| k as f32 / 254.0);
+        let near_halves = (-254..=254).flat_map(|k| {
+            let x = (k as f32 + 0.5) / COMMAND_LEVELS;
+            [x.next_down(), x, x.next_up()]
+        });
+        let spread = (0..200_001).map(|k| (k as f32 - 100_000.0) / 90_000.0);
+        for output in halves.chain(near_halves).chain(spread).chain([0.0, -0.0]) {
+            let want = (output.clamp(-1.0, 1.0) * COMMAND_LEVELS).round() as i8;
+            assert_eq!(code(output), want, "{output:e}");
         }
     }
 

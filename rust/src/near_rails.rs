@@ -106,12 +106,20 @@ impl Chunk {
         self.normal_y[l] = normal.y;
     }
 
-    /// The leaf box of lane `l`.
-    pub fn aabb(&self, l: usize) -> Aabb {
-        Aabb::new(
-            Vec2::new(self.min_x[l], self.min_y[l]),
-            Vec2::new(self.max_x[l], self.max_y[l]),
-        )
+    /// The lanes whose leaf box meets `aabb`, as a bit mask: the leaves the BVH's shape
+    /// intersection visits (parry's `Aabb::intersects`, the same comparisons), eight boxes
+    /// at a time. Empty lanes never meet a box.
+    #[inline(always)]
+    pub fn overlapping(&self, aabb: &Aabb) -> u32 {
+        let mut meets = 0;
+        for l in 0..LANES {
+            let meet = (self.min_x[l] <= aabb.maxs.x)
+                & (self.min_y[l] <= aabb.maxs.y)
+                & (self.max_x[l] >= aabb.mins.x)
+                & (self.max_y[l] >= aabb.mins.y);
+            meets |= u32::from(meet) << l;
+        }
+        meets
     }
 }
 
@@ -153,38 +161,5 @@ impl NearRails {
         if (position - self.centre).length_squared() > reach.margin * reach.margin {
             map.gather(position, reach.radius, self);
         }
-    }
-
-    /// Calls `visit(leaf, entry)` for every rail whose leaf box `ray` enters before
-    /// `range`, with the entry distance: the cost the BVH's best-first ray cast gives the
-    /// leaf (parry's solid slab test, `Aabb::cast_local_ray`), one box at a time.
-    pub fn ray_entries(&self, ray: &Ray, range: f32, mut visit: impl FnMut(u32, f32)) {
-        for chunk in &self.chunks {
-            for (l, &leaf) in chunk.leaves.iter().enumerate() {
-                if leaf == EMPTY {
-                    continue;
-                }
-                match chunk.aabb(l).cast_local_ray(ray, range, true) {
-                    Some(entry) if entry < range => visit(leaf, entry),
-                    _ => {}
-                }
-            }
-        }
-    }
-
-    /// The rails whose leaf box meets `aabb`: the leaves the BVH's shape intersection
-    /// visits (parry's `Aabb::intersects`, the same comparisons), eight boxes at a time.
-    pub fn overlapping(&self, aabb: Aabb) -> impl Iterator<Item = u32> + '_ {
-        self.chunks.iter().flat_map(move |chunk| {
-            let mut meets = 0;
-            for l in 0..LANES {
-                let meet = (chunk.min_x[l] <= aabb.maxs.x)
-                    & (chunk.min_y[l] <= aabb.maxs.y)
-                    & (chunk.max_x[l] >= aabb.mins.x)
-                    & (chunk.max_y[l] >= aabb.mins.y);
-                meets |= u32::from(meet) << l;
-            }
-            lanes_of(meets).map(move |l| chunk.leaves[l])
-        })
     }
 }

@@ -177,7 +177,8 @@ impl SensorConfig {
         self.read_lanes(map, near, pose, directions, out);
     }
 
-    /// [`Self::read`]'s work, inlined into each of its copies.
+    /// [`Self::read`]'s work, inlined into each of its copies: the rays in groups of
+    /// [`RAYS`], each group in one pass over the near rails.
     #[inline(always)]
     fn read_lanes(
         &self,
@@ -187,10 +188,8 @@ impl SensorConfig {
         directions: &[Vec2],
         out: &mut [f32],
     ) {
-        for (&direction, slot) in directions.iter().zip(out.iter_mut()) {
-            let ray = ray(pose, direction);
-            *slot = cast_near(map, near, &ray, self.range)
-                .unwrap_or_else(|| cast_full(&map.queries(), &ray, self.range));
+        for (group, slots) in directions.chunks(RAYS).zip(out.chunks_mut(RAYS)) {
+            cast_near(map, near, pose, group, self.range, slots);
         }
     }
 
@@ -229,34 +228,53 @@ fn cast_full(rails: &QueryPipeline, ray: &Ray, range: f32) -> f32 {
         .map_or(range, |(_, toi)| toi.min(range))
 }
 
-/// What [`cast_full`] returns, found among the rails of `near`; `None` when two rails are
-/// hit so close together that the BVH's traversal order decides (see the module doc).
-/// The leaf boxes are tested eight at a time, and the rails whose box the ray enters are
-/// cast by [`ray_lanes::segment_hit`] (parry's arithmetic, parry itself where it takes a
-/// branch of its own), unless the ray runs along an axis, where parry's slab test takes a
-/// branch of its own: then rail by rail, by parry's calls.
+/// Most rays cast in one pass over a car's near rails.
+const RAYS: usize = 8;
+
+/// What [`cast_full`] returns for the rays from a car at `pose` along `directions` (at
+/// most [`RAYS`]), found among the rails of `near` (the whole map only for a ray that hits
+/// two rails so close together that the BVH's traversal order decides: see the module
+/// doc). One pass over the chunks serves every ray: a chunk's box offsets from the rays'
+/// common origin are taken once ([`ray_lanes::Offsets`]), its leaf boxes tested eight at
+/// a time for each ray, and the rails whose box a ray enters cast by
+/// [`ray_lanes::segment_hit`] (parry's arithmetic, parry itself where it takes a branch of
+/// its own). Each ray meets the rails in the order of the set, as alone.
 #[inline(always)]
-fn cast_near(map: &RailMap, near: &NearRails, ray: &Ray, range: f32) -> Option<f32> {
-    if ray.dir.x == 0.0 || ray.dir.y == 0.0 {
-        let mut nearest = Nearest::NONE;
-        near.ray_entries(ray, range, |leaf, entry| {
-            nearest = nearest.add(entry, cast_rail(map, leaf, ray, range), range);
-        });
-        return nearest.answer(range);
+fn cast_near(
+    map: &RailMap,
+    near: &NearRails,
+    pose: &Pose2,
+    directions: &[Vec2],
+    range: f32,
+    out: &mut [f32],
+) {
+    let n = directions.len().min(RAYS);
+    let mut rays = [Ray::new(Vec2::ZERO, Vec2::X); RAYS];
+    let mut locals = rays;
+    let mut slabs = [ray_lanes::Slabs::Oblique(Vec2::ONE); RAYS];
+    for r in 0..n {
+        rays[r] = ray(pose, directions[r]);
+        locals[r] = rays[r].inverse_transform_by(map.rail_pose());
+        slabs[r] = ray_lanes::Slabs::new(&rays[r]);
     }
-    let local = ray.inverse_transform_by(map.rail_pose());
-    let slabs = ray_lanes::Slabs::new(ray);
-    let mut nearest = Nearest::NONE;
+    let mut nearest = [Nearest::NONE; RAYS];
     for chunk in near.chunks() {
-        let entries = slabs.entries(chunk, range);
-        // The rails come in BVH order, near ones together: most lanes lie off the ray.
-        for l in lanes_of(below(&entries, range)) {
-            let hit = ray_lanes::segment_hit(chunk, l, &local, range)
-                .unwrap_or_else(|| cast_rail(map, chunk.leaves[l], ray, range));
-            nearest = nearest.add(entries[l], hit, range);
+        let offsets = ray_lanes::Offsets::new(chunk, pose.translation);
+        for r in 0..n {
+            let entries = slabs[r].entries(&offsets, range);
+            // The rails come in BVH order, near ones together: most lanes lie off the ray.
+            for l in lanes_of(below(&entries, range)) {
+                let hit = ray_lanes::segment_hit(chunk, l, &locals[r], range)
+                    .unwrap_or_else(|| cast_rail(map, chunk.leaves[l], &rays[r], range));
+                nearest[r] = nearest[r].add(entries[l], hit, range);
+            }
         }
     }
-    nearest.answer(range)
+    for r in 0..n {
+        out[r] = nearest[r]
+            .answer(range)
+            .unwrap_or_else(|| cast_full(&map.queries(), &rays[r], range));
+    }
 }
 
 /// parry's cast of `ray` on the rail of leaf `leaf`: the hit time, infinity for none.

@@ -26,10 +26,11 @@ use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
 
 use crate::body::{Bodies, Integration};
-use crate::car::CarConfig;
+use crate::car::{CarConfig, CarModel};
+use crate::crash_lanes;
 use crate::error::{InputError, Result};
 use crate::geometry::{segments_cross, Vec2};
-use crate::near_rails::NearRails;
+use crate::near_rails::{lanes_of, NearRails};
 use crate::rules::{stop_line_inputs, Infractions, RuleState};
 use crate::sensors::{world_direction, Channel, SensorConfig};
 use crate::track::{RailMap, Reach, Track};
@@ -134,16 +135,18 @@ struct CarState {
 /// Cars on one track, stepped together.
 pub struct Shard {
     track: Arc<Track>,
-    car: CarConfig,
+    car: CarModel,
     sensors: SensorConfig,
     /// The rays' directions in the car's frame ([`SensorConfig::directions`]).
     directions: Vec<Vec2>,
     body_shape: Cuboid,
     reach: Reach,
     cars: Vec<CarState>,
-    /// Scratch: every car's position before the current step.
+    /// The running cars, in order: a step visits only them.
+    live: Vec<usize>,
+    /// Scratch: every running car's position before the current step.
     positions: Vec<Vec2>,
-    /// Scratch: every car's front before the current step (on a road with rules).
+    /// Scratch: every running car's front before the current step (on a road with rules).
     fronts: Vec<Vec2>,
     /// The cars' bodies, indexed like the cars.
     bodies: Bodies,
@@ -197,12 +200,13 @@ impl Shard {
         };
         let mut shard = Self {
             track,
-            car,
+            car: CarModel::new(car),
             directions: sensors.directions(),
             sensors,
             body_shape,
             reach,
             cars: Vec::with_capacity(starts.len()),
+            live: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             fronts: Vec::new(),
             bodies: Bodies::new(starts.len()),
@@ -257,6 +261,7 @@ impl Shard {
             near,
             rules: RuleState::default(),
         };
+        self.list(i);
     }
 
     /// Number of cars.
@@ -277,7 +282,7 @@ impl Shard {
     /// Indices of the cars still running, in order.
     pub fn running(&self, out: &mut Vec<usize>) {
         out.clear();
-        out.extend((0..self.cars.len()).filter(|&i| self.cars[i].status == Status::Running));
+        out.extend_from_slice(&self.live);
     }
 
     /// Current pose of car `i`.
@@ -339,11 +344,13 @@ impl Shard {
         }
         let state = &self.cars[i];
         let speed = self.bodies.linvel(i).length();
-        out[rays] = (speed / self.car.top_speed).min(1.0);
+        out[rays] = (speed / self.car.config().top_speed).min(1.0);
         let mut at = rays + 1;
         for &channel in &self.sensors.channels {
             match channel {
-                Channel::SpeedLimit => out[at] = (state.rules.limit / self.car.top_speed).min(1.0),
+                Channel::SpeedLimit => {
+                    out[at] = (state.rules.limit / self.car.config().top_speed).min(1.0)
+                }
                 Channel::StopLine => {
                     let line = self.track.rules().and_then(|rules| {
                         let front = self.front(&self.bodies.pose(i));
@@ -364,16 +371,14 @@ impl Shard {
     /// The middle of the front edge of a car at `pose`.
     fn front(&self, pose: &Pose2) -> Vec2 {
         let heading = Vec2::new(pose.rotation.re, pose.rotation.im);
-        pose.translation + heading * (self.car.length / 2.0)
+        pose.translation + heading * (self.car.config().length / 2.0)
     }
 
     /// Advances every running car one step; `actions` holds (throttle, steer) per car,
     /// indexed like the cars (entries of stopped cars are ignored).
     pub fn step(&mut self, actions: &[f32]) {
-        for (i, state) in self.cars.iter().enumerate() {
-            if state.status != Status::Running {
-                continue;
-            }
+        let mut live = std::mem::take(&mut self.live);
+        for &i in &live {
             let pose = self.bodies.pose(i);
             let (velocity, yaw_rate) = self.car.drive(
                 Vec2::new(pose.rotation.re, pose.rotation.im),
@@ -387,22 +392,32 @@ impl Shard {
         }
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
-        before.extend((0..self.cars.len()).map(|i| self.bodies.translation(i)));
+        before.extend(live.iter().map(|&i| self.bodies.translation(i)));
         let mut fronts = std::mem::take(&mut self.fronts);
         fronts.clear();
         if self.track.rules().is_some() {
-            fronts.extend((0..self.cars.len()).map(|i| self.front(&self.bodies.pose(i))));
+            fronts.extend(live.iter().map(|&i| self.front(&self.bodies.pose(i))));
         }
-        let cars = &self.cars;
-        self.bodies
-            .integrate(&self.integration, |i| cars[i].status == Status::Running);
-        for (i, &from) in before.iter().enumerate() {
-            if self.cars[i].status == Status::Running {
-                self.after_move(i, from, fronts.get(i).copied());
-            }
+        self.bodies.integrate(&self.integration, &live);
+        for (k, (&i, &from)) in live.iter().zip(&before).enumerate() {
+            self.after_move(i, from, fronts.get(k).copied());
         }
+        live.retain(|&i| self.cars[i].status == Status::Running);
+        self.live = live;
         self.positions = before;
         self.fronts = fronts;
+    }
+
+    /// Keeps car `i` in the list of running cars, or out of it, as its status says.
+    fn list(&mut self, i: usize) {
+        let running = self.cars[i].status == Status::Running;
+        match self.live.binary_search(&i) {
+            Ok(k) if !running => {
+                self.live.remove(k);
+            }
+            Err(k) if running => self.live.insert(k, i),
+            _ => {}
+        }
     }
 
     /// Scores the checkpoints car `i` crossed moving from `from` (its front from
@@ -640,6 +655,7 @@ impl Shard {
                 speeding_excess,
             },
         };
+        self.list(i);
         Ok(())
     }
 }
@@ -654,13 +670,23 @@ fn snapshot_refused(values: &[f64]) -> InputError {
 /// Whether the car box `shape` at `pose` touches a rail: the answer of the rail map's
 /// `intersect_shape` (the same leaf-box filter, then the same intersection test on the
 /// same relative pose), from the rails of `near`, which must have been gathered within
-/// the reach's margin of `pose`.
+/// the reach's margin of `pose`. The rails whose box meets the car's and that lie clearly
+/// apart from it ([`crash_lanes::apart`]) are left out first, eight at a time: GJK gives
+/// them no contact.
 fn touches_rail(map: &RailMap, near: &NearRails, pose: Pose2, shape: &Cuboid) -> bool {
-    near.overlapping(shape.compute_aabb(&pose)).any(|leaf| {
-        let rail = map.rail(leaf);
-        DefaultQueryDispatcher
-            .intersection_test(&pose.inv_mul(&rail.pose), shape, &rail.segment)
-            .is_ok_and(|hit| hit.intersecting)
+    let aabb = shape.compute_aabb(&pose);
+    near.chunks().iter().any(|chunk| {
+        let meets = chunk.overlapping(&aabb);
+        if meets == 0 {
+            return false;
+        }
+        let candidates = meets & !crash_lanes::apart(chunk, &pose, shape.half_extents);
+        lanes_of(candidates).any(|l| {
+            let rail = map.rail(chunk.leaves[l]);
+            DefaultQueryDispatcher
+                .intersection_test(&pose.inv_mul(&rail.pose), shape, &rail.segment)
+                .is_ok_and(|hit| hit.intersecting)
+        })
     })
 }
 
