@@ -10,9 +10,9 @@ use gacar::car::CarConfig;
 use gacar::geometry::Vec2;
 use gacar::near_rails::NearRails;
 use gacar::network::genome_size;
-use gacar::population::{Recording, Simulator};
 use gacar::sensors::SensorConfig;
 use gacar::shard::{Pose, Shard, REGATHER_DISTANCE};
+use gacar::simulator::{Recording, Simulator};
 use gacar::track::{Reach, Track};
 use rapier2d::math::Pose2;
 

@@ -14,13 +14,13 @@ pub mod imitation;
 pub mod near_rails;
 pub mod network;
 pub mod overlaps;
-pub mod population;
 pub mod ray_lanes;
 #[cfg(test)]
 mod rule_tests;
 pub mod rules;
 pub mod sensors;
 pub mod shard;
+pub mod simulator;
 pub mod track;
 
 #[cfg(feature = "python")]

@@ -5,8 +5,8 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 
 use super::arrays::padded;
-use crate::population::{CarRun, Recording};
 use crate::shard::{seconds, Measurement};
+use crate::simulator::{CarRun, Recording};
 
 /// The per-car measurement names a fitness function sees, in this order: the attributes
 /// of `Measurements` besides `steps`.

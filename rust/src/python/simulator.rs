@@ -11,8 +11,8 @@ use super::track::PyTrack;
 use crate::car::CarConfig;
 use crate::graph::{GraphSpec, Graphs, NodeSpec};
 use crate::network::Mlp;
-use crate::population::{evaluate_panel as run_panel, Population, Recording, Simulator};
 use crate::shard::steps_in;
+use crate::simulator::{evaluate_panel as run_panel, Population, Recording, Simulator};
 
 /// `None` (all cores) or a thread count >= 1.
 pub fn thread_count(threads: Option<Whole>) -> PyResult<Option<usize>> {
