@@ -118,3 +118,10 @@ def test_a_fitness_that_is_not_text_is_refused_not_read_as_the_preset(fitness):
 def test_an_empty_fitness_is_refused_not_read_as_the_preset():
     with pytest.raises(ValueError, match="unknown fitness ''"):
         TrainConfig(fitness="")
+
+
+@pytest.mark.parametrize("layers", [(), {}, (6,)])
+def test_layers_of_fewer_than_two_sizes_are_a_value_error(layers):
+    # A run header's layers retyped to {} once raised IndexError (found by benches/fuzz.py).
+    with pytest.raises(ValueError, match="layers must be two or more whole numbers"):
+        TrainConfig(layers=layers)

@@ -234,8 +234,11 @@ class TrainConfig:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):
             raise ValueError(f"record_outputs must be True or False, got {self.record_outputs!r}")
-        if not all(is_whole(n) for n in self.layers):
-            raise ValueError(f"layers must be whole numbers, got {self.layers!r}")
+        if len(self.layers) < 2 or not all(is_whole(n) for n in self.layers):
+            raise ValueError(
+                f"layers must be two or more whole numbers (inputs, hidden..., outputs), "
+                f"got {self.layers!r}"
+            )
         inputs = self.sensors.inputs
         if self.layers[0] != inputs:
             ruled = "with" if self.terrain.rules else "without"

@@ -213,12 +213,13 @@ def _check_choices(parser: ConfigParser, where: str) -> None:
         unknown = [name for name in named if name not in supported and name != "random"]
         if unknown:
             raise NeatConfigError(
-                f"{where}: [{GENOME}] {kind}_options / {kind}_default: {', '.join(unknown)} "
-                f"not supported by the core (supported: {', '.join(supported)})"
+                f"{where}: [{GENOME}] {kind}_options / {kind}_default: "
+                f"{', '.join(map(repr, unknown))} not supported by the core (supported: "
+                f"{', '.join(supported)})"
             )
         if default and default != "random" and options and default not in options:
             raise NeatConfigError(
-                f"{where}: [{GENOME}] {kind}_default {default} must be one of its "
+                f"{where}: [{GENOME}] {kind}_default {default!r} must be one of its "
                 f"{kind}_options ({', '.join(options)})"
             )
     for key in parser.options(GENOME) if parser.has_section(GENOME) else ():
