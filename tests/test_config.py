@@ -120,8 +120,11 @@ def test_an_empty_fitness_is_refused_not_read_as_the_preset():
         TrainConfig(fitness="")
 
 
-@pytest.mark.parametrize("layers", [(), {}, (6,)])
+@pytest.mark.parametrize("layers", [(), (6,)])
 def test_layers_of_fewer_than_two_sizes_are_a_value_error(layers):
-    # A run header's layers retyped to {} once raised IndexError (found by benches/fuzz.py).
-    with pytest.raises(ValueError, match="layers must be two or more whole numbers"):
+    with pytest.raises(ValueError, match="layers must list 2 to"):
         TrainConfig(layers=layers)
+    # A run header's layers retyped to {} once raised IndexError (found by benches/fuzz.py).
+    stored = {**TrainConfig().to_dict(), "layers": {}}
+    with pytest.raises(ValueError, match="layers must list 2 to"):
+        TrainConfig.from_dict(stored)

@@ -234,11 +234,9 @@ class TrainConfig:
             _whole("threads", self.threads, low=1)
         if not isinstance(self.record_outputs, bool):
             raise ValueError(f"record_outputs must be True or False, got {self.record_outputs!r}")
-        if len(self.layers) < 2 or not all(is_whole(n) for n in self.layers):
-            raise ValueError(
-                f"layers must be two or more whole numbers (inputs, hidden..., outputs), "
-                f"got {self.layers!r}"
-            )
+        if not all(is_whole(n) for n in self.layers):
+            raise ValueError(f"layers must be whole numbers, got {self.layers!r}")
+        genes = self.ga.population * genome_size(self.layers)  # checks their count and sizes
         inputs = self.sensors.inputs
         if self.layers[0] != inputs:
             ruled = "with" if self.terrain.rules else "without"
@@ -246,7 +244,6 @@ class TrainConfig:
                 f"layers must start with the {inputs} inputs of the sensors of roads {ruled} "
                 f"rules, got {tuple(self.layers)}"
             )
-        genes = self.ga.population * genome_size(self.layers)  # checks the sizes
         if genes > MAX_GENES:
             raise ValueError(
                 f"population x genome size must be at most {MAX_GENES:,} genes, got {genes:,}"
