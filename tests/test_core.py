@@ -10,6 +10,7 @@ from same_bits import assert_same
 from tracks import corridor, elbow, random_genomes
 
 import gacar
+from gacar import _core
 
 
 def constant_driver(throttle: float, steer: float) -> np.ndarray:
@@ -399,3 +400,11 @@ def test_car_settings_are_real_attributes():
     names = list(car.to_dict())
     assert len(names) == 10 and set(names) <= set(dir(car))
     assert car.top_speed == 30.0 and car.length == gacar.CarConfig().length
+
+
+def test_the_cores_measurement_dtypes_are_its_arrays_dtypes():
+    run = gacar.Simulator(elbow()).evaluate(random_genomes(3, seed=1), 2.0)
+    names = (*gacar.MEASUREMENTS, *gacar.RULE_MEASUREMENTS)
+    assert list(_core.MEASUREMENT_DTYPES) == list(names)
+    for name in names:
+        assert getattr(run, name).dtype.str == _core.MEASUREMENT_DTYPES[name], name

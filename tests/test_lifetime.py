@@ -188,3 +188,13 @@ def test_from_dict_names_missing_keys() -> None:
     del data["best"]
     with pytest.raises(ValueError, match=r"missing \['best'\]"):
         LifetimeSchedule.from_dict(data)
+
+
+def test_after_is_update_on_a_copy_leaving_the_schedule_as_it_was() -> None:
+    schedule = LifetimeSchedule(initial=10.0, step=2.0, patience=1)
+    run(schedule, [3.0, 3.0])  # one growth
+    before = schedule.to_dict()
+    following = schedule.after(3.0, False)  # stale again: another growth
+    assert schedule.to_dict() == before
+    schedule.update(3.0, False)
+    assert following.to_dict() == schedule.to_dict() and following.lifetime == 14.0

@@ -30,7 +30,7 @@ from gacar.runs.codec import (
     scan,
 )
 from gacar.runs.folder import RunRecorder
-from gacar.runs.load import load_run
+from gacar.runs.load import check_generations, load_run, read_header
 from gacar.trainer import Trainer, train
 
 #: Trains runs: left out of the fast loop, pytest -m "not slow".
@@ -87,6 +87,21 @@ def _payloads(raw: bytes) -> list[bytes]:
         payloads.append(payload)
         offset += 12 + length
     return payloads
+
+
+def test_checking_the_records_leaves_the_schedule_it_was_given(saved):
+    """The loader's check of generations compares each record's schedule state with the
+    one its predecessor's gives and changes none: the last generation's ``schedule`` is
+    the trainer's at the end."""
+    folder, trainer = saved
+    scanned = scan(folder / "run.msgpack")
+    config, terrain = read_header(scanned.header, "run")
+    schedule = config.lifetime.schedule()
+    fresh = schedule.to_dict()
+    generations = check_generations(scanned.records, config, terrain, "run", schedule)
+    assert schedule.to_dict() == fresh
+    assert generations[-1].schedule.to_dict() == trainer.schedule.to_dict()
+    assert trainer.schedule.growths > 0  # the records' states really moved
 
 
 def test_arrays_are_stored_as_binary_not_lists(saved):

@@ -17,6 +17,7 @@ __all__ = [
     "MAX_RAIL_OVERLAPS",
     "MAX_THREADS",
     "MEASUREMENTS",
+    "MEASUREMENT_DTYPES",
     "RULE_MEASUREMENTS",
     "SENSOR_CHANNELS",
     "STEPS_PER_SECOND",
@@ -60,6 +61,8 @@ MAX_EPOCHS: int
 MEASUREMENTS: list[str]
 #: The road-rule infractions, attributes of ``Measurements`` too (zero without rules).
 RULE_MEASUREMENTS: list[str]
+#: numpy's name (``dtype.str``) of each measurement's element type, by name.
+MEASUREMENT_DTYPES: dict[str, str]
 #: The rule channels a ``SensorConfig`` may add to the network inputs.
 SENSOR_CHANNELS: list[str]
 #: Below this speed (m/s) a car stands still, for a stop sign.

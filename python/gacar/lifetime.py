@@ -24,6 +24,7 @@ The rules, applied by :meth:`LifetimeSchedule.update` after each generation:
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -115,6 +116,13 @@ class LifetimeSchedule:
             self.growths += 1
             self.stale_generations = 0
         return self.lifetime
+
+    def after(self, max_fitness: float, completed: bool) -> LifetimeSchedule:
+        """This schedule as :meth:`update` would leave it, itself unchanged: what a
+        stored generation's schedule state is checked against."""
+        following = copy.copy(self)
+        following.update(max_fitness, completed)
+        return following
 
     def _can_grow(self) -> bool:
         return self.step > 0 and self.lifetime < self._cap

@@ -41,7 +41,6 @@ from gacar.fitness import panel_fitness
 from gacar.generations import Generation, GenerationStats, evaluated_stats, record_measurements
 from gacar.imitation import ROADS as IMITATION_ROADS
 from gacar.imitation import TEACHERS, clone_driver, first_population
-from gacar.lifetime import LifetimeSchedule
 from gacar.networks import Genome, Population, member, size_row
 from gacar.random_state import numpy_state, portable_state
 from gacar.roads import (
@@ -281,7 +280,7 @@ class Trainer:
         for stored in run.generations:
             trainer._remember(stored.stats, stored.genomes)
         last = run.generations[-1]
-        trainer.schedule = LifetimeSchedule.from_dict(last.lifetime_state)
+        trainer.schedule = last.schedule
         trainer.rng.bit_generator.state = numpy_state(last.rng_state)
         trainer.generation = last.stats.generation
         if config.strategy == "ga":

@@ -17,7 +17,6 @@ load it at that moment, and the rows the live page draws.
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 import threading
@@ -137,9 +136,8 @@ class RunFeed:
         self._stamp = stamp
         if new:
             assert self._schedule is not None and self._config is not None
-            schedule = copy.copy(self._schedule)  # followed only when every record passes
-            added = check_generations(new, self._config, self._terrain, self._where, schedule)
-            self._schedule = schedule
+            added = check_generations(new, self._config, self._terrain, self._where, self._schedule)
+            self._schedule = added[-1].schedule  # followed only when every record passes
             self._generations += added
             self._rows += [generation_row(g) for g in added]
             self._records += new

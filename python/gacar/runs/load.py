@@ -116,8 +116,9 @@ def check_generations(
 ) -> list[StoredGeneration]:
     """The generations of a run's records (as :func:`~gacar.runs.codec.scan` reads them)
     after the header that gave ``config`` and ``terrain``, checked as a loaded run's are,
-    ``schedule`` the lifetime schedule as it stood before the first of them (followed in
-    place): the loader's check, and the writer's of each record before it is appended
+    ``schedule`` the lifetime schedule as it stood before the first of them (the last
+    generation's :attr:`~gacar.runs.records.StoredGeneration.schedule` is where it stands
+    after them): the loader's check, and the writer's of each record before it is appended
     (:class:`gacar.runs.recorder.RunRecorder`)."""
     return stored_generations(records, config, where, schedule, terrain)
 

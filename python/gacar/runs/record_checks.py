@@ -56,7 +56,7 @@ def stored_generation(
     ``schedule`` is the run's lifetime schedule as it stood before this generation (its
     state after the previous one): the record's lifetime must be the one it gives, and
     its stored schedule state the one updating it with the record's stats gives (the
-    schedule is updated in place). None skips those checks.
+    schedule itself is not changed). None skips those checks.
 
     ``terrain`` is the run's first training terrain (its header's): the drives on it are
     held to its exact checkpoints and their scores; None bounds them by what any road
@@ -71,17 +71,20 @@ def stored_generations(
     schedule: LifetimeSchedule | None = None,
     terrain: Terrain | None = None,
 ) -> list[StoredGeneration]:
-    """:func:`stored_generation` of every record of a run, in order, the schedule
-    followed from one to the next; the measurements, fitness and stats of all of them
-    are checked against each other at once."""
+    """:func:`stored_generation` of every record of a run, in order, each record's
+    schedule the one its predecessor's state gives; the measurements, fitness and stats
+    of all of them are checked against each other at once."""
     generations = []
     for record in records:
         n = record.get("generation") if isinstance(record, dict) else None
         what = f"{where}: generation {n}"
         try:
-            generations.append(_stored_generation(record, config, what, where, schedule))
+            generation = _stored_generation(record, config, what, where, schedule)
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise RunFileError(f"{what} is damaged ({exc!r})") from None
+        generations.append(generation)
+        if schedule is not None:
+            schedule = generation.schedule
     if generations:
         try:
             panels = measurement_panels(generations)
@@ -345,8 +348,7 @@ def _check_lifetime(
     if not isinstance(state, dict):
         raise RunFileError(f"{what}: the lifetime schedule state must be a mapping")
     if schedule is not None:
-        schedule.update(stats.max_fitness, stats.finished > 0)
-        expected = schedule.to_dict()
+        expected = schedule.after(stats.max_fitness, stats.finished > 0).to_dict()
         same = set(state) == set(expected) and all(
             type(state[k]) is type(v) and state[k] == v for k, v in expected.items()
         )

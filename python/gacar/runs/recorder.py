@@ -63,9 +63,8 @@ class RunRecorder:
             self._header = read_header(record, where)
             return
         assert self._header is not None  # the writer gives the header first
-        schedule = copy.copy(self._schedule)  # followed only when the record is written
-        check_generations([record], *self._header, where, schedule)
-        self._schedule = schedule
+        checked = check_generations([record], *self._header, where, self._schedule)
+        self._schedule = checked[-1].schedule  # followed only when the record is written
 
     def __call__(self, trainer: Trainer, generation: Generation) -> None:
         self._writer.append(generation_record(generation))

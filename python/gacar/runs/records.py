@@ -13,29 +13,15 @@ from typing import Any
 import numpy as np
 
 from gacar._core import COMMAND_LEVELS
+from gacar._core import MEASUREMENT_DTYPES as MEASUREMENT_CODES
 from gacar.generations import Generation, GenerationStats
+from gacar.lifetime import LifetimeSchedule
 from gacar.networks import Population, graph_arrays
 from gacar.runs.arrays import PackedCodes
 from gacar.runs.codec import RunFileError
 
-#: The dtype of each measurement, as the simulator gives them.
-MEASUREMENT_DTYPES = {
-    "checkpoint_score": np.dtype("<f8"),
-    "checkpoints_passed": np.dtype("<i8"),
-    "crashed": np.dtype("|b1"),
-    "alive_time": np.dtype("<f8"),
-    "completed": np.dtype("|b1"),
-    "finish_time": np.dtype("<f8"),
-    "distance": np.dtype("<f8"),
-    "displacement": np.dtype("<f8"),
-    "average_speed": np.dtype("<f8"),
-    "red_lights": np.dtype("<i8"),
-    "stop_signs": np.dtype("<i8"),
-    "pedestrians_hit": np.dtype("<i8"),
-    "speeding_time": np.dtype("<f8"),
-    "speeding_distance": np.dtype("<f8"),
-    "speeding_excess": np.dtype("<f8"),
-}
+#: The dtype of each measurement, as the simulator gives them (the core's own table).
+MEASUREMENT_DTYPES = {name: np.dtype(code) for name, code in MEASUREMENT_CODES.items()}
 
 
 @dataclass(frozen=True)
@@ -80,6 +66,12 @@ class StoredGeneration:
         if array.size and int(array.min()) < -COMMAND_LEVELS:
             raise RunFileError(f"{what} go past +-{COMMAND_LEVELS}")
         return array
+
+    @property
+    def schedule(self) -> LifetimeSchedule:
+        """The lifetime schedule as this generation left it (giving the next one's
+        lifetime): what a resumed run, and the check of the next record, go on from."""
+        return LifetimeSchedule.from_dict(self.lifetime_state)
 
     @property
     def outputs(self) -> np.ndarray | None:

@@ -10,6 +10,7 @@ mod track;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 
 /// Number of genome values of a network with these layer sizes.
 #[pyfunction]
@@ -56,8 +57,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::PyBatchSim>()?;
     m.add_class::<results::PyMeasurements>()?;
     m.add_class::<results::PyEvaluation>()?;
-    m.add("MEASUREMENTS", results::MEASUREMENTS.to_vec())?;
-    m.add("RULE_MEASUREMENTS", results::RULE_MEASUREMENTS.to_vec())?;
+    m.add("MEASUREMENTS", results::names(&results::MEASUREMENTS))?;
+    m.add(
+        "RULE_MEASUREMENTS",
+        results::names(&results::RULE_MEASUREMENTS),
+    )?;
+    m.add(
+        "MEASUREMENT_DTYPES",
+        results::dtypes().into_py_dict(m.py())?,
+    )?;
     m.add("SENSOR_CHANNELS", crate::sensors::Channel::NAMES.to_vec())?;
     m.add("STOPPED_SPEED", crate::rules::STOPPED_SPEED)?;
     m.add("STOP_REACH", crate::rules::STOP_REACH)?;

@@ -8,30 +8,49 @@ use super::arrays::padded;
 use crate::shard::{seconds, Measurement};
 use crate::simulator::{CarRun, Recording};
 
-/// The per-car measurement names a fitness function sees, in this order: the attributes
-/// of `Measurements` besides `steps`.
-pub const MEASUREMENTS: [&str; 9] = [
-    "checkpoint_score",
-    "checkpoints_passed",
-    "crashed",
-    "alive_time",
-    "completed",
-    "finish_time",
-    "distance",
-    "displacement",
-    "average_speed",
+/// numpy's names (`dtype.str`) of the measurements' element types.
+const F64: &str = "<f8";
+const I64: &str = "<i8";
+const BOOL: &str = "|b1";
+
+/// The per-car measurements a fitness function sees, in this order, each with the numpy
+/// dtype of its array: the attributes of `Measurements` besides `steps`.
+pub const MEASUREMENTS: [(&str, &str); 9] = [
+    ("checkpoint_score", F64),
+    ("checkpoints_passed", I64),
+    ("crashed", BOOL),
+    ("alive_time", F64),
+    ("completed", BOOL),
+    ("finish_time", F64),
+    ("distance", F64),
+    ("displacement", F64),
+    ("average_speed", F64),
 ];
 
-/// The road-rule infractions, attributes of `Measurements` too (all zero on a road
-/// without rules).
-pub const RULE_MEASUREMENTS: [&str; 6] = [
-    "red_lights",
-    "stop_signs",
-    "pedestrians_hit",
-    "speeding_time",
-    "speeding_distance",
-    "speeding_excess",
+/// The road-rule infractions and their dtypes, attributes of `Measurements` too (all
+/// zero on a road without rules).
+pub const RULE_MEASUREMENTS: [(&str, &str); 6] = [
+    ("red_lights", I64),
+    ("stop_signs", I64),
+    ("pedestrians_hit", I64),
+    ("speeding_time", F64),
+    ("speeding_distance", F64),
+    ("speeding_excess", F64),
 ];
+
+/// The names of `measurements`, in order.
+pub fn names(measurements: &[(&'static str, &str)]) -> Vec<&'static str> {
+    measurements.iter().map(|&(name, _)| name).collect()
+}
+
+/// Every measurement's dtype by name (`MEASUREMENT_DTYPES` of the module).
+pub fn dtypes() -> Vec<(&'static str, &'static str)> {
+    MEASUREMENTS
+        .iter()
+        .chain(&RULE_MEASUREMENTS)
+        .copied()
+        .collect()
+}
 
 /// Per-car measurements, one array of length P per field, cars in order.
 #[pyclass(frozen, get_all, name = "Measurements", module = "gacar._core")]
