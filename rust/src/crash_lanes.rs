@@ -82,22 +82,10 @@ pub fn apart(chunk: &Chunk, pose: &Pose2, half: Vec2) -> u32 {
 mod tests {
     use super::*;
     use crate::near_rails::NearRails;
+    use crate::test_rng::TestRng;
     use crate::track::Rail;
     use rapier2d::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
     use rapier2d::parry::shape::Cuboid;
-
-    /// A xorshift generator: the same boxes and rails on every run.
-    struct Rng(u64);
-
-    impl Rng {
-        /// Uniform in [lo, hi).
-        fn within(&mut self, lo: f32, hi: f32) -> f32 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            lo + (hi - lo) * ((self.0 >> 40) as f32 / (1u64 << 24) as f32)
-        }
-    }
 
     /// GJK's answer, as the crash test asks it.
     fn gjk_touches(pose: &Pose2, shape: &Cuboid, rail: &Rail) -> bool {
@@ -109,7 +97,7 @@ mod tests {
     /// A rail of the car's box at `pose`: a random segment whose nearest point to the box
     /// lies `gap` away from a random point of the box's outline (a negative gap: inside),
     /// or one of the cases the lanes must not misjudge: a point rail, a rail along an edge.
-    fn rail_near(rng: &mut Rng, pose: &Pose2, half: Vec2, gap: f32, kind: usize) -> Rail {
+    fn rail_near(rng: &mut TestRng, pose: &Pose2, half: Vec2, gap: f32, kind: usize) -> Rail {
         let (c, s) = (pose.rotation.re, pose.rotation.im);
         let world = |x: f32, y: f32| pose.translation + Vec2::new(c * x - s * y, s * x + c * y);
         // A point on the outline and the outward normal of its side.
@@ -153,7 +141,7 @@ mod tests {
 
     #[test]
     fn rails_judged_apart_are_apart_for_gjk() {
-        let mut rng = Rng(0x853c_49e6_748f_ea9b);
+        let mut rng = TestRng(0x853c_49e6_748f_ea9b);
         let half = Vec2::new(2.2, 1.0);
         let shape = Cuboid::new(half);
         let (mut judged, mut touching, mut near_band) = (0, 0, 0);

@@ -21,6 +21,8 @@ pub mod rules;
 pub mod sensors;
 pub mod shard;
 pub mod simulator;
+#[cfg(test)]
+mod test_rng;
 pub mod track;
 
 #[cfg(feature = "python")]

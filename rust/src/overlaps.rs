@@ -97,6 +97,7 @@ impl Fenwick {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::TestRng;
 
     fn brute(rails: &[[f64; 4]]) -> u64 {
         let b = |r: &[f64; 4]| {
@@ -123,13 +124,8 @@ mod tests {
     fn the_sweep_counts_what_every_pair_tested_counts() {
         // A small generator of its own: coordinates on a coarse grid, so that boxes touch,
         // repeat and stand on one line (zero width or height) often.
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = |m: u64| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % m) as f64
-        };
+        let mut rng = TestRng(0x2545_f491_4f6c_dd1d);
+        let mut next = |m: u64| (rng.next_u64() % m) as f64;
         for size in [0, 1, 2, 7, 40, 300] {
             for _ in 0..20 {
                 let rails: Vec<[f64; 4]> = (0..size)

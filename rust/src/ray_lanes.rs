@@ -215,29 +215,17 @@ pub fn segment_hit(chunk: &Chunk, l: usize, ray: &Ray, range: f32) -> Option<f32
 mod tests {
     use super::*;
     use crate::near_rails::NearRails;
+    use crate::test_rng::TestRng;
     use crate::track::Rail;
 
-    /// A xorshift generator: the same rays and rails on every run.
-    struct Rng(u64);
-
-    impl Rng {
-        /// Uniform in [lo, hi).
-        fn within(&mut self, lo: f32, hi: f32) -> f32 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            lo + (hi - lo) * ((self.0 >> 40) as f32 / (1u64 << 24) as f32)
-        }
-
-        /// A point of the square [-60, 60)².
-        fn point(&mut self) -> Vec2 {
-            Vec2::new(self.within(-60.0, 60.0), self.within(-60.0, 60.0))
-        }
+    /// A point of the square [-60, 60)².
+    fn point(rng: &mut TestRng) -> Vec2 {
+        Vec2::new(rng.within(-60.0, 60.0), rng.within(-60.0, 60.0))
     }
 
     /// Eight rails: random ones, and, one lane each, a rail along the ray, a rail parallel
     /// to it, a rail a few rounding errors from parallel and a rail of one point.
-    fn rails(rng: &mut Rng, ray: &Ray) -> Vec<Rail> {
+    fn rails(rng: &mut TestRng, ray: &Ray) -> Vec<Rail> {
         let along = |from: f32, to: f32, offset: Vec2| {
             (
                 ray.origin + ray.dir * from + offset,
@@ -246,10 +234,10 @@ mod tests {
         };
         let tilt = Vec2::new(-ray.dir.y, ray.dir.x) * 1e-7;
         let ends = [
-            (rng.point(), rng.point()),
-            (rng.point(), rng.point()),
-            (rng.point(), rng.point()),
-            (rng.point(), rng.point()),
+            (point(rng), point(rng)),
+            (point(rng), point(rng)),
+            (point(rng), point(rng)),
+            (point(rng), point(rng)),
             along(5.0, 9.0, Vec2::ZERO),
             along(2.0, 30.0, Vec2::new(0.5, -0.25)),
             (
@@ -257,7 +245,7 @@ mod tests {
                 ray.origin + (ray.dir + tilt) * 20.0 + tilt,
             ),
             {
-                let p = rng.point();
+                let p = point(rng);
                 (p, p)
             },
         ];
@@ -275,7 +263,7 @@ mod tests {
 
     #[test]
     fn the_unit_test_of_a_quotient_is_the_divisions() {
-        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut rng = TestRng(0x9e37_79b9_7f4a_7c15);
         let divide = |n: f32, d: f32| (0.0..=1.0).contains(&(n / d));
         let mut cases = vec![
             (f32::NAN, 1.0),
@@ -318,7 +306,7 @@ mod tests {
 
     #[test]
     fn each_lane_gives_parrys_bits_or_asks_parry() {
-        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        let mut rng = TestRng(0x2545_f491_4f6c_dd1d);
         let range = 40.0;
         let (mut asked, mut hit, mut axis) = (0, 0, 0);
         for _ in 0..20_000 {
@@ -329,7 +317,7 @@ mod tests {
                 1 => Vec2::new(-1.0, 0.0),
                 _ => Vec2::new(angle.cos(), angle.sin()),
             };
-            let ray = Ray::new(rng.point(), dir);
+            let ray = Ray::new(point(&mut rng), dir);
             axis += usize::from(dir.x == 0.0 || dir.y == 0.0);
             let rails = rails(&mut rng, &ray);
             let mut near = NearRails::default();

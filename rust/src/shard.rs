@@ -693,6 +693,7 @@ fn touches_rail(map: &RailMap, near: &NearRails, pose: Pose2, shape: &Cuboid) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::TestRng;
     use crate::track::tests::{corridor, ring, staircase, tile_loop};
 
     fn shard(track: Track, starts: &[Pose], limit: u32) -> Shard {
@@ -834,35 +835,6 @@ mod tests {
         assert!(copy.restore(0, &values).is_err());
     }
 
-    /// A xorshift generator: the equivalence test's poses, the same on every run.
-    struct Rng(u64);
-
-    impl Rng {
-        /// Uniform in [0, 1).
-        fn unit(&mut self) -> f32 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 40) as f32 / (1u64 << 24) as f32
-        }
-
-        /// Uniform in [lo, hi).
-        fn within(&mut self, lo: f32, hi: f32) -> f32 {
-            lo + (hi - lo) * self.unit()
-        }
-
-        /// Uniform index below `n`.
-        fn index(&mut self, n: usize) -> usize {
-            ((self.unit() * n as f32) as usize).min(n - 1)
-        }
-
-        /// A vector of length `r` in a uniform direction.
-        fn towards(&mut self, r: f32) -> Vec2 {
-            let a = self.within(-std::f32::consts::PI, std::f32::consts::PI);
-            Vec2::new(a.cos(), a.sin()) * r
-        }
-    }
-
     /// What the equivalence test saw on one track.
     #[derive(Default)]
     struct Tally {
@@ -875,7 +847,7 @@ mod tests {
     /// A pose to test: position and heading, drawn by one of several rules that aim at the
     /// hard cases: next to a rail (crashes, hits at a few metres), one ray's length from a
     /// rail (hits at the edge of the range), on a tile border, anywhere around the track.
-    fn test_pose(track: &Track, sensors: &SensorConfig, rng: &mut Rng) -> (Vec2, f32) {
+    fn test_pose(track: &Track, sensors: &SensorConfig, rng: &mut TestRng) -> (Vec2, f32) {
         let rails = track.rails();
         let r = rails[rng.index(rails.len())];
         let u = rng.unit();
@@ -913,7 +885,7 @@ mod tests {
         };
         if rng.unit() < 0.25 {
             // Onto a 60 m tile border, or within a rounding error of it.
-            let snap = |v: f32, rng: &mut Rng| {
+            let snap = |v: f32, rng: &mut TestRng| {
                 (v / 60.0).round() * 60.0 + [0.0, 1e-4, -1e-4][rng.index(3)]
             };
             if rng.unit() < 0.5 {
@@ -949,7 +921,7 @@ mod tests {
         track: &Track,
         sensors: &SensorConfig,
         poses: usize,
-        rng: &mut Rng,
+        rng: &mut TestRng,
     ) -> Tally {
         let map = track.rail_map();
         let full = map.queries();
@@ -1007,7 +979,7 @@ mod tests {
             channels: Vec::new(),
         };
         let tracks = [corridor(200.0), staircase(), ring(), tile_loop()];
-        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut rng = TestRng(0x9e37_79b9_7f4a_7c15);
         let mut total = 0;
         for (t, track) in tracks.iter().enumerate() {
             for sensors in [SensorConfig::default(), wide.clone()] {
