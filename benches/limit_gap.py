@@ -23,7 +23,6 @@ the reference times (and their tile times) of the roads in a JSON file between p
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import sys
@@ -35,7 +34,7 @@ from typing import Any
 import numpy as np
 from generalisation import SETTINGS
 from limit_time import KINDS, tile_kinds, tile_times
-from variants import expanded
+from variants import Variants, expanded
 
 import gacar
 from gacar import test_system
@@ -55,20 +54,17 @@ def fitness(time_bonus: float = 5000.0, crash: float = -10.0) -> str:
 #: Variant name -> (what it changes, keyword changes to TrainConfig). The special keys
 #: ``population``, ``ga`` (GAConfig fields), ``lifetime`` (LifetimeSettings fields) and
 #: ``hidden`` (the hidden layer sizes) are expanded by :func:`config_of`.
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "default": ("TrainConfig() as it is", {}),
-    # The default run before issue 20: every variant below changes it, not TrainConfig().
-    "old-default": (
-        "80 generations, lifetime 15 s +5 s after 15 stale generations",
-        {"generations": 80, "lifetime": {"initial": 15.0, "step": 5.0, "patience": 15}},
-    ),
-}
-
-
-def variant(name: str, what: str, base: str | None = None, **changes: Any) -> None:
-    """Adds a variant: ``base``'s changes (a variant name), then these."""
-    inherited = dict(VARIANTS[base][1]) if base else {}
-    VARIANTS[name] = (f"{base} + {what}" if base else what, {**inherited, **changes})
+VARIANTS = Variants(
+    {
+        "default": ("TrainConfig() as it is", {}),
+        # The default run before issue 20: every variant below changes it, not TrainConfig().
+        "old-default": (
+            "80 generations, lifetime 15 s +5 s after 15 stale generations",
+            {"generations": 80, "lifetime": {"initial": 15.0, "step": 5.0, "patience": 15}},
+        ),
+    }
+)
+variant = VARIANTS.add
 
 
 OLD = "old-default"
@@ -322,23 +318,14 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", nargs="+", default=["default"])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--terrains", type=int, default=30, help="unseen roads per setting")
+    parser = VARIANTS.parser(__doc__.splitlines()[0])
     parser.add_argument("--baseline", action="store_true", help="the hand-written and planner")
     parser.add_argument("--cache", type=Path, default=None, help="reference times JSON file")
     parser.add_argument("--json", type=Path, default=None, help="write every row to this file")
-    parser.add_argument("--list", action="store_true", help="list the variants")
     parser.add_argument("--teachers", action="store_true", help="drive the teachers, no runs")
     args = parser.parse_args()
-    if args.list:
-        for name, (what, changes) in VARIANTS.items():
-            print(f"{name:>20}: {what}  {changes}")
+    if VARIANTS.listed(parser, args):
         return 0
-    unknown = [v for v in args.variants if v not in VARIANTS]
-    if unknown:
-        parser.error(f"unknown variants {unknown}; --list shows them")
     use_cache = args.cache is not None and not args.baseline
     cache = json.loads(args.cache.read_text()) if use_cache and args.cache.exists() else {}
     refs = {s: references(s, args.terrains, cache) for s in SETTINGS}

@@ -19,14 +19,13 @@ per kind and the run's wall time, then a markdown summary per variant and settin
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from typing import Any
 
 import numpy as np
-from variants import expanded
+from variants import Variants, expanded
 
 import gacar
 from gacar.config import TerrainSettings, TrainConfig
@@ -71,15 +70,12 @@ def fitness(
 #: special keys ``population``, ``lifetime`` (a dict of LifetimeSettings fields),
 #: ``hidden`` and ``train_rules`` (RuleSettings of the training and validation roads) are
 #: expanded by :func:`config_of`.
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "default": ("TrainConfig.with_rules() as it is", {}),
-}
-
-
-def variant(name: str, what: str, base: str | None = None, **changes: Any) -> None:
-    """Adds a variant: ``base``'s changes (a variant name), then these."""
-    inherited = dict(VARIANTS[base][1]) if base else {}
-    VARIANTS[name] = (f"{base} + {what}" if base else what, {**inherited, **changes})
+VARIANTS = Variants(
+    {
+        "default": ("TrainConfig.with_rules() as it is", {}),
+    }
+)
+variant = VARIANTS.add
 
 
 # Penalty sizes.
@@ -312,22 +308,13 @@ def _cells(name, setting, mine, tests, ds, times) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", nargs="+", default=["default"])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--terrains", type=int, default=30, help="unseen roads per setting")
+    parser = VARIANTS.parser(__doc__.splitlines()[0])
     parser.add_argument("--settings", nargs="+", default=["preset"], choices=list(SETTINGS))
     parser.add_argument("--baseline", action="store_true", help="drive the rule-following driver")
     parser.add_argument("--json", default=None, help="write every row to this file")
-    parser.add_argument("--list", action="store_true", help="list the variants")
     args = parser.parse_args()
-    if args.list:
-        for name, (what, changes) in VARIANTS.items():
-            print(f"{name:>18}: {what}  {changes}")
+    if VARIANTS.listed(parser, args):
         return 0
-    unknown = [v for v in args.variants if v not in VARIANTS]
-    if unknown:
-        parser.error(f"unknown variants {unknown}; --list shows them")
     rows = []
     for name in args.variants:
         for seed in args.seeds:
