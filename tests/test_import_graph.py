@@ -36,6 +36,7 @@ MODULE_LAYERS = {
     "gacar.random_state": "core",
     # Cars and networks driven by the core, here or on a Ray cluster.
     "gacar.networks": "simulation",
+    "gacar.sensors": "simulation",
     "gacar.simulator": "simulation",
     "gacar.batch": "simulation",
     "gacar.driving_score": "simulation",

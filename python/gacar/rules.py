@@ -34,6 +34,7 @@ from gacar import _core
 from gacar._core import Track
 from gacar.checks import is_finite, is_real, is_whole
 from gacar.geometry import entry_line, middle_line
+from gacar.sensors import RaySettings
 from gacar.simulator import Simulator, shown
 from gacar.terrain import Terrain
 
@@ -61,11 +62,14 @@ REPORTED_INFRACTIONS = ("red_lights", "stop_signs", "pedestrians_hit", "speeding
 TOP_SPEED = _core.CarConfig().top_speed * KMH
 
 
-def rule_sensors(settings: RuleSettings | bool | None) -> _core.SensorConfig:
-    """The sensors of a car on roads with rules (drawn by ``settings``, or ``True``):
-    the rays, the speed and the :data:`RULE_CHANNELS`; on roads without (None or
-    ``False``): the rays and the speed."""
-    return _core.SensorConfig(channels=list(RULE_CHANNELS) if settings else None)
+def rule_sensors(
+    settings: RuleSettings | RoadRules | bool | None, rays: RaySettings | None = None
+) -> _core.SensorConfig:
+    """The sensors of a car on roads with rules (drawn by ``settings``, a road's own, or
+    ``True``): the ``rays`` (default: :class:`~gacar.sensors.RaySettings`' five), the
+    speed and the :data:`RULE_CHANNELS`; on roads without (None or ``False``): the rays
+    and the speed."""
+    return (rays or RaySettings()).config(list(RULE_CHANNELS) if settings else None)
 
 
 #: The network of a driver for roads with rules: the 13 inputs of the rule sensors (5
@@ -88,12 +92,13 @@ def road_simulator(
     settings: RuleSettings | RoadRules | None,
     layers: tuple[int, ...],
     mid_finish: bool = False,
+    rays: RaySettings | None = None,
 ) -> Simulator:
     """A simulator of ``terrain`` with the rules ``settings`` draw for it (or those
-    :class:`RoadRules` of the road itself; None: none), its cars sensing them, driving
-    networks of ``layers``."""
+    :class:`RoadRules` of the road itself; None: none), its cars sensing them with
+    ``rays`` (default: the five default rays), driving networks of ``layers``."""
     track = road_track(terrain, settings, mid_finish)
-    return Simulator(track, sensors=rule_sensors(settings), layers=layers)
+    return Simulator(track, sensors=rule_sensors(settings, rays), layers=layers)
 
 
 @dataclass(frozen=True)
