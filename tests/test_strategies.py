@@ -192,7 +192,7 @@ def test_neat_grows_networks_and_keeps_species():
         ("pop_size              = 75", "pop_size = lots", "pop_size"),
         ("pop_size              = 75", "", "pop_size"),
         ("conn_add_prob           = 0.5", "conn_add_prob = often", "conn_add_prob"),
-        ("num_inputs              = 6", "num_inputs = 5", "num_inputs must be 6"),
+        ("num_inputs              = 6", "num_inputs = 1", "num_inputs must be the inputs"),
         ("activation_options      = tanh", "activation_options = tanh sin", "'sin' not supported"),
         ("feed_forward            = true", "feed_forward = false", "feed_forward"),
         ("no_fitness_termination = true", "no_fitness_termination = false", "decides when"),

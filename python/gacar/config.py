@@ -20,7 +20,7 @@ from gacar._core import SensorConfig, genome_size
 from gacar.checks import is_real, is_whole
 from gacar.fitness import PANEL_FITNESS, RULE_TERMS, Fitness
 from gacar.ga import GAConfig
-from gacar.imitation import check_teacher
+from gacar.imitation import check_teacher, default_ray_columns, teacher_of
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import (
@@ -34,6 +34,7 @@ from gacar.roads import (
 )
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
+from gacar.sensors import RaySettings
 from gacar.strategies import STRATEGIES, MissingLibrary, neat_default_text, strategy_class
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -194,10 +195,15 @@ class TrainConfig:
     cmaes_sigma: float = 0.5
     neat_config: str | None = None
     imitate: str | None = None
+    rays: RaySettings = field(default_factory=RaySettings)
 
     def __post_init__(self) -> None:
         for name in ("fitness", "neat_config"):  # before either is parsed
             check_text(name, getattr(self, name))
+        if not isinstance(self.rays, RaySettings):  # before the sensors are built of them
+            raise ValueError(
+                f"rays must be gacar.sensors.RaySettings, got {type(self.rays).__name__}"
+            )
         if self.strategy not in STRATEGIES:
             raise ValueError(
                 f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
@@ -239,10 +245,9 @@ class TrainConfig:
         genes = self.ga.population * genome_size(self.layers)  # checks their count and sizes
         inputs = self.sensors.inputs
         if self.layers[0] != inputs:
-            ruled = "with" if self.terrain.rules else "without"
             raise ValueError(
-                f"layers must start with the {inputs} inputs of the sensors of roads {ruled} "
-                f"rules, got {tuple(self.layers)}"
+                f"layers must start with the {inputs} inputs of {self.sensors_named}, "
+                f"got {tuple(self.layers)}"
             )
         if genes > MAX_GENES:
             raise ValueError(
@@ -280,7 +285,8 @@ class TrainConfig:
             raise ValueError(
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
             )
-        fixed = DEFAULT_LAYERS if self.terrain.rules is None else RULE_LAYERS
+        base = DEFAULT_LAYERS if self.terrain.rules is None else RULE_LAYERS
+        fixed = (inputs, *base[1:])
         if tuple(self.layers) != fixed:
             raise ValueError(
                 f"layers {tuple(self.layers)} are the fixed network's: NEAT grows its own "
@@ -292,10 +298,9 @@ class TrainConfig:
             return
         genomes = neat.config_of(self.neat_config)
         if genomes.genome_config.num_inputs != inputs:
-            ruled = "with" if self.terrain.rules else "without"
             raise ValueError(
                 f"the NEAT config's num_inputs ({genomes.genome_config.num_inputs}) must be the "
-                f"{inputs} inputs of the sensors of roads {ruled} rules"
+                f"{inputs} inputs of {self.sensors_named}"
             )
         size = genomes.pop_size
         if self.ga.population != size:
@@ -320,6 +325,7 @@ class TrainConfig:
                 "imitate (--imitate) 'rule_following' reads the rule channels: give terrain "
                 "rules (gacar train --rules) or imitate 'hand_written'"
             )
+        teacher_of(self.imitate, self.rays)  # the teacher reads the default rays
 
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
@@ -349,11 +355,18 @@ class TrainConfig:
         not for ``strategy="neat"``), then 20 generations on 2 new training roads each,
         mutations of at most 0.2 (``GAConfig(mutation_scale=0.2)``: the fitted network is
         tuned, not replaced) and 20 validation roads; ``changes`` replace any field (a
-        ``terrain`` without rules is given them)."""
+        ``terrain`` without rules is given them; ``rays`` other than the default start
+        the layers with their inputs, and without the five default rays, which the
+        teacher reads, leave ``imitate`` None)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
             terrain = replace(terrain, rules=RuleSettings())
         defaults = dict(RULES_RUN)
+        rays = changes.get("rays", RaySettings())
+        if isinstance(rays, RaySettings) and not rays.is_default:
+            defaults["layers"] = (rule_sensors(True, rays).inputs, *RULE_LAYERS[1:])
+            if default_ray_columns(rays) is None:
+                defaults["imitate"] = None
         if changes.get("strategy") == "neat":
             defaults["imitate"] = None  # NEAT grows its own networks from nothing
         return cls(**{**defaults, **changes, "terrain": terrain})
@@ -370,9 +383,23 @@ class TrainConfig:
 
     @property
     def sensors(self) -> SensorConfig:
-        """The cars' sensors: the rays and the speed, and on roads with rules the rule
-        channels (:func:`gacar.rules.rule_sensors`)."""
-        return rule_sensors(self.terrain.rules)
+        """The cars' sensors: the run's ``rays`` and the speed, and on roads with rules
+        the rule channels (:func:`gacar.rules.rule_sensors`)."""
+        return rule_sensors(self.terrain.rules, self.rays)
+
+    @property
+    def sensors_named(self) -> str:
+        """The run's sensors in words, for the messages that refuse a network or a NEAT
+        config of other inputs: ``"the sensors of roads without rules"``, the rays'
+        count and angles added when they are not the default."""
+        ruled = "with" if self.terrain.rules else "without"
+        if self.rays.is_default:
+            return f"the sensors of roads {ruled} rules"
+        angles = ",".join(f"{a:g}" for a in self.rays.angles)
+        return (
+            f"the sensors of roads {ruled} rules with {self.rays.count} rays "
+            f"(--rays={angles}, --ray-range {self.rays.range:g})"
+        )
 
     @property
     def mid_finish(self) -> bool:
@@ -391,6 +418,7 @@ class TrainConfig:
             del data["terrain"]["rules"]
         else:
             data["terrain"]["rules"] = self.terrain.rules.to_dict()
+        data["rays"] = self.rays.to_dict()
         for name, default in _LATER_DEFAULTS.items():
             # Settings added after run files existed are written only when changed, so a
             # run with their defaults keeps the header it always had.
@@ -417,6 +445,8 @@ class TrainConfig:
                 value = {**value, "seed": read_seed("terrain seed", value["seed"])}
             if f.name in parts:
                 value = _part(parts[f.name], f.name, value)
+            elif f.name == "rays":
+                value = RaySettings.from_dict(value)
             elif f.name == "layers":
                 value = tuple(value)
             values[f.name] = value
@@ -445,6 +475,7 @@ _LATER_DEFAULTS: dict[str, Any] = {
     "cmaes_sigma": 0.5,
     "neat_config": None,
     "imitate": None,
+    "rays": RaySettings().to_dict(),
 }
 
 

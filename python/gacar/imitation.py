@@ -36,6 +36,7 @@ import numpy as np
 from gacar import _core
 from gacar.batch import BatchSim
 from gacar.ga import GAConfig, mutate
+from gacar.sensors import DEFAULT_ANGLES, DEFAULT_RANGE, RaySettings
 from gacar.test_system import Controller, hand_written_driver, rule_following_driver
 
 #: The drivers a run can start from, by the name ``TrainConfig.imitate`` takes.
@@ -67,6 +68,39 @@ def check_teacher(name: object) -> str | None:
     raise ValueError(
         f"imitate (--imitate) must be one of {', '.join(map(repr, TEACHERS))} or None, got {name!r}"
     )
+
+
+def default_ray_columns(rays: RaySettings) -> list[int] | None:
+    """Where the five default rays are among ``rays`` (the columns a teacher reads, in
+    the default order), or None when ``rays`` lack one of their angles or their range."""
+    if rays.range != DEFAULT_RANGE or not set(DEFAULT_ANGLES) <= set(rays.angles):
+        return None
+    return [rays.angles.index(a) for a in DEFAULT_ANGLES]
+
+
+def teacher_of(name: str, rays: RaySettings) -> Controller:
+    """The teacher ``name`` (:data:`TEACHERS`) driving cars that sense ``rays``: the
+    teachers read the five default rays by position (then the speed and the rule
+    channels), so ``rays`` must hold those five angles at the default range, in any order
+    among others (:func:`default_ray_columns`); the teacher then reads just those
+    columns. Else a ValueError naming ``imitate`` and the rays."""
+    teacher = TEACHERS[name]
+    if rays.is_default:
+        return teacher
+    read = default_ray_columns(rays)
+    if read is None:
+        raise ValueError(
+            f"imitate (--imitate) {name!r} reads the five default rays "
+            f"({','.join(f'{a:g}' for a in DEFAULT_ANGLES)} degrees, {DEFAULT_RANGE:g} m), "
+            f"which the rays {','.join(f'{a:g}' for a in rays.angles)} of {rays.range:g} m "
+            "lack: give rays that include them, or no imitate"
+        )
+
+    def taught(observations: np.ndarray) -> np.ndarray:
+        seen = np.asarray(observations)
+        return teacher(seen[:, read + list(range(rays.count, seen.shape[1]))])
+
+    return taught
 
 
 def clone_driver(

@@ -8,8 +8,9 @@ impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probabi
 2, a NaN ``weight_max_value`` that turns clamping off, a negative ``weight_init_stdev``,
 a ``bias_max_value`` of 1e300 that overflows neat-python's statistics mid-run).
 :func:`load_config` checks those first, then sizes within the caps below (so that no
-config makes neat-python take gigabytes or minutes), then what the cars need: 6 inputs (13
-on roads with rules), 2 outputs, feed-forward networks of the activations and aggregation
+config makes neat-python take gigabytes or minutes), then what the cars need: the inputs
+of some car's sensors (6 with the default rays, 13 on roads with rules; a run checks its
+own count), 2 outputs, feed-forward networks of the activations and aggregation
 the core computes, and
 the trainer (not a fitness threshold) deciding when a run stops.
 """
@@ -31,6 +32,7 @@ from gacar import _core
 from gacar.errors import NeatConfigError
 from gacar.networks import COMMAND_OUTPUTS, DRIVER_INPUTS
 from gacar.runs.codec import MAX_TEXT
+from gacar.sensors import DEFAULT_ANGLES, MAX_RAYS
 
 #: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
 AGGREGATIONS = ("sum",)
@@ -52,6 +54,12 @@ MAX_INITIAL_GENES = 200_000
 #: most 30): genes are float32 values of the core, and neat-python squares their
 #: differences (a ``bias_max_value`` of 1e300 overflows them).
 MAX_GENE_VALUE = 1e6
+#: Fewest and most inputs a car's sensors give: one ray and the speed; :data:`MAX_RAYS`,
+#: the speed and the rule channels (the default rays give :data:`DRIVER_INPUTS`).
+SENSED_INPUTS = (
+    DRIVER_INPUTS[0] - len(DEFAULT_ANGLES) + 1,
+    DRIVER_INPUTS[1] - len(DEFAULT_ANGLES) + MAX_RAYS,
+)
 #: The ``*_init_type`` values neat-python knows (it tests for these words).
 INIT_TYPES = ("gaussian", "normal", "uniform")
 
@@ -342,10 +350,12 @@ def _check_gene_numbers(config: neat.Config, where: str) -> None:
 def _check_for_the_cars(config: neat.Config, where: str) -> None:
     """What the cars and the trainer need of a config."""
     genome = config.genome_config
-    if genome.num_inputs not in DRIVER_INPUTS:
+    least, most = SENSED_INPUTS
+    if not least <= genome.num_inputs <= most:
         raise NeatConfigError(
-            f"{where}: [{GENOME}] num_inputs must be {DRIVER_INPUTS[0]} (roads without rules) "
-            f"or {DRIVER_INPUTS[1]} (roads with rules) for the cars, got {genome.num_inputs}"
+            f"{where}: [{GENOME}] num_inputs must be the inputs of the cars' sensors, from "
+            f"{least} to {most} ({DRIVER_INPUTS[0]} with the default rays, "
+            f"{DRIVER_INPUTS[1]} on roads with rules), got {genome.num_inputs}"
         )
     if genome.num_outputs != COMMAND_OUTPUTS:
         raise NeatConfigError(
