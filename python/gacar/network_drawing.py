@@ -43,22 +43,44 @@ CHANNEL_LABELS = {
     "speed_limit": ("speed limit",),
     "stop_line": ("stop line", "red", "yellow", "green", "stop sign", "crossing busy"),
 }
+#: Most decimals of a ray's angle (degrees) in its label: the core's float32 angles hold
+#: no more.
+MAX_DECIMALS = 5
 #: Decimals the viewer keeps of a link's weight and a node's value.
 DECIMALS = 4
 
 
 def input_labels(sensors: SensorConfig) -> list[str]:
     """The network inputs of cars with ``sensors``, labelled in the core's order: each ray
-    by its angle from the heading (negative: to the right), the speed, the channels' (a
+    by its angle from the heading (:func:`ray_labels`), the speed, the channels' (a
     channel of other inputs than :data:`CHANNEL_LABELS` names, by its name and number)."""
-    degrees = [round(math.degrees(angle)) for angle in sensors.angles]
-    labels = [f"ray {d:+d}°" if d else "ray 0°" for d in degrees]
+    labels = ray_labels(sensors.angles)
     labels.append("speed")
     for channel in sensors.channels:
         count = SensorConfig(angles=[0.0], channels=[channel]).inputs - 2  # less ray, speed
         named = CHANNEL_LABELS.get(channel, ())
         labels += named if len(named) == count else [f"{channel} {k + 1}" for k in range(count)]
     return labels
+
+
+def ray_labels(angles: Sequence[float]) -> list[str]:
+    """Rays at ``angles`` (radians from the heading) labelled by their angle in degrees
+    (negative: to the right): whole degrees, a tenth where an angle is not whole, and
+    where that still names two rays alike, as many more decimals as set every ray apart
+    (up to :data:`MAX_DECIMALS`; rays at one angle are told apart by their number)."""
+    degrees = [math.degrees(angle) for angle in angles]
+    for decimals in range(1, MAX_DECIMALS + 1):
+        labels = [f"ray {_degrees_text(d, decimals)}°" for d in degrees]
+        if len(set(labels)) == len(labels):
+            return labels
+    return [f"{label} (ray {k + 1})" for k, label in enumerate(labels)]
+
+
+def _degrees_text(degrees: float, decimals: int) -> str:
+    """``degrees`` to ``decimals`` decimals, signed, the trailing zeros left out (a whole
+    number without its point); zero unsigned."""
+    text = f"{degrees:+.{decimals}f}".rstrip("0").rstrip(".")
+    return "0" if text in ("+0", "-0") else text
 
 
 def network_graph(network: Genome, layers: Sequence[int], sensors: SensorConfig) -> dict[str, Any]:

@@ -56,6 +56,9 @@ Data (``data`` argument; lists may be numpy arrays, numbers numpy scalars)::
             "speeding_time": float,
           },
           "name": str,                      # optional: the driver ("network", a baseline)
+          "sensor_angles": [float, ...],    # optional: this car's own rays, where they
+          "sensor_range": float,            #   differ from the page's (a baseline beside
+                                            #   a network of other rays); else the page's
           "network": {                      # optional: the car's network drawn
             "nodes": [{"label": str, "kind": "input" | "hidden" | "output",
                        "layer": int}, ...],          # by slot; layer: the column, >= 0
@@ -73,6 +76,10 @@ A car that ran ``steps = round(alive_time / dt)`` steps has ``1 + ceil(steps / p
 poses: pose ``j`` is at time ``min(j * pose_every, steps) * dt``, the first is the start and
 the last is where the car stopped (crash, finish or time-out); the viewer keeps drawing it
 there, faded. Poses and rays are stored to the millimetre, headings to 1e-4 rad.
+
+A car's rays are the page's ``sensor_angles`` and ``sensor_range`` unless it carries its
+own (written only where they differ, so that a page of cars that all sense alike holds
+them once): its ``rays`` rows have one length per angle of its own.
 
 A car's ``network`` (:func:`gacar.network_drawing.drawn_networks`) is drawn beside the
 map while the car is selected: nodes in columns by layer, links coloured by the weight's
@@ -129,6 +136,7 @@ _CAR_KEYS = (
     "finish_time",
     "alive_time",
 )
+_CAR_OPTIONAL = ("infractions", "name", "network", "sensor_angles", "sensor_range")
 _CHART_KEYS = ("generations", "max_fitness", "mean_fitness")
 _RULE_KEYS = ("limit_signs", "stop_lines", "pedestrians")
 _REFERENCE_KEYS = ("points", "heading", "speed", "time")
@@ -182,9 +190,7 @@ def validate_viewer_data(data: Mapping[str, Any]) -> dict[str, Any]:
         raise ValueError(f"title: expected a string, got {type(data['title']).__name__}")
     dt = _positive(data["dt"], "dt")
     pose_every = _integer(data["pose_every"], "pose_every", minimum=1)
-    angles = _numbers(data["sensor_angles"], "sensor_angles")
-    if not angles:
-        raise ValueError("sensor_angles: expected at least one angle")
+    angles = _angles(data["sensor_angles"], "sensor_angles")
     cars = _sequence(data["cars"], "cars")
     if not cars:
         raise ValueError("cars: expected at least one car")
@@ -289,8 +295,24 @@ def _rules(rules: Any) -> dict[str, Any]:
     }
 
 
+def _angles(value: Any, where: str) -> list[float]:
+    """Ray angles: at least one finite number."""
+    angles = _numbers(value, where)
+    if not angles:
+        raise ValueError(f"{where}: expected at least one angle")
+    return angles
+
+
 def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict[str, Any]:
-    _keys(car, _CAR_KEYS, where, optional=("infractions", "name", "network"))
+    """A car checked; its ``rays`` have ``sensors`` lengths a row unless it carries
+    ``sensor_angles`` of its own."""
+    _keys(car, _CAR_KEYS, where, optional=_CAR_OPTIONAL)
+    own: dict[str, Any] = {}
+    if "sensor_angles" in car:
+        own["sensor_angles"] = _angles(car["sensor_angles"], f"{where}.sensor_angles")
+        sensors = len(own["sensor_angles"])
+    if "sensor_range" in car:
+        own["sensor_range"] = _positive(car["sensor_range"], f"{where}.sensor_range")
     alive_time = _number(car["alive_time"], f"{where}.alive_time")
     if alive_time < 0:
         raise ValueError(f"{where}.alive_time: expected >= 0, got {alive_time}")
@@ -336,7 +358,7 @@ def _car(car: Any, where: str, dt: float, pose_every: int, sensors: int) -> dict
         checked["name"] = car["name"]
     if "network" in car:
         checked["network"] = _network(car["network"], f"{where}.network", len(poses))
-    return checked
+    return {**checked, **own}
 
 
 def _network(network: Any, where: str, poses: int) -> dict[str, Any]:

@@ -49,8 +49,11 @@ MAX_RENDER_SIZE = 4096
 #: The cameras of a frame: the whole track, or a square around the car.
 CAMERAS = ("track", "follow")
 #: Side of the follow camera's view by default, metres: the default rays (40 m) whole,
-#: with the car 22 pixels long in a 512-pixel frame.
+#: with the car 22 pixels long in a 512-pixel frame; wider for longer rays
+#: (:func:`follow_view`).
 DEFAULT_VIEW = 100.0
+#: The follow camera's view by default over the rays' range: rays to either side whole.
+VIEW_PER_RANGE = 2.5
 #: Sides of the follow camera's view, metres: a car's length to a large terrain.
 MIN_VIEW = 5.0
 MAX_VIEW = 10_000.0
@@ -77,6 +80,13 @@ def check_view(view: object, name: str = "view") -> float:
             f"{name} must be a number of metres from {MIN_VIEW:g} to {MAX_VIEW:,g}, got {view!r}"
         )
     return float(view)  # type: ignore[arg-type]
+
+
+def follow_view(ray_range: float) -> float:
+    """The follow camera's side by default (m) for rays of ``ray_range`` m: at least
+    :data:`DEFAULT_VIEW`, and :data:`VIEW_PER_RANGE` times the range, so that a ray
+    across the car's side or ahead shows whole (at most :data:`MAX_VIEW`)."""
+    return min(max(DEFAULT_VIEW, VIEW_PER_RANGE * ray_range), MAX_VIEW)
 
 
 class TopDownRenderer:

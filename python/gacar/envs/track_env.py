@@ -2,7 +2,9 @@
 
 * **Observation** ``Box(0, 1, (6,), float32)``: the five ray distances over the sensor
   range (right to left) and the speed over the top speed, as the core feeds them to the
-  evolved networks (one ray more or less per sensor angle given in ``sensors``).
+  evolved networks (one value a ray of ``rays``, a :class:`gacar.sensors.RaySettings`,
+  say 8 of 7 rays: a network file's ``network.rays`` for its network to drive; or of
+  the core ``sensors`` given).
 * **Action** ``Box(-1, 1, (2,), float32)``: throttle and steer (+ = forward / right). The
   core clamps values outside [-1, 1]; NaN, infinity or a wrong shape raise ``ValueError``.
 * **Reward** of a step: ``checkpoint_reward`` times the checkpoint score gained in the
@@ -23,7 +25,8 @@
 * **Rendering**: ``render_mode="rgb_array"`` frames from above, ``render_size`` pixels
   a side, of the whole track (``render_camera="track"``, the default) or of
   ``render_view`` metres around the car (``render_camera="follow"``: the car to scale,
-  its rays whole, each ending in a dot where it hits); ``render_mode="human"`` shows
+  its rays whole, each ending in a dot where it hits, the car's own rays in either);
+  ``render_mode="human"`` shows
   them in a window, in real time, where there is a display (a warning saying so where
   there is none).
 
@@ -57,15 +60,16 @@ from gacar.batch import BatchSim, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
 from gacar.envs.registration import TRACK_ENV_ID
 from gacar.envs.render import (
-    DEFAULT_VIEW,
     TopDownRenderer,
     check_camera,
     check_render_size,
     check_view,
+    follow_view,
 )
 from gacar.envs.window import FrameWindow
 from gacar.fitness import CRASH_PENALTY, RULE_PENALTIES
 from gacar.rules import REPORTED_INFRACTIONS, RuleSettings, road_track, rule_sensors
+from gacar.sensors import RaySettings
 from gacar.simulator import shown
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -140,15 +144,20 @@ class EnvSettings:
             :data:`gacar.batch.MAX_POSITION_NOISE` m and
             :data:`gacar.batch.MAX_HEADING_NOISE` rad.
         car, sensors: core settings (defaults: the paper's car and five rays).
+        rays: the cars' rays (:class:`gacar.sensors.RaySettings`: angles in degrees and
+            range), with the rule channels on roads with rules, as a run of these rays
+            senses them (a network file's ``network.rays``); None: the default five 40 m
+            rays. Give either ``rays`` or ``sensors``, not both.
         render_size: side of the square frames (``rgb_array`` and the ``human``
             window), pixels, 32 to :data:`gacar.envs.render.MAX_RENDER_SIZE`.
         render_camera: what a frame shows: ``"track"`` (default) the whole track, the
             car a few pixels long in a ring; ``"follow"`` a square of ``render_view``
             metres around the car, north up, the car drawn to scale and its rays whole.
         render_view: side of the follow camera's square, metres, from
-            :data:`gacar.envs.render.MIN_VIEW` to :data:`~gacar.envs.render.MAX_VIEW`
-            (default 100: the default 40 m rays whole, a 4.4 m car 22 pixels long in a
-            512-pixel frame).
+            :data:`gacar.envs.render.MIN_VIEW` to :data:`~gacar.envs.render.MAX_VIEW`;
+            None (the default): :func:`gacar.envs.render.follow_view` of the rays'
+            range, 100 m for the default 40 m rays (a 4.4 m car 22 pixels long in a
+            512-pixel frame) and wider for longer rays, so that they show whole.
         rules: road rules drawn on every generated road (:class:`gacar.RuleSettings`;
             None: none); the default sensors then sense them.
     """
@@ -165,12 +174,22 @@ class EnvSettings:
     sensors: _core.SensorConfig | None = None
     render_size: int = 512
     render_camera: str = "track"
-    render_view: float = DEFAULT_VIEW
+    render_view: float | None = None
     rules: RuleSettings | None = None
+    rays: RaySettings | None = None
 
     def __post_init__(self) -> None:
         if not (self.rules is None or isinstance(self.rules, RuleSettings)):
             raise ValueError(f"rules must be gacar.RuleSettings or None, got {shown(self.rules)}")
+        if not (self.rays is None or isinstance(self.rays, RaySettings)):
+            raise ValueError(
+                f"rays must be gacar.sensors.RaySettings or None, got {shown(self.rays)}"
+            )
+        if self.rays is not None and self.sensors is not None:
+            raise ValueError(
+                "give rays (the rays of a run, with the rule channels of its roads) or "
+                "sensors (the core's SensorConfig as it is), not both"
+            )
         t = self.terrain
         if not (t is None or isinstance(t, Terrain | _core.Track) or (is_whole(t) and t >= 0)):
             raise TypeError(
@@ -183,7 +202,8 @@ class EnvSettings:
         check_start_noise(self.start_noise)  # here, before a per-episode road makes a batch
         check_render_size(self.render_size, "render_size")
         check_camera(self.render_camera, "render_camera")
-        check_view(self.render_view, "render_view")
+        if self.render_view is not None:
+            check_view(self.render_view, "render_view")
 
     def fixed_track(self) -> EpisodeTrack | None:
         """The track of every episode, or ``None`` when each episode draws its own."""
@@ -225,9 +245,9 @@ class EnvSettings:
 
     @property
     def car_sensors(self) -> _core.SensorConfig:
-        """The cars' sensors: ``sensors``, or the default ones (with the rule channels on
-        roads with rules)."""
-        return self.sensors or rule_sensors(self.ruled)
+        """The cars' sensors: ``sensors``, or those of ``rays`` (the default ones if
+        None), with the rule channels on roads with rules."""
+        return self.sensors or rule_sensors(self.ruled, self.rays)
 
     def batch_sim(self, episode: EpisodeTrack, n: int) -> BatchSim:
         """``n`` cars on ``episode``'s track with these car, sensor, lifetime and start
@@ -246,15 +266,19 @@ class EnvSettings:
         return Episodes(n, self.checkpoint_reward, self.crash_penalty, penalties)
 
     def renderer(self, episode: EpisodeTrack) -> TopDownRenderer:
-        """Draws cars with these car and sensor settings on ``episode``'s track."""
+        """Draws cars with these car and sensor settings on ``episode``'s track: their
+        rays as they sense, the follow camera ``render_view`` metres wide (None: wide
+        enough for the rays, :func:`gacar.envs.render.follow_view`)."""
+        sensors = self.car_sensors
+        view = self.render_view
         return TopDownRenderer(
             episode.track,
             episode.terrain,
             size=self.render_size,
             car=self.car,
-            sensors=self.sensors,
+            sensors=sensors,
             camera=self.render_camera,
-            view=self.render_view,
+            view=follow_view(sensors.range) if view is None else view,
         )
 
     def spaces(self) -> tuple[spaces.Box, spaces.Box]:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import STEPS_PER_SECOND, Measurements, Rules
+from gacar._core import STEPS_PER_SECOND, Measurements, Rules, SensorConfig
 from gacar.errors import GacarError, ReplayMismatch
 from gacar.geometry import road_outlines
 from gacar.network_drawing import drawn_networks
@@ -75,7 +75,8 @@ def replay_generation(run: Run, which: int | str, pose_every: int = 5, terrain: 
         )
     terrains = [run.training_terrain(seed) for seed in seeds]
     c = run.config
-    simulators = [road_simulator(t, c.terrain.rules, c.layers, c.mid_finish) for t in terrains]
+    simulators = [road_simulator(t, c.terrain.rules, c.layers, c.mid_finish, c.rays)
+                  for t in terrains]  # fmt: skip
     lifetime = stored.stats.lifetime
     evaluations = evaluate_panel(simulators, stored.genomes, lifetime)
     for k, evaluation in enumerate(evaluations):
@@ -112,19 +113,20 @@ def drive_on_road(
 ) -> Replay:
     """Drives generation ``which``'s networks on ``road`` (a road file's, with its own
     rules) to the end of the road, at most :func:`gacar.roads.time_limit` s,
-    recording poses and rays every ``pose_every`` steps: nothing is stored to check it
-    against. A network that senses other channels than cars on that road is a
-    :class:`GacarError` naming both."""
+    recording poses and rays every ``pose_every`` steps, the cars sensing with the run's
+    rays: nothing is stored to check it against. A network that senses other channels
+    than cars on that road is a :class:`GacarError` naming both."""
     stored = run.generation(which)
     rules = road.rules if road.has_rules else None
-    needed, given = rule_sensors(rules).inputs, run.config.sensors.inputs
+    rays = run.config.rays
+    needed, given = rule_sensors(rules, rays).inputs, run.config.sensors.inputs
     if needed != given:
         ruled = "with" if rules else "without"
         raise GacarError(
             f"{run.path}: networks of {given} inputs, not the {needed} of cars on "
             f"{road_name}, a road {ruled} rules"
         )
-    simulator = road_simulator(road.terrain, rules, run.config.layers)
+    simulator = road_simulator(road.terrain, rules, run.config.layers, rays=rays)
     record = Record(pose_every=pose_every, rays=True)
     max_time = time_limit(rules)
     evaluation = simulator.evaluate(stored.genomes, max_time, record=record)
@@ -206,14 +208,23 @@ def scene_data(
     }
     if rules is not None:
         terrain_data["rules"] = rules_data(rules)
-    sensors, car = simulator.sensors, simulator.car
+    car = simulator.car
     return {
         "dt": 1.0 / STEPS_PER_SECOND,
         "pose_every": pose_every,
         "terrain": terrain_data,
+        **sensor_data(simulator.sensors),
+        "car_size": [float(car.length), float(car.width)],
+    }
+
+
+def sensor_data(sensors: SensorConfig) -> dict[str, Any]:
+    """The viewer's entries of the rays of cars with ``sensors`` (schema in
+    :mod:`gacar.viewer`): ``sensor_angles`` (radians) and ``sensor_range`` (m), a page's
+    or a car's own."""
+    return {
         "sensor_angles": [float(a) for a in sensors.angles],
         "sensor_range": float(sensors.range),
-        "car_size": [float(car.length), float(car.width)],
     }
 
 
