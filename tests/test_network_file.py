@@ -51,7 +51,15 @@ def test_a_loaded_network_drives_like_the_original(tmp_path):
     ("edit", "message"),
     [
         (lambda d: {**d, "format": "other"}, "not a gacar network file"),
-        (lambda d: {**d, "version": 2}, "newer than this gacar reads"),
+        (lambda d: {**d, "version": 3}, "newer than this gacar reads"),
+        (
+            lambda d: {**d, "rays": {"angles": [0], "range": 40}},
+            "version-1 network file holds no rays",
+        ),
+        (
+            lambda d: {**d, "version": 2, "rays": {"angles": [0]}},
+            "rays must be a mapping of angles",
+        ),
         (lambda d: {**d, "layers": [6, 4, 2]}, "must have shape"),
         (lambda d: {**d, "layers": [6]}, "layers must be 2 to"),
         (lambda d: {**d, "activation": "relu"}, "unsupported"),

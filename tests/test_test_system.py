@@ -52,7 +52,7 @@ def test_a_straight_driver_crashes_on_every_terrain_with_a_turn():
 
 
 def test_a_trained_network_does_better_than_random_ones(run_folder):
-    genome, layers, _ = network_to_test(run_folder)
+    genome, layers, _, _ = network_to_test(run_folder)
     options = {"terrains": 20, "seed": 3, **SMALL_TERRAINS}
     trained = test_system.test_network(genome, layers, **options)
     rng = np.random.default_rng(0)
@@ -132,7 +132,7 @@ def test_gacar_test_json_has_the_keys_and_uses_the_runs_best_network(run_folder,
     assert {k: v for k, v in from_run.items() if k != "network"} == {
         k: v for k, v in from_file.items() if k != "network"
     }
-    genome, _, _ = network_to_test(run_folder / "run.msgpack")
+    genome, _, _, _ = network_to_test(run_folder / "run.msgpack")
     np.testing.assert_array_equal(genome, load_network(run_folder / "best_network.json").genome)
 
 

@@ -38,6 +38,15 @@ every older run folder's ``best_network.json`` would teach users to ignore warni
 edit a network's weights on purpose, drop its ``sha256`` (or save it again with
 :func:`save_network`). The field is optional within version 1, so older gacar versions,
 which ignore keys they do not know, still read the new files.
+
+**Rays** (version 2): a network whose cars sense other rays than the default five of
+40 m (``TrainConfig.rays``, :class:`gacar.sensors.RaySettings`) holds ``rays``:
+``{"angles": [degrees, ...], "range": metres}``, and its file is version 2 (so that a
+gacar from before the setting refuses it rather than drive the network with the wrong
+rays); a network of the default rays holds none and stays version 1, as before. A
+version-1 file holding ``rays`` is refused. With ``rays``, ``sha256`` is the SHA-256 of
+the network's digest above (its 32 bytes) followed by :func:`rays_bytes`, so the rays
+are covered too.
 """
 
 from __future__ import annotations
@@ -52,22 +61,26 @@ from typing import Any
 
 import numpy as np
 
-from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, Graphs, genome_size
+from gacar._core import MAX_LAYER_SIZE, MAX_LAYERS, SENSOR_CHANNELS, Graphs, genome_size
 from gacar.checks import is_whole
 from gacar.documents import check_format
 from gacar.errors import NetworkFileError
 from gacar.inputs import read_input
 from gacar.networks import (
     COMMAND_OUTPUTS,
-    DRIVER_INPUTS,
     MAX_GRAPH_ITEMS,
     Genome,
     graph_digest,
     graph_document,
 )
+from gacar.sensors import RaySettings
 
 FORMAT = "gacar-network"
-VERSION = 1
+#: The newest version written and read: 2 holds ``rays`` (see the module docstring);
+#: a network of the default rays is written as version 1, as before.
+VERSION = 2
+#: The version of a file without ``rays``.
+PLAIN_VERSION = 1
 #: Largest file accepted: a network is a few kilobytes; this guards memory.
 MAX_BYTES = 64 * 1024 * 1024
 #: Key of the digest of the network's values (see the module docstring).
@@ -90,12 +103,14 @@ _HEX_DIGEST = re.compile(r"[0-9a-f]{64}")
 class Network:
     """A loaded network: its genome (float32) and layer sizes, or for a graph network the
     ``Graphs`` of one (layers ``()``, activation ``"graph"``: each node names its own),
-    and the metadata."""
+    the metadata, and the ``rays`` its cars sense the roads with (the file's; without:
+    the five default rays)."""
 
     genome: Genome
     layers: tuple[int, ...]
     activation: str = "tanh"
     meta: dict[str, Any] = field(default_factory=dict)
+    rays: RaySettings = field(default_factory=RaySettings)
 
 
 def save_network(
@@ -103,13 +118,23 @@ def save_network(
     genome: Genome,
     layers: tuple[int, ...],
     meta: dict | None = None,
+    rays: RaySettings | None = None,
 ) -> None:
     """Writes ``genome`` (laid out as :mod:`gacar.simulator` describes, or a ``Graphs``
-    of one graph network, which ignores ``layers``) as JSON; a ``path`` that is a run
-    file or a file another gacar is writing (through symlinks too) is refused with
-    :class:`gacar.outputs.OutputRefused`, checked before anything is written."""
+    of one graph network, which ignores ``layers``) as JSON, with the ``rays`` its cars
+    sense (None or the default: none written, a version-1 file as before); a ``path``
+    that is a run file or a file another gacar is writing (through symlinks too) is
+    refused with :class:`gacar.outputs.OutputRefused`, checked before anything is
+    written."""
+    if rays is not None and not isinstance(rays, RaySettings):
+        raise ValueError(
+            f"rays must be gacar.sensors.RaySettings or None, got {type(rays).__name__}"
+        )
+    stored = None if rays is None or rays.is_default else rays
     if isinstance(genome, Graphs):
-        _write(path, {"graph": graph_document(genome), DIGEST: graph_digest(genome)}, meta)
+        _check_graph_inputs(genome.inputs, stored or RaySettings(), "genome")
+        digest = with_rays(graph_digest(genome), stored)
+        _write(path, {"graph": graph_document(genome), DIGEST: digest}, meta, stored)
         return
     genome = np.asarray(genome)
     if genome.dtype != np.float32 or genome.shape != (genome_size(layers),):
@@ -134,18 +159,24 @@ def save_network(
         "activation": "tanh",
         "weights": weights,
         "biases": biases,
-        DIGEST: network_digest(genome, layers),
+        DIGEST: network_digest(genome, layers, stored),
     }
-    _write(path, network, meta)
+    _write(path, network, meta, stored)
 
 
-def _write(path: str | Path, network: dict[str, Any], meta: dict | None) -> None:
+def _write(
+    path: str | Path, network: dict[str, Any], meta: dict | None, rays: RaySettings | None
+) -> None:
     # Never over a run file or a file being written (imported here: gacar.outputs knows
     # run folders, whose module writes network files).
     from gacar.outputs import NETWORK, refuse_gacar_data
 
     refuse_gacar_data(path, NETWORK)
-    document = {"format": FORMAT, "version": VERSION, **network, "meta": meta or {}}
+    version = PLAIN_VERSION if rays is None else VERSION
+    document = {"format": FORMAT, "version": version, **network}
+    if rays is not None:
+        document["rays"] = rays.to_dict()
+    document["meta"] = meta or {}
     Path(path).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
 
 
@@ -167,11 +198,31 @@ def load_network(path: str | Path) -> Network:
     return network_from_dict(document, str(path))
 
 
-def network_digest(genome: np.ndarray, layers: tuple[int, ...]) -> str:
+def network_digest(
+    genome: np.ndarray, layers: tuple[int, ...], rays: RaySettings | None = None
+) -> str:
     """The ``sha256`` of a network file: the hex SHA-256 of the layer sizes (little-endian
-    uint32) followed by the genome (little-endian float32)."""
+    uint32) followed by the genome (little-endian float32); of a file holding ``rays``,
+    that digest with the rays (:func:`with_rays`)."""
     data = np.asarray(layers, "<u4").tobytes() + np.asarray(genome).astype("<f4").tobytes()
-    return hashlib.sha256(data).hexdigest()
+    return with_rays(hashlib.sha256(data).hexdigest(), rays)
+
+
+def rays_bytes(rays: RaySettings) -> bytes:
+    """The canonical bytes of ``rays`` in a digest: ``b"rays"``, their count as a
+    little-endian uint32, then the angles (degrees) and the range (m) as little-endian
+    float64."""
+    count = np.asarray([rays.count], "<u4").tobytes()
+    return b"rays" + count + np.asarray([*rays.angles, rays.range], "<f8").tobytes()
+
+
+def with_rays(digest: str, rays: RaySettings | None) -> str:
+    """The digest of a file whose network's own digest is ``digest`` (hex) and which
+    holds ``rays`` (None: ``digest`` itself): the hex SHA-256 of the 32 bytes of
+    ``digest`` followed by :func:`rays_bytes`."""
+    if rays is None:
+        return digest
+    return hashlib.sha256(bytes.fromhex(digest) + rays_bytes(rays)).hexdigest()
 
 
 class _HugeInteger(Exception):
@@ -216,9 +267,12 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
     meta = document.get("meta", {})
     if not isinstance(meta, dict):
         raise NetworkFileError(f"{where}: meta must be a mapping")
+    stored = _rays(document, where)
+    rays = stored or RaySettings()
     if "graph" in document:
-        graph = _graph(document, where)
-        return Network(graph, (), "graph", meta)
+        graph = _graph(document, where, rays)
+        _check_digest(document, with_rays(graph_digest(graph), stored), where)
+        return Network(graph, (), "graph", meta, rays)
     layers = document.get("layers")
     if (
         not isinstance(layers, list)
@@ -250,8 +304,41 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
         b_arr = _numbers(b, (n_out,), where, "biases", k)
         parts += [w_arr.reshape(-1), b_arr]
     genome = np.concatenate(parts)
-    _check_digest(document, network_digest(genome, tuple(layers)), where)
-    return Network(genome, tuple(layers), "tanh", meta)
+    _check_digest(document, network_digest(genome, tuple(layers), stored), where)
+    return Network(genome, tuple(layers), "tanh", meta, rays)
+
+
+def _rays(document: dict, where: str) -> RaySettings | None:
+    """The rays a document holds (version 2 only), or None when it holds none."""
+    if "rays" not in document:
+        return None
+    if document["version"] < VERSION:
+        raise NetworkFileError(
+            f"{where}: a version-{document['version']} network file holds no rays (a "
+            f"network of other rays than the default is version {VERSION})"
+        )
+    try:
+        return RaySettings.from_dict(document["rays"])
+    except ValueError as exc:
+        raise NetworkFileError(f"{where}: {exc}") from None
+
+
+def driver_inputs(rays: RaySettings) -> tuple[int, int]:
+    """The inputs a network driving with ``rays`` may read: the rays and the speed, or
+    with every rule channel too (roads with rules)."""
+    return rays.config().inputs, rays.config(SENSOR_CHANNELS).inputs
+
+
+def _check_graph_inputs(inputs: object, rays: RaySettings, where: str) -> None:
+    """Refuses a graph network's input count that is not one of ``rays``' cars'
+    (:func:`driver_inputs`)."""
+    plain, ruled = driver_inputs(rays)
+    if type(inputs) is not int or inputs not in (plain, ruled):
+        sensors = "the cars' sensors" if rays.is_default else f"{rays.count} rays and the speed"
+        raise NetworkFileError(
+            f"{where}: graph inputs must be {plain} ({sensors}) or {ruled} (with the rule "
+            f"channels), got {_shown(inputs)}"
+        )
 
 
 #: What a graph network's document and each of its nodes hold.
@@ -259,9 +346,10 @@ _GRAPH_KEYS = frozenset({"inputs", "outputs", "nodes"})
 _NODE_KEYS = frozenset({"activation", "aggregation", "bias", "response", "links"})
 
 
-def _graph(document: dict, where: str) -> Graphs:
+def _graph(document: dict, where: str, rays: RaySettings) -> Graphs:
     """The graph network of a document's ``graph`` (layout in :mod:`gacar.networks`),
-    every value checked and named by its JSON path, then by the core (feed-forward)."""
+    its inputs those of cars sensing ``rays``, every value checked and named by its JSON
+    path, then by the core (feed-forward)."""
     graph = document["graph"]
     extra = {"layers", "activation", "weights", "biases"} & set(document)
     if extra:
@@ -271,11 +359,7 @@ def _graph(document: dict, where: str) -> Graphs:
     if not isinstance(graph, dict) or set(graph) != _GRAPH_KEYS:
         raise NetworkFileError(f"{where}: graph must be a mapping of inputs, outputs and nodes")
     nodes, outputs, inputs = graph["nodes"], graph["outputs"], graph["inputs"]
-    if type(inputs) is not int or inputs not in DRIVER_INPUTS:
-        raise NetworkFileError(
-            f"{where}: graph inputs must be {DRIVER_INPUTS[0]} (the cars' sensors) or "
-            f"{DRIVER_INPUTS[1]} (with the rule channels), got {_shown(inputs)}"
-        )
+    _check_graph_inputs(inputs, rays, where)
     if not isinstance(outputs, list) or len(outputs) != COMMAND_OUTPUTS:
         raise NetworkFileError(
             f"{where}: graph outputs must list {COMMAND_OUTPUTS} slots (throttle, steer)"
@@ -327,11 +411,9 @@ def _graph(document: dict, where: str) -> Graphs:
             f"{where}: graph outputs must be slots 0 to {slots - 1}, got {_shown(outputs)}"
         )
     try:
-        network = Graphs([(specs, outputs)], inputs, COMMAND_OUTPUTS)
+        return Graphs([(specs, outputs)], inputs, COMMAND_OUTPUTS)
     except (ValueError, TypeError, OverflowError) as exc:
         raise NetworkFileError(f"{where}: {exc}") from None
-    _check_digest(document, graph_digest(network), where)
-    return network
 
 
 def _check_digest(document: dict, expected: str, where: str) -> None:

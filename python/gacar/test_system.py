@@ -34,6 +34,7 @@ from gacar.roads import MAX_TIME as MAX_TIME  # the time limits a test drives wi
 from gacar.roads import RULES_MAX_TIME as RULES_MAX_TIME
 from gacar.roads import TEST_TERRAINS, seeded_terrain, test_seeds, time_limit
 from gacar.rules import RoadRules, RuleSettings, road_track, rule_sensors
+from gacar.sensors import RaySettings
 from gacar.simulator import Evaluation, Simulator, evaluate_panel
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -184,6 +185,9 @@ class TestReport:
     rules: RuleSettings | RoadRules | None = None
     #: What was driven, to show it again (None: a report made by hand).
     drove: TestDrive | None = field(default=None, compare=False, repr=False)
+    #: The rays the tested network sensed the roads with (:func:`test_network`'s
+    #: ``rays``; a controller's and the planner's are always the default ones).
+    rays: RaySettings = field(default_factory=RaySettings)
 
     def _repr_html_(self) -> str | None:
         """The driver on the first road, to the end, in the viewer inline (beside a
@@ -250,8 +254,11 @@ class TestReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The summary, the settings and every terrain's result, as plain JSON types (on
-        roads with rules, the driving score and the infractions too)."""
+        roads with rules, the driving score and the infractions too; the ``rays`` when
+        they are not the default)."""
         document = self._plain_dict()
+        if not self.rays.is_default:
+            document["rays"] = self.rays.to_dict()
         if self.rules is not None:
             rules = self.rules
             document["rules"] = (
@@ -296,6 +303,7 @@ def test_network(
     evaluator: Evaluator | None = None,
     rules: RuleSettings | None = None,
     road: Road | None = None,
+    rays: RaySettings | None = None,
 ) -> TestReport:
     """Drives ``genome`` (float32 of an MLP with ``layers``, laid out as
     :mod:`gacar.simulator` says, or a ``Graphs`` of one graph network, which ignores
@@ -305,7 +313,16 @@ def test_network(
     the rules these settings draw for them, the car senses them (its network takes the
     rule channels' inputs) and the report scores its obedience. With ``road`` (a
     :class:`gacar.Road`, as :func:`gacar.load_road` reads one) it drives that road alone,
-    with its own rules. ``max_time`` is each drive's limit (None: :func:`time_limit`'s)."""
+    with its own rules. ``max_time`` is each drive's limit (None: :func:`time_limit`'s).
+    The car senses the roads with ``rays`` (a :class:`gacar.sensors.RaySettings`, the
+    run's ``TrainConfig.rays`` or a network file's; None: the five default rays), which
+    the network's inputs must match."""
+    if rays is None:
+        rays = RaySettings()
+    elif not isinstance(rays, RaySettings):
+        raise ValueError(
+            f"rays must be gacar.sensors.RaySettings or None, got {type(rays).__name__}"
+        )
     if isinstance(genome, Graphs):
         if len(genome) != 1:
             raise ValueError(f"test one graph network at a time, got {len(genome)}")
@@ -318,7 +335,7 @@ def test_network(
                 f"genome must be a 1-D float32 array, got {genome.dtype} {genome.shape}"
             )
     plan = _plan(terrains, seed, roads, straight_ratio, candidates, max_time, threads, rules, road)
-    sensors = rule_sensors(plan.rules is not None)
+    sensors = rule_sensors(plan.rules is not None, rays)
     simulators = [Simulator(t, sensors=sensors, layers=tuple(layers)) for t in plan.tracks]
     evaluations = (
         evaluate_panel(simulators, as_population(genome), plan.max_time, threads=threads)
@@ -329,7 +346,7 @@ def test_network(
         _result(s, len(track.checkpoints), e, plan.rules is not None)
         for s, track, e in zip(plan.seeds, plan.tracks, evaluations, strict=True)
     )
-    return plan.report(results, plan.drive(network=genome, layers=tuple(layers)))
+    return plan.report(results, plan.drive(network=genome, layers=tuple(layers)), rays)
 
 
 def test_controller(
@@ -522,10 +539,16 @@ class _Plan:
     #: Each drive's time limit (s).
     max_time: float
 
-    def report(self, results: tuple[TerrainResult, ...], drove: TestDrive) -> TestReport:
-        """The report of these roads' ``results``, keeping what ``drove`` them."""
+    def report(
+        self,
+        results: tuple[TerrainResult, ...],
+        drove: TestDrive,
+        rays: RaySettings | None = None,
+    ) -> TestReport:
+        """The report of these roads' ``results``, keeping what ``drove`` them (a
+        network sensing ``rays``; None: the default rays)."""
         shape = (self.seed, self.roads, self.straight_ratio, self.candidates)
-        return TestReport(*shape, self.max_time, results, self.rules, drove)
+        return TestReport(*shape, self.max_time, results, self.rules, drove, rays or RaySettings())
 
     def drive(self, **driver: Any) -> TestDrive:
         """These roads driven by ``driver`` (:class:`TestDrive`'s network and layers, or

@@ -40,7 +40,7 @@ from gacar.evaluators import Evaluator, LocalEvaluator
 from gacar.fitness import panel_fitness
 from gacar.generations import Generation, GenerationStats, evaluated_stats, record_measurements
 from gacar.imitation import ROADS as IMITATION_ROADS
-from gacar.imitation import TEACHERS, clone_driver, first_population
+from gacar.imitation import clone_driver, first_population, teacher_of
 from gacar.networks import Genome, Population, member, size_row
 from gacar.random_state import numpy_state, portable_state
 from gacar.roads import (
@@ -143,7 +143,7 @@ class Trainer:
             return None
         seeds = training_seed_range(c.terrain.seed)[: 1 if self._given else IMITATION_ROADS]
         tracks = [road_track(self._terrain(seed), c.terrain.rules) for seed in seeds]
-        teacher = TEACHERS[c.imitate]
+        teacher = teacher_of(c.imitate, c.rays)
         limit = time_limit(c.terrain.rules)
         return clone_driver(teacher, tracks, c.layers, c.sensors, seed64(c.seed), limit)
 
@@ -166,6 +166,7 @@ class Trainer:
             config.threads,
             lambda: self._evaluator,
             config.terrain.rules,
+            config.rays,
         )
 
     @property
@@ -185,7 +186,9 @@ class Trainer:
             c = self.config
             self._panel = {
                 seed: self._panel.get(seed)
-                or road_simulator(self._terrain(seed), c.terrain.rules, c.layers, c.mid_finish)
+                or road_simulator(
+                    self._terrain(seed), c.terrain.rules, c.layers, c.mid_finish, rays=c.rays
+                )
                 for seed in seeds
             }
         return [self._panel[seed] for seed in seeds]

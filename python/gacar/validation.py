@@ -25,6 +25,7 @@ from gacar.checks import is_real, is_whole
 from gacar.driving_score import driving_score
 from gacar.networks import Population, identity, member, members
 from gacar.rules import RuleSettings, road_simulator
+from gacar.sensors import RaySettings
 from gacar.simulator import Evaluation, evaluate_panel
 from gacar.terrain import Terrain
 
@@ -114,14 +115,16 @@ class Validator:
         threads: int | None = None,
         evaluator: Callable[[], Evaluator] | None = None,
         rules: RuleSettings | None = None,
+        rays: RaySettings | None = None,
     ) -> None:
         """``evaluator`` gives the evaluator each call drives on (default: this machine
-        with ``threads``); ``rules`` puts the rules they draw on the terrains."""
+        with ``threads``); ``rules`` puts the rules they draw on the terrains; the cars
+        sense the run's ``rays`` (default: the five default rays)."""
         self.terrains = tuple(terrains)
         self.evaluator = evaluator
         self.max_time = max_time
         self.threads = threads
-        self._simulators = [road_simulator(t, rules, layers) for t in self.terrains]
+        self._simulators = [road_simulator(t, rules, layers, rays=rays) for t in self.terrains]
         self._rules = rules is not None
         self._checkpoints = np.array([len(s.track.checkpoints) for s in self._simulators])
         self._seen: dict[bytes, tuple[float, float, float, float | None]] = {}

@@ -10,6 +10,8 @@ planner instead (or as well) and reports each road's limit: its lower bound, its
 reference time, and every driver's time over the reference (:mod:`gacar.limit`).
 ``--html FILE`` writes a viewer page of the network driving one test road to its end,
 its network drawn, the hand-written baseline beside it (:mod:`gacar.road_drives`).
+The network senses the roads with its own rays (a network file's ``rays``, a run's
+``TrainConfig.rays``); the baselines with the default five.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from gacar import test_system
 from gacar._core import Graphs
@@ -39,6 +41,7 @@ from gacar.outputs import HTML, check_output
 from gacar.road_file import load_road
 from gacar.rules import rule_sensors
 from gacar.runs.load import load_run
+from gacar.sensors import RaySettings
 
 
 def register(subparsers: Any) -> None:
@@ -109,19 +112,30 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=_run)
 
 
-def network_to_test(source: Path) -> tuple[Genome, tuple[int, ...], str]:
-    """The network (a genome, or a graph network), layer sizes and a description of what
-    ``source`` names."""
+class NetworkToTest(NamedTuple):
+    """What ``gacar test`` drives: the network (a genome, or a graph network), its layer
+    sizes, a description of where it came from and the rays its cars sense."""
+
+    genome: Genome
+    layers: tuple[int, ...]
+    description: str
+    rays: RaySettings
+
+
+def network_to_test(source: Path) -> NetworkToTest:
+    """The network ``source`` names (a network file's, or a run's best) with its layers,
+    description and rays (the file's, or the run's ``TrainConfig.rays``)."""
     if source.suffix.lower() == ".json":
         network = load_network(source)
         meta = network.meta
         origin = f", generation {meta['generation']}" if "generation" in meta else ""
-        return network.genome, network.layers, f"{source}{origin}"
+        return NetworkToTest(network.genome, network.layers, f"{source}{origin}", network.rays)
     run = load_run(source)
     best = run.generation("best")
     index = best.stats.best_car
     description = f"{run.path}, generation {best.stats.generation}, car {index}"
-    return member(best.genomes, index), run.config.layers, description
+    genome = member(best.genomes, index)
+    return NetworkToTest(genome, run.config.layers, description, run.config.rays)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -133,7 +147,7 @@ def _run(args: argparse.Namespace) -> int:
                              f"got {args.html_road}")  # fmt: skip
     elif args.html_road != 0:
         raise GacarError("--html-road picks the road of the --html page: give --html FILE")
-    genome, layers, description = network_to_test(args.source)
+    genome, layers, description, rays = network_to_test(args.source)
     rules = rule_settings(args)
     road = None
     if args.road is not None:
@@ -146,18 +160,19 @@ def _run(args: argparse.Namespace) -> int:
         if ruled:
             raise GacarError(f"--baseline {args.baseline}: the planner drives roads without rules")
         check_casadi()
-    inputs = rule_sensors(ruled).inputs
+    inputs = rule_sensors(ruled, rays).inputs
     reads = genome.inputs if isinstance(genome, Graphs) else layers[0]
     if reads != inputs:
+        sensing = "" if rays.is_default else f" sensing its {rays.count} rays"
         if road is not None:
             raise GacarError(
-                f"{description}: a network of {reads} inputs, not the {inputs} of cars on "
-                f"{args.road}, a road {'with' if ruled else 'without'} rules"
+                f"{description}: a network of {reads} inputs, not the {inputs} of cars"
+                f"{sensing} on {args.road}, a road {'with' if ruled else 'without'} rules"
             )
         wanted = "without --rules" if rules else "with --rules"
         raise GacarError(
-            f"{description}: a network of {reads} inputs, not the {inputs} of cars on "
-            f"roads {'with' if rules else 'without'} rules; test it {wanted}"
+            f"{description}: a network of {reads} inputs, not the {inputs} of cars{sensing} "
+            f"on roads {'with' if rules else 'without'} rules; test it {wanted}"
         )
     settings = {
         "terrains": args.terrains,
@@ -172,7 +187,7 @@ def _run(args: argparse.Namespace) -> int:
     evaluator = evaluator_from_args(args)
     try:
         report = test_system.test_network(
-            genome, layers, **settings, rules=rules, evaluator=evaluator
+            genome, layers, **settings, rules=rules, evaluator=evaluator, rays=rays
         )
     finally:
         if evaluator is not None:

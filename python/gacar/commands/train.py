@@ -7,6 +7,7 @@ Without options it trains gacar's default driver for unseen roads (``TrainConfig
 from __future__ import annotations
 
 import argparse
+import re
 import time
 from contextlib import ExitStack
 from dataclasses import fields, replace
@@ -41,11 +42,11 @@ from gacar.config import (
 )
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, EvaluatorError
-from gacar.imitation import TEACHERS
+from gacar.imitation import TEACHERS, default_ray_columns
 from gacar.live.feed import RunFeed
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.road_file import Road, load_road
-from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
+from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import (
     RUN_FILE,
@@ -57,6 +58,7 @@ from gacar.runs.folder import (
 )
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
+from gacar.sensors import DEFAULT_ANGLES, DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, RaySettings
 from gacar.strategies import LibraryError, strategy_class
 from gacar.trainer import Trainer
 
@@ -71,6 +73,8 @@ _NEW_RUN = (
     "cmaes_sigma",
     "neat_config",
     "imitate",
+    "rays",
+    "ray_range",
     "road",
     "seed",
     "terrain_seed",
@@ -163,6 +167,24 @@ def register(subparsers: Any) -> None:
         f"none; --rules: {RULES_RUN['imitate']}); not with --strategy neat",
     )
     add(
+        "--rays",
+        metavar="ANGLES",
+        help="the rays the cars sense the road with: comma-separated degrees from the "
+        "heading, right negative (a list starting with a minus sign may take the = form, "
+        "--rays=-90,-45,-20,0,20,45,90), or a count N of rays spread from -90 to 90; "
+        f"1 to {MAX_RAYS} (default: {','.join(f'{a:g}' for a in DEFAULT_ANGLES)}); the "
+        "network's first layer takes their inputs",
+    )
+    add(
+        "--ray-range",
+        type=float,
+        metavar="M",
+        help=f"the rays' range in metres, at most {MAX_RAY_RANGE:g} (default: {DEFAULT_RANGE:g})",
+    )
+    # "--rays -90,-45,0": argparse takes a word starting with "-" for an option unless it
+    # reads as a negative number; a list of numbers reads as one too.
+    parser._negative_number_matcher = _NUMBERS
+    add(
         "--road",
         type=Path,
         metavar="FILE",
@@ -250,6 +272,26 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=_run)  # fmt: skip
 
 
+#: A negative number or a comma-separated list of numbers (``--rays``' values).
+_NUMBERS = re.compile(r"^-\d*\.?\d+(?:e-?\d+)?(?:\s*,\s*-?\d*\.?\d+(?:e-?\d+)?)*$")
+
+
+def ray_settings(args: argparse.Namespace) -> RaySettings:
+    """The rays ``--rays`` and ``--ray-range`` give (either left out: the default's);
+    bad values a :class:`GacarError` naming the option."""
+    metres = DEFAULT_RANGE if args.ray_range is None else args.ray_range
+    try:
+        RaySettings(range=metres)
+    except ValueError as exc:
+        raise GacarError(f"--ray-range: {exc}") from None
+    if args.rays is None:
+        return RaySettings(range=metres)
+    try:
+        return RaySettings.parse(args.rays, metres)
+    except ValueError as exc:
+        raise GacarError(f"--rays: {exc}") from None
+
+
 #: What ``--road FILE`` sets itself: the road is the run's one training terrain.
 _ROAD_SETS = ("terrain_seed", "roads", "straight", "candidates", "terrains",
               "new_terrains_every", "validation_terrains", "validation_candidates")  # fmt: skip
@@ -298,19 +340,23 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
     if strategy == "neat":
         default_population = strategy_class("neat").config_of(neat_config).pop_size
     population = given(args.population, default_population)
+    rays = ray_settings(args)
+    layers = base.layers
+    imitate = base.imitate
+    if not rays.is_default:  # the first layer reads the rays, the teacher the default five
+        layers = (rule_sensors(road.rules, rays).inputs, *base.layers[1:])
+        imitate = None if default_ray_columns(rays) is None else imitate
     return replace(
         base,
+        rays=rays,
+        layers=layers,
         mode=given(args.mode, base.mode),
         generations=given(args.generations, base.generations),
         seed=given(args.seed, base.seed),
         strategy=strategy,
         cmaes_sigma=given(args.cmaes_sigma, base.cmaes_sigma),
         neat_config=neat_config,
-        imitate=_teacher(args.imitate)
-        if args.imitate
-        else None
-        if strategy == "neat"
-        else base.imitate,
+        imitate=_teacher(args.imitate) if args.imitate else None if strategy == "neat" else imitate,
         fitness=given(args.fitness, base.fitness),
         threads=args.threads,
         record_outputs=bool(args.record_outputs),

@@ -29,6 +29,7 @@ from gacar.runs.load import RUN_FILE as RUN_FILE
 from gacar.runs.load import run_file as run_file
 from gacar.runs.recorder import RunRecorder as RunRecorder  # the run file of the folder
 from gacar.runs.schema import GenerationStats
+from gacar.sensors import RaySettings
 
 if TYPE_CHECKING:
     from gacar.trainer import Trainer
@@ -177,6 +178,7 @@ def _save_best(trainer: Trainer, folder: Path, validation: dict[str, Any] | None
             "mode": trainer.config.mode,
             "validation": validation,
         },
+        trainer.config.rays,
     )
 
 
@@ -198,7 +200,10 @@ def complete_run(trainer: Trainer, folder: Path, charts: bool = False) -> list[P
         _write_json(folder / SUMMARY, summary)
         written.append(folder / SUMMARY)
     best = trainer.best_genome
-    if best is not None and not _same_network(folder / BEST_NETWORK, best, trainer.config.layers):
+    config = trainer.config
+    if best is not None and not _same_network(
+        folder / BEST_NETWORK, best, config.layers, config.rays
+    ):
         _save_best(trainer, folder, summary["best_validation"])
         written.append(folder / BEST_NETWORK)
     if charts and written:
@@ -242,13 +247,16 @@ def _same_summary(path: Path, summary: dict[str, Any]) -> bool:
     return found == {k: v for k, v in summary.items() if k != WALL_SECONDS and k not in older}
 
 
-def _same_network(path: Path, genome: Any, layers: Sequence[int]) -> bool:
-    """Whether ``path`` is a network file of ``genome`` (its meta aside: it may be edited)."""
+def _same_network(path: Path, genome: Any, layers: Sequence[int], rays: RaySettings) -> bool:
+    """Whether ``path`` is a network file of ``genome`` sensing ``rays`` (its meta aside:
+    it may be edited)."""
     if not path.exists():
         return False
     try:
         found = load_network(path)
     except NetworkFileError:
+        return False
+    if found.rays != rays:
         return False
     if isinstance(genome, Graphs) or isinstance(found.genome, Graphs):
         both = isinstance(genome, Graphs) and isinstance(found.genome, Graphs)
