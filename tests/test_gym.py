@@ -21,6 +21,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from gymnasium.vector import AutoresetMode, VectorEnv  # noqa: E402
 
 from gacar.envs import TRACK_ENV_ID, TrackEnv, TrackVectorEnv, register_envs  # noqa: E402
+from gacar.sensors import RaySettings  # noqa: E402
 
 register_envs()
 
@@ -514,3 +515,64 @@ def test_crossing_a_user_tracks_finish_line_terminates_the_episode():
             break
     assert terminated and not truncated
     assert math.isfinite(info["finish_time"]) and info["checkpoint_score"] == 4.0
+
+
+#: Seven rays of 80 m (issue 20's), as a run of them senses the road.
+SEVEN_RAYS = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 80.0)
+
+
+def test_an_env_of_seven_rays_observes_them_and_passes_the_checker(window_backend):
+    env = gym.make(TRACK_ENV_ID, terrain=corridor(), rays=SEVEN_RAYS, max_time=2.0)
+    assert env.observation_space.shape == (8,)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (8,)
+    # At (5, 0) heading east between rails 6 m to either side: the side rays 6 m, the
+    # ones at 20 degrees 6 / sin(20 degrees), the front clear for 80 m.
+    expected = [6 / abs(math.sin(math.radians(a))) if a else 80.0 for a in SEVEN_RAYS.angles]
+    np.testing.assert_allclose(obs[:7] * 80.0, expected, rtol=1e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)  # its copies through env.spec.make() keep the rays
+    ruled = gym.make(TRACK_ENV_ID, terrain=3, rays=SEVEN_RAYS, rules=gacar.RuleSettings(),
+                     **SMALL_ROAD)  # fmt: skip
+    assert ruled.observation_space.shape == (8 + gacar.rules.rule_sensors(True).inputs - 6,)
+    assert ruled.reset(seed=0)[0].shape == ruled.observation_space.shape
+    envs = TrackVectorEnv(3, terrain=corridor(), rays=SEVEN_RAYS)
+    assert envs.reset(seed=0)[0].shape == (3, 8)
+
+
+def test_rays_and_sensors_are_one_or_the_other():
+    with pytest.raises(ValueError, match=r"give rays \(.*\) or sensors \(.*\), not both"):
+        TrackEnv(terrain=corridor(), rays=SEVEN_RAYS, sensors=gacar.SensorConfig())
+    with pytest.raises(ValueError, match=r"rays must be gacar\.sensors\.RaySettings or None"):
+        TrackEnv(terrain=corridor(), rays=[-90, 0, 90])
+
+
+def test_the_follow_camera_draws_the_cars_own_rays_whole():
+    from gacar.envs.render import RAY, follow_view
+
+    assert follow_view(40.0) == 100.0 and follow_view(10.0) == 100.0
+    assert follow_view(80.0) == 200.0
+    env = TrackEnv(terrain=corridor(), rays=SEVEN_RAYS, render_mode="rgb_array",
+                   render_camera="follow", render_size=500)  # fmt: skip
+    obs, _ = env.reset(seed=0)
+    frame = env.render()
+    scale = 500 / 200.0  # pixels a metre: the default view of 80 m rays is 200 m
+
+    def ray_at(angle: float, distance: float) -> bool:
+        """Whether the frame shows a ray ``distance`` m from the car (its centre) along
+        ``angle`` (rad from east)."""
+        point = distance * np.array([math.cos(angle), math.sin(angle)])
+        column, row = 250 + scale * point * (1, -1)
+        return bool(near(frame[int(row) - 1 : int(row) + 2, int(column) - 1 : int(column) + 2],
+                         RAY).any())  # fmt: skip
+
+    for degrees, share in zip(SEVEN_RAYS.angles, obs[:7], strict=True):
+        angle, length = math.radians(degrees), float(share) * 80.0
+        assert ray_at(angle, 0.8 * length), f"no ray at {degrees} degrees"
+    assert ray_at(0.0, 78.0) and not ray_at(0.0, 84.0)  # the front ray, whole, to 80 m
+    # The same picture as the core's sensors of these rays in a view of that width.
+    given = TrackEnv(terrain=corridor(), sensors=SEVEN_RAYS.config(), render_mode="rgb_array",
+                     render_camera="follow", render_size=500, render_view=200.0)  # fmt: skip
+    given.reset(seed=0)
+    np.testing.assert_array_equal(given.render(), frame)

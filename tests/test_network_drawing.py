@@ -17,8 +17,10 @@ from gacar.network_drawing import (
     network_graph,
     node_values,
     pose_values,
+    ray_labels,
 )
 from gacar.rules import rule_sensors
+from gacar.sensors import RaySettings
 
 LAYERS = (6, 5, 2)
 #: A graph of two hidden nodes (slots 6 and 7) and two outputs (slots 8 and 9), each
@@ -58,6 +60,27 @@ def test_rule_inputs_are_labelled() -> None:
     assert len(labels) == 13
     assert labels[6:] == ["speed limit", "stop line", "red", "yellow", "green", "stop sign",
                           "crossing busy"]  # fmt: skip
+
+
+def _labels(*degrees: float) -> list[str]:
+    """The labels of rays at ``degrees``, through the core's float32 radians."""
+    return ray_labels(RaySettings(degrees).config().angles)
+
+
+def test_rays_at_any_angle_are_labelled_apart() -> None:
+    assert _labels(-90, -45, -20, 0, 20, 45, 90) == [
+        "ray -90°", "ray -45°", "ray -20°", "ray 0°", "ray +20°", "ray +45°", "ray +90°"
+    ]  # fmt: skip
+    # A tenth where an angle is not whole; more decimals only where a tenth names two alike.
+    assert _labels(-22.5, 0, 22.5, 180) == ["ray -22.5°", "ray 0°", "ray +22.5°", "ray +180°"]
+    assert _labels(10.04, 10.03, 12.3) == ["ray +10.04°", "ray +10.03°", "ray +12.3°"]
+    assert _labels(10.05, 10.04) == ["ray +10.1°", "ray +10°"]
+    assert _labels(0, 0.04, -0.04) == ["ray 0°", "ray +0.04°", "ray -0.04°"]
+    assert _labels(179.99, 180, -180) == ["ray +179.99°", "ray +180°", "ray -180°"]
+    # Angles one float32 apart in radians are told apart by their numbers.
+    assert _labels(0, 1e-7) == ["ray 0° (ray 1)", "ray 0° (ray 2)"]
+    sensors = RaySettings((-30, 0, 30), 60).config(["speed_limit"])
+    assert input_labels(sensors) == ["ray -30°", "ray 0°", "ray +30°", "speed", "speed limit"]
 
 
 def test_mlp_node_values_are_the_cores() -> None:

@@ -2,11 +2,13 @@
 beside it (``gacar test --html``, a :class:`gacar.TestReport` in a notebook), or a
 terrain driven by the hand-written driver (a :class:`gacar.Terrain` in a notebook).
 
-A network is driven by the simulator (poses and rays recorded by the core, its network
-drawn with the node values it drove by, :mod:`gacar.network_drawing`); a Python controller
-by a :class:`gacar.BatchSim` car, its poses and rays recorded as the core records them (at
-the start, every ``pose_every`` steps and where it stops). A test has no fitness function:
-each car's ``fitness`` in the page is its checkpoint score.
+A network is driven by the simulator with its own rays (poses and rays recorded by the
+core, its network drawn with the node values it drove by, :mod:`gacar.network_drawing`); a
+Python controller by a :class:`gacar.BatchSim` car with the default rays (the baselines
+read those five by position), its poses and rays recorded as the core records them (at
+the start, every ``pose_every`` steps and where it stops); a car whose rays differ from
+the page's carries its own. A test has no fitness function: each car's ``fitness`` in the
+page is its checkpoint score.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from gacar.errors import GacarError
 from gacar.network_drawing import drawn_networks
 from gacar.networks import DEFAULT_LAYERS, Genome, as_population
 from gacar.rules import rule_sensors
-from gacar.runs.replay import car_data, scene_data
+from gacar.runs.replay import car_data, scene_data, sensor_data
+from gacar.sensors import RaySettings
 from gacar.simulator import Record, Simulator
 from gacar.terrain import Terrain
 from gacar.test_system import (
@@ -67,14 +70,20 @@ def drive_data(
     layers: tuple[int, ...] = DEFAULT_LAYERS,
     controllers: Mapping[str, Controller] | None = None,
     pose_every: int = POSE_EVERY,
+    rays: RaySettings | None = None,
 ) -> dict[str, Any]:
     """The viewer data (:mod:`gacar.viewer`) of ``network`` (an MLP of ``layers`` or a
-    ``Graphs`` of one; its network drawn) and each of ``controllers`` (name ->
-    controller) driving ``terrain`` (as ``track``, with its rules if it has any) to its
+    ``Graphs`` of one; its network drawn), sensing with ``rays`` (None: the default
+    ones; the page's rays), and each of ``controllers`` (name -> controller, with the
+    default rays) driving ``terrain`` (as ``track``, with its rules if it has any) to its
     end, at most ``max_time`` s each."""
     ruled = track.rules is not None
+    simulator = Simulator(track, sensors=rule_sensors(ruled, rays), layers=layers)
+    scene = scene_data(simulator, terrain, pose_every, mid_finish=False)
     sensors = rule_sensors(ruled)
-    simulator = Simulator(track, sensors=sensors, layers=layers)
+    own = sensor_data(sensors)
+    if all(own[key] == scene[key] for key in own):
+        own = {}  # the page's rays: written once, not a car
     cars = []
     if network is not None:
         population = as_population(network)
@@ -88,13 +97,13 @@ def drive_data(
     for name, controller in (controllers or {}).items():
         measured, poses, rays = controller_drive(track, sensors, controller, max_time, pose_every)
         score = float(measured.checkpoint_score[0])
-        cars.append({**car_data(measured, 0, poses, rays, score, ruled), "name": name})
+        cars.append({**car_data(measured, 0, poses, rays, score, ruled), "name": name, **own})
     if not cars:
         raise ValueError("a drive shows a network or a controller, got neither")
     return {
         "title": title,
         "generation": 0,
-        **scene_data(simulator, terrain, pose_every, mid_finish=False),
+        **scene,
         "cars": cars,
         "chart": {"generations": [], "max_fitness": [], "mean_fitness": []},
     }
@@ -124,6 +133,7 @@ def report_data(
             f"the road to show must be 0 to {roads - 1} (the test's roads), got {road!r}"
         )
     track = drove.tracks[road]
+    network_rays = report.rays if drove.network is not None else None
     drivers = dict(controllers or {})
     if drove.network is None:
         drivers = {"controller": drove.controller, **drivers}  # type: ignore[dict-item]
@@ -134,7 +144,7 @@ def report_data(
         f"gacar test: road {road} of {roads} (seed {seed}) to the end, at most {drove.max_time:g} s"
     )
     return drive_data(drove.terrains[road], track, drove.max_time, title, drove.network,
-                      drove.layers, drivers, pose_every)  # fmt: skip
+                      drove.layers, drivers, pose_every, network_rays)  # fmt: skip
 
 
 def terrain_drive_data(terrain: Terrain, pose_every: int = POSE_EVERY) -> dict[str, Any]:

@@ -1,6 +1,7 @@
 """The replay pages the live page shows in its frames, made by re-simulating stored
 generations: the trainer records nothing for them, so a watched run's file is the same,
-bit for bit, as an unwatched one.
+bit for bit, as an unwatched one. The run's networks sense with the run's rays in every
+page; the baseline beside them with the default ones.
 
 A generation's page is today's replay viewer (:func:`gacar.viewer.render_viewer` of
 :func:`gacar.runs.replay.viewer_data`) of :func:`gacar.runs.replay.replay_generation`,
@@ -87,8 +88,9 @@ def drive_page(run: Run, road: int) -> str:
         f"{road} of {len(seeds)} (seed {seeds[road]}) to the end, at most {limit:g} s"
     )
     network = member(best.genomes, car)
+    layers, rays = run.config.layers, run.config.rays
     return render_viewer(
-        drive_data(terrain, track, limit, title, network, run.config.layers, drivers, POSE_EVERY)
+        drive_data(terrain, track, limit, title, network, layers, drivers, POSE_EVERY, rays)
     )
 
 
