@@ -8,6 +8,7 @@ from gacar.cli import main
 from gacar.config import LifetimeSettings, TerrainSettings, TrainConfig
 from gacar.ga import GAConfig
 from gacar.roads import seed64
+from gacar.sensors import RaySettings
 from gacar.terrain import MAX_ROADS, MAX_SEARCH_TILES, generate_terrain
 
 
@@ -128,3 +129,36 @@ def test_layers_of_fewer_than_two_sizes_are_a_value_error(layers):
     stored = {**TrainConfig().to_dict(), "layers": {}}
     with pytest.raises(ValueError, match="layers must list 2 to"):
         TrainConfig.from_dict(stored)
+
+
+SEVEN = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
+
+
+def test_the_rays_are_in_the_header_only_when_not_the_default():
+    assert "rays" not in TrainConfig().to_dict()
+    assert "rays" not in TrainConfig(rays=RaySettings(range=40)).to_dict()  # the default
+    config = TrainConfig(rays=SEVEN, layers=(8, 5, 2))
+    data = config.to_dict()
+    assert data["rays"] == {"angles": [-90, -45, -20, 0, 20, 45, 90], "range": 60}
+    assert TrainConfig.from_dict(data) == config
+    assert config.sensors.inputs == 8 and config.sensors.range == 60.0
+    assert TrainConfig.with_rules(rays=SEVEN).sensors.inputs == 15  # 7 rays, speed, rules
+
+
+def test_layers_that_do_not_read_the_rays_are_refused_naming_them():
+    with pytest.raises(ValueError, match=r"the 8 inputs of .* with 7 rays \(--rays=-90,-45,-20"):
+        TrainConfig(rays=SEVEN)
+    with pytest.raises(ValueError, match=r"rays must be gacar\.sensors\.RaySettings, got dict"):
+        TrainConfig(rays=SEVEN.to_dict())  # type: ignore[arg-type]
+
+
+def test_stored_rays_are_read_strictly():
+    data = TrainConfig(rays=SEVEN, layers=(8, 5, 2)).to_dict()
+    for rays, message in [
+        ({"angles": [0.0], "range": 40.0, "more": 1}, "rays must be a mapping of angles"),
+        ({"angles": "0", "range": 40.0}, "ray angles must be a list of degrees"),
+        ({"angles": [0.0, 0.0], "range": 40.0}, "ray angles must differ"),
+        ([0.0], "rays must be a mapping of angles"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            TrainConfig.from_dict({**data, "rays": rays})

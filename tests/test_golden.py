@@ -46,3 +46,4 @@ def digest(config: gacar.TrainConfig) -> str:
 def test_runs_without_rules_give_the_bits_they_gave_before_rules(name, config):
     assert digest(config) == GOLDEN[name]
     assert "rules" not in config.to_dict()["terrain"]
+    assert "rays" not in config.to_dict()  # the default rays: the header it always had

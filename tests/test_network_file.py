@@ -263,3 +263,70 @@ def test_a_file_without_a_digest_loads_unchecked_and_silently(tmp_path):
         network = load_network(tmp_path / "n.json")
     assert network.genome[35] == np.float32(0.25)  # layer 2's first weight
     np.testing.assert_array_equal(network.genome[:35], genome[:35])
+
+
+SEVEN = gacar.RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
+
+
+def _seven_genome() -> np.ndarray:
+    return np.linspace(-1, 1, gacar.genome_size((8, 5, 2)), dtype=np.float32)
+
+
+def test_a_network_of_other_rays_is_version_2_and_round_trips_them(tmp_path):
+    genome = _seven_genome()
+    save_network(tmp_path / "n.json", genome, (8, 5, 2), {"note": 1}, SEVEN)
+    document = json.loads((tmp_path / "n.json").read_text())
+    assert document["version"] == 2
+    assert document["rays"] == {"angles": [-90, -45, -20, 0, 20, 45, 90], "range": 60}
+    network = load_network(tmp_path / "n.json")
+    assert network.rays == SEVEN and network.layers == (8, 5, 2)
+    assert network.genome.tobytes() == genome.tobytes()
+    # The digest: SHA-256 of the network's own digest, then b"rays", the count (uint32)
+    # and the angles and the range (float64), as docs/formats.md says.
+    own = hashlib.sha256(struct.pack("<3I", 8, 5, 2) + genome.astype("<f4").tobytes())
+    rays = b"rays" + struct.pack("<I", 7) + struct.pack("<8d", *SEVEN.angles, 60.0)
+    assert document["sha256"] == hashlib.sha256(own.digest() + rays).hexdigest()
+
+
+def test_a_network_of_the_default_rays_is_version_1_without_them(tmp_path):
+    save_network(tmp_path / "n.json", _genome(), (6, 5, 2))
+    document = json.loads((tmp_path / "n.json").read_text())
+    assert document["version"] == 1 and "rays" not in document
+    assert document["sha256"] == _canonical_sha256(document)  # the digest it always had
+    assert load_network(tmp_path / "n.json").rays == gacar.RaySettings()
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["rays"].update(range=40.0), "altered or corrupted"),
+        (lambda d: d["rays"]["angles"].reverse(), "altered or corrupted"),
+        (lambda d: d.pop("rays"), "altered or corrupted"),  # a version-2 file of default rays
+        (lambda d: d.update(version=1), "a version-1 network file holds no rays"),
+        (lambda d: d["rays"].update(range=float("nan")), "ray range must be a number"),
+        (lambda d: d["rays"].update(angles=[0, 0]), "ray angles must differ"),
+        (lambda d: d["rays"].update(extra=1), "rays must be a mapping of angles and range"),
+    ],
+)
+def test_edited_rays_are_refused_in_one_line(tmp_path, edit, message):
+    save_network(tmp_path / "n.json", _seven_genome(), (8, 5, 2), None, SEVEN)
+    document = json.loads((tmp_path / "n.json").read_text())
+    edit(document)
+    (tmp_path / "n.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match=message) as caught:
+        load_network(tmp_path / "n.json")
+    assert "\n" not in str(caught.value)
+
+
+def test_a_graph_network_of_other_rays_reads_their_inputs(tmp_path):
+    graph = gacar.Graphs([([("tanh", "sum", 0.5, 1.0, [(7, 2.0)])], [8, 8])], inputs=8)
+    save_network(tmp_path / "g.json", graph, (), {}, SEVEN)
+    network = load_network(tmp_path / "g.json")
+    assert network.rays == SEVEN and network.genome.inputs == 8
+    with pytest.raises(NetworkFileError, match=r"graph inputs must be 6 \(the cars' sensors\)"):
+        save_network(tmp_path / "h.json", graph, ())  # 8 inputs, default rays
+    document = json.loads((tmp_path / "g.json").read_text())
+    document["rays"]["angles"] = [0.0]  # 2 inputs, or 9 with the rule channels
+    (tmp_path / "g.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match=r"graph inputs must be 2 \(1 ray and the speed"):
+        load_network(tmp_path / "g.json")

@@ -7,7 +7,9 @@ Python. Everything a user needs is importable from here::
     import gacar
 
     trainer = gacar.train(gacar.TrainConfig(generations=40))
-    report = gacar.test_network(trainer.best_genome, trainer.config.layers)
+    report = gacar.test_network(
+        trainer.best_genome, trainer.config.layers, rays=trainer.config.rays
+    )
 """
 
 from gacar._core import (
@@ -32,6 +34,7 @@ from gacar.rules import RoadRules, RuleSettings
 from gacar.runs.codec import RunFileError, RunFileWarning
 from gacar.runs.load import load_run
 from gacar.runs.replay import ReplayMismatch
+from gacar.sensors import RaySettings
 from gacar.simulator import (
     MEASUREMENTS,
     RULE_MEASUREMENTS,
@@ -59,6 +62,7 @@ __all__ = [
     "GacarWarning",
     "Graphs",
     "NetworkFileError",
+    "RaySettings",
     "Record",
     "ReplayMismatch",
     "Road",

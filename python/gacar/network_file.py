@@ -334,7 +334,8 @@ def _check_graph_inputs(inputs: object, rays: RaySettings, where: str) -> None:
     (:func:`driver_inputs`)."""
     plain, ruled = driver_inputs(rays)
     if type(inputs) is not int or inputs not in (plain, ruled):
-        sensors = "the cars' sensors" if rays.is_default else f"{rays.count} rays and the speed"
+        rays_named = f"{rays.count} ray{'s' if rays.count > 1 else ''}"
+        sensors = "the cars' sensors" if rays.is_default else f"{rays_named} and the speed"
         raise NetworkFileError(
             f"{where}: graph inputs must be {plain} ({sensors}) or {ruled} (with the rule "
             f"channels), got {_shown(inputs)}"
