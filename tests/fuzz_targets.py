@@ -4,9 +4,9 @@ hypothesis-drawn mutations of small valid files, each outcome judged.
 Readers (:data:`READERS`): run files (``load_run``, then every generation's recorded
 outputs, which load lazily), the JSON run form (``read_run_json`` and the checks
 ``json_to_msgpack`` makes, ``check_run``), network files (``load_network``: a layered
-network with its digest, the same without one, a NEAT graph network), NEAT configs (the
-text ``NEAT.read_config`` reads, given to ``TrainConfig(strategy="neat")``) and road
-files (``load_road``).
+network with its digest, the same without one, a NEAT graph network, a network of 7
+rays), NEAT configs (the text ``NEAT.read_config`` reads, given to
+``TrainConfig(strategy="neat")``) and road files (``load_road``).
 
 Mutations start from valid files made once (:func:`make_corpus`):
 
@@ -48,8 +48,8 @@ give back exactly as the file holds it; the harmless categories are named
   ``gacar replay`` tells them): the networks, plausible measurements, the recorded
   outputs, validation results within bounds, breeding and search settings and state;
 * the JSON run form as written (digests kept) and the network files with a digest:
-  every change of a value the digest covers (all of a JSON run; a network's numbers and
-  structure; a network's ``meta`` is free);
+  every change of a value the digest covers (all of a JSON run; a network's numbers,
+  structure and rays; a network's ``meta`` is free);
 * road files and a network without a digest hold no digest: any value in range is
   accepted, and must come back as written (a number as the nearest float, a weight as
   the nearest float32);
@@ -97,6 +97,7 @@ from gacar.rules import RuleSettings
 from gacar.runs.codec import FRAME_BYTES, MAGIC, PackedCodes, frame, pack, scan
 from gacar.runs.json_form import digest, msgpack_to_json, read_run_json
 from gacar.runs.load import check_run, load_run
+from gacar.sensors import RaySettings
 from gacar.terrain import MAX_ROADS
 
 #: Longest a reader may take over one input (s) before it counts as a hang.
@@ -125,7 +126,8 @@ class Corpus:
 
     @property
     def networks(self) -> dict[str, Path]:
-        return {name: self.folder / f"{name}.json" for name in ("mlp", "mlp_bare", "graph")}
+        names = ("mlp", "mlp_bare", "graph", "rays")
+        return {name: self.folder / f"{name}.json" for name in names}
 
     @property
     def road(self) -> Path:
@@ -136,16 +138,23 @@ class Corpus:
         return self.folder / "neat.ini"
 
 
+#: The rays of the corpus's CMA-ES run: 7 of 60 m, its networks 8-5-2.
+CORPUS_RAYS = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
+
+
 def make_corpus(folder: Path) -> Corpus:
     """Small valid files of every reader: three 3-generation runs of 12 cars (the GA
-    recording its outputs, with validation; NEAT; CMA-ES), the GA run's JSON form, its
-    best network with and without its digest, the NEAT run's best graph network, a road
-    with every kind of rule, and the NEAT config of 12 genomes."""
+    recording its outputs, with validation; NEAT; CMA-ES, its cars sensing
+    :data:`CORPUS_RAYS`), the GA run's JSON form, its best network with and without its
+    digest, the NEAT run's best graph network, the CMA-ES run's best network (a
+    version-2 file of its rays), a road with every kind of rule, and the NEAT config of
+    12 genomes."""
     from small_runs import CMAES, NEAT, SMALL, neat_text, record
 
     folder.mkdir(parents=True, exist_ok=True)
     corpus = Corpus(folder)
-    configs = {"ga": replace(SMALL, record_outputs=True), "neat": NEAT, "cmaes": CMAES}
+    cmaes = replace(CMAES, rays=CORPUS_RAYS, layers=(8, 5, 2))
+    configs = {"ga": replace(SMALL, record_outputs=True), "neat": NEAT, "cmaes": cmaes}
     for name, config in configs.items():
         path = corpus.runs[name]
         if not path.exists():
@@ -164,6 +173,11 @@ def make_corpus(folder: Path) -> Corpus:
         graphs = neat.generation("best")
         one = graphs.genomes.select([graphs.stats.best_car])
         save_network(nets["graph"], one, (), {"run": "neat"})
+    if not nets["rays"].exists():
+        run = load_run(corpus.runs["cmaes"])
+        best = run.generation("best")
+        genome = best.genomes[best.stats.best_car]
+        save_network(nets["rays"], genome, run.config.layers, {"run": "cmaes"}, run.config.rays)
     if not corpus.road.exists():
         terrain = seeded_terrain(5, 12, 0.5, 100)
         every = RuleSettings(limit_signs=0.5, lights=0.3, stop_signs=0.3, crossings=0.6)
@@ -706,6 +720,7 @@ REPLAY_SETTINGS = {
     "validation_terrains": "validation setting",
     "cmaes_sigma": "search setting",
     "neat_config": "search setting",
+    "rays": "sensor setting",
 }
 
 
@@ -767,7 +782,8 @@ def run_verdict(seed: RunSeed, index: int, edit: Edit, record: Any) -> str:
 def _with_defaults(config: dict) -> dict:
     """A header's config as ``TrainConfig.to_dict`` writes it: settings left at their
     defaults are not written."""
-    later = {"strategy": "ga", "cmaes_sigma": 0.5, "neat_config": None}
+    later = {"strategy": "ga", "cmaes_sigma": 0.5, "neat_config": None, "imitate": None,
+             "rays": RaySettings().to_dict()}  # fmt: skip
     return {k: v for k, v in config.items() if not (k in later and same_value(v, later[k]))}
 
 
@@ -1146,10 +1162,12 @@ def _expected_genome(document: dict) -> tuple[tuple[int, ...], np.ndarray] | Non
 
 #: What a network file may hold (version 1 ignores other keys).
 _NETWORK_KEYS = {"format", "version", "layers", "activation", "weights", "biases", "graph"}
-_NETWORK_KEYS |= {"sha256", "meta"}
+_NETWORK_KEYS |= {"sha256", "meta", "rays"}
 
 
 def _same_network(a: Any, b: Any) -> bool:
+    if a.rays != b.rays:
+        return False
     if a.activation == "graph" or b.activation == "graph":
         return a.activation == b.activation and graph_document(a.genome) == graph_document(b.genome)
     return (
@@ -1172,6 +1190,12 @@ def _network_judge(document: Any, original: dict, ours: Any) -> Callable[[Any], 
             return "silent: another format or version was accepted"
         if not _exactly(net.meta, document.get("meta", {})):
             return "silent: meta not as the file holds it"
+        try:
+            rays = RaySettings.from_dict(document["rays"]) if "rays" in document else None
+        except ValueError:
+            return "silent: rays that are not rays were accepted"
+        if net.rays != (rays or RaySettings()):
+            return "silent: rays not as the file holds them"
         if "sha256" in document:
             if document["sha256"] != original.get("sha256"):
                 return "silent: a changed digest was accepted"

@@ -301,6 +301,40 @@ def test_hostile_numbers_in_every_numeric_field_are_refused_or_harmless(original
     assert {str(field[-1]) for field, _ in accepted} <= allowed, accepted
 
 
+#: What a header's ``rays`` may be made to hold (``TrainConfig.rays``).
+HOSTILE_RAYS: list[Any] = [math.nan, math.inf, -math.inf, 1e308, True, "1", [], {}, None]
+
+
+@pytest.mark.parametrize("where", ["rays", "angles", "an angle", "range"])
+def test_hostile_rays_in_a_header_are_refused_in_one_line(original, scratch, where):
+    # The run's networks read 8 inputs, so that the rays below (7 of 60 m) are theirs
+    # but for the one hostile value.
+    header = copy.deepcopy(original.header)
+    rays = {"angles": [-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0], "range": 60.0}
+    header["config"] = {**header["config"], "rays": rays, "layers": [8, 5, 2]}
+    path = scratch / f"rays-{where.replace(' ', '-')}.msgpack"
+    good = _load_or_error(_write(path, header, []))  # the rays themselves are good ones
+    assert not isinstance(good, Exception) and good.config.rays.count == 7
+    for value in HOSTILE_RAYS:
+        edited = copy.deepcopy(header)
+        held = edited["config"]["rays"]
+        if where == "rays":
+            edited["config"]["rays"] = value
+        elif where == "angles":
+            held["angles"] = value
+        elif where == "an angle":
+            held["angles"][2] = value
+        else:
+            held["range"] = value
+        result = _load_or_error(_write(path, edited, []))
+        assert isinstance(result, RunFileError), (where, value)
+        assert (
+            "rays must be" in str(result)
+            or "ray angle" in str(result)
+            or "ray range" in str(result)
+        ), str(result)
+
+
 def test_hostile_values_in_arrays_are_refused_or_replay_says_so(original, scratch):
     header, records = original.header, original.records
     last = records[-1]

@@ -301,7 +301,7 @@ def test_a_network_of_the_default_rays_is_version_1_without_them(tmp_path):
     [
         (lambda d: d["rays"].update(range=40.0), "altered or corrupted"),
         (lambda d: d["rays"]["angles"].reverse(), "altered or corrupted"),
-        (lambda d: d.pop("rays"), "altered or corrupted"),  # a version-2 file of default rays
+        (lambda d: d.pop("rays"), "a version-2 network file holds its rays"),
         (lambda d: d.update(version=1), "a version-1 network file holds no rays"),
         (lambda d: d["rays"].update(range=float("nan")), "ray range must be a number"),
         (lambda d: d["rays"].update(angles=[0, 0]), "ray angles must differ"),

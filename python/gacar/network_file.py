@@ -44,9 +44,9 @@ which ignore keys they do not know, still read the new files.
 ``{"angles": [degrees, ...], "range": metres}``, and its file is version 2 (so that a
 gacar from before the setting refuses it rather than drive the network with the wrong
 rays); a network of the default rays holds none and stays version 1, as before. A
-version-1 file holding ``rays`` is refused. With ``rays``, ``sha256`` is the SHA-256 of
-the network's digest above (its 32 bytes) followed by :func:`rays_bytes`, so the rays
-are covered too.
+version-1 file holding ``rays`` is refused, and so is a version-2 file without them.
+With ``rays``, ``sha256`` is the SHA-256 of the network's digest above (its 32 bytes)
+followed by :func:`rays_bytes`, so the rays are covered too.
 """
 
 from __future__ import annotations
@@ -309,8 +309,14 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
 
 
 def _rays(document: dict, where: str) -> RaySettings | None:
-    """The rays a document holds (version 2 only), or None when it holds none."""
+    """The rays a document holds (version 2, which always holds them), or None for a
+    version-1 document, which holds none."""
     if "rays" not in document:
+        if document["version"] == VERSION:
+            raise NetworkFileError(
+                f"{where}: a version-{VERSION} network file holds its rays (a network of the "
+                f"default rays is version {PLAIN_VERSION})"
+            )
         return None
     if document["version"] < VERSION:
         raise NetworkFileError(
