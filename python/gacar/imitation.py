@@ -20,6 +20,10 @@ and takes it on from there: the penalties and the time bonus of the run's fitnes
 the teacher, decide what it becomes. Measured in RESULTS.md ("Roads with rules",
 "Imitation first").
 
+The teachers read the five default rays by position: a run whose cars sense other rays
+imitates only when those five (at their 40 m) are among them, the teacher reading just
+their columns (:func:`teacher_of`).
+
 Deterministic: the roads are the run's training seeds, the jitter comes from a generator
 of the run's seed of its own (the GA's draws are untouched), the teacher's arithmetic is
 element-wise, and the core drives and fits without anything that depends on the machine or
