@@ -40,7 +40,7 @@ import gacar
 from gacar import test_system
 from gacar.config import TrainConfig
 from gacar.limit import reference_drive
-from gacar.networks import SENSOR_INPUTS, as_population
+from gacar.networks import DEFAULT_LAYERS, as_population
 from gacar.roads import test_seeds
 from gacar.simulator import Record, Simulator, evaluate_panel
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
@@ -94,6 +94,19 @@ variant("cmaes-hand-g200",
         "CMA-ES from the cloned hand-written driver, sigma 0.1, lifetime 30 s fixed, 200 gens",
         OLD, strategy="cmaes", imitate="hand_written", cmaes_sigma=0.1, generations=200,
         lifetime=L30)  # fmt: skip
+# The rays (RESULTS.md "More rays"): the default run (400 generations, lifetime 30 s) with
+# other rays; the first layer follows their count.
+FORWARD = [-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0]
+variant("rays7", "7 rays (-90, -45, -20, 0, 20, 45, 90 degrees), 40 m", rays=(FORWARD, 40.0))
+variant("rays7-range80", "7 rays (-90, -45, -20, 0, 20, 45, 90 degrees), 80 m",
+        rays=(FORWARD, 80.0))  # fmt: skip
+variant("range80", "the five rays, 80 m", rays=([-90.0, -45.0, 0.0, 45.0, 90.0], 80.0))
+variant("rays7-15", "7 rays (-90, -45, -15, 0, 15, 45, 90 degrees), 40 m",
+        rays=([-90.0, -45.0, -15.0, 0.0, 15.0, 45.0, 90.0], 40.0))  # fmt: skip
+variant("rays7-even", "7 rays 30 degrees apart (-90 to 90), 40 m",
+        rays=([-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0], 40.0))  # fmt: skip
+variant("rays9", "9 rays (-90, -45, -30, -15, 0, 15, 30, 45, 90 degrees), 40 m",
+        rays=([-90.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0, 90.0], 40.0))  # fmt: skip
 
 
 def rule_teacher(gain: float, reach: float, push: float) -> Any:
@@ -154,7 +167,7 @@ def drive_teachers(count: int, refs: dict[str, Any]) -> None:
 
 def config_of(name: str, seed: int) -> TrainConfig:
     """The config of variant ``name`` for GA ``seed``."""
-    return TrainConfig(seed=seed, **expanded(VARIANTS[name][1], SENSOR_INPUTS))
+    return TrainConfig(seed=seed, **expanded(VARIANTS[name][1], DEFAULT_LAYERS))
 
 
 def setting_shape(setting: str) -> dict[str, Any]:
@@ -195,12 +208,14 @@ def references(setting: str, count: int, cache: dict[str, Any]) -> dict[str, Any
 
 
 def measure(
-    genome: Any, layers: tuple[int, ...], setting: str, count: int, refs: dict[str, Any]
+    genome: Any, config: TrainConfig, setting: str, count: int, refs: dict[str, Any]
 ) -> dict[str, Any]:
-    """A network's completion and time over the reference on a setting's roads, per road
-    and per kind of tile."""
+    """A network of a run of ``config`` (its layers and rays): its completion and time
+    over the reference on a setting's roads, per road and per kind of tile."""
     terrains = terrains_of(setting, count)
-    simulators = [Simulator(t.track(), layers=tuple(layers)) for t in terrains]
+    simulators = [
+        Simulator(t.track(), sensors=config.sensors, layers=config.layers) for t in terrains
+    ]
     drives = evaluate_panel(
         simulators, as_population(genome), test_system.MAX_TIME, threads=1,
         record=Record(pose_every=1),
@@ -262,7 +277,7 @@ def run_one(name: str, seed: int, count: int, refs: dict[str, dict[str, Any]]) -
     }
     for setting in SETTINGS:
         row["tests"][setting] = measure(
-            trainer.best_genome, trainer.config.layers, setting, count, refs[setting]
+            trainer.best_genome, trainer.config, setting, count, refs[setting]
         )
     return row
 

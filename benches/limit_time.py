@@ -33,6 +33,7 @@ from gacar.limit.bound import limit_time
 from gacar.limit.reference import DEFAULT_STEP
 from gacar.networks import as_population
 from gacar.roads import test_seeds
+from gacar.rules import rule_sensors
 from gacar.simulator import Record, Simulator, evaluate_panel
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
 
@@ -125,10 +126,10 @@ def main() -> None:
     planner = test_system.test_planner(**settings)
     hand = test_system.test_controller(test_system.hand_written_driver, **settings)
     with tempfile.TemporaryDirectory() as folder:
-        genome, layers, description = network_to_test(network_source(args.network, Path(folder)))
-    network = test_system.test_network(genome, layers, **settings)
+        tested = network_to_test(network_source(args.network, Path(folder)))
+    network = test_system.test_network(tested.genome, tested.layers, rays=tested.rays, **settings)
 
-    print(f"{args.terrains} default test roads (seed 0); network: {description}")
+    print(f"{args.terrains} default test roads (seed 0); network: {tested.description}")
     print(f"lower bound      mean {np.mean(bounds):7.3f} s")
     print(f"reference        mean {reference_times.mean():7.3f} s (step {DEFAULT_STEP:g} m)")
     if changes:
@@ -156,9 +157,10 @@ def main() -> None:
     )
 
     # The network's time over the reference's by kind of tile.
-    simulators = [Simulator(t.track(), layers=tuple(layers)) for t in terrains]
+    sensors = rule_sensors(None, tested.rays)
+    simulators = [Simulator(t.track(), sensors=sensors, layers=tested.layers) for t in terrains]
     drives = evaluate_panel(
-        simulators, as_population(genome), test_system.MAX_TIME, threads=1,
+        simulators, as_population(tested.genome), test_system.MAX_TIME, threads=1,
         record=Record(pose_every=1),
     )  # fmt: skip
     sums: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0])

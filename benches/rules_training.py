@@ -179,7 +179,7 @@ def config_of(name: str, seed: int, extra: dict[str, Any] | None = None) -> Trai
     changes = dict(VARIANTS[name][1])
     changes.update(extra or {})
     train_rules = changes.pop("train_rules", None)
-    changes = expanded(changes, RULE_LAYERS[0])
+    changes = expanded(changes, RULE_LAYERS)
     if train_rules is not None:
         changes["terrain"] = TerrainSettings(rules=train_rules)
     return TrainConfig.with_rules(seed=seed, **changes)

@@ -3,8 +3,9 @@
 gives the benches' common options (``--variants``, ``--seeds``, ``--terrains``,
 ``--list``), and :func:`expanded` turns the changes into :class:`gacar.TrainConfig`
 fields: ``population`` and ``ga`` (a dict of GAConfig fields)
-into ``ga``, ``lifetime`` (a dict of LifetimeSettings fields) into ``lifetime``, ``hidden``
-(a hidden layer size or sizes) into ``layers`` for networks of ``inputs`` inputs."""
+into ``ga``, ``lifetime`` (a dict of LifetimeSettings fields) into ``lifetime``, ``rays``
+(``(angles in degrees, range in m)``) into ``rays`` and ``hidden`` (a hidden layer size or
+sizes) into ``layers``, whose first size follows the rays."""
 
 from __future__ import annotations
 
@@ -13,15 +14,23 @@ from typing import Any
 
 from gacar.config import LifetimeSettings
 from gacar.ga import GAConfig
+from gacar.sensors import RaySettings
 
 
-def expanded(changes: dict[str, Any], inputs: int) -> dict[str, Any]:
-    """``changes`` with the special keys above turned into TrainConfig fields (a copy)."""
+def expanded(changes: dict[str, Any], layers: tuple[int, ...]) -> dict[str, Any]:
+    """``changes`` with the special keys above turned into TrainConfig fields (a copy),
+    for a run whose layers are ``layers`` with the default rays."""
     changes = dict(changes)
     population = changes.pop("population", None)
     ga = changes.pop("ga", None)
     lifetime = changes.pop("lifetime", None)
     hidden = changes.pop("hidden", None)
+    rays = changes.pop("rays", None)
+    inputs = layers[0]
+    if rays is not None:
+        changes["rays"] = RaySettings(*rays)
+        inputs += changes["rays"].count - RaySettings().count
+        hidden = layers[1:-1] if hidden is None else hidden
     if population is not None or ga is not None:
         changes["ga"] = GAConfig(
             **{**(ga or {}), **({"population": population} if population else {})}
