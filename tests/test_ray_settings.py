@@ -15,19 +15,19 @@ from gacar.sensors import MAX_RAY_RANGE, MAX_RAYS, RaySettings
 
 def test_the_default_rays_are_the_cores_default_sensors_bit_for_bit():
     rays = RaySettings()
-    assert rays.is_default and rays.count == 5
+    assert rays.is_paper and rays.count == 5
     assert rays.config().angles == SensorConfig().angles
     assert rays.config().range == SensorConfig().range
     # The same angles written out in degrees round to the core's default too.
     spelled = RaySettings((-90, -45, 0, 45, 90), 40)
-    assert spelled.is_default and spelled.config().angles == SensorConfig().angles
+    assert spelled.is_paper and spelled.config().angles == SensorConfig().angles
     assert [float(np.float32(math.radians(a))) for a in rays.angles] == SensorConfig().angles
 
 
 def test_other_rays_give_their_angles_range_and_inputs():
     rays = RaySettings((-90, -45, -20, 0, 20, 45, 90), 80)
     sensors = rays.config(["speed_limit"])
-    assert not rays.is_default and rays.count == 7
+    assert not rays.is_paper and rays.count == 7
     assert sensors.range == 80.0
     assert sensors.angles == [float(np.float32(math.radians(a))) for a in rays.angles]
     assert sensors.inputs == 7 + 1 + SensorConfig(channels=["speed_limit"]).inputs - 6
@@ -73,7 +73,7 @@ def test_bad_ranges_are_refused(reach):
 
 
 def test_parse_takes_degrees_or_a_count():
-    assert RaySettings.parse("-90,-45,0,45,90").is_default
+    assert RaySettings.parse("-90,-45,0,45,90").is_paper
     assert RaySettings.parse("7", 80).angles == (-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0)
     assert RaySettings.parse("1").angles == (0.0,)
     assert RaySettings.parse(" -20 , 20 ").angles == (-20.0, 20.0)

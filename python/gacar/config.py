@@ -1,12 +1,14 @@
 """The settings of a training run, validated when built and saved with the run.
 
 ``TrainConfig()`` is gacar's default run, a driver for roads it has never seen: the
-paper's GA, 75 cars for 400 generations of a fixed 30 s lifetime, each generation on a
-new default terrain ("racing" mode: checkpoints - 10 * crash + 5000 / time to the end of
-the road), and the network to export picked on held-out validation terrains.
-``TrainConfig.paper(mode)`` is the paper's own experiment: 330 generations on the single
-default terrain with the paper's lifetime (15 s, +5 s after 15 stale generations), the
-fittest car exported.
+paper's GA, 75 cars sensing nine rays (:data:`gacar.sensors.DEFAULT_RAYS`, a 10-5-2
+network: :data:`gacar.networks.RUN_LAYERS`) for 400 generations of a fixed 30 s lifetime,
+each generation on a new default terrain ("racing" mode: checkpoints - 10 * crash +
+5000 / time to the end of the road), and the network to export picked on held-out
+validation terrains. ``TrainConfig.paper(mode)`` is the paper's own experiment: cars
+sensing the paper's five rays (a 6-5-2 network), 330 generations on the single default
+terrain with the paper's lifetime (15 s, +5 s after 15 stale generations), the fittest
+car exported.
 RESULTS.md has the measurements behind these defaults.
 """
 
@@ -20,9 +22,9 @@ from gacar._core import SensorConfig, genome_size
 from gacar.checks import is_real, is_whole
 from gacar.fitness import PANEL_FITNESS, RULE_TERMS, Fitness
 from gacar.ga import GAConfig
-from gacar.imitation import check_teacher, default_ray_columns, teacher_of
+from gacar.imitation import check_teacher, paper_ray_columns, teacher_of
 from gacar.lifetime import LifetimeSchedule
-from gacar.networks import DEFAULT_LAYERS
+from gacar.networks import DEFAULT_LAYERS, RUN_LAYERS
 from gacar.roads import (
     MAX_VALIDATION_TERRAINS,
     check_seed,
@@ -34,7 +36,7 @@ from gacar.roads import (
 )
 from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
 from gacar.runs.codec import MAX_TEXT
-from gacar.sensors import RaySettings
+from gacar.sensors import DEFAULT_RAYS, PAPER_RAYS, RaySettings
 from gacar.strategies import STRATEGIES, MissingLibrary, neat_default_text, strategy_class
 from gacar.terrain import (
     DEFAULT_CANDIDATES,
@@ -169,7 +171,13 @@ class TrainConfig:
     :data:`gacar.strategies.NEAT_DEFAULT_CONFIG`, with 13 inputs on roads with rules,
     whose text is then put in its place, so that the run header holds the config the run
     used), whose ``pop_size`` must be ``ga.population``; NEAT grows its own networks, so its
-    ``layers`` stay the default (:data:`gacar.rules.RULE_LAYERS` on roads with rules).
+    ``layers`` stay the fixed network's: the sensors' inputs, 5, 2 (on roads with rules
+    those of :data:`gacar.rules.RULE_LAYERS`, the sensors' inputs, 8, 2).
+
+    ``rays`` are what the cars sense the road with (:class:`gacar.sensors.RaySettings`;
+    default :data:`gacar.sensors.DEFAULT_RAYS`, nine of 40 m), and ``layers`` must start
+    with their inputs (:func:`layers_sensing`); the paper's runs and the runs on roads
+    with rules sense the paper's five (:data:`gacar.sensors.PAPER_RAYS`, 6-5-2 networks).
 
     ``imitate`` names a teacher (:data:`gacar.imitation.TEACHERS`: ``"hand_written"``,
     ``"rule_following"``; None: none) that the network is first fitted to by behaviour
@@ -180,7 +188,7 @@ class TrainConfig:
     generations: int = DEFAULT_GENERATIONS
     seed: int = 0
     fitness: str | None = None
-    layers: tuple[int, ...] = DEFAULT_LAYERS
+    layers: tuple[int, ...] = RUN_LAYERS
     threads: int | None = None
     record_outputs: bool = False
     terrain: TerrainSettings = field(default_factory=TerrainSettings)
@@ -195,7 +203,7 @@ class TrainConfig:
     cmaes_sigma: float = 0.5
     neat_config: str | None = None
     imitate: str | None = None
-    rays: RaySettings = field(default_factory=RaySettings)
+    rays: RaySettings = DEFAULT_RAYS
 
     def __post_init__(self) -> None:
         for name in ("fitness", "neat_config"):  # before either is parsed
@@ -286,7 +294,7 @@ class TrainConfig:
                 f"neat_config must be the text of a NEAT config file, got {self.neat_config!r}"
             )
         base = DEFAULT_LAYERS if self.terrain.rules is None else RULE_LAYERS
-        fixed = (inputs, *base[1:])
+        fixed = layers_sensing(base, self.rays, self.terrain.rules)
         if tuple(self.layers) != fixed:
             raise ValueError(
                 f"layers {tuple(self.layers)} are the fixed network's: NEAT grows its own "
@@ -325,14 +333,17 @@ class TrainConfig:
                 "imitate (--imitate) 'rule_following' reads the rule channels: give terrain "
                 "rules (gacar train --rules) or imitate 'hand_written'"
             )
-        teacher_of(self.imitate, self.rays)  # the teacher reads the default rays
+        teacher_of(self.imitate, self.rays)  # the teacher reads the paper's five rays
 
     @classmethod
     def paper(cls, mode: str = "consistency", **changes: Any) -> TrainConfig:
         """The paper's experiment in ``mode`` (``"consistency"`` or ``"efficiency"``):
-        330 generations on the single default terrain with the paper's lifetime
-        (``LifetimeSettings()``: 15 s, +5 s after 15 generations without a rise), the run's
-        best network the fittest car (no validation); ``changes`` replace any other field."""
+        cars sensing the paper's five rays (:data:`~gacar.sensors.PAPER_RAYS`, 6-5-2
+        networks: :data:`~gacar.networks.DEFAULT_LAYERS`), 330 generations on the single
+        default terrain with the paper's lifetime (``LifetimeSettings()``: 15 s, +5 s after
+        15 generations without a rise), the run's best network the fittest car (no
+        validation); ``changes`` replace any other field (other ``rays`` without
+        ``layers`` start the layers with their inputs)."""
         settings: dict[str, Any] = {
             "mode": mode,
             "generations": 330,
@@ -340,7 +351,12 @@ class TrainConfig:
             "terrains": 1,
             "new_terrains_every": 0,
             "validation_terrains": 0,
+            "rays": PAPER_RAYS,
         }
+        rays = changes.get("rays", PAPER_RAYS)
+        rules = getattr(changes.get("terrain"), "rules", None)
+        if isinstance(rays, RaySettings) and isinstance(rules, RuleSettings | RoadRules | None):
+            settings["layers"] = layers_sensing(DEFAULT_LAYERS, rays, rules)
         return cls(**{**settings, **changes})
 
     @classmethod
@@ -354,18 +370,19 @@ class TrainConfig:
         generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`;
         not for ``strategy="neat"``), then 20 generations on 2 new training roads each,
         mutations of at most 0.2 (``GAConfig(mutation_scale=0.2)``: the fitted network is
-        tuned, not replaced) and 20 validation roads; ``changes`` replace any field (a
-        ``terrain`` without rules is given them; ``rays`` other than the default start
-        the layers with their inputs, and without the five default rays, which the
-        teacher reads, leave ``imitate`` None)."""
+        tuned, not replaced) and 20 validation roads, the cars sensing the paper's five
+        rays (:data:`~gacar.sensors.PAPER_RAYS`); ``changes`` replace any field (a
+        ``terrain`` without rules is given them; other ``rays`` start the layers with
+        their inputs, and without the paper's five, which the teacher reads, leave
+        ``imitate`` None)."""
         terrain = changes.pop("terrain", TerrainSettings())
         if terrain.rules is None:
             terrain = replace(terrain, rules=RuleSettings())
         defaults = dict(RULES_RUN)
-        rays = changes.get("rays", RaySettings())
-        if isinstance(rays, RaySettings) and not rays.is_default:
-            defaults["layers"] = (rule_sensors(True, rays).inputs, *RULE_LAYERS[1:])
-            if default_ray_columns(rays) is None:
+        rays = changes.get("rays", PAPER_RAYS)
+        if isinstance(rays, RaySettings) and not rays.is_paper:
+            defaults["layers"] = layers_sensing(RULE_LAYERS, rays, terrain.rules)
+            if paper_ray_columns(rays) is None:
                 defaults["imitate"] = None
         if changes.get("strategy") == "neat":
             defaults["imitate"] = None  # NEAT grows its own networks from nothing
@@ -391,9 +408,9 @@ class TrainConfig:
     def sensors_named(self) -> str:
         """The run's sensors in words, for the messages that refuse a network or a NEAT
         config of other inputs: ``"the sensors of roads without rules"``, the rays'
-        count and angles added when they are not the default."""
+        count and angles added when they are not the paper's five."""
         ruled = "with" if self.terrain.rules else "without"
-        if self.rays.is_default:
+        if self.rays.is_paper:
             return f"the sensors of roads {ruled} rules"
         angles = ",".join(f"{a:g}" for a in self.rays.angles)
         return (
@@ -435,6 +452,10 @@ class TrainConfig:
         values: dict[str, Any] = {}
         for f in fields(cls):
             if f.name not in data and f.name in _LATER_DEFAULTS:
+                # A header without a later setting was written with (or before) its
+                # first default: rays left out are the paper's five, not a new run's.
+                if f.name == "rays":
+                    values["rays"] = PAPER_RAYS
                 continue
             if f.name not in data:
                 raise ValueError(f"train config lacks {f.name!r}")
@@ -467,16 +488,27 @@ RULES_RUN: dict[str, Any] = {
     "ga": GAConfig(mutation_scale=0.2),
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
     "imitate": "rule_following",
+    "rays": PAPER_RAYS,
 }
 
-#: Fields a run header holds only when they differ from these defaults.
+#: Fields a run header holds only when they differ from these values, what a header
+#: without them means: the settings' defaults, but for the rays, the paper's five (every
+#: run before the setting existed) where a new run senses nine.
 _LATER_DEFAULTS: dict[str, Any] = {
     "strategy": "ga",
     "cmaes_sigma": 0.5,
     "neat_config": None,
     "imitate": None,
-    "rays": RaySettings().to_dict(),
+    "rays": PAPER_RAYS.to_dict(),
 }
+
+
+def layers_sensing(
+    layers: tuple[int, ...], rays: RaySettings, rules: RuleSettings | RoadRules | None
+) -> tuple[int, ...]:
+    """``layers`` with the first one the inputs of cars sensing ``rays`` (and the rule
+    channels on roads with ``rules``): the network of a run of those rays."""
+    return (rule_sensors(rules, rays).inputs, *layers[1:])
 
 
 def _part(kind: type, name: str, value: Any) -> Any:

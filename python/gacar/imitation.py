@@ -20,9 +20,10 @@ and takes it on from there: the penalties and the time bonus of the run's fitnes
 the teacher, decide what it becomes. Measured in RESULTS.md ("Roads with rules",
 "Imitation first").
 
-The teachers read the five default rays by position: a run whose cars sense other rays
-imitates only when those five (at their 40 m) are among them, the teacher reading just
-their columns (:func:`teacher_of`).
+The teachers read the paper's five rays (:data:`gacar.sensors.PAPER_RAYS`) by position:
+a run whose cars sense other rays imitates only when those five (at their 40 m) are
+among them, the teacher reading just their columns (:func:`teacher_of`); a new run's
+nine rays (:data:`gacar.sensors.DEFAULT_RAYS`) hold them.
 
 Deterministic: the roads are the run's training seeds, the jitter comes from a generator
 of the run's seed of its own (the GA's draws are untouched), the teacher's arithmetic is
@@ -40,7 +41,7 @@ import numpy as np
 from gacar import _core
 from gacar.batch import BatchSim
 from gacar.ga import GAConfig, mutate
-from gacar.sensors import DEFAULT_ANGLES, DEFAULT_RANGE, RaySettings
+from gacar.sensors import DEFAULT_RANGE, PAPER_ANGLES, RaySettings
 from gacar.test_system import Controller, hand_written_driver, rule_following_driver
 
 #: The drivers a run can start from, by the name ``TrainConfig.imitate`` takes.
@@ -74,28 +75,28 @@ def check_teacher(name: object) -> str | None:
     )
 
 
-def default_ray_columns(rays: RaySettings) -> list[int] | None:
-    """Where the five default rays are among ``rays`` (the columns a teacher reads, in
-    the default order), or None when ``rays`` lack one of their angles or their range."""
-    if rays.range != DEFAULT_RANGE or not set(DEFAULT_ANGLES) <= set(rays.angles):
+def paper_ray_columns(rays: RaySettings) -> list[int] | None:
+    """Where the paper's five rays are among ``rays`` (the columns a teacher reads, in
+    the paper's order), or None when ``rays`` lack one of their angles or their range."""
+    if rays.range != DEFAULT_RANGE or not set(PAPER_ANGLES) <= set(rays.angles):
         return None
-    return [rays.angles.index(a) for a in DEFAULT_ANGLES]
+    return [rays.angles.index(a) for a in PAPER_ANGLES]
 
 
 def teacher_of(name: str, rays: RaySettings) -> Controller:
     """The teacher ``name`` (:data:`TEACHERS`) driving cars that sense ``rays``: the
-    teachers read the five default rays by position (then the speed and the rule
-    channels), so ``rays`` must hold those five angles at the default range, in any order
-    among others (:func:`default_ray_columns`); the teacher then reads just those
-    columns. Else a ValueError naming ``imitate`` and the rays."""
+    teachers read the paper's five rays by position (then the speed and the rule
+    channels), so ``rays`` must hold those five angles at their 40 m, in any order among
+    others (:func:`paper_ray_columns`; a new run's nine do); the teacher then reads just
+    those columns. Else a ValueError naming ``imitate`` and the rays."""
     teacher = TEACHERS[name]
-    if rays.is_default:
+    if rays.is_paper:
         return teacher
-    read = default_ray_columns(rays)
+    read = paper_ray_columns(rays)
     if read is None:
         raise ValueError(
-            f"imitate (--imitate) {name!r} reads the five default rays "
-            f"({','.join(f'{a:g}' for a in DEFAULT_ANGLES)} degrees, {DEFAULT_RANGE:g} m), "
+            f"imitate (--imitate) {name!r} reads the paper's five rays "
+            f"({','.join(f'{a:g}' for a in PAPER_ANGLES)} degrees, {DEFAULT_RANGE:g} m), "
             f"which the rays {','.join(f'{a:g}' for a in rays.angles)} of {rays.range:g} m "
             "lack: give rays that include them, or no imitate"
         )

@@ -39,11 +39,12 @@ edit a network's weights on purpose, drop its ``sha256`` (or save it again with
 :func:`save_network`). The field is optional within version 1, so older gacar versions,
 which ignore keys they do not know, still read the new files.
 
-**Rays** (version 2): a network whose cars sense other rays than the default five of
+**Rays** (version 2): a network whose cars sense other rays than the paper's five of
 40 m (``TrainConfig.rays``, :class:`gacar.sensors.RaySettings`) holds ``rays``:
 ``{"angles": [degrees, ...], "range": metres}``, and its file is version 2 (so that a
 gacar from before the setting refuses it rather than drive the network with the wrong
-rays); a network of the default rays holds none and stays version 1, as before. A
+rays); a network of the paper's five rays holds none and stays version 1, as before
+(a new run's nine rays, ``TrainConfig()``'s, are other rays: its network file holds them). A
 version-1 file holding ``rays`` is refused, and so is a version-2 file without them.
 With ``rays``, ``sha256`` is the SHA-256 of the network's digest above (its 32 bytes)
 followed by :func:`rays_bytes`, so the rays are covered too.
@@ -77,7 +78,7 @@ from gacar.sensors import RaySettings
 
 FORMAT = "gacar-network"
 #: The newest version written and read: 2 holds ``rays`` (see the module docstring);
-#: a network of the default rays is written as version 1, as before.
+#: a network of the paper's five rays is written as version 1, as before.
 VERSION = 2
 #: The version of a file without ``rays``.
 PLAIN_VERSION = 1
@@ -104,7 +105,7 @@ class Network:
     """A loaded network: its genome (float32) and layer sizes, or for a graph network the
     ``Graphs`` of one (layers ``()``, activation ``"graph"``: each node names its own),
     the metadata, and the ``rays`` its cars sense the roads with (the file's; without:
-    the five default rays)."""
+    the paper's five rays)."""
 
     genome: Genome
     layers: tuple[int, ...]
@@ -130,7 +131,7 @@ def save_network(
         raise ValueError(
             f"rays must be gacar.sensors.RaySettings or None, got {type(rays).__name__}"
         )
-    stored = None if rays is None or rays.is_default else rays
+    stored = None if rays is None or rays.is_paper else rays
     if isinstance(genome, Graphs):
         _check_graph_inputs(genome.inputs, stored or RaySettings(), "genome")
         digest = with_rays(graph_digest(genome), stored)
@@ -315,7 +316,7 @@ def _rays(document: dict, where: str) -> RaySettings | None:
         if document["version"] == VERSION:
             raise NetworkFileError(
                 f"{where}: a version-{VERSION} network file holds its rays (a network of the "
-                f"default rays is version {PLAIN_VERSION})"
+                f"paper's five rays is version {PLAIN_VERSION})"
             )
         return None
     if document["version"] < VERSION:
@@ -341,7 +342,7 @@ def _check_graph_inputs(inputs: object, rays: RaySettings, where: str) -> None:
     plain, ruled = driver_inputs(rays)
     if type(inputs) is not int or inputs not in (plain, ruled):
         rays_named = f"{rays.count} ray{'s' if rays.count > 1 else ''}"
-        sensors = "the cars' sensors" if rays.is_default else f"{rays_named} and the speed"
+        sensors = "the cars' sensors" if rays.is_paper else f"{rays_named} and the speed"
         raise NetworkFileError(
             f"{where}: graph inputs must be {plain} ({sensors}) or {ruled} (with the rule "
             f"channels), got {_shown(inputs)}"

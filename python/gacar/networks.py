@@ -34,6 +34,7 @@ from typing import Any, TypeAlias
 import numpy as np
 
 from gacar._core import ACTIVATIONS, SENSOR_CHANNELS, Graphs, SensorConfig
+from gacar.sensors import DEFAULT_RAYS
 
 #: Genome rows ``(P, G)`` or ``P`` graph networks.
 Population: TypeAlias = np.ndarray | Graphs
@@ -42,15 +43,20 @@ Population: TypeAlias = np.ndarray | Graphs
 #: genome with its layers and metadata) are a :class:`gacar.network_file.Network`.
 Genome: TypeAlias = np.ndarray | Graphs
 
-#: What a run's networks read and give: the sensors (5 rays and the speed, as
-#: ``SensorConfig()`` and the default layers have them) and the commands (throttle,
-#: steer).
+#: What the core's default sensors give and every network gives: the sensors of the
+#: paper's five rays and the speed (``SensorConfig()``, :data:`DEFAULT_LAYERS`) and the
+#: commands (throttle, steer).
 SENSOR_INPUTS, COMMAND_OUTPUTS = 6, 2
 #: The inputs a driver may read: the sensors alone, or with every rule channel (roads
 #: with rules: :data:`gacar.rules.RULE_LAYERS`).
 DRIVER_INPUTS = (SENSOR_INPUTS, SensorConfig(channels=list(SENSOR_CHANNELS)).inputs)
-#: The paper's fixed network: the sensors, 5 hidden tanh neurons, the commands.
+#: The paper's fixed network: the core's default sensors (the paper's five rays and the
+#: speed), 5 hidden tanh neurons, the commands. The core's API (``Simulator``,
+#: ``test_network``, ``mlp_as_graph``) and the paper's runs keep it.
 DEFAULT_LAYERS = (SENSOR_INPUTS, 5, COMMAND_OUTPUTS)
+#: A new run's fixed network (``TrainConfig()``'s, ``gacar train``'s): the nine rays of
+#: :data:`gacar.sensors.DEFAULT_RAYS` and the speed, 5 hidden tanh neurons, the commands.
+RUN_LAYERS = (DEFAULT_RAYS.count + 1, 5, COMMAND_OUTPUTS)
 
 #: Most nodes, and most links, one graph network may have in a file (a NEAT network
 #: of the paper's task has tens), and a whole population: larger declared sizes are

@@ -4,7 +4,7 @@ terrain driven by the hand-written driver (a :class:`gacar.Terrain` in a noteboo
 
 A network is driven by the simulator with its own rays (poses and rays recorded by the
 core, its network drawn with the node values it drove by, :mod:`gacar.network_drawing`); a
-Python controller by a :class:`gacar.BatchSim` car with the default rays (the baselines
+Python controller by a :class:`gacar.BatchSim` car with the paper's five rays (the baselines
 read those five by position), its poses and rays recorded as the core records them (at
 the start, every ``pose_every`` steps and where it stops); a car whose rays differ from
 the page's carries its own. A test has no fitness function: each car's ``fitness`` in the
@@ -73,9 +73,9 @@ def drive_data(
     rays: RaySettings | None = None,
 ) -> dict[str, Any]:
     """The viewer data (:mod:`gacar.viewer`) of ``network`` (an MLP of ``layers`` or a
-    ``Graphs`` of one; its network drawn), sensing with ``rays`` (None: the default
-    ones; the page's rays), and each of ``controllers`` (name -> controller, with the
-    default rays) driving ``terrain`` (as ``track``, with its rules if it has any) to its
+    ``Graphs`` of one; its network drawn), sensing with ``rays`` (None: the paper's
+    five; the page's rays), and each of ``controllers`` (name -> controller, with the
+    paper's five rays) driving ``terrain`` (as ``track``, with its rules if it has any) to its
     end, at most ``max_time`` s each."""
     ruled = track.rules is not None
     simulator = Simulator(track, sensors=rule_sensors(ruled, rays), layers=layers)

@@ -66,7 +66,7 @@ def rule_sensors(
     settings: RuleSettings | RoadRules | bool | None, rays: RaySettings | None = None
 ) -> _core.SensorConfig:
     """The sensors of a car on roads with rules (drawn by ``settings``, a road's own, or
-    ``True``): the ``rays`` (default: :class:`~gacar.sensors.RaySettings`' five), the
+    ``True``): the ``rays`` (default: the paper's five, :data:`~gacar.sensors.PAPER_RAYS`), the
     speed and the :data:`RULE_CHANNELS`; on roads without (None or ``False``): the rays
     and the speed."""
     return (rays or RaySettings()).config(list(RULE_CHANNELS) if settings else None)
@@ -96,7 +96,7 @@ def road_simulator(
 ) -> Simulator:
     """A simulator of ``terrain`` with the rules ``settings`` draw for it (or those
     :class:`RoadRules` of the road itself; None: none), its cars sensing them with
-    ``rays`` (default: the five default rays), driving networks of ``layers``."""
+    ``rays`` (default: the paper's five), driving networks of ``layers``."""
     track = road_track(terrain, settings, mid_finish)
     return Simulator(track, sensors=rule_sensors(settings, rays), layers=layers)
 

@@ -2,11 +2,19 @@
 angles in degrees from the heading and their range in metres), which the core's
 ``SensorConfig`` is built from for every car of a run, its validation and its tests.
 
-The default is the paper's five rays (right, right diagonal, front, left diagonal, left)
-of 40 m: ``RaySettings().config()`` is ``SensorConfig()`` exactly, so a run with the
-default rays drives as every run before the setting existed. The hand-written and
-rule-following drivers read these five rays by position, so they always drive with the
-default rays, whatever a run's network senses.
+Two sets of rays have names:
+
+- :data:`PAPER_RAYS`, ``RaySettings()``: the paper's five rays (right, right diagonal,
+  front, left diagonal, left) of 40 m. ``PAPER_RAYS.config()`` is the core's own
+  ``SensorConfig()`` exactly, and they are what a run header or network file that names
+  no rays means (every file before the setting existed): the paper's runs
+  (``TrainConfig.paper``) and the runs on roads with rules sense them. The hand-written
+  and rule-following drivers read these five rays by position, so they always drive
+  with them, whatever a run's network senses.
+- :data:`DEFAULT_RAYS`: a new run's rays (``TrainConfig()``, ``gacar train``), nine of
+  40 m, the paper's five and four more ahead (-30, -15, 15, 30 degrees): issue 20's
+  5-seed confirmation drove unseen roads at about 1.04-1.06 x the reference time with
+  them, against about 1.19 x with the paper's five.
 """
 
 from __future__ import annotations
@@ -24,8 +32,10 @@ from gacar.checks import is_finite
 MAX_RAYS = 64
 #: Longest ray range (m): the core gathers each car's near rails within the range.
 MAX_RAY_RANGE = 500.0
-#: The default rays' angles (degrees, counter-clockwise from the heading) and range (m).
-DEFAULT_ANGLES = (-90.0, -45.0, 0.0, 45.0, 90.0)
+#: The paper's five rays' angles (degrees, counter-clockwise from the heading), which
+#: ``RaySettings()`` and the core's ``SensorConfig()`` have, and their range (m), every
+#: ray's by default.
+PAPER_ANGLES = (-90.0, -45.0, 0.0, 45.0, 90.0)
 DEFAULT_RANGE = 40.0
 
 
@@ -36,7 +46,7 @@ class RaySettings:
     the order the network reads them; ``range`` in metres, above 0 and at most
     :data:`MAX_RAY_RANGE`."""
 
-    angles: tuple[float, ...] = DEFAULT_ANGLES
+    angles: tuple[float, ...] = PAPER_ANGLES
     range: float = DEFAULT_RANGE
 
     def __post_init__(self) -> None:
@@ -64,9 +74,10 @@ class RaySettings:
         object.__setattr__(self, "range", float(self.range))
 
     @property
-    def is_default(self) -> bool:
-        """Whether these are the paper's five 40 m rays."""
-        return self == RaySettings()
+    def is_paper(self) -> bool:
+        """Whether these are the paper's five 40 m rays (:data:`PAPER_RAYS`), the rays a
+        file that names none means."""
+        return self == PAPER_RAYS
 
     @property
     def count(self) -> int:
@@ -75,9 +86,9 @@ class RaySettings:
 
     def config(self, channels: Sequence[str] | None = None) -> _core.SensorConfig:
         """The core's sensors of these rays, the speed and the rule ``channels``
-        (``gacar._core.SENSOR_CHANNELS``); the default rays give the core's own default
+        (``gacar._core.SENSOR_CHANNELS``); the paper's five give the core's own default
         angles, bit for bit."""
-        if self.is_default:
+        if self.is_paper:
             return _core.SensorConfig(channels=None if channels is None else list(channels))
         return _core.SensorConfig(
             angles=[math.radians(a) for a in self.angles],
@@ -118,6 +129,14 @@ class RaySettings:
                 f"{exc} (--rays takes comma-separated degrees such as -90,-45,0,45,90 or a "
                 f"count of rays spread from -90 to 90)"
             ) from None
+
+
+#: The paper's five rays of 40 m: ``RaySettings()``, the core's ``SensorConfig()``, and
+#: what a run header or network file without rays means.
+PAPER_RAYS = RaySettings()
+#: A new run's rays (``TrainConfig()``'s, ``gacar train``'s): nine of 40 m, the paper's
+#: five and -30, -15, 15, 30 degrees.
+DEFAULT_RAYS = RaySettings((-90.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0, 90.0), 40.0)
 
 
 def _degrees(word: str) -> float:

@@ -186,7 +186,7 @@ class TestReport:
     #: What was driven, to show it again (None: a report made by hand).
     drove: TestDrive | None = field(default=None, compare=False, repr=False)
     #: The rays the tested network sensed the roads with (:func:`test_network`'s
-    #: ``rays``; a controller's and the planner's are always the default ones).
+    #: ``rays``; a controller's and the planner's are always the paper's five).
     rays: RaySettings = field(default_factory=RaySettings)
 
     def _repr_html_(self) -> str | None:
@@ -255,9 +255,9 @@ class TestReport:
     def to_dict(self) -> dict[str, Any]:
         """The summary, the settings and every terrain's result, as plain JSON types (on
         roads with rules, the driving score and the infractions too; the ``rays`` when
-        they are not the default)."""
+        they are not the paper's five)."""
         document = self._plain_dict()
-        if not self.rays.is_default:
+        if not self.rays.is_paper:
             document["rays"] = self.rays.to_dict()
         if self.rules is not None:
             rules = self.rules
@@ -315,7 +315,7 @@ def test_network(
     :class:`gacar.Road`, as :func:`gacar.load_road` reads one) it drives that road alone,
     with its own rules. ``max_time`` is each drive's limit (None: :func:`time_limit`'s).
     The car senses the roads with ``rays`` (a :class:`gacar.sensors.RaySettings`, the
-    run's ``TrainConfig.rays`` or a network file's; None: the five default rays), which
+    run's ``TrainConfig.rays`` or a network file's; None: the paper's five), which
     the network's inputs must match."""
     if rays is None:
         rays = RaySettings()
@@ -546,7 +546,7 @@ class _Plan:
         rays: RaySettings | None = None,
     ) -> TestReport:
         """The report of these roads' ``results``, keeping what ``drove`` them (a
-        network sensing ``rays``; None: the default rays)."""
+        network sensing ``rays``; None: the paper's five)."""
         shape = (self.seed, self.roads, self.straight_ratio, self.candidates)
         return TestReport(*shape, self.max_time, results, self.rules, drove, rays or RaySettings())
 

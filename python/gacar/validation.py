@@ -119,7 +119,7 @@ class Validator:
     ) -> None:
         """``evaluator`` gives the evaluator each call drives on (default: this machine
         with ``threads``); ``rules`` puts the rules they draw on the terrains; the cars
-        sense the run's ``rays`` (default: the five default rays)."""
+        sense the run's ``rays`` (default: the paper's five)."""
         self.terrains = tuple(terrains)
         self.evaluator = evaluator
         self.max_time = max_time

@@ -11,7 +11,7 @@ reference time, and every driver's time over the reference (:mod:`gacar.limit`).
 ``--html FILE`` writes a viewer page of the network driving one test road to its end,
 its network drawn, the hand-written baseline beside it (:mod:`gacar.road_drives`).
 The network senses the roads with its own rays (a network file's ``rays``, a run's
-``TrainConfig.rays``); the baselines with the default five.
+``TrainConfig.rays``); the baselines with the paper's five.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def _run(args: argparse.Namespace) -> int:
     inputs = rule_sensors(ruled, rays).inputs
     reads = genome.inputs if isinstance(genome, Graphs) else layers[0]
     if reads != inputs:
-        sensing = "" if rays.is_default else f" sensing its {rays.count} rays"
+        sensing = "" if rays.is_paper else f" sensing its {rays.count} rays"
         if road is not None:
             raise GacarError(
                 f"{description}: a network of {reads} inputs, not the {inputs} of cars"

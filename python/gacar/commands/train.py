@@ -39,14 +39,15 @@ from gacar.config import (
     LifetimeSettings,
     TerrainSettings,
     TrainConfig,
+    layers_sensing,
 )
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, EvaluatorError
-from gacar.imitation import TEACHERS, default_ray_columns
+from gacar.imitation import TEACHERS, paper_ray_columns
 from gacar.live.feed import RunFeed
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.road_file import Road, load_road
-from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
+from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import (
     RUN_FILE,
@@ -58,7 +59,7 @@ from gacar.runs.folder import (
 )
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
-from gacar.sensors import DEFAULT_ANGLES, DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, RaySettings
+from gacar.sensors import DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, PAPER_RAYS, RaySettings
 from gacar.strategies import LibraryError, strategy_class
 from gacar.trainer import Trainer
 
@@ -156,8 +157,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         metavar="FILE",
         help="neat-python INI config of a --strategy neat run (default: gacar's, "
-        "gacar/strategies/neat_default.ini: 75 cars, 6 inputs, 2 outputs); its pop_size "
-        "is the population",
+        "gacar/strategies/neat_default.ini: 75 cars, the inputs of the run's sensors, "
+        "2 outputs); its pop_size is the population",
     )
     add(
         "--imitate",
@@ -172,8 +173,8 @@ def register(subparsers: Any) -> None:
         help="the rays the cars sense the road with: comma-separated degrees from the "
         "heading, right negative (a list starting with a minus sign may take the = form, "
         "--rays=-90,-45,-20,0,20,45,90), or a count N of rays spread from -90 to 90; "
-        f"1 to {MAX_RAYS} (default: {','.join(f'{a:g}' for a in DEFAULT_ANGLES)}); the "
-        "network's first layer takes their inputs",
+        f"1 to {MAX_RAYS} (default: {_angles(default.rays)}; --paper and --rules: the "
+        f"paper's {_angles(PAPER_RAYS)}); the network's first layer takes their inputs",
     )
     add(
         "--ray-range",
@@ -276,16 +277,21 @@ def register(subparsers: Any) -> None:
 _NUMBERS = re.compile(r"^-\d*\.?\d+(?:e-?\d+)?(?:\s*,\s*-?\d*\.?\d+(?:e-?\d+)?)*$")
 
 
-def ray_settings(args: argparse.Namespace) -> RaySettings:
-    """The rays ``--rays`` and ``--ray-range`` give (either left out: the default's);
-    bad values a :class:`GacarError` naming the option."""
-    metres = DEFAULT_RANGE if args.ray_range is None else args.ray_range
+def _angles(rays: RaySettings) -> str:
+    """``rays``' angles as ``--rays`` takes them."""
+    return ",".join(f"{a:g}" for a in rays.angles)
+
+
+def ray_settings(args: argparse.Namespace, base: RaySettings) -> RaySettings:
+    """The rays ``--rays`` and ``--ray-range`` give, either left out the ``base`` run's
+    (its angles, or its range); bad values a :class:`GacarError` naming the option."""
+    metres = base.range if args.ray_range is None else args.ray_range
     try:
         RaySettings(range=metres)
     except ValueError as exc:
         raise GacarError(f"--ray-range: {exc}") from None
     if args.rays is None:
-        return RaySettings(range=metres)
+        return RaySettings(base.angles, metres)
     try:
         return RaySettings.parse(args.rays, metres)
     except ValueError as exc:
@@ -340,12 +346,12 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
     if strategy == "neat":
         default_population = strategy_class("neat").config_of(neat_config).pop_size
     population = given(args.population, default_population)
-    rays = ray_settings(args)
+    rays = ray_settings(args, base.rays)
     layers = base.layers
     imitate = base.imitate
-    if not rays.is_default:  # the first layer reads the rays, the teacher the default five
-        layers = (rule_sensors(road.rules, rays).inputs, *base.layers[1:])
-        imitate = None if default_ray_columns(rays) is None else imitate
+    if rays != base.rays:  # the first layer reads the rays, the teacher the paper's five
+        layers = layers_sensing(base.layers, rays, road.rules)
+        imitate = None if paper_ray_columns(rays) is None else imitate
     return replace(
         base,
         rays=rays,

@@ -48,8 +48,8 @@ MIN_RENDER_SIZE = 32
 MAX_RENDER_SIZE = 4096
 #: The cameras of a frame: the whole track, or a square around the car.
 CAMERAS = ("track", "follow")
-#: Side of the follow camera's view by default, metres: the default rays (40 m) whole,
-#: with the car 22 pixels long in a 512-pixel frame; wider for longer rays
+#: Side of the follow camera's view by default, metres: rays of 40 m (the paper's, a new
+#: run's) whole, with the car 22 pixels long in a 512-pixel frame; wider for longer rays
 #: (:func:`follow_view`).
 DEFAULT_VIEW = 100.0
 #: The follow camera's view by default over the rays' range: rays to either side whole.

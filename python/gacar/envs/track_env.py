@@ -146,7 +146,7 @@ class EnvSettings:
         car, sensors: core settings (defaults: the paper's car and five rays).
         rays: the cars' rays (:class:`gacar.sensors.RaySettings`: angles in degrees and
             range), with the rule channels on roads with rules, as a run of these rays
-            senses them (a network file's ``network.rays``); None: the default five 40 m
+            senses them (a network file's ``network.rays``); None: the paper's five 40 m
             rays. Give either ``rays`` or ``sensors``, not both.
         render_size: side of the square frames (``rgb_array`` and the ``human``
             window), pixels, 32 to :data:`gacar.envs.render.MAX_RENDER_SIZE`.
@@ -156,7 +156,7 @@ class EnvSettings:
         render_view: side of the follow camera's square, metres, from
             :data:`gacar.envs.render.MIN_VIEW` to :data:`~gacar.envs.render.MAX_VIEW`;
             None (the default): :func:`gacar.envs.render.follow_view` of the rays'
-            range, 100 m for the default 40 m rays (a 4.4 m car 22 pixels long in a
+            range, 100 m for rays of 40 m (a 4.4 m car 22 pixels long in a
             512-pixel frame) and wider for longer rays, so that they show whole.
         rules: road rules drawn on every generated road (:class:`gacar.RuleSettings`;
             None: none); the default sensors then sense them.
@@ -245,7 +245,7 @@ class EnvSettings:
 
     @property
     def car_sensors(self) -> _core.SensorConfig:
-        """The cars' sensors: ``sensors``, or those of ``rays`` (the default ones if
+        """The cars' sensors: ``sensors``, or those of ``rays`` (the paper's five if
         None), with the rule channels on roads with rules."""
         return self.sensors or rule_sensors(self.ruled, self.rays)
 

@@ -1,7 +1,7 @@
 """The replay pages the live page shows in its frames, made by re-simulating stored
 generations: the trainer records nothing for them, so a watched run's file is the same,
 bit for bit, as an unwatched one. The run's networks sense with the run's rays in every
-page; the baseline beside them with the default ones.
+page; the baseline beside them with the paper's five.
 
 A generation's page is today's replay viewer (:func:`gacar.viewer.render_viewer` of
 :func:`gacar.runs.replay.viewer_data`) of :func:`gacar.runs.replay.replay_generation`,

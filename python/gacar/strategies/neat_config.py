@@ -9,7 +9,8 @@ impossible numbers (a ``weight_max_value`` below ``weight_min_value``, a probabi
 a ``bias_max_value`` of 1e300 that overflows neat-python's statistics mid-run).
 :func:`load_config` checks those first, then sizes within the caps below (so that no
 config makes neat-python take gigabytes or minutes), then what the cars need: the inputs
-of some car's sensors (6 with the default rays, 13 on roads with rules; a run checks its
+of some car's sensors (6 with the paper's five rays, 10 with a new run's nine, 13 on
+roads with rules; a run checks its
 own count), 2 outputs, feed-forward networks of the activations and aggregation
 the core computes, and
 the trainer (not a fitness threshold) deciding when a run stops.
@@ -32,7 +33,7 @@ from gacar import _core
 from gacar.errors import NeatConfigError
 from gacar.networks import COMMAND_OUTPUTS, DRIVER_INPUTS
 from gacar.runs.codec import MAX_TEXT
-from gacar.sensors import DEFAULT_ANGLES, MAX_RAYS
+from gacar.sensors import MAX_RAYS, PAPER_ANGLES
 
 #: The aggregations the core computes (its activations: :data:`gacar._core.ACTIVATIONS`).
 AGGREGATIONS = ("sum",)
@@ -55,10 +56,10 @@ MAX_INITIAL_GENES = 200_000
 #: differences (a ``bias_max_value`` of 1e300 overflows them).
 MAX_GENE_VALUE = 1e6
 #: Fewest and most inputs a car's sensors give: one ray and the speed; :data:`MAX_RAYS`,
-#: the speed and the rule channels (the default rays give :data:`DRIVER_INPUTS`).
+#: the speed and the rule channels (the paper's five rays give :data:`DRIVER_INPUTS`).
 SENSED_INPUTS = (
-    DRIVER_INPUTS[0] - len(DEFAULT_ANGLES) + 1,
-    DRIVER_INPUTS[1] - len(DEFAULT_ANGLES) + MAX_RAYS,
+    DRIVER_INPUTS[0] - len(PAPER_ANGLES) + 1,
+    DRIVER_INPUTS[1] - len(PAPER_ANGLES) + MAX_RAYS,
 )
 #: The ``*_init_type`` values neat-python knows (it tests for these words).
 INIT_TYPES = ("gaussian", "normal", "uniform")
@@ -354,7 +355,7 @@ def _check_for_the_cars(config: neat.Config, where: str) -> None:
     if not least <= genome.num_inputs <= most:
         raise NeatConfigError(
             f"{where}: [{GENOME}] num_inputs must be the inputs of the cars' sensors, from "
-            f"{least} to {most} ({DRIVER_INPUTS[0]} with the default rays, "
+            f"{least} to {most} ({DRIVER_INPUTS[0]} with the paper's five rays, "
             f"{DRIVER_INPUTS[1]} on roads with rules), got {genome.num_inputs}"
         )
     if genome.num_outputs != COMMAND_OUTPUTS:
