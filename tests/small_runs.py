@@ -1,5 +1,6 @@
-"""Small training runs the tests share: a GA run of 12 cars on 5-tile roads, the same
-under CMA-ES and under NEAT (neat-python's shipped config for 12 genomes), and the
+"""Small training runs the tests share: a GA run of 12 cars on 5-tile roads (sensing a new
+run's nine rays: 10-5-2 networks), the same under CMA-ES and under NEAT (neat-python's
+shipped config for 12 genomes of the run's 10 inputs), and the
 settings of the small recorded run that conftest's ``small_run`` makes once a session."""
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from gacar.ga import GAConfig
 from gacar.networks import Population, graph_arrays
 from gacar.runs.folder import RunRecorder
 from gacar.simulator import Graphs
-from gacar.strategies import NEAT_DEFAULT_CONFIG
+from gacar.strategies import neat_default_text
 from gacar.trainer import Trainer
 
 POPULATION = 12
@@ -40,8 +41,9 @@ CMAES = replace(SMALL, strategy="cmaes")
 
 
 def neat_text(**changes: str) -> str:
-    """The shipped NEAT config for a population of 12, with ``changes`` of its keys."""
-    text = NEAT_DEFAULT_CONFIG.read_text()
+    """The shipped NEAT config for a population of 12 genomes of :data:`SMALL`'s inputs,
+    with ``changes`` of its keys."""
+    text = neat_default_text(SMALL.sensors.inputs)
     for key, value in {"pop_size": str(POPULATION), **changes}.items():
         lines = [line for line in text.splitlines() if line.split("=")[0].strip() == key]
         assert len(lines) == 1, key

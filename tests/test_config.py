@@ -134,9 +134,14 @@ def test_layers_of_fewer_than_two_sizes_are_a_value_error(layers):
 SEVEN = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
 
 
-def test_the_rays_are_in_the_header_only_when_not_the_default():
-    assert "rays" not in TrainConfig().to_dict()
-    assert "rays" not in TrainConfig(rays=RaySettings(range=40)).to_dict()  # the default
+def test_the_rays_are_in_the_header_only_when_not_the_papers_five():
+    assert "rays" not in TrainConfig.paper().to_dict()
+    five = TrainConfig(rays=RaySettings(range=40), layers=(6, 5, 2))  # the paper's five
+    assert "rays" not in five.to_dict()
+    assert TrainConfig().to_dict()["rays"] == {  # a new run's nine
+        "angles": [-90, -45, -30, -15, 0, 15, 30, 45, 90],
+        "range": 40,
+    }
     config = TrainConfig(rays=SEVEN, layers=(8, 5, 2))
     data = config.to_dict()
     assert data["rays"] == {"angles": [-90, -45, -20, 0, 20, 45, 90], "range": 60}

@@ -1,7 +1,7 @@
 """The rays as a run setting (``TrainConfig.rays``, ``gacar train --rays``): a run of 7
 rays trains, holds them in its header and its best network, resumes bit for bit, and
-``gacar test`` drives its network with them; a run of the default rays keeps the header
-and the network file it always had."""
+``gacar test`` drives its network with them; a run of the paper's five rays keeps the
+header and the network file it always had, and a new run's nine are held as any other."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from gacar.terrain import generate_terrain
 from gacar.test_system import hand_written_driver
 from gacar.trainer import Trainer
 
-#: The rays of the run below: the default five and two at +-20 degrees, of 60 m.
+#: The rays of the run below: the paper's five and two at +-20 degrees, of 60 m.
 SEVEN = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
 #: ``gacar train``'s options of a small run with them (12 cars on 5-tile roads).
 SMALL_RUN = ["train", "--quiet", "--population", "12", "--roads", "5", "--candidates", "100",
@@ -106,16 +106,19 @@ def test_the_baseline_beside_a_seven_ray_network_drives_with_the_default_rays(ra
 def test_a_network_of_other_inputs_than_its_rays_is_one_line(rays_run, tmp_path, capsys):
     network = gacar.load_network(rays_run / "best_network.json")
     path = tmp_path / "five.json"
-    gacar.save_network(path, network.genome, network.layers)  # 8 inputs, default rays
+    gacar.save_network(path, network.genome, network.layers)  # 8 inputs, the paper's rays
     assert main(["test", str(path), *SMALL_TEST]) == 2
     err = capsys.readouterr().err
     assert "a network of 8 inputs, not the 6 of cars on roads without rules" in err
     assert len(err.strip().splitlines()) == 1
 
 
-def test_a_default_run_keeps_its_header_and_network_file():
-    assert "rays" not in SMALL.to_dict()
-    assert TrainConfig.from_dict(SMALL.to_dict()).rays == RaySettings()
+def test_a_run_of_the_papers_five_keeps_its_header_and_a_new_one_holds_its_nine():
+    five = replace(SMALL, rays=RaySettings(), layers=(6, 5, 2))
+    assert "rays" not in five.to_dict()
+    assert TrainConfig.from_dict(five.to_dict()) == five
+    nine = TrainConfig.from_dict(SMALL.to_dict())
+    assert nine == SMALL and nine.rays.count == 9 and nine.layers == (10, 5, 2)
 
 
 def test_the_default_network_file_is_version_1_whatever_says_the_default(tmp_path):
@@ -138,7 +141,14 @@ def test_the_default_network_file_is_version_1_whatever_says_the_default(tmp_pat
         (["--ray-range", "0"], "--ray-range: ray range must be a number of metres above 0"),
         (["--ray-range", "inf"], "--ray-range: ray range must be a number of metres above 0"),
         (["--rays", "3", "--imitate", "hand_written"], "imitate (--imitate) 'hand_written'"),
-        (["--ray-range", "60", "--imitate", "hand_written"], "which the rays -90,-45,0,45,90"),
+        (
+            ["--ray-range", "60", "--imitate", "hand_written"],
+            "rays -90,-45,-30,-15,0,15,30,45,90 of 60",
+        ),
+        (
+            ["--paper", "--ray-range", "60", "--imitate", "hand_written"],
+            "rays -90,-45,0,45,90 of 60",
+        ),
     ],
 )
 def test_bad_rays_are_one_line_naming_the_option(tmp_path, capsys, options, message):
@@ -164,21 +174,57 @@ def test_a_count_of_rays_spreads_them_and_sizes_the_first_layer(tmp_path):
     assert config.layers == (8, 5, 2)
     args = build_parser().parse_args(["train", "--rules", "--rays", "7"])
     ruled = config_from_args(args)
-    # 7 rays, the speed and the 7 rule inputs; the teacher reads the default five, which
+    # 7 rays, the speed and the 7 rule inputs; the teacher reads the paper's five, which
     # these rays lack: the run starts from random genomes.
     assert ruled.layers == (15, 8, 2) and ruled.imitate is None
 
 
-def test_rules_with_the_default_five_among_the_rays_keep_their_teacher():
+@pytest.mark.parametrize(
+    ("options", "angles", "layers"),
+    [
+        ([], (-90, -45, -30, -15, 0, 15, 30, 45, 90), (10, 5, 2)),  # a new run's nine
+        (["--ray-range", "60"], (-90, -45, -30, -15, 0, 15, 30, 45, 90), (10, 5, 2)),
+        (["--paper"], (-90, -45, 0, 45, 90), (6, 5, 2)),
+        (["--paper", "--ray-range", "60"], (-90, -45, 0, 45, 90), (6, 5, 2)),
+        (["--rules"], (-90, -45, 0, 45, 90), (13, 8, 2)),
+        (["--rays", "-90,-45,0,45,90"], (-90, -45, 0, 45, 90), (6, 5, 2)),
+        (["--paper", "--rays", "3"], (-90, 0, 90), (4, 5, 2)),
+    ],
+)
+def test_gacar_train_senses_the_rays_of_the_run_it_starts(options, angles, layers):
+    from gacar.cli import build_parser
+    from gacar.commands.train import config_from_args
+
+    config = config_from_args(build_parser().parse_args(["train", *options]))
+    metres = 60.0 if "--ray-range" in options else 40.0
+    assert config.rays == RaySettings(angles, metres) and config.layers == layers
+
+
+def test_a_resumed_run_of_the_papers_five_keeps_them(tmp_path):
+    # A --paper run's header holds no rays, as every header before the setting: it
+    # resumes with the paper's five, not a new run's nine.
+    folder = tmp_path / "paper"
+    small = ["--population", "12", "--roads", "5", "--candidates", "100", "--lifetime", "4"]
+    assert main(["train", "--quiet", "--paper", *small, "--generations", "1",
+                 "--out", str(folder)]) == 0  # fmt: skip
+    assert "rays" not in scan(folder / "run.msgpack").header["config"]
+    assert main(["train", "--quiet", "--resume", str(folder), "--generations", "2"]) == 0
+    run = load_run(folder)
+    assert len(run.generations) == 2
+    assert run.config.rays == RaySettings() and run.config.layers == (6, 5, 2)
+    assert run.generations[-1].genomes.shape == (12, gacar.genome_size((6, 5, 2)))
+
+
+def test_rules_with_the_papers_five_among_the_rays_keep_their_teacher():
     rays = RaySettings(SEVEN.angles)  # of 40 m
     config = TrainConfig.with_rules(rays=rays)
     assert config.imitate == "rule_following" and config.layers == (15, 8, 2)
     assert TrainConfig.with_rules(rays=SEVEN).imitate is None  # 60 m: not the teacher's
 
 
-def test_the_teacher_reads_the_default_five_among_other_rays():
+def test_the_teacher_reads_the_papers_five_among_other_rays():
     # A car sensing SEVEN's angles at 40 m reads at columns 0, 1, 3, 5, 6 what a car of
-    # the default rays reads: the taught driver drives it as the hand-written one drives.
+    # the paper's five rays reads: the taught driver drives it as the hand-written one drives.
     track = generate_terrain(seed=3, roads=5, candidates=100).track()
     seven = gacar.BatchSim(track, 1, sensors=RaySettings(SEVEN.angles).config(), max_time=20.0)
     five = gacar.BatchSim(track, 1, sensors=_core.SensorConfig(), max_time=20.0)

@@ -30,14 +30,18 @@ from gacar.networks import Population
 
 S = TypeVar("S", bound="Strategy")
 
-#: NEAT's shipped config (:mod:`gacar.strategies.neat`): 75 genomes, 6 inputs, 2 outputs,
-#: feed-forward, tanh; here so that a run can read it without neat-python.
+#: NEAT's shipped config (:mod:`gacar.strategies.neat`): 75 genomes, 6 inputs (the
+#: paper's five rays and the speed; a run puts its own sensors' count in their place:
+#: :func:`neat_default_text`), 2 outputs, feed-forward, tanh; here so that a run can read
+#: it without neat-python. Its text is left as it was, so that the headers of runs of
+#: the paper's five rays that hold it stay the same.
 NEAT_DEFAULT_CONFIG = Path(__file__).with_name("neat_default.ini")
 
 
 def neat_default_text(inputs: int) -> str:
-    """The shipped NEAT config's text for genomes of ``inputs`` inputs (6 on roads
-    without rules, 13 with them: :data:`gacar.rules.RULE_LAYERS`)."""
+    """The shipped NEAT config's text for genomes of ``inputs`` inputs (10 for a new
+    run's nine rays, 6 for the paper's five, 13 on roads with rules:
+    :data:`gacar.rules.RULE_LAYERS`)."""
     text = NEAT_DEFAULT_CONFIG.read_text()
     return re.sub(r"(?m)^num_inputs(\s*)= *\d+", rf"num_inputs\g<1>= {inputs}", text)
 
