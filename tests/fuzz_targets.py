@@ -97,7 +97,7 @@ from gacar.rules import RuleSettings
 from gacar.runs.codec import FRAME_BYTES, MAGIC, PackedCodes, frame, pack, scan
 from gacar.runs.json_form import digest, msgpack_to_json, read_run_json
 from gacar.runs.load import check_run, load_run
-from gacar.sensors import RaySettings
+from gacar.sensors import PAPER_RAYS, RaySettings
 from gacar.terrain import MAX_ROADS
 
 #: Longest a reader may take over one input (s) before it counts as a hang.
@@ -144,17 +144,19 @@ CORPUS_RAYS = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 60.0)
 
 def make_corpus(folder: Path) -> Corpus:
     """Small valid files of every reader: three 3-generation runs of 12 cars (the GA
-    recording its outputs, with validation; NEAT; CMA-ES, its cars sensing
-    :data:`CORPUS_RAYS`), the GA run's JSON form, its best network with and without its
-    digest, the NEAT run's best graph network, the CMA-ES run's best network (a
-    version-2 file of its rays), a road with every kind of rule, and the NEAT config of
-    12 genomes."""
+    recording its outputs, with validation, its cars sensing the paper's five rays, so
+    that its header names none, as every header before the setting; NEAT, of a new
+    run's nine; CMA-ES, its cars sensing :data:`CORPUS_RAYS`), the GA run's JSON form,
+    its best network with and without its digest, the NEAT run's best graph network, the
+    CMA-ES run's best network (a version-2 file of its rays), a road with every kind of
+    rule, and the NEAT config of 12 genomes."""
     from small_runs import CMAES, NEAT, SMALL, neat_text, record
 
     folder.mkdir(parents=True, exist_ok=True)
     corpus = Corpus(folder)
     cmaes = replace(CMAES, rays=CORPUS_RAYS, layers=(8, 5, 2))
-    configs = {"ga": replace(SMALL, record_outputs=True), "neat": NEAT, "cmaes": cmaes}
+    five = replace(SMALL, record_outputs=True, rays=PAPER_RAYS, layers=(6, 5, 2))
+    configs = {"ga": five, "neat": NEAT, "cmaes": cmaes}
     for name, config in configs.items():
         path = corpus.runs[name]
         if not path.exists():
@@ -172,7 +174,7 @@ def make_corpus(folder: Path) -> Corpus:
         nets["mlp_bare"].write_text(json.dumps(document, indent=1))
         graphs = neat.generation("best")
         one = graphs.genomes.select([graphs.stats.best_car])
-        save_network(nets["graph"], one, (), {"run": "neat"})
+        save_network(nets["graph"], one, (), {"run": "neat"}, neat.config.rays)
     if not nets["rays"].exists():
         run = load_run(corpus.runs["cmaes"])
         best = run.generation("best")
@@ -783,7 +785,7 @@ def _with_defaults(config: dict) -> dict:
     """A header's config as ``TrainConfig.to_dict`` writes it: settings left at their
     defaults are not written."""
     later = {"strategy": "ga", "cmaes_sigma": 0.5, "neat_config": None, "imitate": None,
-             "rays": RaySettings().to_dict()}  # fmt: skip
+             "rays": PAPER_RAYS.to_dict()}  # fmt: skip
     return {k: v for k, v in config.items() if not (k in later and same_value(v, later[k]))}
 
 
@@ -1194,7 +1196,7 @@ def _network_judge(document: Any, original: dict, ours: Any) -> Callable[[Any], 
             rays = RaySettings.from_dict(document["rays"]) if "rays" in document else None
         except ValueError:
             return "silent: rays that are not rays were accepted"
-        if net.rays != (rays or RaySettings()):
+        if net.rays != (rays or PAPER_RAYS):
             return "silent: rays not as the file holds them"
         if "sha256" in document:
             if document["sha256"] != original.get("sha256"):

@@ -175,7 +175,7 @@ def test_a_regular_file_through_a_symlink_is_read(small_run, tmp_path):
     assert len(load_run(tmp_path / "link.msgpack").generations) == RECORDED_GENERATIONS
     assert holds_run(tmp_path / "link.msgpack")
     (tmp_path / "net.json").symlink_to(small_run / "best_network.json")
-    assert load_network(tmp_path / "net.json").layers == (6, 5, 2)
+    assert load_network(tmp_path / "net.json").layers == (10, 5, 2)  # nine rays, the speed
 
 
 # --- caps of the API, as the CLI's ------------------------------------------------------
@@ -340,11 +340,11 @@ def test_complex_actions_are_refused_never_taken_as_their_real_part():
 
 
 def test_networks_past_the_cap_are_refused_by_file_and_run(small_run, tmp_path):
-    layers = [6, 20_000, 2]  # 180,002 weights and biases
+    layers = [10, 20_000, 2]  # 260,002 weights and biases, of a new run's 10 inputs
     size = gacar.genome_size(layers)
     assert size > MAX_GENOME
     document = {"format": "gacar-network", "version": 1, "layers": layers, "activation": "tanh",
-                "weights": [[[0] * 6] * 20_000, [[0] * 20_000] * 2],
+                "weights": [[[0] * 10] * 20_000, [[0] * 20_000] * 2],
                 "biases": [[0] * 20_000, [0] * 2]}  # fmt: skip
     (tmp_path / "big.json").write_text(json.dumps(document))
     message = f"make a network of {size:,} weights and biases, more than the {MAX_GENOME:,}"

@@ -83,8 +83,9 @@ def test_arrays_are_nested_lists_of_numbers_in_strict_json(small_run, tmp_path):
 
     document = json.loads((tmp_path / "run.json").read_text(), parse_constant=refuse)
     genomes = document["generations"][0]["genomes"]["__array__"]
-    assert genomes["dtype"] == "<f4" and genomes["shape"] == [12, 47]
-    assert len(genomes["data"]) == 12 and all(len(row) == 47 for row in genomes["data"])
+    # 12 cars of 10-5-2 networks (a new run's nine rays and the speed): 67 genes each.
+    assert genomes["dtype"] == "<f4" and genomes["shape"] == [12, 67]
+    assert len(genomes["data"]) == 12 and all(len(row) == 67 for row in genomes["data"])
     first = scan(small_run / "run.msgpack").records[0]["genomes"]
     # float32 written as the float64 of the same value.
     assert genomes["data"][0][0] == float(first[0, 0])

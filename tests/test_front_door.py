@@ -32,10 +32,13 @@ def test_the_front_door_trains_and_tests_a_network(tmp_path):
     )
     trainer = gacar.train(config)
     path = tmp_path / "net.json"
-    gacar.save_network(path, trainer.best_genome, config.layers)
+    gacar.save_network(path, trainer.best_genome, config.layers, rays=config.rays)
     network = gacar.load_network(path)
-    report = gacar.test_network(network.genome, network.layers, terrains=2, roads=5, candidates=100)
-    assert report.terrains == 2
+    assert network.rays == config.rays and network.layers == (10, 5, 2)  # the nine rays
+    report = gacar.test_network(
+        network.genome, network.layers, terrains=2, roads=5, candidates=100, rays=network.rays
+    )
+    assert report.terrains == 2 and report.rays == config.rays
 
 
 #: Libraries of optional features that neither ``import gacar`` nor loading a run may

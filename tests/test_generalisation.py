@@ -24,6 +24,7 @@ from gacar.roads import (
 from gacar.runs.codec import RunFileError, RunWriter, pack
 from gacar.runs.folder import RunRecorder
 from gacar.runs.load import load_run
+from gacar.sensors import PAPER_RAYS
 from gacar.simulator import Simulator, evaluate_panel
 from gacar.terrain import generate_terrain
 from gacar.test_system import hand_written_driver, test_controller, test_network
@@ -155,6 +156,8 @@ def test_a_run_on_several_terrains_drives_fresh_roads_better_than_one_on_one():
         validation_terrains=0,
         ga=GAConfig(population=40),
         lifetime=LifetimeSettings(initial=30.0, step=0.0),
+        rays=PAPER_RAYS,  # measured with the paper's five rays
+        layers=(6, 5, 2),
     )
     progress = {}
     for k in (1, 6):

@@ -38,6 +38,7 @@ def evolved() -> tuple[list, neat.Config]:
     mixed activations, disabled links."""
     config = load_config(
         neat_text(
+            num_inputs="6",  # the core's default sensors: the paper's five rays, the speed
             pop_size="75",
             activation_options="tanh sigmoid relu identity",
             activation_mutate_rate="0.3",

@@ -250,7 +250,7 @@ def _consumers_cope(run: Any) -> None:
     """What the commands do with a loaded run: test, replay and resume, each ending
     without an error or with one the CLI prints as one line."""
     best = run.generation("best")
-    assert best.genomes[best.stats.best_car].shape == (47,)
+    assert best.genomes[best.stats.best_car].shape == (67,)  # 10-5-2
     for action in (
         lambda: replay_generation(run, len(run.generations) - 1),
         lambda: Trainer.resume(run, len(run.generations) + 1).step(),
@@ -294,11 +294,17 @@ def test_hostile_numbers_in_every_numeric_field_are_refused_or_harmless(original
     # generator's state (any PCG64 state), an evaluation's wall time, validation shares of
     # its terrains, GA settings (``GAConfig`` bounds them), the generations to run, the GA
     # seed (a resumed run restarts from its stored state), a number written as another
-    # of the same value, the terrain search's own report.
+    # of the same value, the terrain search's own report, and the rays of a new run's
+    # header (other angles or another range a run could have sensed, their count
+    # unchanged: the layers still read them).
     allowed = {"state", "inc", "uinteger", "seconds", "completed", "progress", "generations"}
     allowed |= {"crossover_rate", "elites", "init_scale", "mutation_rate", "mutation_scale"}
     allowed |= {"seed", "fitness", "min_finish_time", "max_fitness", "distance"}
-    assert {str(field[-1]) for field, _ in accepted} <= allowed, accepted
+    # The median fitness written as another number of its value, and the mean finish
+    # time of a validation that completed some roads (the small run's last one does).
+    allowed |= {"median_fitness", "finish_time"}
+    named = {str(field[-1]) for field, _ in accepted if field[:2] != ("config", "rays")}
+    assert named <= allowed, accepted
 
 
 #: What a header's ``rays`` may be made to hold (``TrainConfig.rays``).
@@ -421,7 +427,7 @@ def test_seeds_below_2_64_are_the_seeds_of_before_and_larger_ones_go_through_see
     for seed, used in ((0, 0), (7, 7), (2**63, 2**63), (2**64 - 1, 2**64 - 1), (huge, entropy)):
         assert seed64(seed) == used
         config = TrainConfig(seed=seed, generations=1, **_small_config())
-        first = config.ga.random_population(np.random.default_rng(used), 47)
+        first = config.ga.random_population(np.random.default_rng(used), 67)  # 10-5-2
         np.testing.assert_array_equal(Trainer(config).genomes, first)
 
 

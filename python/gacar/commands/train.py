@@ -122,9 +122,9 @@ def register(subparsers: Any) -> None:
         "--paper",
         action="store_true",
         default=None,
-        help=f"the paper's experiment: {paper.generations} generations on the one default "
-        "terrain, the fittest car exported, no validation (with --mode consistency, "
-        "the default, or efficiency)",
+        help=f"the paper's experiment: {paper.generations} generations of cars of the "
+        "paper's five rays on the one default terrain, the fittest car exported, no "
+        "validation (with --mode consistency, the default, or efficiency)",
     )
     add_rule_options(
         parser,
