@@ -137,9 +137,12 @@ def test_the_panel_fitness_is_the_mean_or_the_min():
 
 @pytest.fixture(scope="module")
 def tamper_base(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A racing run without validation (its fittest car is its exported one)."""
+    """A racing run without validation (its fittest car is its exported one), its cars
+    sensing the paper's five rays: in its last generation some car neither crashes nor
+    finishes (a new run's nine-ray cars all do one or the other by then)."""
     folder = tmp_path_factory.mktemp("base")
-    argv = [*BASE[:-4], "--validation-terrains", "0", "--lifetime", "20", "--generations", "6"]
+    argv = [*BASE[:-4], "--validation-terrains", "0", "--lifetime", "20", "--generations", "6",
+            "--rays=-90,-45,0,45,90"]  # fmt: skip
     assert main([*argv, "--out", str(folder)]) == 0
     return folder / "run.msgpack"
 

@@ -15,7 +15,7 @@ from gacar import _core
 from gacar.cli import main
 from gacar.config import RULES_RUN, TrainConfig
 from gacar.ga import GAConfig
-from gacar.imitation import TEACHERS, clone_driver, first_population
+from gacar.imitation import TEACHERS, clone_driver, first_population, teacher_of
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import seeded_terrain
 from gacar.rules import RULE_LAYERS, RuleSettings, road_track, rule_sensors
@@ -145,9 +145,11 @@ def test_a_run_that_imitates_starts_from_the_fitted_network(few_roads):
     trainer = Trainer(config)
     seeds = range(config.terrain.seed, config.terrain.seed + 3)
     terrains = [seeded_terrain(s, 5, config.terrain.straight_ratio, 100) for s in seeds]
+    # A new run's cars sense nine rays: the teacher reads the paper's five among them.
+    teacher = teacher_of("hand_written", config.rays)
     fitted = clone_driver(
-        hand_written_driver, [road_track(t, None) for t in terrains], DEFAULT_LAYERS,
-        SENSORS, config.seed, 120.0,
+        teacher, [road_track(t, None) for t in terrains], (10, 5, 2), config.sensors,
+        config.seed, 120.0,
     )  # fmt: skip
     assert trainer.genomes[0].tobytes() == fitted.tobytes()
     imitating = trainer.step().stats.validation

@@ -167,7 +167,7 @@ def test_a_drive_is_the_exported_network_and_the_baseline_on_a_validation_road(
     terrains = [seeded_terrain(s, t.roads, t.straight_ratio, t.candidates) for s in seeds]
     exported = load_network(small_run / BEST_NETWORK)
     stored = run.generation("best").stats.validation
-    validator = Validator(terrains, exported.layers, MAX_TIME)
+    validator = Validator(terrains, exported.layers, MAX_TIME, rays=exported.rays)
     rescored = validator.score(as_population(exported.genome), [stored.fitness], [0])[0]
     assert (rescored.completed, rescored.progress) == (stored.completed, stored.progress)
     for k, terrain in enumerate(terrains):
@@ -177,8 +177,9 @@ def test_a_drive_is_the_exported_network_and_the_baseline_on_a_validation_road(
         assert status == 200 and f"validation road {k} of 2 (seed {seeds[k]})" in title
         drivers = {"hand-written driver": hand_written_driver}
         expected = drive_data(
-            terrain, terrain.track(), MAX_TIME, title, exported.genome, exported.layers, drivers
-        )
+            terrain, terrain.track(), MAX_TIME, title, exported.genome, exported.layers, drivers,
+            rays=exported.rays,
+        )  # fmt: skip
         assert page == render_viewer(expected)
 
 

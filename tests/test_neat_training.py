@@ -24,8 +24,9 @@ from gacar.networks import member
 from gacar.runs.codec import RunFileError, RunWriter, scan
 from gacar.runs.load import load_run
 from gacar.runs.replay import replay_generation
+from gacar.sensors import PAPER_RAYS
 from gacar.simulator import Graphs
-from gacar.strategies import NEAT_DEFAULT_CONFIG
+from gacar.strategies import NEAT_DEFAULT_CONFIG, neat_default_text
 from gacar.test_system import test_network as drive_test
 from gacar.trainer import Trainer
 
@@ -54,8 +55,11 @@ def test_a_neat_config_is_stored_with_the_run_and_its_pop_size_is_the_population
     with pytest.raises(ValueError, match=r"\[DefaultGenome\] num_outputs must be 2"):
         replace(NEAT, neat_config=neat_text(num_outputs="3"))
     shipped = TrainConfig(strategy="neat")  # the shipped config, 75 cars, stored as text
-    assert shipped.neat_config == NEAT_DEFAULT_CONFIG.read_text()
+    assert shipped.neat_config == neat_default_text(10)  # a new run's 10 inputs
     assert TrainConfig.from_dict(shipped.to_dict()) == shipped
+    # The paper's five rays: the shipped file's text, as it always was.
+    five = TrainConfig(strategy="neat", rays=PAPER_RAYS, layers=(6, 5, 2))
+    assert five.neat_config == NEAT_DEFAULT_CONFIG.read_text()
     with pytest.raises(ValueError, match="NEAT grows its own"):
         replace(NEAT, layers=(6, 8, 2))
 
@@ -104,10 +108,11 @@ def test_a_graph_network_file_round_trips_and_refuses_tampering(tmp_path):
         strategy.ask()
         strategy.tell(np.arange(POPULATION, dtype=float))
     graph = member(strategy.ask(), 5)
-    save_network(tmp_path / "net.json", graph, (6, 5, 2), {"generation": 3})
+    save_network(tmp_path / "net.json", graph, (), {"generation": 3}, NEAT.rays)
     network = load_network(tmp_path / "net.json")
     assert same_networks(network.genome, graph) and network.meta == {"generation": 3}
-    rows = np.random.default_rng(1).random((64, 6), dtype=np.float32)
+    assert network.rays == NEAT.rays  # a new run's nine: 10 inputs
+    rows = np.random.default_rng(1).random((64, 10), dtype=np.float32)
     assert network.genome.activate(rows).tobytes() == graph.activate(rows).tobytes()
     document = json.loads((tmp_path / "net.json").read_text())
     document["graph"]["nodes"][0]["bias"] += 0.5
@@ -115,7 +120,7 @@ def test_a_graph_network_file_round_trips_and_refuses_tampering(tmp_path):
     with pytest.raises(NetworkFileError, match="sha256"):
         load_network(tmp_path / "bad.json")
     del document["sha256"]
-    document["graph"]["nodes"][0]["links"] = [[len(document["graph"]["nodes"]) + 6, 1.0]]
+    document["graph"]["nodes"][0]["links"] = [[len(document["graph"]["nodes"]) + 10, 1.0]]
     (tmp_path / "bad.json").write_text(json.dumps(document))
     with pytest.raises(NetworkFileError, match="feed-forward"):
         load_network(tmp_path / "bad.json")
@@ -140,7 +145,7 @@ def test_gacar_train_strategy_neat_from_the_command_line(tmp_path, capsys):
     network = load_network(out / "best_network.json")
     assert same_networks(network.genome, member(best.genomes, best.stats.best_car))
     # The run and its exported network test the same, and the network file tests as one.
-    report = drive_test(network.genome, terrains=3, roads=5, candidates=100)
+    report = drive_test(network.genome, terrains=3, roads=5, candidates=100, rays=network.rays)
     capsys.readouterr()
     for source in (out, out / "best_network.json"):
         assert main(["test", str(source), "--terrains", "3", "--roads", "5",

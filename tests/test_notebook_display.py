@@ -64,7 +64,7 @@ def test_a_run_shows_its_best_generation(runs, kind) -> None:
     assert sorted((car["fitness"] for car in drawn), reverse=True) == fitness[:DRAWN_NETWORKS]
     if kind == "neat":  # each graph drawn with its own nodes: inputs and evaluated nodes
         genomes = best.genomes
-        counts = {6 + genomes.nodes[k] for k in range(len(genomes))}
+        counts = {10 + genomes.nodes[k] for k in range(len(genomes))}  # 10 inputs: nine rays
         assert {len(car["network"]["nodes"]) for car in drawn} <= counts
 
 
@@ -77,7 +77,7 @@ def test_a_test_report_shows_its_network_and_the_baseline(runs) -> None:
     run = runs["ga"]
     best = run.generation("best")
     network = member(best.genomes, best.stats.best_car)
-    report = test_system.test_network(network, run.config.layers, terrains=2)
+    report = test_system.test_network(network, run.config.layers, terrains=2, rays=run.config.rays)
     _, data = shown(report)
     assert [car["name"] for car in data["cars"]] == ["network", "hand-written driver"]
     assert data["cars"][0]["alive_time"] == report.results[0].alive_time

@@ -1,7 +1,7 @@
 """A run's rays in what shows its cars: replays and road drives sense with the run's rays
 (bit for bit as it trained), a test's or the live page's drive shows the network with its
-rays beside the baseline with the default five (each car its own, in the viewer data and
-in a real browser), and default pages carry no per-car rays."""
+rays beside the baseline with the paper's five (each car its own, in the viewer data and
+in a real browser), and pages of the paper's five carry no per-car rays."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from gacar.networks import member
 from gacar.road_drives import HAND, NETWORK, report_data, terrain_drive_data
 from gacar.runs.load import Run, load_run
 from gacar.runs.replay import drive_on_road, replay_generation, viewer_data
-from gacar.sensors import RaySettings
+from gacar.sensors import PAPER_RAYS, RaySettings
 from gacar.simulator import MEASUREMENTS, Simulator
 from gacar.test_system import test_network
 from gacar.viewer import validate_viewer_data
@@ -28,7 +28,7 @@ from gacar.viewer import validate_viewer_data
 #: Seven rays of 80 m (issue 20's), the network reading them and the speed.
 RAYS = RaySettings((-90.0, -45.0, -20.0, 0.0, 20.0, 45.0, 90.0), 80.0)
 LAYERS = (8, 5, 2)
-#: The default rays' angles as the core keeps them (float32 radians).
+#: The paper's five rays' angles as the core keeps them (float32 radians).
 DEFAULT_ANGLES = gacar.SensorConfig().angles
 
 
@@ -125,8 +125,12 @@ def _embedded(page: str) -> dict[str, Any]:
     return embedded(page)
 
 
-def test_default_pages_carry_no_rays_of_a_car(small_run: Path) -> None:
-    run = load_run(small_run)
+def test_pages_of_the_papers_five_rays_carry_no_rays_of_a_car(tmp_path: Path) -> None:
+    # A new run's cars sense nine rays (the baseline beside them its own five); a run of
+    # the paper's five draws every car with the page's.
+    five = replace(SMALL, generations=2, rays=PAPER_RAYS, layers=(6, 5, 2))
+    record(five, tmp_path / "run.msgpack")
+    run = load_run(tmp_path / "run.msgpack")
     report = test_network(_best_network(run), run.config.layers, terrains=1, seed=3, roads=5,
                           candidates=100)  # fmt: skip
     terrain = gacar.generate_terrain(seed=2, roads=5, candidates=100)

@@ -86,7 +86,7 @@ def test_viewer_data_follows_the_replay(run_folder):
     assert len(data["cars"]) == 12
     for car, n in zip(data["cars"], replay.evaluation.pose_lengths, strict=True):
         assert len(car["poses"]) == len(car["rays"]) == n
-        assert len(car["rays"][0]) == len(data["sensor_angles"]) == 5
+        assert len(car["rays"][0]) == len(data["sensor_angles"]) == 9  # a new run's nine
     assert data["chart"]["generations"] == list(range(6))
     assert data["terrain"]["finish"] is None
     assert len(data["terrain"]["roads"]) == 5

@@ -24,6 +24,7 @@ from gacar.driving_score import (
 from gacar.fitness import Fitness
 from gacar.rules import RULE_LAYERS, RuleSettings
 from gacar.runs.codec import RunFileError, RunWriter, scan
+from gacar.sensors import PAPER_RAYS
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS
 from gacar.strategies import NEAT_DEFAULT_CONFIG, neat_default_text
 from gacar.test_system import rule_following_driver, test_controller
@@ -132,7 +133,7 @@ def test_a_rule_network_is_refused_by_name_without_rules_and_the_other_way(rule_
     assert main(["train", "--quiet", *SMALL, "--generations", "1", "--out", str(plain)]) == 0
     assert main(["test", str(plain), "--rules", "--terrains", "2"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "6 inputs" in err and "without --rules" in err
+    assert "10 inputs" in err and "without --rules" in err  # a new run's nine rays, the speed
 
 
 def test_tampered_infractions_are_refused(rule_run, tmp_path):
@@ -179,8 +180,11 @@ NEAT6 = {"strategy": "neat", "layers": RULE_LAYERS, "neat_config": NEAT_DEFAULT_
     ],
 )
 def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
-    with pytest.raises(ValueError, match=message):
-        TrainConfig(**changes, terrain=TerrainSettings(**terrain))
+    with pytest.raises(ValueError, match=message):  # cars of the paper's five rays
+        TrainConfig(
+            **{"rays": PAPER_RAYS, "layers": (6, 5, 2), **changes},
+            terrain=TerrainSettings(**terrain),
+        )
 
 
 def test_with_rules_is_the_default_run_on_roads_with_rules():
@@ -323,7 +327,8 @@ def test_a_road_without_rules_trains_the_plain_network(tmp_path):
     small = ["--population", "12", "--generations", "1", "--lifetime", "10"]
     assert main(["train", "--quiet", "--road", str(road), *small, "--out", str(run)]) == 0
     loaded = gacar.load_run(run)
-    assert loaded.config.terrain.rules is None and loaded.config.layers == (6, 5, 2)
+    # A new run's network: nine rays and the speed.
+    assert loaded.config.terrain.rules is None and loaded.config.layers == (10, 5, 2)
 
 
 @pytest.mark.parametrize(

@@ -66,7 +66,7 @@ def test_the_run_file_holds_every_generation(saved):
     assert run.terrain == trainer.terrain
     assert [g.stats for g in run.generations] == trainer.history
     last = run.generations[-1]
-    assert last.genomes.dtype == np.float32 and last.genomes.shape == (16, 47)
+    assert last.genomes.dtype == np.float32 and last.genomes.shape == (16, 67)  # 10-5-2
     assert set(last.measurements) == set(gacar.MEASUREMENTS)
     best = run.generation("best")
     assert best.stats.generation == trainer.best_generation
@@ -172,7 +172,8 @@ def test_recorded_outputs_replay_the_stored_generation(saved):
     run = load_run(folder)
     stored = run.generation("best")
     for k, seed in enumerate(stored.terrain_seeds):
-        sim = gacar.Simulator(run.training_terrain(seed).track(), layers=run.config.layers)
+        track = run.training_terrain(seed).track()
+        sim = gacar.Simulator(track, sensors=run.config.sensors, layers=run.config.layers)
         replay = sim.drive(*stored.padded_outputs(k))
         rerun = sim.evaluate(stored.genomes, stored.stats.lifetime)
         for name in gacar.MEASUREMENTS:
@@ -266,7 +267,7 @@ def test_truncations_and_byte_flips_give_a_run_or_one_clear_error(saved, tmp_pat
     except RunFileError:
         return
     for g in run.generations:
-        assert g.genomes.shape == (16, 47)
+        assert g.genomes.shape == (16, 67)
 
 
 class _ignore_warnings:
@@ -332,7 +333,7 @@ def _rewrite(source, target, edit) -> None:
         (lambda r: {**r, "stats": {**r["stats"], "lifetime": "long"}}, "lifetime must be a number"),
         (lambda r: {**r, "stats": {**r["stats"], "generation": 7}}, "its stats say generation 7"),
         (lambda r: {**r, "rng_state": {"bit_generator": "PCG64"}}, "bad random generator state"),
-        (lambda r: {**r, "genomes": r["genomes"][:, :40]}, "47 per row"),
+        (lambda r: {**r, "genomes": r["genomes"][:, :40]}, "67 per row"),
         (lambda r: {**r, "output_lengths": r["output_lengths"] * 0}, "do not match their lengths"),
     ],
 )

@@ -64,7 +64,11 @@ def test_a_run_without_training_finishes_reports_its_validation_finishes(tmp_pat
     assert summary["validation_terrains"] == 10
     assert lines[0].startswith("14 generations in ") and lines[0].endswith(f"results in {tmp_path}")
     assert "no car finished a training road within its lifetime (30 s" in lines[1]
-    assert f"first completed in generation {full[0]}" in lines[2]
+    assert (
+        f"first one completed in generation {some[0]}, all 10 in generation {full[0]}"
+        if some[0] < full[0]
+        else f"all 10 first completed in generation {full[0]}"
+    ) in lines[2]
     exported = run.generation("best").stats.validation
     assert f"{exported.completed:.0%} completed in {exported.finish_time:.1f} s" in lines[2]
     # The finishing-time chart is drawn, from the validation roads, and says so.

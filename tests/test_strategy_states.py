@@ -137,7 +137,7 @@ CMAES_DAMAGE = [
     (set_at("parts", "", "countiter", value="2"), "countiter must be a whole", "countiter text"),
     (set_at("parts", "", "countevals", value=2.5), "countevals must be a whole", "evals 2.5"),
     (set_at("parts", "sm", "D", 0, value=-1.0), "parts.sm.D must be positive", "scale < 0"),
-    (set_at("parts", "", "mean", value=np.zeros(3)), "mean must have shape (47,)", "mean shape"),
+    (set_at("parts", "", "mean", value=np.zeros(3)), "mean must have shape (67,)", "mean shape"),
     (set_at("parts", "", "ask", value=3), "unknown key 'ask'", "method overwritten"),
     (set_at("parts", "sm", "_parameters", "c1", value="x"), "c1 must be a number", "c1 text"),
     (set_at("random", "state", "key", 0, value=-1), "random.state.key must be words", "key < 0"),
@@ -410,7 +410,8 @@ CONFIG_DAMAGE = [
     (
         {"pop_size": "75", "num_hidden": "500"},
         "pop_size 75 genomes of 500 hidden nodes "
-        "([DefaultGenome] num_hidden) start with up to 338,550 genes, more than the 200,000",
+        # 75 x (502 nodes + 10 x 500 + 500 x 2 + 10 x 2 links) of the run's 10 inputs
+        "([DefaultGenome] num_hidden) start with up to 489,150 genes, more than the 200,000",
     ),
     (
         {"weight_max_value": "nan"},

@@ -62,7 +62,7 @@ def test_the_page_shows_the_network_and_the_baseline_to_the_end(tested) -> None:
     assert baseline["finished"] and baseline["alive_time"] > 8.0
     for car in data["cars"]:
         assert car["crashed"] or car["finished"] or car["alive_time"] == report["max_time"]
-    assert len(network["network"]["nodes"]) == 13
+    assert len(network["network"]["nodes"]) == 17  # 10-5-2: nine rays and the speed in
     assert len(network["network"]["activations"]) == len(network["poses"])
     assert "network" not in baseline
 
@@ -79,7 +79,7 @@ def test_the_page_opens_playing_the_network(tested, tmp_path: Path) -> None:
         assert driver.execute_script("return window.viewerErrors") == []
         assert driver.execute_script("return window.gacarViewer.state.playing")
         assert driver.find_element("id", "selected-title").text == "Car 0 · network"
-        assert driver.find_element("id", "network").get_attribute("data-nodes") == "13"
+        assert driver.find_element("id", "network").get_attribute("data-nodes") == "17"  # 10-5-2
 
 
 def test_without_baseline_the_network_drives_alone(run_folder: Path, tmp_path: Path) -> None:

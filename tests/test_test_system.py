@@ -52,12 +52,13 @@ def test_a_straight_driver_crashes_on_every_terrain_with_a_turn():
 
 
 def test_a_trained_network_does_better_than_random_ones(run_folder):
-    genome, layers, _, _ = network_to_test(run_folder)
-    options = {"terrains": 20, "seed": 3, **SMALL_TERRAINS}
+    genome, layers, _, rays = network_to_test(run_folder)
+    assert layers == (10, 5, 2)  # a new run's nine rays and the speed: 67 genes
+    options = {"terrains": 20, "seed": 3, "rays": rays, **SMALL_TERRAINS}
     trained = test_system.test_network(genome, layers, **options)
     rng = np.random.default_rng(0)
     random = [
-        test_system.test_network(rng.uniform(-1, 1, 47).astype(np.float32), layers, **options)
+        test_system.test_network(rng.uniform(-1, 1, 67).astype(np.float32), layers, **options)
         for _ in range(5)
     ]
     assert trained.mean_progress > max(r.mean_progress for r in random)

@@ -154,7 +154,7 @@ def test_efficiency_mode_scores_a_car_removed_at_the_mid_line_5000_over_its_time
         ({"threads": 0}, "threads must be"),
         ({"layers": (6,)}, "layers must list 2 to"),
         ({"layers": (6, 2**40, 2)}, "layers must list 2 to"),
-        ({"ga": GAConfig(population=10**6), "layers": (6, 500, 2)}, "at most 100,000,000 genes"),
+        ({"ga": GAConfig(population=10**6), "layers": (10, 500, 2)}, "at most 100,000,000 genes"),
         ({"fitness": "speed=1"}, "speed"),
     ],
 )
@@ -197,7 +197,7 @@ def test_gacar_train_writes_the_run_folder(tmp_path, capsys):
     assert len(run.generations) == 4
     assert run.generations[-1].stats.max_fitness == summary["best_fitness"]
     network = load_network(tmp_path / "best_network.json")
-    assert network.layers == (6, 5, 2)
+    assert network.layers == (10, 5, 2) and network.rays.count == 9  # a new run's nine rays
     best = run.generation("best")
     assert network.meta["fitness"] == best.fitness[best.stats.best_car]
     assert summary["best_fitness"] == max(g.stats.max_fitness for g in run.generations)
