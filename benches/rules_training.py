@@ -172,6 +172,10 @@ variant("h16-tb50k", "layers (13, 16, 2), time bonus 50000/finish time", hidden=
         fitness=fitness(-50, -50, -100, -5, time_bonus=50000.0))  # fmt: skip
 variant("imitate-cmaes40", "CMA-ES from the cloned network, sigma 0.05, 40 generations",
         generations=40, strategy="cmaes", cmaes_sigma=0.05)  # fmt: skip
+# More rays (RESULTS.md "More rays"): the default rule run's cars with 9 rays of 40 m (the
+# five the teacher reads among them); the first layer follows.
+NINE = [-90.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0, 90.0]
+variant("rays9", "9 rays (-90, -45, -30, -15, 0, 15, 30, 45, 90 degrees), 40 m", rays=(NINE, 40.0))
 
 
 def config_of(name: str, seed: int, extra: dict[str, Any] | None = None) -> TrainConfig:
@@ -232,8 +236,9 @@ def run_one(name: str, seed: int, settings: list[str], terrains: int,
         rules, kw = SETTINGS[setting]
         t0 = time.perf_counter()
         report = test_network(
-            trainer.best_genome, trainer.config.layers, terrains=terrains, rules=rules, **kw
-        )
+            trainer.best_genome, trainer.config.layers, terrains=terrains, rules=rules,
+            rays=trainer.config.rays, **kw,
+        )  # fmt: skip
         row["tests"][setting] = summary(report, time.perf_counter() - t0)
     return row
 
