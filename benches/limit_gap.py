@@ -107,6 +107,10 @@ variant("rays7-even", "7 rays 30 degrees apart (-90 to 90), 40 m",
         rays=([-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0], 40.0))  # fmt: skip
 variant("rays9", "9 rays (-90, -45, -30, -15, 0, 15, 30, 45, 90 degrees), 40 m",
         rays=([-90.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0, 90.0], 40.0))  # fmt: skip
+variant("rays9-val30", "9 rays, 30 validation roads", "rays9", validation_terrains=30)
+variant("rays9-2roads", "9 rays, 2 training roads a generation", "rays9", terrains=2)
+variant("rays9-crash100", "9 rays, crash -100", "rays9", fitness=fitness(crash=-100.0))
+variant("rays7-2roads", "7 rays, 2 training roads a generation", "rays7", terrains=2)
 
 
 def rule_teacher(gain: float, reach: float, push: float) -> Any:
