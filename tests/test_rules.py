@@ -228,6 +228,11 @@ def test_a_road_file_round_trips(tmp_path):
         ([*STRAIGHT_EAST[:2], {"label": "N", "cell": [2, 0]}], {}, "connect"),
         (STRAIGHT_EAST, {"tolerance": -2}, "tolerance"),
         (STRAIGHT_EAST, {"lanes": 2}, "lanes"),
+        # The fuzz finding of a cell of 10**56 (math.dist's OverflowError), and its kin.
+        ([*STRAIGHT_EAST[:2], {"label": "E", "cell": [10**56, 0]}], {}, r"tiles\[2\].cell"),
+        ([*STRAIGHT_EAST[:2], {"label": "E", "cell": [2.0, 0]}], {}, "whole numbers"),
+        ([*STRAIGHT_EAST[:2], {"label": "E", "cell": [True, 0]}], {}, "whole numbers"),
+        ([*STRAIGHT_EAST[:2], {"label": "E", "cell": [-1, 0]}], {}, "from 0 to"),
     ],
 )
 def test_a_bad_road_file_is_one_line_naming_what_is_wrong(tmp_path, tiles, extra, message):

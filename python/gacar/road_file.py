@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gacar.checks import is_finite
+from gacar.checks import is_finite, is_whole
 from gacar.documents import check_format
 from gacar.errors import RoadFileError
 from gacar.inputs import read_input
@@ -112,8 +112,16 @@ class Road:
                     f"{', '.join(sorted(_TILE_KEYS))}"
                 )
             cell = entry.get("cell")
-            if not (isinstance(cell, list) and len(cell) == 2):
-                raise ValueError(f"{at}.cell must be [x, y]")
+            # A road's cells lie in its bounding box from (0, 0): below its tile count.
+            if not (
+                isinstance(cell, list)
+                and len(cell) == 2
+                and all(is_whole(c) and 0 <= c < MAX_ROADS for c in cell)
+            ):
+                raise ValueError(
+                    f"{at}.cell must be [x, y], whole numbers from 0 to {MAX_ROADS - 1}, "
+                    f"got {shown(cell)}"
+                )
             try:
                 tiles.append(Tile(entry.get("label"), tuple(cell)))  # type: ignore[arg-type]
             except (TypeError, ValueError) as exc:
