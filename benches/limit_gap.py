@@ -42,6 +42,7 @@ from gacar.config import TrainConfig
 from gacar.limit import reference_drive
 from gacar.networks import DEFAULT_LAYERS, as_population
 from gacar.roads import test_seeds
+from gacar.sensors import PAPER_ANGLES
 from gacar.simulator import Record, Simulator, evaluate_panel
 from gacar.terrain import DEFAULT_CANDIDATES, DEFAULT_ROADS, DEFAULT_STRAIGHT_RATIO, Terrain
 
@@ -60,7 +61,11 @@ VARIANTS = Variants(
         # The default run before issue 20: every variant below changes it, not TrainConfig().
         "old-default": (
             "80 generations, lifetime 15 s +5 s after 15 stale generations",
-            {"generations": 80, "lifetime": {"initial": 15.0, "step": 5.0, "patience": 15}},
+            {
+                "generations": 80,
+                "lifetime": {"initial": 15.0, "step": 5.0, "patience": 15},
+                "rays": (list(PAPER_ANGLES), 40.0),  # the paper's five, then the default
+            },
         ),
     }
 )
