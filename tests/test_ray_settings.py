@@ -87,3 +87,10 @@ def test_parse_takes_degrees_or_a_count():
         with pytest.raises(ValueError, match=message) as info:
             RaySettings.parse(text)
         assert "--rays takes comma-separated degrees" in str(info.value)
+
+
+def test_angles_text_is_what_parse_reads_back():
+    assert RaySettings().angles_text == "-90,-45,0,45,90"
+    rays = RaySettings((-90, -22.5, 0, 22.5, 90), 60)
+    assert rays.angles_text == "-90,-22.5,0,22.5,90"
+    assert RaySettings.parse(rays.angles_text, 60) == rays

@@ -395,10 +395,9 @@ class TrainConfig:
         ruled = "with" if self.terrain.rules else "without"
         if self.rays.is_default:
             return f"the sensors of roads {ruled} rules"
-        angles = ",".join(f"{a:g}" for a in self.rays.angles)
         return (
             f"the sensors of roads {ruled} rules with {self.rays.count} rays "
-            f"(--rays={angles}, --ray-range {self.rays.range:g})"
+            f"(--rays={self.rays.angles_text}, --ray-range {self.rays.range:g})"
         )
 
     @property

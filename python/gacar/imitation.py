@@ -95,8 +95,8 @@ def teacher_of(name: str, rays: RaySettings) -> Controller:
     if read is None:
         raise ValueError(
             f"imitate (--imitate) {name!r} reads the five default rays "
-            f"({','.join(f'{a:g}' for a in DEFAULT_ANGLES)} degrees, {DEFAULT_RANGE:g} m), "
-            f"which the rays {','.join(f'{a:g}' for a in rays.angles)} of {rays.range:g} m "
+            f"({RaySettings().angles_text} degrees, {DEFAULT_RANGE:g} m), "
+            f"which the rays {rays.angles_text} of {rays.range:g} m "
             "lack: give rays that include them, or no imitate"
         )
 

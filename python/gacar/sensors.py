@@ -73,6 +73,12 @@ class RaySettings:
         """Number of rays (network inputs before the speed)."""
         return len(self.angles)
 
+    @property
+    def angles_text(self) -> str:
+        """The angles as ``gacar train --rays`` takes them and :meth:`parse` reads
+        them back: comma-separated degrees, ``"-90,-45,0,45,90"``."""
+        return ",".join(f"{a:g}" for a in self.angles)
+
     def config(self, channels: Sequence[str] | None = None) -> _core.SensorConfig:
         """The core's sensors of these rays, the speed and the rule ``channels``
         (``gacar._core.SENSOR_CHANNELS``); the default rays give the core's own default

@@ -58,7 +58,7 @@ from gacar.runs.folder import (
 )
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
-from gacar.sensors import DEFAULT_ANGLES, DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, RaySettings
+from gacar.sensors import DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, RaySettings
 from gacar.strategies import LibraryError, strategy_class
 from gacar.trainer import Trainer
 
@@ -172,7 +172,7 @@ def register(subparsers: Any) -> None:
         help="the rays the cars sense the road with: comma-separated degrees from the "
         "heading, right negative (a list starting with a minus sign may take the = form, "
         "--rays=-90,-45,-20,0,20,45,90), or a count N of rays spread from -90 to 90; "
-        f"1 to {MAX_RAYS} (default: {','.join(f'{a:g}' for a in DEFAULT_ANGLES)}); the "
+        f"1 to {MAX_RAYS} (default: {RaySettings().angles_text}); the "
         "network's first layer takes their inputs",
     )
     add(
