@@ -41,7 +41,7 @@ import numpy as np
 from gacar import _core
 from gacar.batch import BatchSim
 from gacar.ga import GAConfig, mutate
-from gacar.sensors import DEFAULT_RANGE, PAPER_ANGLES, RaySettings
+from gacar.sensors import DEFAULT_RANGE, PAPER_ANGLES, PAPER_RAYS, RaySettings
 from gacar.test_system import Controller, hand_written_driver, rule_following_driver
 
 #: The drivers a run can start from, by the name ``TrainConfig.imitate`` takes.
@@ -96,8 +96,8 @@ def teacher_of(name: str, rays: RaySettings) -> Controller:
     if read is None:
         raise ValueError(
             f"imitate (--imitate) {name!r} reads the paper's five rays "
-            f"({','.join(f'{a:g}' for a in PAPER_ANGLES)} degrees, {DEFAULT_RANGE:g} m), "
-            f"which the rays {','.join(f'{a:g}' for a in rays.angles)} of {rays.range:g} m "
+            f"({PAPER_RAYS.angles_text} degrees, {DEFAULT_RANGE:g} m), "
+            f"which the rays {rays.angles_text} of {rays.range:g} m "
             "lack: give rays that include them, or no imitate"
         )
 

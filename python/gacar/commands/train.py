@@ -173,8 +173,8 @@ def register(subparsers: Any) -> None:
         help="the rays the cars sense the road with: comma-separated degrees from the "
         "heading, right negative (a list starting with a minus sign may take the = form, "
         "--rays=-90,-45,-20,0,20,45,90), or a count N of rays spread from -90 to 90; "
-        f"1 to {MAX_RAYS} (default: {_angles(default.rays)}; --paper and --rules: the "
-        f"paper's {_angles(PAPER_RAYS)}); the network's first layer takes their inputs",
+        f"1 to {MAX_RAYS} (default: {default.rays.angles_text}; --paper and --rules: the "
+        f"paper's {PAPER_RAYS.angles_text}); the network's first layer takes their inputs",
     )
     add(
         "--ray-range",
@@ -275,11 +275,6 @@ def register(subparsers: Any) -> None:
 
 #: A negative number or a comma-separated list of numbers (``--rays``' values).
 _NUMBERS = re.compile(r"^-\d*\.?\d+(?:e-?\d+)?(?:\s*,\s*-?\d*\.?\d+(?:e-?\d+)?)*$")
-
-
-def _angles(rays: RaySettings) -> str:
-    """``rays``' angles as ``--rays`` takes them."""
-    return ",".join(f"{a:g}" for a in rays.angles)
 
 
 def ray_settings(args: argparse.Namespace, base: RaySettings) -> RaySettings:
