@@ -67,6 +67,9 @@ DEFAULT_NEW_TERRAINS_EVERY = 1
 #: unseen roads closer to their reference drive than 80 generations of the paper's
 #: lifetime growing from 15 s did, within the default run's 120 s.
 DEFAULT_GENERATIONS = 400
+#: Issue 20 (RESULTS.md "Confirming the exported network"): the fastest validated car of
+#: a run sometimes crashes on a few unseen roads; 100 more held-out roads catch it.
+DEFAULT_CONFIRMATION_TERRAINS = 100
 
 
 @dataclass(frozen=True)
@@ -161,7 +164,11 @@ class TrainConfig:
     :func:`gacar.test_system.time_limit` s each), and the network exported as the run's best
     is the best of them on validation: most roads completed, then the most progress,
     then the shortest mean finishing time (0 validation terrains: the fittest car of the
-    run, the earliest of ties, as in the paper).
+    run, the earliest of ties, as in the paper). A validated car that completed every
+    validation terrain and would become the run's best first drives
+    ``confirmation_terrains`` more held-out terrains, and becomes the best only if it
+    completes them all (:mod:`gacar.validation`; 0: no confirmation; without validation
+    terrains there is nothing to confirm).
 
     ``strategy`` is the search (:data:`~gacar.strategies.STRATEGIES`): ``"ga"`` the
     paper's GA with ``ga``, ``"cmaes"`` CMA-ES over the same network's weights from step
@@ -197,6 +204,7 @@ class TrainConfig:
     panel_fitness: str = "mean"
     validation_terrains: int = 10
     validation_candidates: int = 3
+    confirmation_terrains: int = DEFAULT_CONFIRMATION_TERRAINS
     ga: GAConfig = field(default_factory=GAConfig)
     lifetime: LifetimeSettings = field(default_factory=lambda: DEFAULT_LIFETIME)
     strategy: str = "ga"
@@ -237,6 +245,12 @@ class TrainConfig:
             )
         _whole("validation_terrains", self.validation_terrains, low=0, high=MAX_VALIDATION_TERRAINS)
         _whole("validation_candidates", self.validation_candidates, low=1)
+        _whole(
+            "confirmation_terrains",
+            self.confirmation_terrains,
+            low=0,
+            high=MAX_VALIDATION_TERRAINS - self.validation_terrains,
+        )
         if self.validation_terrains > 0 and self.validation_candidates > self.ga.population:
             # Only a run that validates drives the candidates: a population smaller than
             # the default 3 must not fail on a setting that run never uses.
@@ -351,6 +365,7 @@ class TrainConfig:
             "terrains": 1,
             "new_terrains_every": 0,
             "validation_terrains": 0,
+            "confirmation_terrains": 0,
             "rays": PAPER_RAYS,
         }
         rays = changes.get("rays", PAPER_RAYS)
@@ -452,10 +467,9 @@ class TrainConfig:
         for f in fields(cls):
             if f.name not in data and f.name in _LATER_DEFAULTS:
                 # A header without a later setting was written with (or before) its
-                # first default: rays left out are the paper's five, not a new run's.
-                if f.name == "rays":
-                    values["rays"] = PAPER_RAYS
-                continue
+                # first value, which may not be a new run's: rays left out are the
+                # paper's five, confirmation terrains left out none.
+                data = {**data, f.name: _LATER_DEFAULTS[f.name]}
             if f.name not in data:
                 raise ValueError(f"train config lacks {f.name!r}")
             value = data[f.name]
@@ -488,17 +502,20 @@ RULES_RUN: dict[str, Any] = {
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
     "imitate": "rule_following",
     "rays": PAPER_RAYS,
+    "confirmation_terrains": 0,
 }
 
 #: Fields a run header holds only when they differ from these values, what a header
-#: without them means: the settings' defaults, but for the rays, the paper's five (every
-#: run before the setting existed) where a new run senses nine.
+#: without them means: the settings' defaults, but for the rays, the paper's five, and
+#: no confirmation terrains (every run before those settings existed), where a new run
+#: senses nine rays and confirms on 100 terrains.
 _LATER_DEFAULTS: dict[str, Any] = {
     "strategy": "ga",
     "cmaes_sigma": 0.5,
     "neat_config": None,
     "imitate": None,
     "rays": PAPER_RAYS.to_dict(),
+    "confirmation_terrains": 0,
 }
 
 

@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -153,11 +154,23 @@ class Trainer:
         return self.config.terrain.terrain_of(seed)
 
     def _validator(self) -> Validator | None:
-        config = self.config
-        if config.validation_terrains == 0:
+        """The validation terrains' validator (None when the run does not validate)."""
+        if self.config.validation_terrains == 0:
             return None
+        return self._held_out(0, self.config.validation_terrains)
+
+    @cached_property
+    def _confirmer(self) -> Validator:
+        """The confirmation terrains' validator, built when the first car is confirmed
+        (most runs of the tests never confirm one): the validation stream's next seeds."""
+        config = self.config
+        return self._held_out(config.validation_terrains, config.confirmation_terrains)
+
+    def _held_out(self, first: int, count: int) -> Validator:
+        """A validator of ``count`` validation-stream seeds from the ``first`` on."""
+        config = self.config
         training = training_seed_range(config.terrain.seed)
-        seeds = validation_seeds(config.terrain.seed, config.validation_terrains, training)
+        seeds = validation_seeds(config.terrain.seed, first + count, training)[first:]
         terrains = [self._terrain(seed) for seed in seeds]
         return Validator(
             terrains,
@@ -237,7 +250,19 @@ class Trainer:
         if self.validator is None:
             return None
         order = np.argsort(-fitness, kind="stable")[: self.config.validation_candidates]
-        return best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
+        best = best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
+        if self._confirms(best):
+            score = self._confirmer.score(self.genomes, fitness, [best.index])[0]
+            best = replace(best, confirmed=score.completed)
+        return best
+
+    def _confirms(self, score: ValidationScore) -> bool:
+        """Whether the car of ``score`` drives the confirmation terrains: it completed
+        every validation terrain, and completing them all would make it the run's best."""
+        if self.config.confirmation_terrains == 0 or score.completed < 1.0:
+            return False
+        rank = (*score.if_confirmed().key(), -self.generation)
+        return self._best_rank is None or rank > self._best_rank
 
     def _remember(self, stats: GenerationStats, genomes: Population) -> None:
         """Adds a generation to the history and the best-so-far."""

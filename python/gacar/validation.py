@@ -8,6 +8,15 @@ road, as the test system does, and each gets a :class:`ValidationScore`. The run
 network is the best validated car of the whole run, compared by
 :meth:`ValidationScore.key`.
 
+A few validation roads cannot tell a car that drives every road from one that was lucky on
+them: the run picks the fastest of hundreds of validated cars, and the fastest is often
+the one that takes a turn at the edge. So a run may hold **confirmation terrains** too,
+more held-out roads (the next seeds of the validation stream): a validated car that
+completed every validation road and would become the run's best drives them first, and
+it becomes the best only if it completes them all (``confirmed``, the share it
+completed, goes into its score). Few cars get that far, about ten in a default run, so
+confirming costs a few generations' worth of driving, once each.
+
 Validation never touches the GA: it draws no random numbers and changes no fitness, so a
 run is the same bit for bit with or without it, apart from which network it exports.
 """
@@ -16,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,7 +49,10 @@ class ValidationScore:
     whose end it reached, ``progress`` the mean share of checkpoints passed and
     ``finish_time`` the mean time to the end over the completed terrains (NaN when none
     was); on roads with rules ``driving_score`` the mean driving score
-    (:mod:`gacar.driving_score`), None on roads without."""
+    (:mod:`gacar.driving_score`), None on roads without; ``confirmed`` the share of the
+    run's confirmation terrains the car completed, None when it did not drive them (only
+    a car that completed every validation terrain and would have become the run's best
+    does)."""
 
     index: int
     fitness: float
@@ -48,23 +60,42 @@ class ValidationScore:
     progress: float
     finish_time: float
     driving_score: float | None = None
+    confirmed: float | None = None
+
+    @property
+    def passed(self) -> bool:
+        """Whether the car completed every confirmation terrain."""
+        return self.confirmed == 1.0
 
     def key(self) -> tuple[float, ...]:
-        """Larger is better: on roads with rules the highest mean driving score first;
-        then most terrains completed, then most progress, then the shortest mean
-        finishing time."""
+        """Larger is better: a car that completed every confirmation terrain first; then
+        on roads with rules the highest mean driving score; then most validation terrains
+        completed, most confirmation terrains completed (none driven counts as none),
+        most progress and the shortest mean finishing time. Without confirmation
+        terrains the first two places are the same for every car, so the order is the
+        validation's alone."""
         time = self.finish_time if math.isfinite(self.finish_time) else math.inf
-        plain = (self.completed, self.progress, -time)
-        return plain if self.driving_score is None else (self.driving_score, *plain)
+        plain = (self.completed, self.confirmed or 0.0, self.progress, -time)
+        if self.driving_score is not None:
+            plain = (self.driving_score, *plain)
+        return (float(self.passed), *plain)
+
+    def if_confirmed(self) -> ValidationScore:
+        """This score had the car completed every confirmation terrain: whether driving
+        them could make it the run's best."""
+        return replace(self, confirmed=1.0)
 
     def to_dict(self) -> dict[str, float | int | None]:
-        """Plain JSON types; NaN becomes None; no ``driving_score`` without rules."""
+        """Plain JSON types; NaN becomes None; no ``driving_score`` without rules and no
+        ``confirmed`` for a car that did not drive the confirmation terrains (the
+        scores of runs before confirmation existed)."""
         data = {
             k: None if isinstance(v, float) and math.isnan(v) else v
             for k, v in asdict(self).items()
         }
-        if self.driving_score is None:
-            del data["driving_score"]
+        for name in ("driving_score", "confirmed"):
+            if data[name] is None:
+                del data[name]
         return data
 
     @classmethod
@@ -72,11 +103,14 @@ class ValidationScore:
         """Inverse of :meth:`to_dict`; a car index outside the population, a share
         outside [0, 1] or a negative time is a ValueError."""
         keys = ("index", "fitness", "completed", "progress", "finish_time")
-        if not isinstance(data, dict) or set(data) - {"driving_score"} != set(keys):
+        if not isinstance(data, dict) or set(data) - {"driving_score", "confirmed"} != set(keys):
             raise ValueError(f"a validation score needs {', '.join(keys)}, got {data!r}")
         score = data.get("driving_score")
         if score is not None and not (is_real(score) and 0.0 <= score <= 1.0):
             raise ValueError(f"validation driving_score must be in [0, 1], got {score!r}")
+        confirmed = data.get("confirmed")
+        if confirmed is not None and not (is_real(confirmed) and 0.0 <= confirmed <= 1.0):
+            raise ValueError(f"validation confirmed must be a share in [0, 1], got {confirmed!r}")
         index = data["index"]
         if not is_whole(index) or not 0 <= index < population:
             raise ValueError(f"validation index must be a car 0 to {population - 1}, got {index!r}")
@@ -85,6 +119,11 @@ class ValidationScore:
         shares = [data["completed"], data["progress"]]
         if not all(is_real(v) and 0.0 <= v <= 1.0 for v in shares):
             raise ValueError(f"validation shares must be in [0, 1], got {shares!r}")
+        if confirmed is not None and data["completed"] != 1:
+            raise ValueError(
+                "validation confirmed is there only for a car that completed every "
+                f"validation terrain, not {data['completed']!r} of them"
+            )
         time = data["finish_time"]
         if time is None:
             time = math.nan
@@ -97,6 +136,7 @@ class ValidationScore:
             float(shares[1]),
             time,
             None if score is None else float(score),
+            None if confirmed is None else float(confirmed),
         )
 
 

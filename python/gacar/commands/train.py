@@ -88,6 +88,7 @@ _NEW_RUN = (
     "panel_fitness",
     "validation_terrains",
     "validation_candidates",
+    "confirmation_terrains",
     "lifetime",
     "lifetime_step",
     "record_outputs",
@@ -230,6 +231,14 @@ def register(subparsers: Any) -> None:
         f"(default: {default.validation_candidates})",
     )
     add(
+        "--confirmation-terrains",
+        type=int,
+        metavar="N",
+        help="more held-out terrains that a validated car must complete before it becomes "
+        f"the exported network (default: {default.confirmation_terrains}; --paper, --rules "
+        "and --validation-terrains 0: none)",
+    )
+    add(
         "--lifetime",
         type=float,
         metavar="SECONDS",
@@ -295,7 +304,8 @@ def ray_settings(args: argparse.Namespace, base: RaySettings) -> RaySettings:
 
 #: What ``--road FILE`` sets itself: the road is the run's one training terrain.
 _ROAD_SETS = ("terrain_seed", "roads", "straight", "candidates", "terrains",
-              "new_terrains_every", "validation_terrains", "validation_candidates")  # fmt: skip
+              "new_terrains_every", "validation_terrains", "validation_candidates",
+              "confirmation_terrains")  # fmt: skip
 
 
 def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -> TrainConfig:
@@ -314,7 +324,12 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
             names = ", ".join("--" + k.replace("_", "-") for k in clashes)
             raise GacarError(f"--road FILE is the run's one training road; drop {names}")
         stats = user_road.terrain.stats
-        one_road = {"terrains": 1, "new_terrains_every": 0, "validation_terrains": 0}
+        one_road = {
+            "terrains": 1,
+            "new_terrains_every": 0,
+            "validation_terrains": 0,
+            "confirmation_terrains": 0,
+        }
         base = replace(base, **one_road, terrain=TerrainSettings(
             seed=stats.seed, roads=len(user_road.terrain.tiles),
             straight_ratio=stats.straight_ratio, candidates=stats.candidates))  # fmt: skip
@@ -330,6 +345,7 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         return default if value is None else value
 
     strategy = given(args.strategy, base.strategy)
+    validation = given(args.validation_terrains, base.validation_terrains)
     neat_config = None
     if args.cmaes_sigma is not None and strategy != "cmaes":
         raise GacarError("--cmaes-sigma is the step size of --strategy cmaes")
@@ -371,7 +387,10 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         terrains=given(args.terrains, base.terrains),
         new_terrains_every=given(args.new_terrains_every, base.new_terrains_every),
         panel_fitness=given(args.panel_fitness, base.panel_fitness),
-        validation_terrains=given(args.validation_terrains, base.validation_terrains),
+        validation_terrains=validation,
+        confirmation_terrains=given(
+            args.confirmation_terrains, base.confirmation_terrains if validation else 0
+        ),
         validation_candidates=given(
             args.validation_candidates, min(base.validation_candidates, population)
         ),

@@ -48,7 +48,9 @@ def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
     those finishes) for training; ``first_validation_finish_generation`` and
     ``first_full_validation_generation`` (the first generation whose validated car
     reached the end of one validation road, of every one) and ``best_validation`` (the
-    exported network's score) for validation. Each is None where nothing happened.
+    exported network's score, with ``confirmed`` the share of the
+    ``confirmation_terrains`` it completed) for validation. Each is None where nothing
+    happened.
     """
     history = trainer.history
     finishes = [s.min_finish_time for s in history if math.isfinite(s.min_finish_time)]
@@ -70,6 +72,7 @@ def summarize(trainer: Trainer, wall_seconds: float) -> dict[str, Any]:
         "first_full_validation_generation": next((g for g, v in scored if v.completed == 1), None),
         "terrains": trainer.config.terrains,
         "validation_terrains": trainer.config.validation_terrains,
+        "confirmation_terrains": trainer.config.confirmation_terrains,
         "agent_steps": sum(s.agent_steps for s in history),
         "wall_seconds": round(wall_seconds, 3),
     }
@@ -83,6 +86,7 @@ LATER_KEYS = frozenset(
         "first_validation_finish_generation",
         "first_full_validation_generation",
         "validation_terrains",
+        "confirmation_terrains",
     }
 )
 
@@ -138,6 +142,9 @@ def _validation_words(summary: dict[str, Any], validation: dict[str, Any]) -> st
         exported += f", {validation['progress']:.0%} of the checkpoints passed on average"
     if "driving_score" in validation:
         exported += f", driving score {validation['driving_score']:.2f}"
+    if "confirmed" in validation:
+        confirming = summary.get("confirmation_terrains")
+        exported += f", {validation['confirmed']:.0%} of {confirming} confirmation roads"
     return (
         f"validation roads ({count}, driven to the end): {reached}; exported network "
         f"(generation {summary['best_generation']}): {exported}"

@@ -244,6 +244,13 @@ def _check_validation(validation: ValidationScore | None, config: TrainConfig, w
         raise RunFileError(
             f"{what}: a validation score has a driving score exactly when the roads have rules"
         )
+    confirming = config.confirmation_terrains
+    confirmed = None if validation.confirmed is None else validation.confirmed * confirming
+    if confirmed is not None and (confirming == 0 or abs(confirmed - round(confirmed)) > 1e-9):
+        raise RunFileError(
+            f"{what}: a validation score confirmed on {validation.confirmed!r} of the run's "
+            f"{confirming} confirmation terrains"
+        )
     terrains = config.validation_terrains
     completed = validation.completed * terrains
     if (
