@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import gacar
+from gacar._core import genome_size
 from gacar.network_file import NetworkFileError, load_network, save_network
 
 
@@ -330,3 +331,19 @@ def test_a_graph_network_of_other_rays_reads_their_inputs(tmp_path):
     (tmp_path / "g.json").write_text(json.dumps(document))
     with pytest.raises(NetworkFileError, match=r"graph inputs must be 2 \(1 ray and the speed"):
         load_network(tmp_path / "g.json")
+
+
+def test_a_layered_network_must_take_the_inputs_of_its_rays(tmp_path):
+    genome = np.zeros(genome_size((8, 5, 2)), np.float32)
+    with pytest.raises(NetworkFileError, match=r"first \(the inputs\) must be 6 \(the cars'"):
+        save_network(tmp_path / "n.json", genome, (8, 5, 2))  # 8 inputs, the paper's rays
+    assert not (tmp_path / "n.json").exists()
+    save_network(tmp_path / "n.json", genome, (8, 5, 2), {}, SEVEN)
+    save_network(
+        tmp_path / "r.json", np.zeros(genome_size((15, 8, 2)), np.float32), (15, 8, 2), {}, SEVEN
+    )  # fmt: skip  (roads with rules: 7 + 1 + 7 inputs)
+    document = json.loads((tmp_path / "n.json").read_text())
+    document["rays"]["angles"] = [-90, -45, -30, -15, 0, 15, 30, 45, 90]  # 10 inputs
+    (tmp_path / "n.json").write_text(json.dumps(document))
+    with pytest.raises(NetworkFileError, match=r"must be 10 \(9 rays and the speed\) or 17"):
+        load_network(tmp_path / "n.json")

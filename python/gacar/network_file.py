@@ -133,7 +133,7 @@ def save_network(
         )
     stored = None if rays is None or rays.is_paper else rays
     if isinstance(genome, Graphs):
-        _check_graph_inputs(genome.inputs, stored or RaySettings(), "genome")
+        _check_inputs(genome.inputs, stored or RaySettings(), "genome: graph inputs")
         digest = with_rays(graph_digest(genome), stored)
         _write(path, {"graph": graph_document(genome), DIGEST: digest}, meta, stored)
         return
@@ -146,6 +146,7 @@ def save_network(
     if not np.all(np.isfinite(genome)):
         raise ValueError("genome must be finite")
     check_genome_size(layers)  # what the reader takes back
+    _check_inputs(int(layers[0]), stored or RaySettings(), "layers: the first (the inputs)")
     weights, biases = [], []
     offset = 0
     for n_in, n_out in pairwise(layers):
@@ -288,6 +289,7 @@ def network_from_dict(document: Any, where: str = "network") -> Network:
         check_genome_size(layers, f"{where}: layers")
     except ValueError as exc:
         raise NetworkFileError(str(exc)) from None
+    _check_inputs(int(layers[0]), rays, f"{where}: layers' first (the inputs)")
     if document.get("activation") != "tanh":
         raise NetworkFileError(
             f"{where}: activation {document.get('activation')!r} unsupported (a layered "
@@ -336,16 +338,17 @@ def driver_inputs(rays: RaySettings) -> tuple[int, int]:
     return rays.config().inputs, rays.config(SENSOR_CHANNELS).inputs
 
 
-def _check_graph_inputs(inputs: object, rays: RaySettings, where: str) -> None:
-    """Refuses a graph network's input count that is not one of ``rays``' cars'
-    (:func:`driver_inputs`)."""
+def _check_inputs(inputs: object, rays: RaySettings, what: str) -> None:
+    """Refuses a network's input count (``what``: a graph's inputs, or a layered
+    network's first layer) that is not one of ``rays``' cars' (:func:`driver_inputs`):
+    such a network could not drive with the rays its file names."""
     plain, ruled = driver_inputs(rays)
     if type(inputs) is not int or inputs not in (plain, ruled):
         rays_named = f"{rays.count} ray{'s' if rays.count > 1 else ''}"
         sensors = "the cars' sensors" if rays.is_paper else f"{rays_named} and the speed"
         raise NetworkFileError(
-            f"{where}: graph inputs must be {plain} ({sensors}) or {ruled} (with the rule "
-            f"channels), got {_shown(inputs)}"
+            f"{what} must be {plain} ({sensors}) or {ruled} (with the rule channels), "
+            f"got {_shown(inputs)}"
         )
 
 
@@ -367,7 +370,7 @@ def _graph(document: dict, where: str, rays: RaySettings) -> Graphs:
     if not isinstance(graph, dict) or set(graph) != _GRAPH_KEYS:
         raise NetworkFileError(f"{where}: graph must be a mapping of inputs, outputs and nodes")
     nodes, outputs, inputs = graph["nodes"], graph["outputs"], graph["inputs"]
-    _check_graph_inputs(inputs, rays, where)
+    _check_inputs(inputs, rays, f"{where}: graph inputs")
     if not isinstance(outputs, list) or len(outputs) != COMMAND_OUTPUTS:
         raise NetworkFileError(
             f"{where}: graph outputs must list {COMMAND_OUTPUTS} slots (throttle, steer)"
