@@ -303,6 +303,9 @@ def test_hostile_numbers_in_every_numeric_field_are_refused_or_harmless(original
     # The median fitness written as another number of its value, and the mean finish
     # time of a validation that completed some roads (the small run's last one does).
     allowed |= {"median_fitness", "finish_time"}
+    # The confirmation terrains of a run none of whose cars were confirmed: any count a
+    # run could have had gives the same records.
+    allowed |= {"confirmation_terrains"}
     named = {str(field[-1]) for field, _ in accepted if field[:2] != ("config", "rays")}
     assert named <= allowed, accepted
 
