@@ -292,14 +292,16 @@ def test_save_network_and_write_viewer_never_write_over_a_run(run, tmp_path):
     raw = (run / "run.msgpack").read_bytes()
     for path in (run / "run.msgpack", link):
         with pytest.raises(OutputRefused, match="is a run file"):
-            gacar.save_network(path, network.genome, network.layers)
+            gacar.save_network(path, network.genome, network.layers, rays=network.rays)
         with pytest.raises(OutputRefused, match="is a run file"):
             write_viewer(path, {})
     with pytest.raises(OutputRefused, match="is a network file"):
         write_viewer(run / "best_network.json", {})
     assert (run / "run.msgpack").read_bytes() == raw
     # A network file is saved again at will.
-    gacar.save_network(run / "best_network.json", network.genome, network.layers, {"x": 1})
+    gacar.save_network(
+        run / "best_network.json", network.genome, network.layers, {"x": 1}, network.rays
+    )
     assert gacar.load_network(run / "best_network.json").meta == {"x": 1}
 
 

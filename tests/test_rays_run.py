@@ -106,10 +106,16 @@ def test_the_baseline_beside_a_seven_ray_network_drives_with_the_default_rays(ra
 def test_a_network_of_other_inputs_than_its_rays_is_one_line(rays_run, tmp_path, capsys):
     network = gacar.load_network(rays_run / "best_network.json")
     path = tmp_path / "five.json"
-    gacar.save_network(path, network.genome, network.layers)  # 8 inputs, the paper's rays
+    with pytest.raises(gacar.NetworkFileError, match=r"must be 6 .* got 8"):
+        gacar.save_network(path, network.genome, network.layers)  # 8 inputs, the paper's rays
+    # The same file written by hand: its rays dropped, as a version-1 file of five.
+    document = json.loads((rays_run / "best_network.json").read_text())
+    del document["rays"]
+    document["version"] = 1
+    path.write_text(json.dumps(document))
     assert main(["test", str(path), *SMALL_TEST]) == 2
     err = capsys.readouterr().err
-    assert "a network of 8 inputs, not the 6 of cars on roads without rules" in err
+    assert "layers' first (the inputs) must be 6 (the cars' sensors) or 13" in err
     assert len(err.strip().splitlines()) == 1
 
 
