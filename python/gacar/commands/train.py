@@ -39,14 +39,15 @@ from gacar.config import (
     LifetimeSettings,
     TerrainSettings,
     TrainConfig,
+    layers_sensing,
 )
 from gacar.errors import GacarError
 from gacar.evaluators import Evaluator, EvaluatorError
-from gacar.imitation import TEACHERS, default_ray_columns
+from gacar.imitation import TEACHERS, paper_ray_columns
 from gacar.live.feed import RunFeed
 from gacar.outputs import JSON, NETWORK, PNG, check_output_folder
 from gacar.road_file import Road, load_road
-from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings, rule_sensors
+from gacar.rules import RULE_LAYERS, RoadRules, RuleSettings
 from gacar.runs.codec import RunExistsError, RunWriter, holds_run
 from gacar.runs.folder import (
     RUN_FILE,
@@ -58,7 +59,7 @@ from gacar.runs.folder import (
 )
 from gacar.runs.load import load_run
 from gacar.runs.schema import Generation
-from gacar.sensors import DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, RaySettings
+from gacar.sensors import DEFAULT_RANGE, MAX_RAY_RANGE, MAX_RAYS, PAPER_RAYS, RaySettings
 from gacar.strategies import LibraryError, strategy_class
 from gacar.trainer import Trainer
 
@@ -87,6 +88,7 @@ _NEW_RUN = (
     "panel_fitness",
     "validation_terrains",
     "validation_candidates",
+    "confirmation_terrains",
     "lifetime",
     "lifetime_step",
     "record_outputs",
@@ -121,9 +123,9 @@ def register(subparsers: Any) -> None:
         "--paper",
         action="store_true",
         default=None,
-        help=f"the paper's experiment: {paper.generations} generations on the one default "
-        "terrain, the fittest car exported, no validation (with --mode consistency, "
-        "the default, or efficiency)",
+        help=f"the paper's experiment: {paper.generations} generations of cars of the "
+        "paper's five rays on the one default terrain, the fittest car exported, no "
+        "validation (with --mode consistency, the default, or efficiency)",
     )
     add_rule_options(
         parser,
@@ -156,8 +158,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         metavar="FILE",
         help="neat-python INI config of a --strategy neat run (default: gacar's, "
-        "gacar/strategies/neat_default.ini: 75 cars, 6 inputs, 2 outputs); its pop_size "
-        "is the population",
+        "gacar/strategies/neat_default.ini: 75 cars, the inputs of the run's sensors, "
+        "2 outputs); its pop_size is the population",
     )
     add(
         "--imitate",
@@ -172,8 +174,8 @@ def register(subparsers: Any) -> None:
         help="the rays the cars sense the road with: comma-separated degrees from the "
         "heading, right negative (a list starting with a minus sign may take the = form, "
         "--rays=-90,-45,-20,0,20,45,90), or a count N of rays spread from -90 to 90; "
-        f"1 to {MAX_RAYS} (default: {RaySettings().angles_text}); the "
-        "network's first layer takes their inputs",
+        f"1 to {MAX_RAYS} (default: {default.rays.angles_text}; --paper and --rules: the "
+        f"paper's {PAPER_RAYS.angles_text}); the network's first layer takes their inputs",
     )
     add(
         "--ray-range",
@@ -229,6 +231,14 @@ def register(subparsers: Any) -> None:
         f"(default: {default.validation_candidates})",
     )
     add(
+        "--confirmation-terrains",
+        type=int,
+        metavar="N",
+        help="more held-out terrains that a validated car must complete before it becomes "
+        f"the exported network (default: {default.confirmation_terrains}; --paper, --rules "
+        "and --validation-terrains 0: none)",
+    )
+    add(
         "--lifetime",
         type=float,
         metavar="SECONDS",
@@ -276,16 +286,16 @@ def register(subparsers: Any) -> None:
 _NUMBERS = re.compile(r"^-\d*\.?\d+(?:e-?\d+)?(?:\s*,\s*-?\d*\.?\d+(?:e-?\d+)?)*$")
 
 
-def ray_settings(args: argparse.Namespace) -> RaySettings:
-    """The rays ``--rays`` and ``--ray-range`` give (either left out: the default's);
-    bad values a :class:`GacarError` naming the option."""
-    metres = DEFAULT_RANGE if args.ray_range is None else args.ray_range
+def ray_settings(args: argparse.Namespace, base: RaySettings) -> RaySettings:
+    """The rays ``--rays`` and ``--ray-range`` give, either left out the ``base`` run's
+    (its angles, or its range); bad values a :class:`GacarError` naming the option."""
+    metres = base.range if args.ray_range is None else args.ray_range
     try:
         RaySettings(range=metres)
     except ValueError as exc:
         raise GacarError(f"--ray-range: {exc}") from None
     if args.rays is None:
-        return RaySettings(range=metres)
+        return RaySettings(base.angles, metres)
     try:
         return RaySettings.parse(args.rays, metres)
     except ValueError as exc:
@@ -294,7 +304,8 @@ def ray_settings(args: argparse.Namespace) -> RaySettings:
 
 #: What ``--road FILE`` sets itself: the road is the run's one training terrain.
 _ROAD_SETS = ("terrain_seed", "roads", "straight", "candidates", "terrains",
-              "new_terrains_every", "validation_terrains", "validation_candidates")  # fmt: skip
+              "new_terrains_every", "validation_terrains", "validation_candidates",
+              "confirmation_terrains")  # fmt: skip
 
 
 def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -> TrainConfig:
@@ -313,7 +324,12 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
             names = ", ".join("--" + k.replace("_", "-") for k in clashes)
             raise GacarError(f"--road FILE is the run's one training road; drop {names}")
         stats = user_road.terrain.stats
-        one_road = {"terrains": 1, "new_terrains_every": 0, "validation_terrains": 0}
+        one_road = {
+            "terrains": 1,
+            "new_terrains_every": 0,
+            "validation_terrains": 0,
+            "confirmation_terrains": 0,
+        }
         base = replace(base, **one_road, terrain=TerrainSettings(
             seed=stats.seed, roads=len(user_road.terrain.tiles),
             straight_ratio=stats.straight_ratio, candidates=stats.candidates))  # fmt: skip
@@ -329,6 +345,7 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         return default if value is None else value
 
     strategy = given(args.strategy, base.strategy)
+    validation = given(args.validation_terrains, base.validation_terrains)
     neat_config = None
     if args.cmaes_sigma is not None and strategy != "cmaes":
         raise GacarError("--cmaes-sigma is the step size of --strategy cmaes")
@@ -340,12 +357,12 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
     if strategy == "neat":
         default_population = strategy_class("neat").config_of(neat_config).pop_size
     population = given(args.population, default_population)
-    rays = ray_settings(args)
+    rays = ray_settings(args, base.rays)
     layers = base.layers
     imitate = base.imitate
-    if not rays.is_default:  # the first layer reads the rays, the teacher the default five
-        layers = (rule_sensors(road.rules, rays).inputs, *base.layers[1:])
-        imitate = None if default_ray_columns(rays) is None else imitate
+    if rays != base.rays:  # the first layer reads the rays, the teacher the paper's five
+        layers = layers_sensing(base.layers, rays, road.rules)
+        imitate = None if paper_ray_columns(rays) is None else imitate
     return replace(
         base,
         rays=rays,
@@ -370,7 +387,10 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         terrains=given(args.terrains, base.terrains),
         new_terrains_every=given(args.new_terrains_every, base.new_terrains_every),
         panel_fitness=given(args.panel_fitness, base.panel_fitness),
-        validation_terrains=given(args.validation_terrains, base.validation_terrains),
+        validation_terrains=validation,
+        confirmation_terrains=given(
+            args.confirmation_terrains, base.confirmation_terrains if validation else 0
+        ),
         validation_candidates=given(
             args.validation_candidates, min(base.validation_candidates, population)
         ),
