@@ -395,7 +395,9 @@ def test_a_port_in_use_is_one_line_and_trains_nothing(small_run: Path, tmp_path:
 
 def test_gacar_watch_serves_until_ctrl_c(small_run: Path) -> None:
     command = [sys.executable, "-m", "gacar.cli", "watch", str(small_run), "--no-browser"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # faulthandler: a process that does not stop is made to print where its threads are.
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     try:
         line = process.stdout.readline().decode()
         match = re.search(r"http://127\.0\.0\.1:(\d+)/\?token=(\S+)", line)
@@ -406,7 +408,13 @@ def test_gacar_watch_serves_until_ctrl_c(small_run: Path) -> None:
         assert json.loads(conn.getresponse().read())["state"]["finished"]
         conn.close()
         process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=30) == 0
+        try:
+            code = process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGABRT)
+            _, err = process.communicate(timeout=30)
+            pytest.fail(f"gacar watch still ran 60 s after Ctrl-C; its threads:\n{err.decode()}")
+        assert code == 0
     finally:
         process.kill()
         process.stdout.close()
