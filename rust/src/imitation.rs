@@ -86,7 +86,7 @@ pub fn outputs(mlp: &Mlp, genome: &[f32], inputs: &[f32]) -> Result<Vec<f32>> {
         for (car, row) in block.chunks_exact(n_in).enumerate() {
             brains.set_inputs(car, row);
         }
-        brains.forward(|_| true);
+        brains.forward();
         for car in 0..cars {
             out.extend((0..n_out).map(|k| brains.output(car, k)));
         }

@@ -131,6 +131,9 @@ impl Mlp {
         Brains {
             layers: self.layers.clone(),
             genome_size: g,
+            slot_of: (0..cars).collect(),
+            car_at: (0..cars).collect(),
+            live: cars,
             weights,
             inputs: vec![[0.0; LANES]; blocks * self.inputs()],
             outputs: vec![[0.0; LANES]; blocks * self.outputs()],
@@ -142,11 +145,20 @@ impl Mlp {
 /// The networks of a group of cars, [`LANES`] cars per block: weights, inputs and outputs
 /// are stored value by value with the block's cars side by side, so that one pass of the
 /// arithmetic computes a neuron for every car of the block. Each car's result is the one
-/// it gets alone: lanes never mix.
+/// it gets alone: lanes never mix, so a car's lane (its slot) may change. The cars still
+/// driving hold the first slots ([`Self::retire`]), so that a pass runs only the blocks
+/// they fill: in a generation of random genomes most cars stop early, and a block of the
+/// stopped cars' slots would mostly hold idle lanes.
 #[derive(Clone, Debug)]
 pub struct Brains {
     layers: Vec<usize>,
     genome_size: usize,
+    /// `slot_of[car]`: the slot (`block * LANES + lane`) holding the car's network.
+    slot_of: Vec<usize>,
+    /// `car_at[slot]`: the car whose network the slot holds.
+    car_at: Vec<usize>,
+    /// The slots `0..live` hold the cars not retired.
+    live: usize,
     /// `weights[block * genome_size + gene][lane]`.
     weights: Vec<Lanes>,
     /// `inputs[block * inputs + k][lane]`.
@@ -160,7 +172,8 @@ impl Brains {
     /// Sets the inputs of car `car`.
     pub fn set_inputs(&mut self, car: usize, values: &[f32]) {
         let n_in = self.layers[0];
-        let (block, lane) = (car / LANES, car % LANES);
+        let slot = self.slot_of[car];
+        let (block, lane) = (slot / LANES, slot % LANES);
         for (slot, &v) in self.inputs[block * n_in..(block + 1) * n_in]
             .iter_mut()
             .zip(values)
@@ -169,37 +182,59 @@ impl Brains {
         }
     }
 
-    /// Output `k` of car `car` after the last [`Self::forward`] of its block.
+    /// Output `k` of car `car` after the last [`Self::forward`] that ran it.
     pub fn output(&self, car: usize, k: usize) -> f32 {
         let n_out = self.layers[self.layers.len() - 1];
-        self.outputs[car / LANES * n_out + k][car % LANES]
+        let slot = self.slot_of[car];
+        self.outputs[slot / LANES * n_out + k][slot % LANES]
     }
 
-    /// Runs the networks of every block for which `active(block)` holds: each neuron is
+    /// Leaves car `car` out of the passes to come (a car that has stopped driving): the
+    /// last car not retired takes its slot, weights and all, so that the cars still run
+    /// fill the first blocks. Retiring a retired car does nothing.
+    pub fn retire(&mut self, car: usize) {
+        let slot = self.slot_of[car];
+        if slot >= self.live {
+            return;
+        }
+        self.live -= 1;
+        let (last, other) = (self.live, self.car_at[self.live]);
+        let g = self.genome_size;
+        let (b, l) = (slot / LANES, slot % LANES);
+        let (last_b, last_l) = (last / LANES, last % LANES);
+        for gene in 0..g {
+            let value = self.weights[b * g + gene][l];
+            self.weights[b * g + gene][l] = self.weights[last_b * g + gene][last_l];
+            self.weights[last_b * g + gene][last_l] = value;
+        }
+        (self.slot_of[car], self.slot_of[other]) = (last, slot);
+        (self.car_at[slot], self.car_at[last]) = (other, car);
+    }
+
+    /// Runs the networks of the cars not retired, block by block: each neuron is
     /// `tanh(bias + w_0 x_0 + w_1 x_1 + …)`, summed in that order.
-    pub fn forward(&mut self, active: impl Fn(usize) -> bool) {
+    pub fn forward(&mut self) {
         #[cfg(target_arch = "x86_64")]
         if cpu::has_avx2() {
             // SAFETY: the CPU has AVX2.
-            return unsafe { self.forward_avx2(active) };
+            return unsafe { self.forward_avx2() };
         }
-        self.forward_blocks(active);
+        self.forward_blocks();
     }
 
     /// [`Self::forward`] compiled for AVX2 ([`cpu`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn forward_avx2(&mut self, active: impl Fn(usize) -> bool) {
-        self.forward_blocks(active);
+    unsafe fn forward_avx2(&mut self) {
+        self.forward_blocks();
     }
 
     /// [`Self::forward`]'s work, inlined into each of its copies.
     #[inline(always)]
-    fn forward_blocks(&mut self, active: impl Fn(usize) -> bool) {
+    fn forward_blocks(&mut self) {
         let (g, n_in) = (self.genome_size, self.layers[0]);
         let n_out = self.layers[self.layers.len() - 1];
-        let blocks = self.weights.len() / g;
-        for block in (0..blocks).filter(|&b| active(b)) {
+        for block in 0..self.live.div_ceil(LANES) {
             let genome = &self.weights[block * g..(block + 1) * g];
             let [a, b] = &mut self.scratch;
             a[..n_in].copy_from_slice(&self.inputs[block * n_in..(block + 1) * n_in]);
@@ -244,7 +279,7 @@ mod tests {
         for (car, x) in inputs.iter().enumerate() {
             brains.set_inputs(car, x);
         }
-        brains.forward(|_| true);
+        brains.forward();
         (0..cars)
             .map(|car| (0..mlp.outputs()).map(|k| brains.output(car, k)).collect())
             .collect()
@@ -304,17 +339,33 @@ mod tests {
     }
 
     #[test]
-    fn inactive_blocks_are_not_run() {
-        let layers = [1, 1];
-        let mut brains = Mlp::new(&layers)
-            .unwrap()
-            .brains(&[1.0, 0.0].repeat(16), 16);
-        for car in 0..16 {
+    fn retired_cars_are_not_run_and_the_others_keep_their_networks() {
+        // Car c computes tanh(w_c x + b_c) with its own weight and bias.
+        let cars = 20;
+        let genomes: Vec<f32> = (0..cars)
+            .flat_map(|c| [c as f32 / 10.0 - 1.0, c as f32 / 50.0])
+            .collect();
+        let mut brains = Mlp::new(&[1, 1]).unwrap().brains(&genomes, cars);
+        let retired = [0, 7, 8, 19, 3, 9, 10, 11, 12, 13, 14, 15];
+        for &car in &retired {
+            brains.retire(car);
+        }
+        brains.retire(7);
+        for car in 0..cars {
             brains.set_inputs(car, &[0.5]);
         }
-        brains.forward(|block| block == 1);
-        assert_eq!(brains.output(3, 0), 0.0);
-        assert_eq!(brains.output(11, 0), tanh(0.5));
+        brains.forward();
+        for car in 0..cars {
+            let want = if retired.contains(&car) {
+                0.0
+            } else {
+                let (w, b) = (genomes[2 * car], genomes[2 * car + 1]);
+                tanh(b + w * 0.5)
+            };
+            assert_eq!(brains.output(car, 0).to_bits(), want.to_bits(), "car {car}");
+        }
+        // Eight cars are left: one block runs.
+        assert_eq!(brains.live.div_ceil(LANES), 1);
     }
 
     /// Every `stride`-th f32 bit pattern, then the special values and the clamp's edges.

@@ -197,7 +197,7 @@ fn a_pedestrian_in_the_rays_path_reads_its_analytic_distance() {
     let radius = 0.4;
     let ahead = standing(Vec2::new(35.0, 0.0), radius);
     let rules = Rules::new(vec![], vec![], vec![ahead], 0.0).unwrap();
-    let f = ruled(rules, SensorConfig::default(), &[east(10.0)], 100);
+    let mut f = ruled(rules, SensorConfig::default(), &[east(10.0)], 100);
     let mut rays = [0.0; 5];
     f.ray_lengths(0, &mut rays);
     // Right, right-front, front, left-front, left: the front ray meets the disc 25 m
@@ -212,7 +212,7 @@ fn a_pedestrian_in_the_rays_path_reads_its_analytic_distance() {
     }
     // Without the pedestrian the front ray sees to the range.
     let empty = Rules::new(vec![], vec![], vec![], 0.0).unwrap();
-    let f = ruled(empty, SensorConfig::default(), &[east(10.0)], 100);
+    let mut f = ruled(empty, SensorConfig::default(), &[east(10.0)], 100);
     f.ray_lengths(0, &mut rays);
     assert_eq!(rays[2], 40.0);
 }
@@ -291,7 +291,7 @@ fn the_rule_channels_read_the_zone_and_the_next_stop_line() {
     assert!(inputs[7] < 1.0);
     assert_eq!(&inputs[8..], &[0.0, 0.0, 0.0, 1.0, 0.0]);
     // A road without rules: no limit, no line ("none" is never green).
-    let plain = Shard::new(
+    let mut plain = Shard::new(
         Arc::new(corridor(200.0)),
         CarConfig::default(),
         sensors,

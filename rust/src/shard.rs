@@ -130,6 +130,34 @@ struct CarState {
     near: NearRails,
     /// The car's progress through the road's rules.
     rules: RuleState,
+    /// What the car has found out at a pose, kept while it stands there.
+    seen: Seen,
+}
+
+/// What a car's rays and crash test answered at a pose, for the steps it does not move.
+/// Both answers are the whole rail map's ([`SensorConfig::read`], [`touches_rail`]), so a
+/// function of the pose alone: a car at rest, bit for bit the same pose (more than half the
+/// agent-steps of a generation of random genomes: cars that never start or stop short),
+/// reads them again without a cast.
+#[derive(Clone, Debug, Default)]
+struct Seen {
+    /// The rays' lengths on the rails (m), read at the pose `rays_at`.
+    rays: Vec<f32>,
+    /// The pose bits ([`pose_bits`]) the rays were read at; `None`: not read yet.
+    rays_at: Option<[u32; 4]>,
+    /// The pose bits at which the crash test last found the box clear of every rail.
+    clear_at: Option<[u32; 4]>,
+}
+
+/// A pose's bits: position and rotation `(x, y, cos, sin)`, so that `-0` and `+0` (or two
+/// NaNs) compare as what they are.
+fn pose_bits(pose: &Pose2) -> [u32; 4] {
+    [
+        pose.translation.x.to_bits(),
+        pose.translation.y.to_bits(),
+        pose.rotation.re.to_bits(),
+        pose.rotation.im.to_bits(),
+    ]
 }
 
 /// Cars on one track, stepped together.
@@ -224,6 +252,7 @@ impl Shard {
                 distance: 0.0,
                 near: NearRails::default(),
                 rules: RuleState::default(),
+                seen: Seen::default(),
             });
             shard.place(shard.cars.len() - 1, *start, limit);
         }
@@ -249,6 +278,8 @@ impl Shard {
         self.track
             .rail_map()
             .gather(position, self.reach.radius, &mut near);
+        let mut seen = std::mem::take(&mut state.seen);
+        (seen.rays_at, seen.clear_at) = (None, None);
         *state = CarState {
             status,
             start: position,
@@ -260,6 +291,7 @@ impl Shard {
             distance: 0.0,
             near,
             rules: RuleState::default(),
+            seen,
         };
         self.list(i);
     }
@@ -308,16 +340,23 @@ impl Shard {
     /// The sensor ray lengths of car `i` in metres (range when nothing is hit): the
     /// rails and, on a road with pedestrians, the pedestrians where they are at the car's
     /// time.
-    pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
-        let state = &self.cars[i];
+    pub fn ray_lengths(&mut self, i: usize, out: &mut [f32]) {
+        let state = &mut self.cars[i];
         let pose = &self.bodies.pose(i);
-        self.sensors.read(
-            self.track.rail_map(),
-            &state.near,
-            pose,
-            &self.directions,
-            out,
-        );
+        let seen = &mut state.seen;
+        let at = Some(pose_bits(pose));
+        if seen.rays_at != at {
+            seen.rays.resize(self.directions.len(), 0.0);
+            self.sensors.read(
+                self.track.rail_map(),
+                &state.near,
+                pose,
+                &self.directions,
+                &mut seen.rays,
+            );
+            seen.rays_at = at;
+        }
+        out.copy_from_slice(&seen.rays);
         let range = self.sensors.range;
         let Some(rules) = self
             .track
@@ -336,7 +375,7 @@ impl Shard {
     /// The network inputs of car `i`, all in [0, 1]: each ray's distance over the range,
     /// the speed over the top speed, then the sensors' rule channels
     /// ([`crate::sensors::Channel`]; a road without rules has no limit and no stop line).
-    pub fn observe(&self, i: usize, out: &mut [f32]) {
+    pub fn observe(&mut self, i: usize, out: &mut [f32]) {
         let rays = self.sensors.angles.len();
         self.ray_lengths(i, &mut out[..rays]);
         for d in &mut out[..rays] {
@@ -450,10 +489,13 @@ impl Shard {
                 break;
             }
         }
-        if state.status == Status::Running
-            && touches_rail(track.rail_map(), &state.near, pose, &self.body_shape)
-        {
-            state.status = Status::Crashed;
+        let at = Some(pose_bits(&pose));
+        if state.status == Status::Running && state.seen.clear_at != at {
+            if touches_rail(track.rail_map(), &state.near, pose, &self.body_shape) {
+                state.status = Status::Crashed;
+            } else {
+                state.seen.clear_at = at;
+            }
         }
         if let (Some(rules), Some((front_from, front_to, speed))) = (track.rules(), ruled) {
             let rotation = Vec2::new(pose.rotation.re, pose.rotation.im);
@@ -638,6 +680,7 @@ impl Shard {
         state.step_limit = limit as u32;
         state.finish_step = finish.map(|s| s as u32);
         state.distance = values[17];
+        (state.seen.rays_at, state.seen.clear_at) = (None, None);
         self.track
             .rail_map()
             .gather(Vec2::new(f(18), f(19)), self.reach.radius, &mut state.near);
@@ -723,7 +766,7 @@ mod tests {
 
     #[test]
     fn sensors_read_the_corridor_walls() {
-        let f = shard(corridor(100.0), &[east(50.0)], 10);
+        let mut f = shard(corridor(100.0), &[east(50.0)], 10);
         let mut rays = [0.0; 5];
         f.ray_lengths(0, &mut rays);
         // Right, right-front, front, left-front, left: walls at y = ±5, the far end beyond
@@ -789,6 +832,51 @@ mod tests {
         }
         assert!(alone.measurement(0).same_bits(&crowd.measurement(3)));
         assert_eq!(alone.pose(0), crowd.pose(3));
+    }
+
+    #[test]
+    fn rays_kept_at_rest_are_what_the_full_map_reads_and_a_new_pose_reads_afresh() {
+        // Cars 0 and 1 stand (throttle 0 from rest), car 2 drives; car 0 is then put at
+        // another pose by `place`, car 1 by `restore` of car 2's state: each read after the
+        // move must be the full map's at the new pose, not the one kept from before.
+        let mut f = shard(staircase(), &[east(5.0), east(20.0), east(40.0)], 400);
+        let track = Arc::clone(&f.track);
+        let full = track.rail_map().queries();
+        let (mut kept, mut fresh) = ([0.0f32; 5], [0.0f32; 5]);
+        let mut check = |f: &mut Shard, i: usize, what: &str| {
+            f.ray_lengths(i, &mut kept);
+            let pose = f.bodies.pose(i);
+            f.sensors.read_full(&full, &pose, &f.directions, &mut fresh);
+            assert_eq!(kept.map(f32::to_bits), fresh.map(f32::to_bits), "{what}");
+            kept
+        };
+        let still = check(&mut f, 0, "car 0 at the start");
+        for t in 0..120 {
+            f.step(&[0.0, 0.0, 0.0, 0.0, 0.8, 0.1]);
+            assert_eq!(check(&mut f, 0, "car 0 at rest"), still, "step {t}");
+            check(&mut f, 1, "car 1 at rest");
+            check(&mut f, 2, "car 2 driving");
+        }
+        assert_eq!(f.pose(0), east(5.0));
+        assert!(f.bodies.is_sleeping(0));
+        f.place(
+            0,
+            Pose {
+                x: 12.0,
+                y: 1.5,
+                heading: 0.3,
+            },
+            400,
+        );
+        assert_ne!(check(&mut f, 0, "car 0 placed"), still);
+        let mut values = [0.0; SNAPSHOT_VALUES];
+        f.snapshot(2, &mut values);
+        f.restore(1, &values).unwrap();
+        assert_eq!(
+            check(&mut f, 1, "car 1 restored"),
+            check(&mut f, 2, "car 2")
+        );
+        assert_eq!(f.status(0), Status::Running);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::car::{code, CarConfig, COMMAND_LEVELS};
 use crate::error::{InputError, Result};
 use crate::graph::Graphs;
-use crate::network::{Brains, Mlp, LANES};
+use crate::network::{Brains, Mlp};
 use crate::sensors::SensorConfig;
 use crate::shard::{Measurement, Shard, Status};
 use crate::track::Track;
@@ -67,6 +67,17 @@ enum Pilots<'a> {
     Graphs { graphs: &'a Graphs, slots: Vec<f32> },
     /// Recorded outputs, as in [`Drivers::Replay`].
     Replay { codes: &'a [i8], steps: usize },
+}
+
+impl Pilots<'_> {
+    /// Retires the networks ([`Brains::retire`]) of the cars of `cars` that no longer run.
+    fn retire_stopped(&mut self, shard: &Shard, cars: impl Iterator<Item = usize>) {
+        if let Self::Networks(brains) = self {
+            for i in cars.filter(|&i| shard.status(i) != Status::Running) {
+                brains.retire(i);
+            }
+        }
+    }
 }
 
 /// A track with car, sensor and network settings: evaluates populations on it.
@@ -293,6 +304,7 @@ impl Simulator {
             },
             Drivers::Replay { codes, steps } => Pilots::Replay { codes, steps },
         };
+        pilots.retire_stopped(&shard, 0..n);
         let mut runs: Vec<CarRun> = (0..n)
             .map(|_| CarRun {
                 measurement: shard.measurement(0),
@@ -303,7 +315,7 @@ impl Simulator {
             .collect();
         if recording.pose_every.is_some() {
             for (i, run) in runs.iter_mut().enumerate() {
-                record_pose(run, &shard, i, recording.rays);
+                record_pose(run, &mut shard, i, recording.rays);
             }
         }
         let n_in = shard.inputs();
@@ -322,10 +334,7 @@ impl Simulator {
                         shard.observe(i, &mut inputs);
                         brains.set_inputs(i, &inputs);
                     }
-                    brains.forward(|block| {
-                        (block * LANES..n.min((block + 1) * LANES))
-                            .any(|i| shard.status(i) == Status::Running)
-                    });
+                    brains.forward();
                     for &i in &running {
                         actions[2 * i] = brains.output(i, 0);
                         actions[2 * i + 1] = brains.output(i, 1);
@@ -353,12 +362,13 @@ impl Simulator {
                 }
             }
             shard.step(&actions);
+            pilots.retire_stopped(&shard, running.iter().copied());
             step += 1;
             if let Some(every) = recording.pose_every {
                 for &i in &running {
                     let done = shard.status(i) != Status::Running;
                     if done || step % every as usize == 0 {
-                        record_pose(&mut runs[i], &shard, i, recording.rays);
+                        record_pose(&mut runs[i], &mut shard, i, recording.rays);
                     }
                 }
             }
@@ -481,7 +491,7 @@ fn run_jobs(
 }
 
 /// Appends car `i`'s pose (and, with `rays`, its ray lengths) to its run.
-fn record_pose(run: &mut CarRun, shard: &Shard, i: usize, rays: bool) {
+fn record_pose(run: &mut CarRun, shard: &mut Shard, i: usize, rays: bool) {
     let pose = shard.pose(i);
     run.poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
     if rays {

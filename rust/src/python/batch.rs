@@ -385,11 +385,14 @@ impl PyBatchSim {
     }
 
     /// Sensor ray lengths in metres `(n, rays)`, for drawing.
-    fn ray_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    fn ray_lengths<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let rays = self.shards.first().map_or(0, Shard::rays);
         let mut out = vec![0.0f32; self.n * rays];
-        for ((f, i), row) in cars(&self.shards).zip(out.chunks_exact_mut(rays)) {
-            f.ray_lengths(i, row);
+        let mut rows = out.chunks_exact_mut(rays);
+        for f in &mut self.shards {
+            for (i, row) in (0..f.len()).zip(&mut rows) {
+                f.ray_lengths(i, row);
+            }
         }
         matrix(py, out, rays)
     }
