@@ -18,11 +18,46 @@ pub const LANES: usize = 8;
 /// One value per lane.
 pub type Lanes = [f32; LANES];
 
-/// The lanes of `values` below `bound`, as a bit mask (bit `l` for lane `l`): the compiler
-/// makes it one vector compare and a mask move.
+/// The lanes `l` for which `test(l)` holds, as a bit mask (bit `l` for lane `l`). Each
+/// lane's answer becomes a float's sign and the signs are moved into the mask at once: the
+/// compiler makes it the lanes' vector comparisons and one mask move (`movmskps`), where a
+/// fold of the lanes' bits took two dozen shuffles and scalar compares (BENCHMARKS.md).
+#[inline(always)]
+pub fn mask(test: impl Fn(usize) -> bool) -> u32 {
+    let signs: Lanes = std::array::from_fn(|l| if test(l) { -1.0 } else { 1.0 });
+    sign_bits(&signs)
+}
+
+/// The lanes of `values` whose sign bit is set, as a bit mask: SSE's mask move, which
+/// every x86-64 CPU has.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn sign_bits(values: &Lanes) -> u32 {
+    use std::arch::x86_64::{_mm_loadu_ps, _mm_movemask_ps};
+    let (low, high) = values.split_at(LANES / 2);
+    // SAFETY: SSE is part of x86-64; each load reads the four floats of its half.
+    let (low, high) = unsafe {
+        (
+            _mm_movemask_ps(_mm_loadu_ps(low.as_ptr())),
+            _mm_movemask_ps(_mm_loadu_ps(high.as_ptr())),
+        )
+    };
+    (low | high << (LANES / 2)) as u32
+}
+
+/// The lanes of `values` whose sign bit is set, as a bit mask.
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+fn sign_bits(values: &Lanes) -> u32 {
+    (0..LANES).fold(0, |mask, l| {
+        mask | (u32::from(values[l].is_sign_negative()) << l)
+    })
+}
+
+/// The lanes of `values` below `bound`, as a bit mask (bit `l` for lane `l`).
 #[inline(always)]
 pub fn below(values: &Lanes, bound: f32) -> u32 {
-    (0..LANES).fold(0, |mask, l| mask | (u32::from(values[l] < bound) << l))
+    mask(|l| values[l] < bound)
 }
 
 /// The lanes of a bit mask, lowest first.
@@ -111,15 +146,12 @@ impl Chunk {
     /// at a time. Empty lanes never meet a box.
     #[inline(always)]
     pub fn overlapping(&self, aabb: &Aabb) -> u32 {
-        let mut meets = 0;
-        for l in 0..LANES {
-            let meet = (self.min_x[l] <= aabb.maxs.x)
+        mask(|l| {
+            (self.min_x[l] <= aabb.maxs.x)
                 & (self.min_y[l] <= aabb.maxs.y)
                 & (self.max_x[l] >= aabb.mins.x)
-                & (self.max_y[l] >= aabb.mins.y);
-            meets |= u32::from(meet) << l;
-        }
-        meets
+                & (self.max_y[l] >= aabb.mins.y)
+        })
     }
 }
 
@@ -161,5 +193,41 @@ impl NearRails {
         if (position - self.centre).length_squared() > reach.margin * reach.margin {
             map.gather(position, reach.radius, self);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_rng::TestRng;
+
+    #[test]
+    fn a_mask_has_the_bit_of_every_lane_that_passes_and_no_other() {
+        let mut rng = TestRng(0x51_7cc1_b727_220a);
+        let specials = [
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+        ];
+        for round in 0..20_000 {
+            let values: Lanes = std::array::from_fn(|_| match rng.within(0.0, 8.0) as usize {
+                k @ 0..=5 => specials[k],
+                _ => rng.within(-2.0, 2.0),
+            });
+            let bound = match round % 4 {
+                0 => 0.0,
+                1 => -0.0,
+                2 => values[round % LANES],
+                _ => rng.within(-2.0, 2.0),
+            };
+            let want = (0..LANES).fold(0, |m, l| m | (u32::from(values[l] < bound) << l));
+            assert_eq!(below(&values, bound), want, "{values:?} < {bound}");
+        }
+        assert_eq!(mask(|_| true), (1 << LANES) - 1);
+        assert_eq!(mask(|l| l % 3 == 0), 0b0100_1001);
+        assert_eq!(mask(|_| false), 0);
     }
 }
