@@ -132,6 +132,10 @@ struct CarState {
     rules: RuleState,
     /// What the car has found out at a pose, kept while it stands there.
     seen: Seen,
+    /// The bits of the (throttle, steer) the car last acted on.
+    acted: [u32; 2],
+    /// Whether the car's last step changed nothing but its step count ([`Shard::step`]).
+    parked: bool,
 }
 
 /// What a car's rays and crash test answered at a pose, for the steps it does not move.
@@ -176,6 +180,10 @@ pub struct Shard {
     positions: Vec<Vec2>,
     /// Scratch: every running car's front before the current step (on a road with rules).
     fronts: Vec<Vec2>,
+    /// Scratch: the running cars that take a full step ([`Self::step`]).
+    moving: Vec<usize>,
+    /// Scratch: whether each of `moving` slept before the step.
+    slept: Vec<bool>,
     /// The cars' bodies, indexed like the cars.
     bodies: Bodies,
     /// The integration of rapier's physics pipeline with the simulator's time step.
@@ -237,6 +245,8 @@ impl Shard {
             live: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             fronts: Vec::new(),
+            moving: Vec::with_capacity(starts.len()),
+            slept: Vec::with_capacity(starts.len()),
             bodies: Bodies::new(starts.len()),
             integration: Integration::new(&params),
         };
@@ -253,6 +263,8 @@ impl Shard {
                 near: NearRails::default(),
                 rules: RuleState::default(),
                 seen: Seen::default(),
+                acted: [0; 2],
+                parked: false,
             });
             shard.place(shard.cars.len() - 1, *start, limit);
         }
@@ -292,6 +304,8 @@ impl Shard {
             near,
             rules: RuleState::default(),
             seen,
+            acted: [0; 2],
+            parked: false,
         };
         self.list(i);
     }
@@ -415,9 +429,37 @@ impl Shard {
 
     /// Advances every running car one step; `actions` holds (throttle, steer) per car,
     /// indexed like the cars (entries of stopped cars are ignored).
+    ///
+    /// A parked car ([`Self::parked`]) given the bits it acted on last time only counts
+    /// the step (and may time out): its full step would change nothing else. Why: on a
+    /// road without rules a car parks after a step that began and ended with its body
+    /// asleep, so neither its pose nor its velocities changed (the car model's velocities
+    /// equalled the stored ones, or storing them would have woken the body), the crash
+    /// test found it clear and the checkpoint test of its next checkpoint, from the pose
+    /// to itself, failed. The next step with the same commands repeats the same
+    /// arithmetic on the same state: the car model gives the same velocities, the body
+    /// sleeps on, the distance grows by zero, and the same tests fail again.
     pub fn step(&mut self, actions: &[f32]) {
         let mut live = std::mem::take(&mut self.live);
+        let (mut moving, mut slept) = (
+            std::mem::take(&mut self.moving),
+            std::mem::take(&mut self.slept),
+        );
+        moving.clear();
+        slept.clear();
         for &i in &live {
+            let acted = [actions[2 * i].to_bits(), actions[2 * i + 1].to_bits()];
+            let state = &mut self.cars[i];
+            if state.parked && state.acted == acted {
+                state.steps += 1;
+                self.end_step(i);
+            } else {
+                state.acted = acted;
+                moving.push(i);
+                slept.push(self.bodies.is_sleeping(i));
+            }
+        }
+        for &i in &moving {
             let pose = self.bodies.pose(i);
             let (velocity, yaw_rate) = self.car.drive(
                 Vec2::new(pose.rotation.re, pose.rotation.im),
@@ -431,20 +473,33 @@ impl Shard {
         }
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
-        before.extend(live.iter().map(|&i| self.bodies.translation(i)));
+        before.extend(moving.iter().map(|&i| self.bodies.translation(i)));
         let mut fronts = std::mem::take(&mut self.fronts);
         fronts.clear();
-        if self.track.rules().is_some() {
-            fronts.extend(live.iter().map(|&i| self.front(&self.bodies.pose(i))));
+        let ruled = self.track.rules().is_some();
+        if ruled {
+            fronts.extend(moving.iter().map(|&i| self.front(&self.bodies.pose(i))));
         }
-        self.bodies.integrate(&self.integration, &live);
-        for (k, (&i, &from)) in live.iter().zip(&before).enumerate() {
+        self.bodies.integrate(&self.integration, &moving);
+        for (k, ((&i, &slept), &from)) in moving.iter().zip(&slept).zip(&before).enumerate() {
             self.after_move(i, from, fronts.get(k).copied());
+            let state = &mut self.cars[i];
+            state.parked =
+                !ruled && slept && self.bodies.is_sleeping(i) && state.status == Status::Running;
         }
         live.retain(|&i| self.cars[i].status == Status::Running);
         self.live = live;
+        (self.moving, self.slept) = (moving, slept);
         self.positions = before;
         self.fronts = fronts;
+    }
+
+    /// Whether car `i` is parked: running, on a road without rules, after a step that
+    /// changed nothing but its step count. Given the same commands again, its next step
+    /// changes nothing else either ([`Self::step`]), so a driver whose commands depend
+    /// only on what the car senses need not be asked again.
+    pub fn parked(&self, i: usize) -> bool {
+        self.cars[i].parked
     }
 
     /// Keeps car `i` in the list of running cars, or out of it, as its status says.
@@ -514,6 +569,13 @@ impl Shard {
                 state.status = Status::Crashed;
             }
         }
+        self.end_step(i);
+    }
+
+    /// The end of car `i`'s step: the time limit, and a car that stopped is taken out of
+    /// the simulation (its velocities zeroed without waking its body).
+    fn end_step(&mut self, i: usize) {
+        let state = &mut self.cars[i];
         if state.status == Status::Running && state.steps >= state.step_limit {
             state.status = Status::TimedOut;
         }
@@ -681,6 +743,7 @@ impl Shard {
         state.finish_step = finish.map(|s| s as u32);
         state.distance = values[17];
         (state.seen.rays_at, state.seen.clear_at) = (None, None);
+        state.parked = false;
         self.track
             .rail_map()
             .gather(Vec2::new(f(18), f(19)), self.reach.radius, &mut state.near);
@@ -877,6 +940,53 @@ mod tests {
             check(&mut f, 2, "car 2")
         );
         assert_eq!(f.status(0), Status::Running);
+    }
+
+    #[test]
+    fn a_parked_car_drives_on_like_a_car_that_takes_every_full_step() {
+        // Cars 0 and 2 send throttle 0 from rest, fall asleep and park; their twins 1 and
+        // 3 send -0 every other step, the same command with other bits, so they never take
+        // the parked car's short step. At step 400 all four drive off (car 2 and 3 turning into a rail).
+        let starts = [east(5.0), east(5.0), east(30.0), east(30.0)];
+        let mut f = shard(staircase(), &starts, 900);
+        let mut was_parked = false;
+        for t in 0..900 {
+            let (throttle, steer) = if t < 400 { (0.0, 0.3) } else { (0.8, 0.1) };
+            let twin = if t < 400 && t % 2 == 0 {
+                -0.0
+            } else {
+                throttle
+            };
+            let turn = if t < 400 { steer } else { 0.9 };
+            f.step(&[throttle, steer, twin, steer, throttle, turn, twin, turn]);
+            for (car, other) in [(0, 1), (2, 3)] {
+                assert!(
+                    f.measurement(car).same_bits(&f.measurement(other)),
+                    "car {car} step {t}"
+                );
+                let (a, b) = (f.pose(car), f.pose(other));
+                assert_eq!(
+                    [a.x, a.y, a.heading].map(f32::to_bits),
+                    [b.x, b.y, b.heading].map(f32::to_bits),
+                    "car {car} step {t}"
+                );
+            }
+            was_parked |= f.parked(0) && f.parked(2);
+        }
+        assert!(was_parked);
+        assert!(!f.parked(0) && f.measurement(0).distance > 10.0);
+        assert_eq!(f.status(2), Status::Crashed);
+    }
+
+    #[test]
+    fn no_car_parks_on_a_road_with_rules() {
+        let rules = crate::rules::Rules::new(vec![], vec![], vec![], 0.0).unwrap();
+        let track = staircase().with_rules(rules).unwrap();
+        let mut f = shard(track, &[east(5.0)], 400);
+        for _ in 0..300 {
+            f.step(&[0.0, 0.0]);
+        }
+        assert!(f.bodies.is_sleeping(0) && !f.parked(0));
     }
 
     #[test]

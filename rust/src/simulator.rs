@@ -70,10 +70,14 @@ enum Pilots<'a> {
 }
 
 impl Pilots<'_> {
-    /// Retires the networks ([`Brains::retire`]) of the cars of `cars` that no longer run.
-    fn retire_stopped(&mut self, shard: &Shard, cars: impl Iterator<Item = usize>) {
+    /// Retires the networks ([`Brains::retire`]) of the cars of `cars` that no longer run
+    /// or are parked ([`Shard::parked`]): a parked car senses what it sensed, so its
+    /// network would give the commands it gave, which it keeps; it stays parked until it
+    /// stops.
+    fn retire_idle(&mut self, shard: &Shard, cars: impl Iterator<Item = usize>) {
         if let Self::Networks(brains) = self {
-            for i in cars.filter(|&i| shard.status(i) != Status::Running) {
+            let idle = |&i: &usize| shard.status(i) != Status::Running || shard.parked(i);
+            for i in cars.filter(idle) {
                 brains.retire(i);
             }
         }
@@ -304,7 +308,7 @@ impl Simulator {
             },
             Drivers::Replay { codes, steps } => Pilots::Replay { codes, steps },
         };
-        pilots.retire_stopped(&shard, 0..n);
+        pilots.retire_idle(&shard, 0..n);
         let mut runs: Vec<CarRun> = (0..n)
             .map(|_| CarRun {
                 measurement: shard.measurement(0),
@@ -323,25 +327,29 @@ impl Simulator {
         let mut inputs = vec![0.0f32; n_in];
         let mut actions = vec![0.0f32; n * 2];
         let mut step = 0usize;
+        let mut asked = Vec::with_capacity(n);
         loop {
             shard.running(&mut running);
             if running.is_empty() {
                 break;
             }
+            // A parked car keeps the commands it has: its driver would give them again.
+            asked.clear();
+            asked.extend(running.iter().copied().filter(|&i| !shard.parked(i)));
             match &mut pilots {
                 Pilots::Networks(brains) => {
-                    for &i in &running {
+                    for &i in &asked {
                         shard.observe(i, &mut inputs);
                         brains.set_inputs(i, &inputs);
                     }
                     brains.forward();
-                    for &i in &running {
+                    for &i in &asked {
                         actions[2 * i] = brains.output(i, 0);
                         actions[2 * i + 1] = brains.output(i, 1);
                     }
                 }
                 Pilots::Graphs { graphs, slots } => {
-                    for &i in &running {
+                    for &i in &asked {
                         shard.observe(i, &mut inputs);
                         graphs.run(first + i, &inputs, slots, &mut actions[2 * i..2 * i + 2]);
                     }
@@ -362,7 +370,7 @@ impl Simulator {
                 }
             }
             shard.step(&actions);
-            pilots.retire_stopped(&shard, running.iter().copied());
+            pilots.retire_idle(&shard, running.iter().copied());
             step += 1;
             if let Some(every) = recording.pose_every {
                 for &i in &running {
