@@ -14,7 +14,7 @@ use rapier2d::prelude::*;
 
 use crate::cpu;
 use crate::geometry::Vec2;
-use crate::near_rails::{Lanes, LANES};
+use crate::near_rails::{mask, Lanes, LANES};
 
 /// rapier's integration parameters as its pipeline applies them to a kinematic body.
 #[derive(Clone, Copy, Debug)]
@@ -287,12 +287,17 @@ impl Chunk {
         }
         let (mut cos, mut sin) = (self.cos, self.sin);
         let (mut vx, mut vy, mut w) = (self.vx, self.vy, self.angvel);
+        // The speed cap changes a lane only once its speed is over the cap, and nothing
+        // else in the substeps changes a speed (adding +0 keeps each component's
+        // magnitude): a chunk whose lanes all start at or under the cap skips it.
+        let over_cap = step.max_linvel != f32::MAX
+            && mask(|l| (vx[l] * vx[l] + vy[l] * vy[l]).sqrt() > step.max_linvel) != 0;
         for _ in 0..step.substeps {
             for l in 0..LANES {
                 // The external-force increment of a kinematic body: exactly +0, which
                 // turns a -0 velocity component into +0.
                 (vx[l], vy[l], w[l]) = (vx[l] + 0.0, vy[l] + 0.0, w[l] + 0.0);
-                if step.max_linvel != f32::MAX {
+                if over_cap {
                     let speed = (vx[l] * vx[l] + vy[l] * vy[l]).sqrt();
                     let scale = step.max_linvel / speed;
                     let over = speed > step.max_linvel;
