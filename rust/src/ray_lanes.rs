@@ -10,7 +10,8 @@
 //! Measured (BENCHMARKS.md): a ray enters few boxes of a chunk, and casting on the
 //! entered rails one by one ran faster than a branch-free segment cast over every lane of
 //! each chunk entered, and faster than gathering the entered rails into a chunk of their
-//! own for one branch-free cast.
+//! own for one branch-free cast, whether one ray's or, in the third pass, those of all a
+//! car's rays (about one per ray, so a car's fill most of a chunk).
 
 use rapier2d::math::Real;
 use rapier2d::prelude::*;
