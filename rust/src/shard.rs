@@ -17,6 +17,11 @@
 //! box, gathered again whenever it has moved [`REGATHER_DISTANCE`] from where they were
 //! gathered. Its sensors and crash test read only those, and give the bits the whole rail
 //! map would.
+//!
+//! A car whose pose has not changed, bit for bit, reads its rays and crash test again
+//! without casting (`Seen`), and a parked car, asleep on a road without rules and given
+//! the commands it last acted on, only counts its step ([`Shard::step`]): in a generation
+//! of random genomes more than half the agent-steps are cars at rest (BENCHMARKS.md).
 
 use std::sync::Arc;
 
