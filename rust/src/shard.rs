@@ -17,6 +17,11 @@
 //! box, gathered again whenever it has moved [`REGATHER_DISTANCE`] from where they were
 //! gathered. Its sensors and crash test read only those, and give the bits the whole rail
 //! map would.
+//!
+//! A car whose pose has not changed, bit for bit, reads its rays and crash test again
+//! without casting (`Seen`), and a parked car, asleep on a road without rules and given
+//! the commands it last acted on, only counts its step ([`Shard::step`]): in a generation
+//! of random genomes more than half the agent-steps are cars at rest (BENCHMARKS.md).
 
 use std::sync::Arc;
 
@@ -130,6 +135,38 @@ struct CarState {
     near: NearRails,
     /// The car's progress through the road's rules.
     rules: RuleState,
+    /// What the car has found out at a pose, kept while it stands there.
+    seen: Seen,
+    /// The bits of the (throttle, steer) the car last acted on.
+    acted: [u32; 2],
+    /// Whether the car's last step changed nothing but its step count ([`Shard::step`]).
+    parked: bool,
+}
+
+/// What a car's rays and crash test answered at a pose, for the steps it does not move.
+/// Both answers are the whole rail map's ([`SensorConfig::read`], [`touches_rail`]), so a
+/// function of the pose alone: a car at rest, bit for bit the same pose (more than half the
+/// agent-steps of a generation of random genomes: cars that never start or stop short),
+/// reads them again without a cast.
+#[derive(Clone, Debug, Default)]
+struct Seen {
+    /// The rays' lengths on the rails (m), read at the pose `rays_at`.
+    rays: Vec<f32>,
+    /// The pose bits ([`pose_bits`]) the rays were read at; `None`: not read yet.
+    rays_at: Option<[u32; 4]>,
+    /// The pose bits at which the crash test last found the box clear of every rail.
+    clear_at: Option<[u32; 4]>,
+}
+
+/// A pose's bits: position and rotation `(x, y, cos, sin)`, so that `-0` and `+0` (or two
+/// NaNs) compare as what they are.
+fn pose_bits(pose: &Pose2) -> [u32; 4] {
+    [
+        pose.translation.x.to_bits(),
+        pose.translation.y.to_bits(),
+        pose.rotation.re.to_bits(),
+        pose.rotation.im.to_bits(),
+    ]
 }
 
 /// Cars on one track, stepped together.
@@ -148,6 +185,10 @@ pub struct Shard {
     positions: Vec<Vec2>,
     /// Scratch: every running car's front before the current step (on a road with rules).
     fronts: Vec<Vec2>,
+    /// Scratch: the running cars that take a full step ([`Self::step`]).
+    moving: Vec<usize>,
+    /// Scratch: whether each of `moving` slept before the step.
+    slept: Vec<bool>,
     /// The cars' bodies, indexed like the cars.
     bodies: Bodies,
     /// The integration of rapier's physics pipeline with the simulator's time step.
@@ -209,6 +250,8 @@ impl Shard {
             live: Vec::with_capacity(starts.len()),
             positions: Vec::with_capacity(starts.len()),
             fronts: Vec::new(),
+            moving: Vec::with_capacity(starts.len()),
+            slept: Vec::with_capacity(starts.len()),
             bodies: Bodies::new(starts.len()),
             integration: Integration::new(&params),
         };
@@ -224,6 +267,9 @@ impl Shard {
                 distance: 0.0,
                 near: NearRails::default(),
                 rules: RuleState::default(),
+                seen: Seen::default(),
+                acted: [0; 2],
+                parked: false,
             });
             shard.place(shard.cars.len() - 1, *start, limit);
         }
@@ -249,6 +295,8 @@ impl Shard {
         self.track
             .rail_map()
             .gather(position, self.reach.radius, &mut near);
+        let mut seen = std::mem::take(&mut state.seen);
+        (seen.rays_at, seen.clear_at) = (None, None);
         *state = CarState {
             status,
             start: position,
@@ -260,6 +308,9 @@ impl Shard {
             distance: 0.0,
             near,
             rules: RuleState::default(),
+            seen,
+            acted: [0; 2],
+            parked: false,
         };
         self.list(i);
     }
@@ -308,16 +359,23 @@ impl Shard {
     /// The sensor ray lengths of car `i` in metres (range when nothing is hit): the
     /// rails and, on a road with pedestrians, the pedestrians where they are at the car's
     /// time.
-    pub fn ray_lengths(&self, i: usize, out: &mut [f32]) {
-        let state = &self.cars[i];
+    pub fn ray_lengths(&mut self, i: usize, out: &mut [f32]) {
+        let state = &mut self.cars[i];
         let pose = &self.bodies.pose(i);
-        self.sensors.read(
-            self.track.rail_map(),
-            &state.near,
-            pose,
-            &self.directions,
-            out,
-        );
+        let seen = &mut state.seen;
+        let at = Some(pose_bits(pose));
+        if seen.rays_at != at {
+            seen.rays.resize(self.directions.len(), 0.0);
+            self.sensors.read(
+                self.track.rail_map(),
+                &state.near,
+                pose,
+                &self.directions,
+                &mut seen.rays,
+            );
+            seen.rays_at = at;
+        }
+        out.copy_from_slice(&seen.rays);
         let range = self.sensors.range;
         let Some(rules) = self
             .track
@@ -336,7 +394,7 @@ impl Shard {
     /// The network inputs of car `i`, all in [0, 1]: each ray's distance over the range,
     /// the speed over the top speed, then the sensors' rule channels
     /// ([`crate::sensors::Channel`]; a road without rules has no limit and no stop line).
-    pub fn observe(&self, i: usize, out: &mut [f32]) {
+    pub fn observe(&mut self, i: usize, out: &mut [f32]) {
         let rays = self.sensors.angles.len();
         self.ray_lengths(i, &mut out[..rays]);
         for d in &mut out[..rays] {
@@ -376,9 +434,37 @@ impl Shard {
 
     /// Advances every running car one step; `actions` holds (throttle, steer) per car,
     /// indexed like the cars (entries of stopped cars are ignored).
+    ///
+    /// A parked car ([`Self::parked`]) given the bits it acted on last time only counts
+    /// the step (and may time out): its full step would change nothing else. Why: on a
+    /// road without rules a car parks after a step that began and ended with its body
+    /// asleep, so neither its pose nor its velocities changed (the car model's velocities
+    /// equalled the stored ones, or storing them would have woken the body), the crash
+    /// test found it clear and the checkpoint test of its next checkpoint, from the pose
+    /// to itself, failed. The next step with the same commands repeats the same
+    /// arithmetic on the same state: the car model gives the same velocities, the body
+    /// sleeps on, the distance grows by zero, and the same tests fail again.
     pub fn step(&mut self, actions: &[f32]) {
         let mut live = std::mem::take(&mut self.live);
+        let (mut moving, mut slept) = (
+            std::mem::take(&mut self.moving),
+            std::mem::take(&mut self.slept),
+        );
+        moving.clear();
+        slept.clear();
         for &i in &live {
+            let acted = [actions[2 * i].to_bits(), actions[2 * i + 1].to_bits()];
+            let state = &mut self.cars[i];
+            if state.parked && state.acted == acted {
+                state.steps += 1;
+                self.end_step(i);
+            } else {
+                state.acted = acted;
+                moving.push(i);
+                slept.push(self.bodies.is_sleeping(i));
+            }
+        }
+        for &i in &moving {
             let pose = self.bodies.pose(i);
             let (velocity, yaw_rate) = self.car.drive(
                 Vec2::new(pose.rotation.re, pose.rotation.im),
@@ -392,20 +478,33 @@ impl Shard {
         }
         let mut before = std::mem::take(&mut self.positions);
         before.clear();
-        before.extend(live.iter().map(|&i| self.bodies.translation(i)));
+        before.extend(moving.iter().map(|&i| self.bodies.translation(i)));
         let mut fronts = std::mem::take(&mut self.fronts);
         fronts.clear();
-        if self.track.rules().is_some() {
-            fronts.extend(live.iter().map(|&i| self.front(&self.bodies.pose(i))));
+        let ruled = self.track.rules().is_some();
+        if ruled {
+            fronts.extend(moving.iter().map(|&i| self.front(&self.bodies.pose(i))));
         }
-        self.bodies.integrate(&self.integration, &live);
-        for (k, (&i, &from)) in live.iter().zip(&before).enumerate() {
+        self.bodies.integrate(&self.integration, &moving);
+        for (k, ((&i, &slept), &from)) in moving.iter().zip(&slept).zip(&before).enumerate() {
             self.after_move(i, from, fronts.get(k).copied());
+            let state = &mut self.cars[i];
+            state.parked =
+                !ruled && slept && self.bodies.is_sleeping(i) && state.status == Status::Running;
         }
         live.retain(|&i| self.cars[i].status == Status::Running);
         self.live = live;
+        (self.moving, self.slept) = (moving, slept);
         self.positions = before;
         self.fronts = fronts;
+    }
+
+    /// Whether car `i` is parked: running, on a road without rules, after a step that
+    /// changed nothing but its step count. Given the same commands again, its next step
+    /// changes nothing else either ([`Self::step`]), so a driver whose commands depend
+    /// only on what the car senses need not be asked again.
+    pub fn parked(&self, i: usize) -> bool {
+        self.cars[i].parked
     }
 
     /// Keeps car `i` in the list of running cars, or out of it, as its status says.
@@ -450,10 +549,13 @@ impl Shard {
                 break;
             }
         }
-        if state.status == Status::Running
-            && touches_rail(track.rail_map(), &state.near, pose, &self.body_shape)
-        {
-            state.status = Status::Crashed;
+        let at = Some(pose_bits(&pose));
+        if state.status == Status::Running && state.seen.clear_at != at {
+            if touches_rail(track.rail_map(), &state.near, pose, &self.body_shape) {
+                state.status = Status::Crashed;
+            } else {
+                state.seen.clear_at = at;
+            }
         }
         if let (Some(rules), Some((front_from, front_to, speed))) = (track.rules(), ruled) {
             let rotation = Vec2::new(pose.rotation.re, pose.rotation.im);
@@ -472,6 +574,13 @@ impl Shard {
                 state.status = Status::Crashed;
             }
         }
+        self.end_step(i);
+    }
+
+    /// The end of car `i`'s step: the time limit, and a car that stopped is taken out of
+    /// the simulation (its velocities zeroed without waking its body).
+    fn end_step(&mut self, i: usize) {
+        let state = &mut self.cars[i];
         if state.status == Status::Running && state.steps >= state.step_limit {
             state.status = Status::TimedOut;
         }
@@ -638,6 +747,8 @@ impl Shard {
         state.step_limit = limit as u32;
         state.finish_step = finish.map(|s| s as u32);
         state.distance = values[17];
+        (state.seen.rays_at, state.seen.clear_at) = (None, None);
+        state.parked = false;
         self.track
             .rail_map()
             .gather(Vec2::new(f(18), f(19)), self.reach.radius, &mut state.near);
@@ -723,7 +834,7 @@ mod tests {
 
     #[test]
     fn sensors_read_the_corridor_walls() {
-        let f = shard(corridor(100.0), &[east(50.0)], 10);
+        let mut f = shard(corridor(100.0), &[east(50.0)], 10);
         let mut rays = [0.0; 5];
         f.ray_lengths(0, &mut rays);
         // Right, right-front, front, left-front, left: walls at y = ±5, the far end beyond
@@ -789,6 +900,98 @@ mod tests {
         }
         assert!(alone.measurement(0).same_bits(&crowd.measurement(3)));
         assert_eq!(alone.pose(0), crowd.pose(3));
+    }
+
+    #[test]
+    fn rays_kept_at_rest_are_what_the_full_map_reads_and_a_new_pose_reads_afresh() {
+        // Cars 0 and 1 stand (throttle 0 from rest), car 2 drives; car 0 is then put at
+        // another pose by `place`, car 1 by `restore` of car 2's state: each read after the
+        // move must be the full map's at the new pose, not the one kept from before.
+        let mut f = shard(staircase(), &[east(5.0), east(20.0), east(40.0)], 400);
+        let track = Arc::clone(&f.track);
+        let full = track.rail_map().queries();
+        let (mut kept, mut fresh) = ([0.0f32; 5], [0.0f32; 5]);
+        let mut check = |f: &mut Shard, i: usize, what: &str| {
+            f.ray_lengths(i, &mut kept);
+            let pose = f.bodies.pose(i);
+            f.sensors.read_full(&full, &pose, &f.directions, &mut fresh);
+            assert_eq!(kept.map(f32::to_bits), fresh.map(f32::to_bits), "{what}");
+            kept
+        };
+        let still = check(&mut f, 0, "car 0 at the start");
+        for t in 0..120 {
+            f.step(&[0.0, 0.0, 0.0, 0.0, 0.8, 0.1]);
+            assert_eq!(check(&mut f, 0, "car 0 at rest"), still, "step {t}");
+            check(&mut f, 1, "car 1 at rest");
+            check(&mut f, 2, "car 2 driving");
+        }
+        assert_eq!(f.pose(0), east(5.0));
+        assert!(f.bodies.is_sleeping(0));
+        f.place(
+            0,
+            Pose {
+                x: 12.0,
+                y: 1.5,
+                heading: 0.3,
+            },
+            400,
+        );
+        assert_ne!(check(&mut f, 0, "car 0 placed"), still);
+        let mut values = [0.0; SNAPSHOT_VALUES];
+        f.snapshot(2, &mut values);
+        f.restore(1, &values).unwrap();
+        assert_eq!(
+            check(&mut f, 1, "car 1 restored"),
+            check(&mut f, 2, "car 2")
+        );
+        assert_eq!(f.status(0), Status::Running);
+    }
+
+    #[test]
+    fn a_parked_car_drives_on_like_a_car_that_takes_every_full_step() {
+        // Cars 0 and 2 send throttle 0 from rest, fall asleep and park; their twins 1 and
+        // 3 send -0 every other step, the same command with other bits, so they never take
+        // the parked car's short step. At step 400 all four drive off (car 2 and 3 turning into a rail).
+        let starts = [east(5.0), east(5.0), east(30.0), east(30.0)];
+        let mut f = shard(staircase(), &starts, 900);
+        let mut was_parked = false;
+        for t in 0..900 {
+            let (throttle, steer) = if t < 400 { (0.0, 0.3) } else { (0.8, 0.1) };
+            let twin = if t < 400 && t % 2 == 0 {
+                -0.0
+            } else {
+                throttle
+            };
+            let turn = if t < 400 { steer } else { 0.9 };
+            f.step(&[throttle, steer, twin, steer, throttle, turn, twin, turn]);
+            for (car, other) in [(0, 1), (2, 3)] {
+                assert!(
+                    f.measurement(car).same_bits(&f.measurement(other)),
+                    "car {car} step {t}"
+                );
+                let (a, b) = (f.pose(car), f.pose(other));
+                assert_eq!(
+                    [a.x, a.y, a.heading].map(f32::to_bits),
+                    [b.x, b.y, b.heading].map(f32::to_bits),
+                    "car {car} step {t}"
+                );
+            }
+            was_parked |= f.parked(0) && f.parked(2);
+        }
+        assert!(was_parked);
+        assert!(!f.parked(0) && f.measurement(0).distance > 10.0);
+        assert_eq!(f.status(2), Status::Crashed);
+    }
+
+    #[test]
+    fn no_car_parks_on_a_road_with_rules() {
+        let rules = crate::rules::Rules::new(vec![], vec![], vec![], 0.0).unwrap();
+        let track = staircase().with_rules(rules).unwrap();
+        let mut f = shard(track, &[east(5.0)], 400);
+        for _ in 0..300 {
+            f.step(&[0.0, 0.0]);
+        }
+        assert!(f.bodies.is_sleeping(0) && !f.parked(0));
     }
 
     #[test]

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::car::{code, CarConfig, COMMAND_LEVELS};
 use crate::error::{InputError, Result};
 use crate::graph::Graphs;
-use crate::network::{Brains, Mlp, LANES};
+use crate::network::{Brains, Mlp};
 use crate::sensors::SensorConfig;
 use crate::shard::{Measurement, Shard, Status};
 use crate::track::Track;
@@ -67,6 +67,21 @@ enum Pilots<'a> {
     Graphs { graphs: &'a Graphs, slots: Vec<f32> },
     /// Recorded outputs, as in [`Drivers::Replay`].
     Replay { codes: &'a [i8], steps: usize },
+}
+
+impl Pilots<'_> {
+    /// Retires the networks ([`Brains::retire`]) of the cars of `cars` that no longer run
+    /// or are parked ([`Shard::parked`]): a parked car senses what it sensed, so its
+    /// network would give the commands it gave, which it keeps; it stays parked until it
+    /// stops.
+    fn retire_idle(&mut self, shard: &Shard, cars: impl Iterator<Item = usize>) {
+        if let Self::Networks(brains) = self {
+            let idle = |&i: &usize| shard.status(i) != Status::Running || shard.parked(i);
+            for i in cars.filter(idle) {
+                brains.retire(i);
+            }
+        }
+    }
 }
 
 /// A track with car, sensor and network settings: evaluates populations on it.
@@ -293,6 +308,7 @@ impl Simulator {
             },
             Drivers::Replay { codes, steps } => Pilots::Replay { codes, steps },
         };
+        pilots.retire_idle(&shard, 0..n);
         let mut runs: Vec<CarRun> = (0..n)
             .map(|_| CarRun {
                 measurement: shard.measurement(0),
@@ -303,7 +319,7 @@ impl Simulator {
             .collect();
         if recording.pose_every.is_some() {
             for (i, run) in runs.iter_mut().enumerate() {
-                record_pose(run, &shard, i, recording.rays);
+                record_pose(run, &mut shard, i, recording.rays);
             }
         }
         let n_in = shard.inputs();
@@ -311,28 +327,29 @@ impl Simulator {
         let mut inputs = vec![0.0f32; n_in];
         let mut actions = vec![0.0f32; n * 2];
         let mut step = 0usize;
+        let mut asked = Vec::with_capacity(n);
         loop {
             shard.running(&mut running);
             if running.is_empty() {
                 break;
             }
+            // A parked car keeps the commands it has: its driver would give them again.
+            asked.clear();
+            asked.extend(running.iter().copied().filter(|&i| !shard.parked(i)));
             match &mut pilots {
                 Pilots::Networks(brains) => {
-                    for &i in &running {
+                    for &i in &asked {
                         shard.observe(i, &mut inputs);
                         brains.set_inputs(i, &inputs);
                     }
-                    brains.forward(|block| {
-                        (block * LANES..n.min((block + 1) * LANES))
-                            .any(|i| shard.status(i) == Status::Running)
-                    });
-                    for &i in &running {
+                    brains.forward();
+                    for &i in &asked {
                         actions[2 * i] = brains.output(i, 0);
                         actions[2 * i + 1] = brains.output(i, 1);
                     }
                 }
                 Pilots::Graphs { graphs, slots } => {
-                    for &i in &running {
+                    for &i in &asked {
                         shard.observe(i, &mut inputs);
                         graphs.run(first + i, &inputs, slots, &mut actions[2 * i..2 * i + 2]);
                     }
@@ -353,12 +370,13 @@ impl Simulator {
                 }
             }
             shard.step(&actions);
+            pilots.retire_idle(&shard, running.iter().copied());
             step += 1;
             if let Some(every) = recording.pose_every {
                 for &i in &running {
                     let done = shard.status(i) != Status::Running;
                     if done || step % every as usize == 0 {
-                        record_pose(&mut runs[i], &shard, i, recording.rays);
+                        record_pose(&mut runs[i], &mut shard, i, recording.rays);
                     }
                 }
             }
@@ -481,7 +499,7 @@ fn run_jobs(
 }
 
 /// Appends car `i`'s pose (and, with `rays`, its ray lengths) to its run.
-fn record_pose(run: &mut CarRun, shard: &Shard, i: usize, rays: bool) {
+fn record_pose(run: &mut CarRun, shard: &mut Shard, i: usize, rays: bool) {
     let pose = shard.pose(i);
     run.poses.extend_from_slice(&[pose.x, pose.y, pose.heading]);
     if rays {
