@@ -397,7 +397,15 @@ def test_gacar_watch_serves_until_ctrl_c(small_run: Path) -> None:
     command = [sys.executable, "-m", "gacar.cli", "watch", str(small_run), "--no-browser"]
     # faulthandler: a process that does not stop is made to print where its threads are.
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        # Ctrl-C as from a terminal: a suite run in the background (``bash .ci/run &``)
+        # passes SIGINT on ignored, and a Python started so never raises KeyboardInterrupt.
+        preexec_fn=_default_sigint,
+    )
     try:
         line = process.stdout.readline().decode()
         match = re.search(r"http://127\.0\.0\.1:(\d+)/\?token=(\S+)", line)
@@ -419,6 +427,10 @@ def test_gacar_watch_serves_until_ctrl_c(small_run: Path) -> None:
         process.kill()
         process.stdout.close()
         process.stderr.close()
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 class _Clock:
