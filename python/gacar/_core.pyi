@@ -385,6 +385,24 @@ class BatchSim:
         restarts: list[int] | None = None,
         starts: npt.ArrayLike | None = None,
     ) -> tuple[npt.NDArray[np.float32], Measurements, npt.NDArray[np.bool_]]: ...
+    def step_episodes(
+        self,
+        actions: npt.ArrayLike,
+        restarts: list[int],
+        starts: npt.ArrayLike | None,
+        score: npt.NDArray[np.float64],
+        crashed: npt.NDArray[np.bool_],
+        broken: npt.NDArray[np.float64],
+        checkpoint_reward: float,
+        crash_penalty: float,
+        penalties: list[float],
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, npt.NDArray[np.float64]],
+    ]: ...
     def observe(self) -> npt.NDArray[np.float32]: ...
     def measurements(self) -> Measurements: ...
     def done(self) -> npt.NDArray[np.bool_]: ...

@@ -67,6 +67,41 @@ def jittered_starts(
     return np.asarray(start, dtype=np.float64) + rng.normal(size=(count, 3)) * sigma
 
 
+class Episodes:
+    """Every car's running totals of its episode (checkpoint score, crash and, on roads
+    with rules, the reported infractions) and what a step's reward counts, for
+    :meth:`BatchSim.step_episodes`.
+
+    A step's reward is ``checkpoint_reward`` times the checkpoint score gained, minus
+    ``crash_penalty`` on the step the car crashes, plus ``penalties[k]`` times the
+    infractions ``REPORTED_INFRACTIONS[k]`` added (no penalties: a road without rules,
+    whose ``info`` reports no infractions).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        checkpoint_reward: float,
+        crash_penalty: float,
+        penalties: Sequence[float] = (),
+    ) -> None:
+        self._score = np.zeros(n)
+        self._crashed = np.zeros(n, dtype=bool)
+        self._broken = np.zeros((len(penalties), n))
+        self._scoring = (float(checkpoint_reward), float(crash_penalty), list(penalties))
+
+    def start(self, indices: Sequence[int] | np.ndarray) -> None:
+        """Cars ``indices`` begin a new episode."""
+        self._score[indices] = 0.0
+        self._crashed[indices] = False
+        self._broken[:, indices] = 0.0
+
+    def core_arguments(self) -> tuple[object, ...]:
+        """The totals (changed in place by the core) and the scoring, as the core's
+        ``BatchSim.step_episodes`` takes them."""
+        return (self._score, self._crashed, self._broken, *self._scoring)
+
+
 class BatchSim:
     """``n`` cars on ``track``, driven one step of 1/50 s at a time.
 
@@ -129,6 +164,23 @@ class BatchSim:
         ``(observations, measurements, done)``. Other stopped cars stay where they stopped."""
         restart_list = np.asarray(restarts).reshape(-1).tolist()
         return self._core.step(actions, restart_list, self._starts(starts, len(restart_list)))
+
+    def step_episodes(
+        self,
+        actions: np.ndarray,
+        episodes: Episodes,
+        restarts: Sequence[int] | np.ndarray = (),
+        starts: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """:meth:`step`, for Gymnasium's environments: returns every car's transition,
+        ``(observations, rewards, terminated, truncated, info)``, computed in the core from
+        its measurements and ``episodes``' running totals, which move on to this step's
+        (the cars ``restarts`` begin new episodes). ``info`` holds ``(n,)`` float64 arrays:
+        ``checkpoint_score``, ``progress``, ``finish_time`` (``inf`` until reached) and, on
+        roads with rules, the :data:`gacar.rules.REPORTED_INFRACTIONS`."""
+        restart_list = np.asarray(restarts).reshape(-1).tolist()
+        starts = self._starts(starts, len(restart_list))
+        return self._core.step_episodes(actions, restart_list, starts, *episodes.core_arguments())
 
     def _starts(self, starts: np.ndarray | None, count: int) -> np.ndarray | None:
         """``starts``, or ``count`` start poses jittered by the start noise (``None``, the

@@ -7,6 +7,7 @@ pub mod body;
 pub mod car;
 pub mod cpu;
 pub mod crash_lanes;
+pub mod episodes;
 pub mod error;
 pub mod geometry;
 pub mod graph;

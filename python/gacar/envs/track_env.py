@@ -38,8 +38,9 @@ episode ends at the end of the road, not at the mid-track finish line of the pap
 "efficiency" mode.
 
 This module also holds what the vector environment shares with the single one
-(:class:`EnvSettings`, :class:`EpisodeTrack`, :class:`Episodes`), so that both compute
-transitions with the same code.
+(:class:`EnvSettings`, :class:`EpisodeTrack`), so that both compute transitions with the
+same code: :meth:`gacar.BatchSim.step_episodes`, rewards and episode ends computed in the
+core's step from the running totals of :class:`gacar.batch.Episodes`.
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -56,7 +56,7 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from gacar import _core
-from gacar.batch import BatchSim, check_start_noise, jittered_starts
+from gacar.batch import BatchSim, Episodes, check_start_noise, jittered_starts
 from gacar.checks import is_finite, is_whole
 from gacar.envs.registration import TRACK_ENV_ID
 from gacar.envs.render import (
@@ -108,16 +108,6 @@ class EpisodeTrack:
         """``terrain`` as a track whose last checkpoint ends the episode, with the rules
         ``rules`` draw for it (None: none)."""
         return cls(road_track(terrain, rules), terrain)
-
-    @cached_property
-    def ruled(self) -> bool:
-        """Whether the track has rules (asked once: the core copies them to answer)."""
-        return self.track.rules is not None
-
-    @cached_property
-    def checkpoint_count(self) -> int:
-        """Number of checkpoint lines, the denominator of ``progress``."""
-        return len(self.track.checkpoints)
 
 
 @dataclass(frozen=True)
@@ -262,7 +252,7 @@ class EnvSettings:
 
     def episodes(self, n: int) -> Episodes:
         """The reward and episode-end keeper of ``n`` cars with these settings."""
-        penalties = dict(RULE_PENALTIES) if self.ruled else {}
+        penalties = [RULE_PENALTIES[name] for name in REPORTED_INFRACTIONS] if self.ruled else []
         return Episodes(n, self.checkpoint_reward, self.crash_penalty, penalties)
 
     def renderer(self, episode: EpisodeTrack) -> TopDownRenderer:
@@ -353,72 +343,6 @@ def checked_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
     return values
 
 
-class Episodes:
-    """Turns the core's per-car running totals into step rewards and episode ends.
-
-    The core counts each car's checkpoint score and crash since its reset; a step's reward
-    is what changed since the previous step.
-    """
-
-    def __init__(
-        self,
-        n: int,
-        checkpoint_reward: float,
-        crash_penalty: float,
-        penalties: dict[str, float] | None = None,
-    ) -> None:
-        self._score = np.zeros(n)
-        self._crashed = np.zeros(n, dtype=bool)
-        self._checkpoint_reward = checkpoint_reward
-        self._crash_penalty = crash_penalty
-        #: Reward per unit of each infraction (roads with rules), and the totals so far.
-        self._penalties = penalties or {}
-        self._broken = {name: np.zeros(n) for name in self._penalties}
-
-    def start(self, indices: Sequence[int] | np.ndarray) -> None:
-        """Cars ``indices`` begin a new episode."""
-        self._score[indices] = 0.0
-        self._crashed[indices] = False
-        for totals in self._broken.values():
-            totals[indices] = 0.0
-
-    def advance(
-        self, measurements: _core.Measurements, done: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rewards (float64), terminated and truncated (bool) of the step that led to
-        ``measurements`` and ``done``, all ``(n,)``."""
-        score, crashed = measurements.checkpoint_score, measurements.crashed
-        crash_step = crashed & ~self._crashed
-        rewards = self._checkpoint_reward * (score - self._score) - self._crash_penalty * crash_step
-        for name, penalty in self._penalties.items():
-            now = getattr(measurements, name).astype(np.float64)
-            rewards = rewards + penalty * (now - self._broken[name])
-            self._broken[name] = now
-        # Crossing the finish line ends the episode (the last checkpoint, or the finish
-        # checkpoint of a user's track): it is the only way a car stops besides a crash.
-        terminated = crashed | np.isfinite(measurements.finish_time)
-        truncated = done & ~terminated
-        self._score = score.copy()
-        self._crashed = crashed.copy()
-        return rewards, terminated, truncated
-
-
-def step_info(measurements: _core.Measurements, episode: EpisodeTrack) -> dict[str, np.ndarray]:
-    """The ``info`` values of every car after a step on ``episode``'s track, arrays
-    ``(n,)`` keyed as :data:`START_INFO` (and :data:`RULE_START_INFO` on a track with
-    rules)."""
-    finish_time = measurements.finish_time
-    info = {
-        "checkpoint_score": measurements.checkpoint_score,
-        "progress": measurements.checkpoints_passed / episode.checkpoint_count,
-        "finish_time": np.where(np.isnan(finish_time), math.inf, finish_time),
-    }
-    if episode.ruled:
-        for name in RULE_START_INFO:
-            info[name] = getattr(measurements, name).astype(np.float64)
-    return info
-
-
 class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
     """One car on a gacar road; see the module docstring and :class:`EnvSettings`.
 
@@ -485,9 +409,8 @@ class TrackEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._sim is None or self._episode is None:
             raise ResetNeeded("call reset() before step()")
         actions = checked_actions(action, (2,))[np.newaxis]
-        observations, measurements, done = self._sim.step(actions)
-        rewards, terminated, truncated = self._episodes.advance(measurements, done)
-        values = step_info(measurements, self._episode)
+        step = self._sim.step_episodes(actions, self._episodes)
+        observations, rewards, terminated, truncated, values = step
         info = {key: float(value[0]) for key, value in values.items()}
         if self.render_mode == "human":
             self.render()

@@ -37,7 +37,6 @@ from gacar.envs.track_env import (
     renderer_for,
     start_cars,
     start_poses,
-    step_info,
 )
 from gacar.simulator import check_count
 from gacar.terrain import Terrain
@@ -125,16 +124,8 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         restarting = np.flatnonzero(self._autoreset)
         generators = [self._generators[i] for i in restarting]
         starts = start_poses(self._sim, generators, self.settings.start_noise)
-        observations, measurements, done = self._sim.step(checked, restarting, starts)
-        rewards, terminated, truncated = self._episodes.advance(measurements, done)
-        info = step_info(measurements, self._episode)
-        if restarting.size:
-            self._episodes.start(restarting)
-            rewards[restarting] = 0.0
-            terminated[restarting] = False
-            truncated[restarting] = False
-            for key, value in self.settings.start_info().items():
-                info[key][restarting] = value
+        step = self._sim.step_episodes(checked, self._episodes, restarting, starts)
+        observations, rewards, terminated, truncated, info = step
         self._autoreset = terminated | truncated
         return observations, rewards, terminated, truncated, self._with_masks(info)
 

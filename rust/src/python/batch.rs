@@ -7,7 +7,7 @@
 //! car's arithmetic never reads another car's state, so the results are those of one
 //! shard on one thread, bit for bit.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -19,6 +19,7 @@ use super::config::{settings_or_defaults, PySensorConfig};
 use super::results::PyMeasurements;
 use super::track::PyTrack;
 use crate::car::CarConfig;
+use crate::episodes::{transitions, Scoring, Totals, REPORTED_INFRACTIONS};
 use crate::shard::{steps_in, Measurement, Pose, Shard, Status, SNAPSHOT_VALUES};
 
 /// Most cars a `BatchSim` holds.
@@ -36,6 +37,15 @@ type StepResult<'py> = (
     Bound<'py, PyArray1<bool>>,
 );
 
+/// What `step_episodes` returns: observations, rewards, terminated, truncated, info.
+type EpisodeStep<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+);
+
 /// n cars on one track, driven step by step from outside.
 #[pyclass(name = "BatchSim", module = "gacar._core")]
 pub struct PyBatchSim {
@@ -45,6 +55,8 @@ pub struct PyBatchSim {
     inputs: usize,
     step_limit: u32,
     start: Pose,
+    /// Checkpoints of the track (the denominator of an episode's progress).
+    checkpoints: usize,
     /// The settings it was made with, for pickling.
     track: Py<PyTrack>,
     car: Py<CarConfig>,
@@ -161,6 +173,20 @@ impl PyBatchSim {
         Ok(cars.into_iter().zip(poses).collect())
     }
 
+    /// `actions` `(n, 2)` as the cars' commands, or an error naming the first car whose
+    /// values are not finite.
+    fn actions(&self, actions: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+        let (flat, _) = float64_array("actions", actions, &[Some(self.n), Some(2)])?;
+        if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "actions must be finite, car {} has {}",
+                i / 2,
+                flat[i]
+            )));
+        }
+        Ok(flat.iter().map(|&v| v as f32).collect())
+    }
+
     /// One pass over the shards without the GIL: each is stepped with its actions (when
     /// given), restarts its cars of `restarts`, and is read.
     fn pass(
@@ -236,6 +262,7 @@ impl PyBatchSim {
         };
         let road = track.get().inner.clone();
         let start = road.start_pose();
+        let checkpoints = road.checkpoints().len();
         let n = n as usize;
         let inputs = sensors.inputs();
         let shards = (0..n)
@@ -257,6 +284,7 @@ impl PyBatchSim {
             inputs,
             step_limit,
             start,
+            checkpoints,
             track,
             car: car_config,
             sensors: sensor_config,
@@ -335,21 +363,89 @@ impl PyBatchSim {
         restarts: Option<Vec<Whole>>,
         starts: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<StepResult<'py>> {
-        let (flat, _) = float64_array("actions", actions, &[Some(self.n), Some(2)])?;
-        if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "actions must be finite, car {} has {}",
-                i / 2,
-                flat[i]
-            )));
-        }
-        let actions: Vec<f32> = flat.iter().map(|&v| v as f32).collect();
+        let actions = self.actions(actions)?;
         let restarts = self.placements(&restarts.unwrap_or_default(), starts)?;
         let outcome = self.pass(py, Some(&actions), restarts);
         Ok((
             matrix(py, outcome.observations, self.inputs)?,
             Py::new(py, PyMeasurements::new(py, &outcome.measurements))?,
             PyArray1::from_vec(py, outcome.done),
+        ))
+    }
+
+    /// `step` for Gymnasium's environments: steps and restarts the cars as `step` does
+    /// and returns each car's transition, `(observations, rewards, terminated, truncated,
+    /// info)`, info a dict of `(n,)` float64 arrays (`gacar.episodes` in the core: the
+    /// rewards `checkpoint_reward`, `crash_penalty` and `penalties` count, one per reported
+    /// infraction on roads with rules, none otherwise). `score`, `crashed` and `broken`
+    /// `(len(penalties), n)` are the episodes' running totals, changed in place.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (actions, restarts, starts, score, crashed, broken, checkpoint_reward, crash_penalty, penalties))]
+    fn step_episodes<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        restarts: Vec<Whole>,
+        starts: Option<&Bound<'py, PyAny>>,
+        mut score: PyReadwriteArray1<'py, f64>,
+        mut crashed: PyReadwriteArray1<'py, bool>,
+        mut broken: PyReadwriteArray2<'py, f64>,
+        checkpoint_reward: f64,
+        crash_penalty: f64,
+        penalties: Vec<f64>,
+    ) -> PyResult<EpisodeStep<'py>> {
+        let n = self.n;
+        if penalties.len() > REPORTED_INFRACTIONS.len() {
+            return Err(PyValueError::new_err(format!(
+                "penalties must be at most {} values, one per reported infraction, got {}",
+                REPORTED_INFRACTIONS.len(),
+                penalties.len()
+            )));
+        }
+        let totals = Totals {
+            score: score.as_slice_mut()?,
+            crashed: crashed.as_slice_mut()?,
+            broken: broken.as_slice_mut()?,
+        };
+        if totals.score.len() != n
+            || totals.crashed.len() != n
+            || totals.broken.len() != n * penalties.len()
+        {
+            return Err(PyValueError::new_err(format!(
+                "score and crashed must have shape ({n},) and broken ({}, {n})",
+                penalties.len()
+            )));
+        }
+        let actions = self.actions(actions)?;
+        let restarts = self.placements(&restarts, starts)?;
+        let mut restarted = vec![false; n];
+        for &(car, _) in &restarts {
+            restarted[car] = true;
+        }
+        let outcome = self.pass(py, Some(&actions), restarts);
+        let scoring = Scoring {
+            checkpoint_reward,
+            crash_penalty,
+            penalties,
+            checkpoints: self.checkpoints,
+        };
+        let out = transitions(
+            &scoring,
+            &outcome.measurements,
+            &outcome.done,
+            &restarted,
+            totals,
+        );
+        let info = PyDict::new(py);
+        for (key, values) in out.info {
+            info.set_item(key, PyArray1::from_vec(py, values))?;
+        }
+        Ok((
+            matrix(py, outcome.observations, self.inputs)?,
+            PyArray1::from_vec(py, out.rewards),
+            PyArray1::from_vec(py, out.terminated),
+            PyArray1::from_vec(py, out.truncated),
+            info,
         ))
     }
 
