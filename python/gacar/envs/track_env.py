@@ -336,8 +336,8 @@ def checked_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(
             f"actions must have shape {shape} (throttle, steer), got shape {values.shape}"
         )
-    bad = ~np.isfinite(values)
-    if bad.any():
+    if not np.isfinite(values).all():
+        bad = ~np.isfinite(values)
         where = "" if values.ndim == 1 else f" in sub-env {int(np.argwhere(bad)[0, 0])}"
         raise ValueError(f"actions must be finite, got {values[bad][0]}{where}")
     return values

@@ -77,6 +77,9 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._episodes = self.settings.episodes(self.num_envs)
         self._generators: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        #: The ``_key`` mask of every info key, copied for each (a copy costs a third of
+        #: making one).
+        self._everyone = np.ones(self.num_envs, dtype=bool)
         self._renderer: TopDownRenderer | None = None
 
     @property
@@ -121,7 +124,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if self._sim is None or self._episode is None:
             raise ResetNeeded("call reset() before step()")
         checked = checked_actions(actions, (self.num_envs, 2))
-        restarting = np.flatnonzero(self._autoreset)
+        restarting = self._autoreset.nonzero()[0]
         generators = [self._generators[i] for i in restarting]
         starts = start_poses(self._sim, generators, self.settings.start_noise)
         step = self._sim.step_episodes(checked, self._episodes, restarting, starts)
@@ -131,7 +134,7 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _with_masks(self, info: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``info`` with Gymnasium's ``_key`` masks: every sub-env has every key."""
-        masks = {f"_{key}": np.ones(self.num_envs, dtype=bool) for key in info}
+        masks = {f"_{key}": self._everyone.copy() for key in info}
         return {**info, **masks}
 
     def render(self) -> tuple[np.ndarray, ...] | None:
