@@ -95,64 +95,62 @@ pub fn transitions(
     assert!(
         penalties.len() <= REPORTED_INFRACTIONS.len() && totals.broken.len() == penalties.len() * n
     );
-    let mut out = Transitions {
-        rewards: Vec::with_capacity(n),
-        terminated: Vec::with_capacity(n),
-        truncated: Vec::with_capacity(n),
-        info: Vec::new(),
+    let infractions = if penalties.is_empty() {
+        0
+    } else {
+        REPORTED_INFRACTIONS.len()
     };
+    let mut rewards = vec![0.0; n];
+    let (mut terminated, mut truncated) = (vec![false; n], vec![false; n]);
+    let mut columns = vec![vec![0.0; n]; 3 + infractions];
+    let checkpoints = scoring.checkpoints as f64;
     for (i, m) in measurements.iter().enumerate() {
-        let now = reported(m);
-        let (reward, terminated, truncated) = if restarted[i] {
+        columns[0][i] = m.checkpoint_score;
+        columns[1][i] = f64::from(m.checkpoints_passed) / checkpoints;
+        columns[2][i] = if m.finish_time.is_nan() {
+            f64::INFINITY
+        } else {
+            m.finish_time
+        };
+        let now = if infractions > 0 {
+            reported(m)
+        } else {
+            [0.0; 4]
+        };
+        for (j, column) in columns[3..].iter_mut().enumerate() {
+            column[i] = now[j];
+        }
+        if restarted[i] {
+            // A new episode: zero totals, reward 0, not ended (the outputs' initial values).
             totals.score[i] = 0.0;
             totals.crashed[i] = false;
             for j in 0..penalties.len() {
                 totals.broken[j * n + i] = 0.0;
             }
-            (0.0, false, false)
-        } else {
-            let crash_step = m.crashed && !totals.crashed[i];
-            let mut reward = scoring.checkpoint_reward * (m.checkpoint_score - totals.score[i])
-                - scoring.crash_penalty * f64::from(u8::from(crash_step));
-            for (j, &penalty) in penalties.iter().enumerate() {
-                let before = &mut totals.broken[j * n + i];
-                reward += penalty * (now[j] - *before);
-                *before = now[j];
-            }
-            totals.score[i] = m.checkpoint_score;
-            totals.crashed[i] = m.crashed;
-            let terminated = m.crashed || m.finish_time.is_finite();
-            (reward, terminated, done[i] && !terminated)
-        };
-        out.rewards.push(reward);
-        out.terminated.push(terminated);
-        out.truncated.push(truncated);
-    }
-    let column = |f: &dyn Fn(&Measurement) -> f64| measurements.iter().map(f).collect();
-    let checkpoints = scoring.checkpoints as f64;
-    out.info = vec![
-        ("checkpoint_score", column(&|m| m.checkpoint_score)),
-        (
-            "progress",
-            column(&|m| f64::from(m.checkpoints_passed) / checkpoints),
-        ),
-        (
-            "finish_time",
-            column(&|m| {
-                if m.finish_time.is_nan() {
-                    f64::INFINITY
-                } else {
-                    m.finish_time
-                }
-            }),
-        ),
-    ];
-    if !penalties.is_empty() {
-        for (j, &name) in REPORTED_INFRACTIONS.iter().enumerate() {
-            out.info.push((name, column(&|m| reported(m)[j])));
+            continue;
         }
+        let crash_step = m.crashed && !totals.crashed[i];
+        let mut reward = scoring.checkpoint_reward * (m.checkpoint_score - totals.score[i])
+            - scoring.crash_penalty * f64::from(u8::from(crash_step));
+        for (j, &penalty) in penalties.iter().enumerate() {
+            let before = &mut totals.broken[j * n + i];
+            reward += penalty * (now[j] - *before);
+            *before = now[j];
+        }
+        totals.score[i] = m.checkpoint_score;
+        totals.crashed[i] = m.crashed;
+        rewards[i] = reward;
+        terminated[i] = m.crashed || m.finish_time.is_finite();
+        truncated[i] = done[i] && !terminated[i];
     }
-    out
+    let keys = ["checkpoint_score", "progress", "finish_time"];
+    let names = keys.iter().chain(&REPORTED_INFRACTIONS[..infractions]);
+    Transitions {
+        rewards,
+        terminated,
+        truncated,
+        info: names.copied().zip(columns).collect(),
+    }
 }
 
 #[cfg(test)]

@@ -69,6 +69,13 @@ pub fn float64_array(
     value: &Bound<'_, PyAny>,
     shape: &[Option<usize>],
 ) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    // A C-contiguous float64 array (what the envs pass every step) is taken as it is,
+    // without asking numpy to convert it.
+    if let Ok(array) = value.cast::<numpy::PyArrayDyn<f64>>() {
+        if array.is_c_contiguous() {
+            return shaped(name, array, shape);
+        }
+    }
     let py = value.py();
     let np = py.import("numpy")?;
     let converted = np
@@ -86,6 +93,16 @@ pub fn float64_array(
     let array = converted
         .cast::<numpy::PyArrayDyn<f64>>()
         .map_err(|_| PyValueError::new_err(format!("{name} must be an array of numbers")))?;
+    shaped(name, array, shape)
+}
+
+/// The values of `array` when its shape fits `shape` (as [`float64_array`] says), else an
+/// error naming `name`.
+fn shaped(
+    name: &str,
+    array: &Bound<'_, numpy::PyArrayDyn<f64>>,
+    shape: &[Option<usize>],
+) -> PyResult<(Vec<f64>, Vec<usize>)> {
     let dims = array.shape().to_vec();
     let fits = dims.len() == shape.len()
         && dims
