@@ -102,7 +102,7 @@ pub fn transitions(
     };
     let mut rewards = vec![0.0; n];
     let (mut terminated, mut truncated) = (vec![false; n], vec![false; n]);
-    let mut columns = vec![vec![0.0; n]; 3 + infractions];
+    let mut columns: Vec<Vec<f64>> = (0..3 + infractions).map(|_| vec![0.0; n]).collect();
     let checkpoints = scoring.checkpoints as f64;
     for (i, m) in measurements.iter().enumerate() {
         columns[0][i] = m.checkpoint_score;
