@@ -37,7 +37,6 @@ from gacar.envs.track_env import (
     renderer_for,
     start_cars,
     start_poses,
-    step_info,
 )
 from gacar.simulator import check_count
 from gacar.terrain import Terrain
@@ -78,6 +77,9 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._episodes = self.settings.episodes(self.num_envs)
         self._generators: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        #: The ``_key`` mask of every info key, copied for each (a copy costs a third of
+        #: making one).
+        self._everyone = np.ones(self.num_envs, dtype=bool)
         self._renderer: TopDownRenderer | None = None
 
     @property
@@ -122,25 +124,17 @@ class TrackVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if self._sim is None or self._episode is None:
             raise ResetNeeded("call reset() before step()")
         checked = checked_actions(actions, (self.num_envs, 2))
-        restarting = np.flatnonzero(self._autoreset)
+        restarting = self._autoreset.nonzero()[0]
         generators = [self._generators[i] for i in restarting]
         starts = start_poses(self._sim, generators, self.settings.start_noise)
-        observations, measurements, done = self._sim.step(checked, restarting, starts)
-        rewards, terminated, truncated = self._episodes.advance(measurements, done)
-        info = step_info(measurements, self._episode)
-        if restarting.size:
-            self._episodes.start(restarting)
-            rewards[restarting] = 0.0
-            terminated[restarting] = False
-            truncated[restarting] = False
-            for key, value in self.settings.start_info().items():
-                info[key][restarting] = value
+        step = self._sim.step_episodes(checked, self._episodes, restarting, starts)
+        observations, rewards, terminated, truncated, info = step
         self._autoreset = terminated | truncated
         return observations, rewards, terminated, truncated, self._with_masks(info)
 
     def _with_masks(self, info: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``info`` with Gymnasium's ``_key`` masks: every sub-env has every key."""
-        masks = {f"_{key}": np.ones(self.num_envs, dtype=bool) for key in info}
+        masks = {f"_{key}": self._everyone.copy() for key in info}
         return {**info, **masks}
 
     def render(self) -> tuple[np.ndarray, ...] | None:
