@@ -72,8 +72,8 @@ class ValidationScore:
         on roads with rules the highest mean driving score; then most validation terrains
         completed, most confirmation terrains completed (none driven counts as none),
         most progress and the shortest mean finishing time. Without confirmation
-        terrains the first two places are the same for every car, so the order is the
-        validation's alone."""
+        terrains the two confirmation places are the same for every car, so the order is
+        the validation's alone."""
         time = self.finish_time if math.isfinite(self.finish_time) else math.inf
         plain = (self.completed, self.confirmed or 0.0, self.progress, -time)
         if self.driving_score is not None:
