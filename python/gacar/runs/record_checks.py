@@ -245,17 +245,17 @@ def _check_validation(validation: ValidationScore | None, config: TrainConfig, w
             f"{what}: a validation score has a driving score exactly when the roads have rules"
         )
     confirming = config.confirmation_terrains
-    confirmed = None if validation.confirmed is None else validation.confirmed * confirming
-    if confirmed is not None and (confirming == 0 or abs(confirmed - round(confirmed)) > 1e-9):
+    if validation.confirmed is not None and (
+        confirming == 0 or not _counts(validation.confirmed, confirming)
+    ):
         raise RunFileError(
             f"{what}: a validation score confirmed on {validation.confirmed!r} of the run's "
             f"{confirming} confirmation terrains"
         )
     terrains = config.validation_terrains
-    completed = validation.completed * terrains
     if (
-        abs(completed - round(completed)) > 1e-9
-        or math.isnan(validation.finish_time) != (round(completed) == 0)
+        not _counts(validation.completed, terrains)
+        or math.isnan(validation.finish_time) != (round(validation.completed * terrains) == 0)
         or validation.finish_time > time_limit(config.terrain.rules)
     ):
         raise RunFileError(
@@ -263,6 +263,11 @@ def _check_validation(validation: ValidationScore | None, config: TrainConfig, w
             f"completed in {validation.finish_time!r} s (at most "
             f"{time_limit(config.terrain.rules):g} s each)"
         )
+
+
+def _counts(share: float, terrains: int) -> bool:
+    """Whether ``share`` of ``terrains`` is a whole number of them (to rounding)."""
+    return abs(share * terrains - round(share * terrains)) <= 1e-9
 
 
 def measurement_panels(generations: list[StoredGeneration]) -> dict[str, np.ndarray]:
