@@ -416,3 +416,44 @@ def test_the_selected_cars_network_is_drawn(page: Any, data: dict[str, Any]) -> 
     assert canvas.get_attribute("data-nodes") == "0" and not canvas.is_displayed()
     assert "networks of 3 cars only" in page.find_element("id", "network-note").text
     page.execute_script(select, best)
+
+
+#: The map canvas's backing-store width and the width its on-screen size asks for.
+TRACK_WIDTHS = """const c = document.getElementById("track");
+                  return [c.width, Math.round(c.clientWidth * window.devicePixelRatio)];"""
+
+
+def _refitted_track_width(driver: Any, before: int) -> int:
+    """The map canvas's width once it has changed from ``before``, checked to match the
+    canvas's on-screen size."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, 10).until(lambda d: d.execute_script(TRACK_WIDTHS)[0] != before)
+    width, wanted = driver.execute_script(TRACK_WIDTHS)
+    assert width == wanted
+    return width
+
+
+def test_a_resize_keeps_the_view_and_fits_the_canvas(tmp_path: Path, data: dict[str, Any]) -> None:
+    """The map's backing store follows the window's size; the user's pan and zoom stay."""
+    for driver in viewer_page(tmp_path, data):
+        driver.execute_script(
+            "Object.assign(window.gacarViewer.state.view, { scale: 7.5, cx: 3, cy: -2 })"
+        )
+        width = driver.execute_script(TRACK_WIDTHS)[0]
+        driver.set_window_size(1000, 800)
+        assert _refitted_track_width(driver, width) < width
+        view = driver.execute_script("return window.gacarViewer.state.view")
+        assert (view["scale"], view["cx"], view["cy"]) == (7.5, 3, -2)
+
+
+def test_the_map_follows_its_own_size_not_only_the_windows(
+    tmp_path: Path, data: dict[str, Any]
+) -> None:
+    """Inside an iframe the map's canvas can change size with no resize event (the frame's
+    script ran before the frame had its width): the map is laid out again, not stretched."""
+    for driver in viewer_page(tmp_path, data):
+        width = driver.execute_script(TRACK_WIDTHS)[0]
+        driver.execute_script("document.body.style.width = '700px'")  # the window stays
+        assert _refitted_track_width(driver, width) < width
+        assert _share(_pixels(driver, "track"), ROAD_RGB) > 0.005
