@@ -7,9 +7,11 @@ loop per agent, the vectorised floor in structure-of-arrays blocks of 8 agents, 
 crash test (the car's 4 edges against the same segments) and the next checkpoint's
 crossing test besides: two estimates of the least one agent-step can cost. In the same run
 gacar's ``Simulator.evaluate`` drives 1000 random genomes U(-1, 1) on the default terrain
-for 30 s on one thread and on all threads (agent-steps/s as in ``benches/throughput.py``,
-median of ``--repeats``), and each floor is measured ``--repeats`` times too, alternated
-with gacar's runs. Without a C compiler or a floor's source the benchmark says so and
+for 30 s on one thread and on all threads (agent-steps/s as in ``benches/throughput.py``),
+and the 1024-car ``TrackVectorEnv`` takes its random actions on all threads (car-steps/s
+as in ``benches/gym_speed.py``'s row: one car-step is one agent-step); every row is the
+median of ``--repeats`` rounds, each round measuring every row once, so that floors and
+gacar are alternated. Without a C compiler or a floor's source the benchmark says so and
 exits 0.
 
     python benches/floor.py [--repeats 5]
@@ -27,14 +29,19 @@ import sys
 import tempfile
 from pathlib import Path
 
+from gym_speed import random_actions, time_vector
 from throughput import measure
 
 import gacar
+from gacar.envs import register_envs
 from gacar.terrain import generate_terrain
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench"
 FLOORS = {"scalar floor (C)": "limit_floor.c", "vectorised floor (C)": "limit_floor_simd.c"}
 AGENTS, SEGMENTS = 1000, 12
+#: The vector env's row: ``gym_speed.py``'s 1024 cars, 48 steps a timed run (its 50,000 car-steps).
+ENV_CARS, ENV_STEPS = 1024, 48
+VECTOR_ENV = f"gacar TrackVectorEnv, {ENV_CARS} cars, all threads"
 
 
 def floor_rate(binary: Path, steps: int) -> float:
@@ -71,6 +78,10 @@ def main() -> None:
     rates: dict[str, list[float]] = {label: [] for label in FLOORS}
     threads = {"gacar, 1 thread": 1, f"gacar, all threads ({os.cpu_count()})": None}
     rates.update({label: [] for label in threads})
+    rates[VECTOR_ENV] = []
+    register_envs()
+    actions = random_actions(ENV_STEPS, ENV_CARS)
+    time_vector(actions, "vector_entry_point")  # a warm-up run
     with tempfile.TemporaryDirectory() as folder:
         floors = {
             label: build_floor(compiler, BENCH / name, Path(folder))
@@ -82,6 +93,8 @@ def main() -> None:
                 rates[label].append(floor_rate(binary, steps))
             for label, count in threads.items():
                 rates[label].append(measure(sim, AGENTS, 30.0, count, 1)[0])
+            seconds = time_vector(actions, "vector_entry_point")
+            rates[VECTOR_ENV].append(ENV_STEPS * ENV_CARS / seconds)
     median = {label: statistics.median(values) for label, values in rates.items()}
     scalar, vector = (median[label] for label in FLOORS)
     print(
