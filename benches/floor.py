@@ -9,10 +9,12 @@ crossing test besides: two estimates of the least one agent-step can cost. In th
 gacar's ``Simulator.evaluate`` drives 1000 random genomes U(-1, 1) on the default terrain
 for 30 s on one thread and on all threads (agent-steps/s as in ``benches/throughput.py``),
 and the 1024-car ``TrackVectorEnv`` takes its random actions on all threads (car-steps/s
-as in ``benches/gym_speed.py``'s row: one car-step is one agent-step); every row is the
-median of ``--repeats`` rounds, each round measuring every row once, so that floors and
-gacar are alternated. Without a C compiler or a floor's source the benchmark says so and
-exits 0.
+as in ``benches/gym_speed.py``'s row, one car-step being one agent-step; in a process of
+its own each round, as the floors are: stepping the env in this process slowed the
+``Simulator.evaluate`` rows after it, all threads 10 M agent-steps/s against 13 M);
+every row is the median of ``--repeats`` rounds, each round measuring every row once, so
+that floors and gacar are alternated. Without a C compiler or a floor's source the
+benchmark says so and exits 0.
 
     python benches/floor.py [--repeats 5]
 """
@@ -29,11 +31,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from gym_speed import random_actions, time_vector
 from throughput import measure
 
 import gacar
-from gacar.envs import register_envs
 from gacar.terrain import generate_terrain
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench"
@@ -42,6 +42,15 @@ AGENTS, SEGMENTS = 1000, 12
 #: The vector env's row: ``gym_speed.py``'s 1024 cars, 48 steps a timed run (its 50,000 car-steps).
 ENV_CARS, ENV_STEPS = 1024, 48
 VECTOR_ENV = f"gacar TrackVectorEnv, {ENV_CARS} cars, all threads"
+#: The script that prints the vector env's car-steps per second, after a warm-up run.
+ENV_RATE = f"""
+from gym_speed import random_actions, time_vector
+from gacar.envs import register_envs
+register_envs()
+actions = random_actions({ENV_STEPS}, {ENV_CARS})
+time_vector(actions, "vector_entry_point")
+print({ENV_STEPS * ENV_CARS} / time_vector(actions, "vector_entry_point"))
+"""
 
 
 def floor_rate(binary: Path, steps: int) -> float:
@@ -53,6 +62,18 @@ def floor_rate(binary: Path, steps: int) -> float:
         check=True,
     ).stdout
     return float(re.search(r"([\d.]+) agent-steps/s", out).group(1))
+
+
+def vector_env_rate() -> float:
+    """The 1024-car vector env's car-steps per second, measured in a new process."""
+    out = subprocess.run(
+        [sys.executable, "-c", ENV_RATE],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parent,
+    ).stdout
+    return float(out)
 
 
 def build_floor(compiler: str, source: Path, folder: Path) -> tuple[Path, int]:
@@ -79,9 +100,6 @@ def main() -> None:
     threads = {"gacar, 1 thread": 1, f"gacar, all threads ({os.cpu_count()})": None}
     rates.update({label: [] for label in threads})
     rates[VECTOR_ENV] = []
-    register_envs()
-    actions = random_actions(ENV_STEPS, ENV_CARS)
-    time_vector(actions, "vector_entry_point")  # a warm-up run
     with tempfile.TemporaryDirectory() as folder:
         floors = {
             label: build_floor(compiler, BENCH / name, Path(folder))
@@ -93,8 +111,7 @@ def main() -> None:
                 rates[label].append(floor_rate(binary, steps))
             for label, count in threads.items():
                 rates[label].append(measure(sim, AGENTS, 30.0, count, 1)[0])
-            seconds = time_vector(actions, "vector_entry_point")
-            rates[VECTOR_ENV].append(ENV_STEPS * ENV_CARS / seconds)
+            rates[VECTOR_ENV].append(vector_env_rate())
     median = {label: statistics.median(values) for label, values in rates.items()}
     scalar, vector = (median[label] for label in FLOORS)
     print(
