@@ -817,6 +817,18 @@ mod tests {
         )
     }
 
+    /// Asserts that car `i` of `f` and car `j` of `g` are the same car, bit for bit: their
+    /// measurements and poses.
+    fn assert_same_car(f: &Shard, i: usize, g: &Shard, j: usize, what: &str) {
+        assert!(f.measurement(i).same_bits(&g.measurement(j)), "{what}");
+        let (a, b) = (f.pose(i), g.pose(j));
+        assert_eq!(
+            [a.x, a.y, a.heading].map(f32::to_bits),
+            [b.x, b.y, b.heading].map(f32::to_bits),
+            "{what}"
+        );
+    }
+
     fn east(x: f32) -> Pose {
         Pose {
             x,
@@ -965,16 +977,7 @@ mod tests {
             let turn = if t < 400 { steer } else { 0.9 };
             f.step(&[throttle, steer, twin, steer, throttle, turn, twin, turn]);
             for (car, other) in [(0, 1), (2, 3)] {
-                assert!(
-                    f.measurement(car).same_bits(&f.measurement(other)),
-                    "car {car} step {t}"
-                );
-                let (a, b) = (f.pose(car), f.pose(other));
-                assert_eq!(
-                    [a.x, a.y, a.heading].map(f32::to_bits),
-                    [b.x, b.y, b.heading].map(f32::to_bits),
-                    "car {car} step {t}"
-                );
+                assert_same_car(&f, car, &f, other, &format!("car {car} step {t}"));
             }
             was_parked |= f.parked(0) && f.parked(2);
         }
@@ -1022,15 +1025,7 @@ mod tests {
             original.step(&actions(t));
             copy.step(&actions(t));
             for i in 0..12 {
-                assert!(
-                    original.measurement(i).same_bits(&copy.measurement(i)),
-                    "car {i} step {t}"
-                );
-                let (a, b) = (original.pose(i), copy.pose(i));
-                assert_eq!(
-                    [a.x, a.y, a.heading].map(f32::to_bits),
-                    [b.x, b.y, b.heading].map(f32::to_bits)
-                );
+                assert_same_car(&original, i, &copy, i, &format!("car {i} step {t}"));
             }
         }
         assert!((0..12).any(|i| original.status(i) == Status::Crashed));
