@@ -15,7 +15,7 @@ from gacar import _core
 from gacar.cli import main
 from gacar.config import RULES_RUN, TrainConfig
 from gacar.ga import GAConfig
-from gacar.imitation import TEACHERS, clone_driver, first_population, teacher_of
+from gacar.imitation import RULE_TEACHERS, TEACHERS, clone_driver, first_population, teacher_of
 from gacar.networks import DEFAULT_LAYERS
 from gacar.roads import seeded_terrain
 from gacar.rules import RULE_LAYERS, RuleSettings, road_track, rule_sensors
@@ -74,10 +74,11 @@ def test_a_fit_is_deterministic_and_follows_the_seed(clone):
     assert other.tobytes() != clone.tobytes()
 
 
-def test_the_rule_following_teacher_is_cloned_with_the_rule_channels():
+@pytest.mark.parametrize("teacher", sorted(RULE_TEACHERS))
+def test_the_rule_teachers_are_cloned_with_the_rule_channels(teacher):
     rules = RuleSettings()
     genome = clone_driver(
-        TEACHERS["rule_following"], tracks(2, rules), RULE_LAYERS, rule_sensors(rules), 1, 60.0
+        TEACHERS[teacher], tracks(2, rules), RULE_LAYERS, rule_sensors(rules), 1, 60.0
     )
     assert genome.shape == (_core.genome_size(list(RULE_LAYERS)),)
     assert np.isfinite(genome).all()
@@ -117,7 +118,8 @@ def test_bad_fits_are_refused_by_name(clone, call, message):
     ("changes", "message"),
     [
         ({"imitate": "the_stig"}, "imitate .* must be one of 'hand_written', 'rule_following'"),
-        ({"imitate": "rule_following"}, "reads the rule channels"),
+        ({"imitate": "rule_following"}, "'rule_following' reads the rule channels"),
+        ({"imitate": "tuned_rule_following"}, "'tuned_rule_following' reads the rule channels"),
         ({"imitate": "hand_written", "strategy": "neat"}, "grows its own networks"),
     ],
 )
@@ -128,7 +130,7 @@ def test_bad_imitation_settings_are_refused_by_name(changes, message):
 
 def test_only_a_run_that_imitates_names_its_teacher_in_the_header():
     assert "imitate" not in TrainConfig().to_dict()
-    assert TrainConfig.with_rules().imitate == RULES_RUN["imitate"] == "rule_following"
+    assert TrainConfig.with_rules().imitate == RULES_RUN["imitate"] == "tuned_rule_following"
     config = TrainConfig(imitate="hand_written")
     assert config.to_dict()["imitate"] == "hand_written"
     assert TrainConfig.from_dict(config.to_dict()) == config

@@ -224,7 +224,7 @@ def test_a_resumed_run_of_the_papers_five_keeps_them(tmp_path):
 def test_rules_with_the_papers_five_among_the_rays_keep_their_teacher():
     rays = RaySettings(SEVEN.angles)  # of 40 m
     config = TrainConfig.with_rules(rays=rays)
-    assert config.imitate == "rule_following" and config.layers == (15, 8, 2)
+    assert config.imitate == "tuned_rule_following" and config.layers == (15, 8, 2)
     assert TrainConfig.with_rules(rays=SEVEN).imitate is None  # 60 m: not the teacher's
 
 

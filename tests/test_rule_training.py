@@ -28,6 +28,7 @@ from gacar.sensors import PAPER_RAYS
 from gacar.simulator import MEASUREMENTS, RULE_MEASUREMENTS
 from gacar.strategies import NEAT_DEFAULT_CONFIG, neat_default_text
 from gacar.test_system import rule_following_driver, test_controller
+from gacar.validation import DRIVING_SCORE_BAR
 
 #: Trains runs: left out of the fast loop, pytest -m "not slow".
 pytestmark = pytest.mark.slow
@@ -190,8 +191,8 @@ def test_bad_rule_configs_are_refused_by_name(changes, terrain, message):
 def test_with_rules_is_the_default_run_on_roads_with_rules():
     default = TrainConfig.with_rules()
     assert default.generations == 20 and default.fitness == "rules+time"
-    assert default.imitate == "rule_following" and default.ga.mutation_scale == 0.2
-    assert (default.terrains, default.validation_terrains) == (2, 20)
+    assert default.imitate == "tuned_rule_following" and default.ga.mutation_scale == 0.2
+    assert (default.terrains, default.validation_terrains) == (2, 100)
     assert (default.lifetime.initial, default.lifetime.step) == (240.0, 0.0)
     from gacar.cli import build_parser
     from gacar.commands.train import config_from_args
@@ -399,3 +400,13 @@ def test_replay_on_a_road_file_refuses_networks_of_other_inputs(rule_run, tmp_pa
     assert "networks of 13 inputs, not the 6 of cars on" in err and err.count("\n") == 1
     assert main(["replay", str(rule_run), "--road", str(plain), "--terrain", "1"]) == 2
     assert "--terrain picks a training terrain" in capsys.readouterr().err
+
+
+def test_the_exported_generation_follows_the_runs_driving_score_bar(rule_run):
+    run = gacar.load_run(rule_run)
+    assert run.config.driving_score_bar == DRIVING_SCORE_BAR
+    summary = json.loads((rule_run / "summary.json").read_text())
+    best = run.generation("best").stats
+    assert best.generation == summary["best_generation"]
+    ranked = max(run.generations, key=lambda g: g.stats.rank(DRIVING_SCORE_BAR)).stats
+    assert ranked.generation == best.generation

@@ -22,7 +22,7 @@ from gacar._core import SensorConfig, genome_size
 from gacar.checks import is_real, is_whole
 from gacar.fitness import PANEL_FITNESS, RULE_TERMS, Fitness
 from gacar.ga import GAConfig
-from gacar.imitation import check_teacher, paper_ray_columns, teacher_of
+from gacar.imitation import RULE_TEACHERS, check_teacher, paper_ray_columns, teacher_of
 from gacar.lifetime import LifetimeSchedule
 from gacar.networks import DEFAULT_LAYERS, RUN_LAYERS
 from gacar.roads import (
@@ -45,6 +45,7 @@ from gacar.terrain import (
     Terrain,
     check_generation_args,
 )
+from gacar.validation import DRIVING_SCORE_BAR
 
 #: Most genes a population may hold (400 MB of float32).
 MAX_GENES = 100_000_000
@@ -168,7 +169,11 @@ class TrainConfig:
     validation terrain and would become the run's best first drives
     ``confirmation_terrains`` more held-out terrains, and becomes the best only if it
     completes them all (:mod:`gacar.validation`; 0: no confirmation; without validation
-    terrains there is nothing to confirm).
+    terrains there is nothing to confirm). On roads with rules the validation's first
+    place is the mean driving score up to ``driving_score_bar``: cars at the bar or above
+    it rank by the rest, the shortest time last (1, a new run's default: the highest
+    driving score first; ``gacar train --rules``:
+    :data:`gacar.validation.DRIVING_SCORE_BAR`).
 
     ``strategy`` is the search (:data:`~gacar.strategies.STRATEGIES`): ``"ga"`` the
     paper's GA with ``ga``, ``"cmaes"`` CMA-ES over the same network's weights from step
@@ -187,9 +192,10 @@ class TrainConfig:
     with rules sense the paper's five (:data:`gacar.sensors.PAPER_RAYS`, 6-5-2 networks).
 
     ``imitate`` names a teacher (:data:`gacar.imitation.TEACHERS`: ``"hand_written"``,
-    ``"rule_following"``; None: none) that the network is first fitted to by behaviour
-    cloning on the run's training roads; generation 0 is then that network and mutants of
-    it (CMA-ES: its mean), not random genomes (:mod:`gacar.imitation`)."""
+    ``"rule_following"``, ``"tuned_rule_following"``; None: none) that the network is
+    first fitted to by behaviour cloning on the run's training roads; generation 0 is then
+    that network and mutants of it (CMA-ES: its mean), not random genomes
+    (:mod:`gacar.imitation`)."""
 
     mode: str = "racing"
     generations: int = DEFAULT_GENERATIONS
@@ -205,6 +211,7 @@ class TrainConfig:
     validation_terrains: int = 10
     validation_candidates: int = 3
     confirmation_terrains: int = DEFAULT_CONFIRMATION_TERRAINS
+    driving_score_bar: float = 1.0
     ga: GAConfig = field(default_factory=GAConfig)
     lifetime: LifetimeSettings = field(default_factory=lambda: DEFAULT_LIFETIME)
     strategy: str = "ga"
@@ -251,6 +258,16 @@ class TrainConfig:
             low=0,
             high=MAX_VALIDATION_TERRAINS - self.validation_terrains,
         )
+        bar = self.driving_score_bar
+        if not (is_real(bar) and 0.0 <= bar <= 1.0):
+            raise ValueError(
+                f"driving_score_bar (--driving-score-bar) must be a number in [0, 1], got {bar!r}"
+            )
+        if bar != 1.0 and self.terrain.rules is None:
+            raise ValueError(
+                "driving_score_bar (--driving-score-bar) is for runs on roads with rules "
+                f"(--rules), got {bar!r} without rules"
+            )
         if self.validation_terrains > 0 and self.validation_candidates > self.ga.population:
             # Only a run that validates drives the candidates: a population smaller than
             # the default 3 must not fail on a setting that run never uses.
@@ -342,9 +359,9 @@ class TrainConfig:
                 "imitate (--imitate) starts the fixed network from a teacher; strategy 'neat' "
                 "grows its own networks: use ga or cmaes"
             )
-        if self.imitate == "rule_following" and self.terrain.rules is None:
+        if self.imitate in RULE_TEACHERS and self.terrain.rules is None:
             raise ValueError(
-                "imitate (--imitate) 'rule_following' reads the rule channels: give terrain "
+                f"imitate (--imitate) {self.imitate!r} reads the rule channels: give terrain "
                 "rules (gacar train --rules) or imitate 'hand_written'"
             )
         teacher_of(self.imitate, self.rays)  # the teacher reads the paper's five rays
@@ -382,10 +399,13 @@ class TrainConfig:
         (the racing fitness less the infractions' penalties, its time bonus 35000 / time:
         :data:`gacar.fitness.RULES_TIME_BONUS`), a lifetime of 240 s from the
         first generation (a road with rules takes about 100 s to drive), a first
-        generation fitted to the rule-following driver (``imitate``, :mod:`gacar.imitation`;
-        not for ``strategy="neat"``), then 20 generations on 2 new training roads each,
-        mutations of at most 0.2 (``GAConfig(mutation_scale=0.2)``: the fitted network is
-        tuned, not replaced) and 20 validation roads, the cars sensing the paper's five
+        generation fitted to the tuned rule driver (``imitate``,
+        :func:`gacar.test_system.tuned_rule_driver`, :mod:`gacar.imitation`; not for
+        ``strategy="neat"``), then 20 generations on 2 new training roads each, mutations
+        of at most 0.2 (``GAConfig(mutation_scale=0.2)``: the fitted network is tuned, not
+        replaced) and 100 validation roads (the export: the fastest car at a driving score
+        of :data:`gacar.validation.DRIVING_SCORE_BAR` there, :meth:`ValidationScore.key
+        <gacar.validation.ValidationScore.key>`), the cars sensing the paper's five
         rays (:data:`~gacar.sensors.PAPER_RAYS`); ``changes`` replace any field (a
         ``terrain`` without rules is given them; other ``rays`` start the layers with
         their inputs, and without the paper's five, which the teacher reads, leave
@@ -497,10 +517,11 @@ RULES_RUN: dict[str, Any] = {
     "layers": RULE_LAYERS,
     "generations": 20,
     "terrains": 2,
-    "validation_terrains": 20,
+    "validation_terrains": 100,
     "ga": GAConfig(mutation_scale=0.2),
     "lifetime": LifetimeSettings(initial=240.0, step=0.0),
-    "imitate": "rule_following",
+    "imitate": "tuned_rule_following",
+    "driving_score_bar": DRIVING_SCORE_BAR,
     "rays": PAPER_RAYS,
     "confirmation_terrains": 0,
 }
@@ -516,6 +537,7 @@ _LATER_DEFAULTS: dict[str, Any] = {
     "imitate": None,
     "rays": PAPER_RAYS.to_dict(),
     "confirmation_terrains": 0,
+    "driving_score_bar": 1.0,
 }
 
 

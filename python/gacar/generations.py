@@ -64,11 +64,12 @@ class GenerationStats:
         validation its fittest."""
         return self.best_index if self.validation is None else self.validation.index
 
-    def rank(self) -> tuple:
+    def rank(self, bar: float = 1.0) -> tuple:
         """Larger is a better generation to export from: by the validation score when the
-        run validates, else by the max fitness; the earlier generation wins ties."""
+        run validates (:meth:`~gacar.validation.ValidationScore.key` with the run's
+        driving score ``bar``), else by the max fitness; the earlier generation wins ties."""
         if self.validation is not None:
-            return (*self.validation.key(), -self.generation)
+            return (*self.validation.key(bar), -self.generation)
         return (self.max_fitness, -self.generation)
 
     def to_dict(self) -> dict:

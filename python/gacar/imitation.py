@@ -1,7 +1,7 @@
 """Behaviour cloning: a first generation that already drives as a hand-written driver does.
 
 A run with ``imitate`` set (:data:`TEACHERS`; ``gacar train --rules`` sets
-``"rule_following"``) does not start from random genomes. It first fits its network to
+``"tuned_rule_following"``) does not start from random genomes. It first fits its network to
 the commands of the teacher by DAgger (Ross, Gordon & Bagnell, 2011, "A Reduction of
 Imitation Learning and Structured Prediction to No-Regret Online Learning"):
 
@@ -42,12 +42,23 @@ from gacar import _core
 from gacar.batch import BatchSim
 from gacar.ga import GAConfig, mutate
 from gacar.sensors import DEFAULT_RANGE, PAPER_ANGLES, PAPER_RAYS, RaySettings
-from gacar.test_system import Controller, hand_written_driver, rule_following_driver
+from gacar.test_system import (
+    Controller,
+    hand_written_driver,
+    rule_following_driver,
+    tuned_rule_driver,
+)
 
 #: The drivers a run can start from, by the name ``TrainConfig.imitate`` takes.
 TEACHERS: Mapping[str, Controller] = MappingProxyType(
-    {"hand_written": hand_written_driver, "rule_following": rule_following_driver}
+    {
+        "hand_written": hand_written_driver,
+        "rule_following": rule_following_driver,
+        "tuned_rule_following": tuned_rule_driver,
+    }
 )
+#: The teachers that read the rule channels (a run imitating one needs terrain rules).
+RULE_TEACHERS = frozenset({"rule_following", "tuned_rule_following"})
 #: Training roads the teacher and the network drive to make the data, and cars on each.
 ROADS, CARS_PER_ROAD = 10, 4
 #: Rounds in which the network drives and the teacher labels (after the teacher's own).
@@ -58,8 +69,10 @@ TEACHER_NOISE, STUDENT_NOISE = 0.17, 0.09
 #: A row is kept every this many steps of a drive (at 50 steps a second, consecutive
 #: states are nearly the same: a quarter of them fit as well at a quarter of the cost).
 ROW_EVERY = 4
-#: Each fit: passes over the rows, rows per Adam step, Adam's step size.
-EPOCHS, BATCH, LEARNING_RATE = 10, 256, 3e-3
+#: Each fit: passes over the rows, rows per Adam step, Adam's step size (40 passes: a
+#: fitted network of the tuned rule driver drives as it does, 0.9928 against 0.9892 with
+#: 10, RESULTS.md "Time pressure").
+EPOCHS, BATCH, LEARNING_RATE = 40, 256, 3e-3
 #: Generation 0's genes before the first fit: ``U(-INIT_SCALE, INIT_SCALE)``.
 INIT_SCALE = 0.5
 #: The spawn key of the jitter's generator: a stream of the run's seed of its own.

@@ -76,13 +76,54 @@ STOP_MARGIN = 2.0
 
 
 def rule_following_driver(observations: np.ndarray) -> np.ndarray:
-    """The README's rule on roads with rules, for a batch of the 12 inputs of cars that
+    """The README's rule on roads with rules, for a batch of the 13 inputs of cars that
     sense them (``SensorConfig(channels=["speed_limit", "stop_line"])``, the default
     car and sensors): it steers as :func:`hand_written_driver` does and caps its speed at
     the least of the zone's limit (less a margin under the tolerance), what lets it stop
     :data:`STOP_MARGIN` m before a red light, a yellow one it can still stop for, a stop
     sign it has not yet stood still at or a crossing someone walks on (braking
     :data:`PLANNED_BRAKING` m/s²)."""
+    return _capped_driver(observations, lambda limit: limit - 0.3, 0.5)
+
+
+#: The tuned driver's cruise: this far under the limit (m/s), ...
+TUNED_UNDER_LIMIT = 0.5
+#: ... in the lowest zones (at most :data:`TUNED_LOW_ZONE` km/h) this far over it, inside
+#: the 2 km/h (0.56 m/s) tolerance: no lower limit can follow, so no sign can catch the car
+#: too fast there ...
+TUNED_LOW_ZONE, TUNED_OVER_LOW_LIMIT = 30.0, 0.45
+#: ... and never above this speed (m/s), what it keeps to where there is no limit: a lower
+#: limit met from there is the costliest speeding.
+TUNED_TOP = 20.0
+#: Its throttle per m/s under the target (the README rule's: 0.5).
+TUNED_GAIN = 4.0
+
+
+def tuned_rule_driver(observations: np.ndarray) -> np.ndarray:
+    """:func:`rule_following_driver` with its speed law tuned for the driving score: a
+    car that cannot see the next sign speeds only when it enters a lower limit too fast,
+    so this driver cruises close to a limit where no lower one can follow (the 30 km/h
+    zones of :class:`~gacar.rules.RuleSettings`' limits, :data:`TUNED_OVER_LOW_LIMIT` over
+    it), :data:`TUNED_UNDER_LIMIT` under it elsewhere and at most :data:`TUNED_TOP` m/s,
+    holding its target with a stiffer throttle (:data:`TUNED_GAIN`). It stops as the
+    rule-following driver does. The teacher of ``gacar train --rules`` (``imitate =
+    "tuned_rule_following"``); RESULTS.md ("A teacher tuned for the driving score")
+    measures it: 4 % faster than the rule-following driver at a higher driving score."""
+    low = TUNED_LOW_ZONE / 3.6 + 1e-3  # a 30 km/h limit, read back from float32 inputs
+
+    def cruise(limit: np.ndarray) -> np.ndarray:
+        offset = np.where(limit <= low, TUNED_OVER_LOW_LIMIT, -TUNED_UNDER_LIMIT)
+        return np.minimum(limit + offset, TUNED_TOP)
+
+    return _capped_driver(observations, cruise, TUNED_GAIN)
+
+
+def _capped_driver(
+    observations: np.ndarray, cruise: Callable[[np.ndarray], np.ndarray], gain: float
+) -> np.ndarray:
+    """:func:`hand_written_driver`'s commands with the throttle capped at ``gain`` times
+    the m/s under a target speed: ``cruise(limit)`` (m/s of the zone's limit, m/s), less
+    where the car must stop at the line ahead (see :func:`rule_following_driver`)."""
     observations = np.asarray(observations)
     if observations.shape[1] != SENSOR_INPUTS + RULE_INPUTS:
         raise ValueError(
@@ -98,10 +139,9 @@ def rule_following_driver(observations: np.ndarray) -> np.ndarray:
     # Yellow: stop whenever full braking still stops the front before the line.
     can_stop = speed**2 / (2 * _DEFAULT_CAR.brake_accel) <= line * reach
     halt = (red > 0) | (stop > 0) | (occupied > 0) | ((yellow > 0) & can_stop)
-    target = np.where(
-        halt, np.minimum(limit - 0.3, np.sqrt(2 * PLANNED_BRAKING * gap)), limit - 0.3
-    )
-    throttle = np.minimum(base[:, 0], 0.5 * (target - speed))
+    free = cruise(limit)
+    target = np.where(halt, np.minimum(free, np.sqrt(2 * PLANNED_BRAKING * gap)), free)
+    throttle = np.minimum(base[:, 0], gain * (target - speed))
     return np.clip(np.stack([throttle, base[:, 1]], axis=1), -1.0, 1.0).astype(np.float32)
 
 

@@ -250,7 +250,8 @@ class Trainer:
         if self.validator is None:
             return None
         order = np.argsort(-fitness, kind="stable")[: self.config.validation_candidates]
-        best = best_of(self.validator.score(self.genomes, fitness, [int(i) for i in order]))
+        scores = self.validator.score(self.genomes, fitness, [int(i) for i in order])
+        best = best_of(scores, self.config.driving_score_bar)
         if self._confirms(best):
             score = self._confirmer.score(self.genomes, fitness, [best.index])[0]
             best = replace(best, confirmed=score.completed)
@@ -261,12 +262,12 @@ class Trainer:
         every validation terrain, and completing them all would make it the run's best."""
         if self.config.confirmation_terrains == 0 or score.completed < 1.0:
             return False
-        rank = (*score.if_confirmed().key(), -self.generation)
+        rank = (*score.if_confirmed().key(self.config.driving_score_bar), -self.generation)
         return self._best_rank is None or rank > self._best_rank
 
     def _remember(self, stats: GenerationStats, genomes: Population) -> None:
         """Adds a generation to the history and the best-so-far."""
-        rank = stats.rank()
+        rank = stats.rank(self.config.driving_score_bar)
         if self._best_rank is None or rank > self._best_rank:
             self._best_rank = rank
             self.best_genome = member(genomes, stats.best_car)

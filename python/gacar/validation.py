@@ -41,6 +41,14 @@ from gacar.terrain import Terrain
 if TYPE_CHECKING:
     from gacar.evaluators import Evaluator
 
+#: ``gacar train --rules``' driving score bar (``TrainConfig.driving_score_bar``): the
+#: mean validation driving score from which a car is as good as any other on it and the
+#: fastest wins. The driving-score-first order exported the most careful car, which is
+#: the slowest (a car's speeding, and so its driving score, falls with its speed); 0.9935
+#: is a little above the rule-following driver's 0.992 to 0.993 (RESULTS.md, "A teacher
+#: tuned for the driving score").
+DRIVING_SCORE_BAR = 0.9935
+
 
 @dataclass(frozen=True)
 class ValidationScore:
@@ -67,17 +75,19 @@ class ValidationScore:
         """Whether the car completed every confirmation terrain."""
         return self.confirmed == 1.0
 
-    def key(self) -> tuple[float, ...]:
+    def key(self, bar: float = 1.0) -> tuple[float, ...]:
         """Larger is better: a car that completed every confirmation terrain first; then
-        on roads with rules the highest mean driving score; then most validation terrains
-        completed, most confirmation terrains completed (none driven counts as none),
-        most progress and the shortest mean finishing time. Without confirmation
-        terrains the two confirmation places are the same for every car, so the order is
-        the validation's alone."""
+        on roads with rules the highest mean driving score up to ``bar`` (the run's
+        ``TrainConfig.driving_score_bar``: every car at the bar or above it ranks the
+        same there; 1: the highest driving score always comes first); then most
+        validation terrains completed, most confirmation terrains completed (none driven
+        counts as none), most progress and the shortest mean finishing time. Without
+        confirmation terrains the two confirmation places are the same for every car, so
+        the order is the validation's alone."""
         time = self.finish_time if math.isfinite(self.finish_time) else math.inf
         plain = (self.completed, self.confirmed or 0.0, self.progress, -time)
         if self.driving_score is not None:
-            plain = (self.driving_score, *plain)
+            plain = (min(self.driving_score, bar), *plain)
         return (float(self.passed), *plain)
 
     def if_confirmed(self) -> ValidationScore:
@@ -209,7 +219,8 @@ class Validator:
         return float(completed.mean()), float(progress.mean()), finish, score
 
 
-def best_of(scores: Sequence[ValidationScore]) -> ValidationScore:
-    """The best score (the first of ties)."""
-    best = max(range(len(scores)), key=lambda k: (scores[k].key(), -k))
+def best_of(scores: Sequence[ValidationScore], bar: float = 1.0) -> ValidationScore:
+    """The best score by :meth:`ValidationScore.key` with the driving score ``bar`` (the
+    first of ties)."""
+    best = max(range(len(scores)), key=lambda k: (scores[k].key(bar), -k))
     return scores[best]

@@ -89,6 +89,7 @@ _NEW_RUN = (
     "validation_terrains",
     "validation_candidates",
     "confirmation_terrains",
+    "driving_score_bar",
     "lifetime",
     "lifetime_step",
     "record_outputs",
@@ -237,6 +238,14 @@ def register(subparsers: Any) -> None:
         help="more held-out terrains that a validated car must complete before it becomes "
         f"the exported network (default: {default.confirmation_terrains}; --paper, --rules "
         "and --validation-terrains 0: none)",
+    )
+    add(
+        "--driving-score-bar",
+        type=float,
+        metavar="S",
+        help="on roads with rules, the mean validation driving score from which the faster "
+        "car is exported (default: 1, the highest driving score; --rules: "
+        f"{RULES_RUN['driving_score_bar']:g})",
     )
     add(
         "--lifetime",
@@ -394,6 +403,7 @@ def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -
         validation_candidates=given(
             args.validation_candidates, min(base.validation_candidates, population)
         ),
+        driving_score_bar=given(args.driving_score_bar, base.driving_score_bar),
         ga=replace(base.ga, population=population),
         lifetime=LifetimeSettings(
             initial=given(args.lifetime, base.lifetime.initial),

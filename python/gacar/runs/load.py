@@ -56,7 +56,8 @@ class Run:
         if not self.generations:
             raise RunFileError(f"{self.path}: holds no complete generation")
         if which == "best":
-            return max(self.generations, key=lambda g: g.stats.rank())
+            bar = self.config.driving_score_bar
+            return max(self.generations, key=lambda g: g.stats.rank(bar))
         if not isinstance(which, int) or not 0 <= which < len(self.generations):
             raise RunFileError(
                 f"{self.path}: generation must be 0 to {len(self.generations) - 1} or 'best', "
