@@ -3,7 +3,8 @@
 
 Each variant is a :meth:`gacar.TrainConfig.with_rules` config with some fields changed
 (see :data:`VARIANTS`); for every GA seed it trains one run (quiet, in this process) and
-drives the exported network (the best on the run's validation roads by driving score) on
+drives the exported network (picked on the run's validation roads by the driving score up
+to ``TrainConfig.driving_score_bar``, then by time) on
 unseen rule roads of each chosen setting (:data:`SETTINGS`), printing per seed and
 setting the mean driving score, the completion, the mean finish time, the infractions
 per kind and the run's wall time, then a markdown summary per variant and setting.
@@ -129,8 +130,9 @@ variant("B+pop40+gens240", "population 40, 240 generations", B, population=40,
 variant("default+dense-train", "training and validation roads with TRAIN_DENSE rules",
         train_rules=TRAIN_DENSE)  # fmt: skip
 
-# Behaviour cloning of the rule-following driver first (gacar.imitation; imitate is
-# "rule_following" in TrainConfig.with_rules() from here on). The imitate-* rows of
+# Behaviour cloning of the rule-following driver first (gacar.imitation; imitate was
+# "rule_following" in TrainConfig.with_rules() from here on, "tuned_rule_following" since
+# RESULTS.md "A teacher tuned for the driving score"). The imitate-* rows of
 # RESULTS.md were measured at commit 85abeba, whose defaults differed from today's (the
 # fit on 20 roads x 1 car, every step kept, 20 epochs; 40 generations on 1 road each, 10
 # validation roads, mutation scale 1): these variants change today's defaults instead.

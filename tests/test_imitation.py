@@ -117,7 +117,10 @@ def test_bad_fits_are_refused_by_name(clone, call, message):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"imitate": "the_stig"}, "imitate .* must be one of 'hand_written', 'rule_following'"),
+        (
+            {"imitate": "the_stig"},
+            "imitate .* must be one of 'hand_written', 'rule_following', 'tuned_rule_following'",
+        ),
         ({"imitate": "rule_following"}, "'rule_following' reads the rule channels"),
         ({"imitate": "tuned_rule_following"}, "'tuned_rule_following' reads the rule channels"),
         ({"imitate": "hand_written", "strategy": "neat"}, "grows its own networks"),

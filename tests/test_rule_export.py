@@ -4,16 +4,23 @@ score up to ``gacar.validation.DRIVING_SCORE_BAR`` and then by time."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from gacar._core import CarConfig, SensorConfig
 from gacar.cli import build_parser, main
 from gacar.commands.train import config_from_args
-from gacar.config import RULES_RUN, TrainConfig
+from gacar.config import RULES_RUN, LifetimeSettings, TerrainSettings, TrainConfig
+from gacar.ga import GAConfig
 from gacar.rules import RuleSettings
 from gacar.test_system import (
+    PLANNED_BRAKING,
     RULE_INPUTS,
     SENSOR_INPUTS,
+    STOP_MARGIN,
     TUNED_GAIN,
     TUNED_OVER_LOW_LIMIT,
     TUNED_TOP,
@@ -22,9 +29,11 @@ from gacar.test_system import (
     test_controller,
     tuned_rule_driver,
 )
+from gacar.trainer import Trainer
 from gacar.validation import DRIVING_SCORE_BAR, ValidationScore, best_of
 
-TOP_SPEED = 25.0  # m/s, the default car's
+TOP_SPEED = CarConfig().top_speed  # m/s, what the speed inputs are a share of
+RANGE = SensorConfig().range  # m, what the stop line's distance is a share of
 
 
 def cruising(speed: float, limit_kmh: float | None) -> np.ndarray:
@@ -48,8 +57,8 @@ def throttle(driver, speed: float, limit_kmh: float | None) -> float:
         # 30 km/h (8.33 m/s): the target is 0.45 m/s over the limit, inside the tolerance.
         (30.0, 30 / 3.6 + 0.25, TUNED_GAIN * (TUNED_OVER_LOW_LIMIT - 0.25)),
         # 50 km/h: 0.5 m/s under the limit.
-        (50.0, 50 / 3.6 - 0.75, TUNED_GAIN * (0.75 - TUNED_UNDER_LIMIT)),
-        (50.0, 50 / 3.6 - 0.25, TUNED_GAIN * (0.25 - TUNED_UNDER_LIMIT)),
+        (50.0, 50 / 3.6 - 0.6, TUNED_GAIN * (0.6 - TUNED_UNDER_LIMIT)),
+        (50.0, 50 / 3.6 - 0.4, TUNED_GAIN * (0.4 - TUNED_UNDER_LIMIT)),
         # No limit: at most TUNED_TOP m/s.
         (None, TUNED_TOP - 0.1, TUNED_GAIN * 0.1),
         (None, TUNED_TOP + 0.1, -TUNED_GAIN * 0.1),
@@ -67,16 +76,22 @@ def test_only_the_lowest_zone_is_driven_over_its_limit():
     assert throttle(tuned_rule_driver, 50 / 3.6 + 0.3, 50.0) < 0
 
 
-def test_the_tuned_driver_stops_as_the_rule_following_one_does():
-    red = cruising(12.0, 50.0)
-    red[0, 7] = 5.0 / 40.0  # a red light 5 m ahead
+def test_the_tuned_driver_stops_where_the_rule_following_one_does():
+    # A red light 22 m ahead: both brake towards sqrt(2 * 5 m/s² * 20 m) = 14.14 m/s, short
+    # of their cruise in a 70 km/h zone; each with its own gain.
+    red = cruising(14.0, 70.0)
+    red[0, 7] = 22.0 / RANGE
     red[0, 8] = 1.0
-    assert tuned_rule_driver(red)[0, 0] == -1.0 == rule_following_driver(red)[0, 0]
+    target = math.sqrt(2 * PLANNED_BRAKING * (22.0 - STOP_MARGIN))
+    assert tuned_rule_driver(red)[0, 0] == pytest.approx(TUNED_GAIN * (target - 14.0), abs=1e-4)
+    assert rule_following_driver(red)[0, 0] == pytest.approx(0.5 * (target - 14.0), abs=1e-4)
 
 
 def test_the_tuned_driver_reads_the_rule_inputs_only():
-    with pytest.raises(ValueError, match="reads the 13 inputs"):
+    with pytest.raises(ValueError, match="read the 13 inputs"):
         tuned_rule_driver(np.zeros((2, 6), dtype=np.float32))
+    with pytest.raises(ValueError, match="read the 13 inputs"):
+        rule_following_driver(np.zeros((2, 6), dtype=np.float32))
 
 
 def test_the_tuned_driver_obeys_on_unseen_roads():
@@ -112,6 +127,7 @@ def test_above_the_bar_completing_every_road_comes_before_time():
 def test_roads_without_rules_keep_their_order():
     plain = [ValidationScore(0, 1.0, 1.0, 1.0, t) for t in (50.0, 40.0)]
     assert plain[1].key() > plain[0].key()
+    assert all(p.key(BAR) == p.key() for p in plain)  # no driving score: no bar
 
 
 def test_the_bar_is_one_unless_a_run_sets_it():
@@ -159,3 +175,30 @@ def test_the_cli_sets_the_bar_and_refuses_it_without_rules(capsys):
     assert main(["train", "--driving-score-bar", "0.99", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--driving-score-bar" in err and "rules" in err
+
+
+class ScriptedValidator:
+    """Stands in for a run's validator: generation g's candidates score ``scores[g]``."""
+
+    def __init__(self, scores: list[ValidationScore]):
+        self.scores, self.calls = scores, 0
+
+    def score(self, genomes, fitness, cars):
+        score = replace(self.scores[self.calls], index=cars[0])
+        self.calls += 1
+        return [score]
+
+
+@pytest.mark.parametrize(("bar", "exported"), [(DRIVING_SCORE_BAR, 1), (1.0, 0)])
+def test_the_trainer_exports_by_its_runs_bar(bar, exported):
+    config = TrainConfig.with_rules(
+        generations=2, ga=GAConfig(population=6), imitate=None, validation_terrains=2,
+        validation_candidates=1, terrain=TerrainSettings(roads=5, candidates=100),
+        lifetime=LifetimeSettings(initial=2.0, step=0.0), driving_score_bar=bar,
+    )  # fmt: skip
+    trainer = Trainer(config)
+    # Generation 0: the higher driving score; generation 1: above the bar and faster.
+    trainer.validator = ScriptedValidator([ruled(0.999, 100.0), ruled(0.995, 90.0)])
+    trainer.step()
+    trainer.step()
+    assert trainer.best_generation == exported

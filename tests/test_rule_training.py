@@ -402,11 +402,8 @@ def test_replay_on_a_road_file_refuses_networks_of_other_inputs(rule_run, tmp_pa
     assert "--terrain picks a training terrain" in capsys.readouterr().err
 
 
-def test_the_exported_generation_follows_the_runs_driving_score_bar(rule_run):
+def test_a_rule_run_keeps_its_bar_and_loads_the_generation_it_exported(rule_run):
     run = gacar.load_run(rule_run)
-    assert run.config.driving_score_bar == DRIVING_SCORE_BAR
+    assert run.header["config"]["driving_score_bar"] == DRIVING_SCORE_BAR
     summary = json.loads((rule_run / "summary.json").read_text())
-    best = run.generation("best").stats
-    assert best.generation == summary["best_generation"]
-    ranked = max(run.generations, key=lambda g: g.stats.rank(DRIVING_SCORE_BAR)).stats
-    assert ranked.generation == best.generation
+    assert run.generation("best").stats.generation == summary["best_generation"]

@@ -158,7 +158,7 @@ SUMMARY = {
                 },
             },
             "first one completed in generation 3, all 4 in generation 5; exported network "
-            "(generation 7): 100% completed in 40.0 s on average, driving score 0.88",
+            "(generation 7): 100% completed in 40.0 s on average, driving score 0.8750",
         ),
     ],
     ids=["no-validation", "none-yet", "some", "all-with-rules"],

@@ -69,9 +69,10 @@ TEACHER_NOISE, STUDENT_NOISE = 0.17, 0.09
 #: A row is kept every this many steps of a drive (at 50 steps a second, consecutive
 #: states are nearly the same: a quarter of them fit as well at a quarter of the cost).
 ROW_EVERY = 4
-#: Each fit: passes over the rows, rows per Adam step, Adam's step size (40 passes: a
-#: fitted network of the tuned rule driver drives as it does, 0.9928 against 0.9892 with
-#: 10, RESULTS.md "Time pressure").
+#: Each fit: passes over the rows, rows per Adam step, Adam's step size. 40 passes since
+#: the tuned rule driver became the rules run's teacher (a fit of a stiffer speed law
+#: scored 0.9928 with 40, 0.9892 with 10: RESULTS.md "Time pressure"); every teacher's
+#: fit takes them, the measurements of RESULTS.md "Imitation first" had 10 or 20.
 EPOCHS, BATCH, LEARNING_RATE = 40, 256, 3e-3
 #: Generation 0's genes before the first fit: ``U(-INIT_SCALE, INIT_SCALE)``.
 INIT_SCALE = 0.5

@@ -127,7 +127,7 @@ def _capped_driver(
     observations = np.asarray(observations)
     if observations.shape[1] != SENSOR_INPUTS + RULE_INPUTS:
         raise ValueError(
-            f"the rule-following driver reads the {SENSOR_INPUTS + RULE_INPUTS} inputs of "
+            f"the rule-obeying drivers read the {SENSOR_INPUTS + RULE_INPUTS} inputs of "
             f"cars sensing the rules, got {observations.shape[1]}"
         )
     base = hand_written_driver(observations)

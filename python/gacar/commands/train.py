@@ -314,7 +314,7 @@ def ray_settings(args: argparse.Namespace, base: RaySettings) -> RaySettings:
 #: What ``--road FILE`` sets itself: the road is the run's one training terrain.
 _ROAD_SETS = ("terrain_seed", "roads", "straight", "candidates", "terrains",
               "new_terrains_every", "validation_terrains", "validation_candidates",
-              "confirmation_terrains")  # fmt: skip
+              "confirmation_terrains", "driving_score_bar")  # fmt: skip
 
 
 def config_from_args(args: argparse.Namespace, given_road: Road | None = None) -> TrainConfig:

@@ -141,7 +141,7 @@ def _validation_words(summary: dict[str, Any], validation: dict[str, Any]) -> st
     else:
         exported += f", {validation['progress']:.0%} of the checkpoints passed on average"
     if "driving_score" in validation:
-        exported += f", driving score {validation['driving_score']:.2f}"
+        exported += f", driving score {validation['driving_score']:.4f}"
     if "confirmed" in validation:
         confirming = summary.get("confirmation_terrains")
         exported += f", {validation['confirmed']:.0%} of {confirming} confirmation roads"
