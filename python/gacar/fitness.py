@@ -107,7 +107,7 @@ RULE_PENALTIES: Mapping[str, float] = MappingProxyType(
 #: preset's 5000 the network finished 5-9 % slower than the rule-following driver, with
 #: 35000 2-3 % slower at a driving score as good (both fitted to the rule-following
 #: driver; with the tuned rule driver's fit and the driving score bar of today's run,
-#: 1.5-2 % faster: "A teacher tuned for the driving score").
+#: 0.8-1.6 % faster: "A teacher tuned for the driving score").
 RULES_TIME_BONUS = 35000.0
 
 #: How a car's fitness on the K terrains of a panel becomes its fitness.

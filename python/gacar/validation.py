@@ -44,10 +44,10 @@ if TYPE_CHECKING:
 #: ``gacar train --rules``' driving score bar (``TrainConfig.driving_score_bar``): the
 #: mean validation driving score from which a car is as good as any other on it and the
 #: fastest wins. The driving-score-first order exported the most careful car, which is
-#: the slowest (a car's speeding, and so its driving score, falls with its speed); 0.9935
+#: the slowest (a car's speeding, and so its driving score, falls with its speed); 0.994
 #: is a little above the rule-following driver's 0.992 to 0.993 (RESULTS.md, "A teacher
 #: tuned for the driving score").
-DRIVING_SCORE_BAR = 0.9935
+DRIVING_SCORE_BAR = 0.994
 
 
 @dataclass(frozen=True)
