@@ -407,3 +407,13 @@ def test_a_rule_run_keeps_its_bar_and_loads_the_generation_it_exported(rule_run)
     assert run.header["config"]["driving_score_bar"] == DRIVING_SCORE_BAR
     summary = json.loads((rule_run / "summary.json").read_text())
     assert run.generation("best").stats.generation == summary["best_generation"]
+
+
+def test_the_test_table_shows_four_decimals_of_the_driving_score(rule_run, capsys):
+    # Networks and the rule-following driver differ in the fourth decimal (RESULTS.md).
+    assert main(["test", str(rule_run), "--rules", "--terrains", "2", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert main(["test", str(rule_run), "--rules", "--terrains", "2"]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if "driving score" in line)
+    network, baseline = document["mean_driving_score"], document["baseline"]["mean_driving_score"]
+    assert row.split()[2:4] == [f"{network:.4f}", f"{baseline:.4f}"]

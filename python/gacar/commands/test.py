@@ -270,7 +270,7 @@ def _table(
         ("finish time", finish),
     ]
     if report.rules is not None:
-        cells += [("driving score", lambda r: f"{r.mean_driving_score:6.3f}")]
+        cells += [("driving score", lambda r: f"{r.mean_driving_score:6.4f}")]
         for name in (*test_system.Infractions.KINDS, "speeding_time"):
             unit = " s" if name == "speeding_time" else ""
             cells.append((name.replace("_", " "), _infraction(name, unit)))
