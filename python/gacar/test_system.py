@@ -122,7 +122,7 @@ def _capped_driver(
     observations: np.ndarray, cruise: Callable[[np.ndarray], np.ndarray], gain: float
 ) -> np.ndarray:
     """:func:`hand_written_driver`'s commands with the throttle capped at ``gain`` times
-    the m/s under a target speed: ``cruise(limit)`` (m/s of the zone's limit, m/s), less
+    the m/s under a target speed: ``cruise`` of the zone's limit (both in m/s), or less
     where the car must stop at the line ahead (see :func:`rule_following_driver`)."""
     observations = np.asarray(observations)
     if observations.shape[1] != SENSOR_INPUTS + RULE_INPUTS:
